@@ -1,0 +1,60 @@
+# The dry tracking problem of Mahboobin, Cham & Piazza (2010), paper §2, eq. 3.
+# [paper] = taken from the paper; [ours] = our choice where the paper is silent or used another method.
+name: paper_tracking
+description: >
+  Track the eight joint rotations and both feet's shear and normal GRF over 0-190 ms after heel
+  contact of the leading leg with 7 joint moments x 20 nodes (140 parameters), linear interpolation.
+
+tracking:
+  rotations: [pelvis_tilt, lumbar_extension, hip_flexion_l, hip_flexion_r,
+              knee_angle_l, knee_angle_r, ankle_angle_l, ankle_angle_r]   # [paper] the 8 rotations of eq. 3
+  rotation_scale_deg: 2.0      # [ours] errors are divided by these scales before squaring; the
+  shear_scale_N: 15.0          # [ours] scales are our RMSE targets, so each channel weighs the same
+  normal_scale_N: 25.0         # [ours] (the paper hand-tuned weights 8e4-1.2e5 and 0.08-5.12)
+  rotation_weight: {}          # per-channel multipliers, e.g. {knee_angle_l: 2.0}
+  grf_weight: {}               # keys: shear_l normal_l shear_r normal_r
+  pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead
+  moment_rate_weight: 1.0e-4   # [ours] tiny regularisation of dM/dt
+
+controls:
+  joints: [hip_flexion_l, hip_flexion_r, knee_angle_l, knee_angle_r,
+           ankle_angle_l, ankle_angle_r, lumbar_extension]   # [paper] 7 joint moments
+  nodes: 20                    # [paper] 20 values evenly spaced over 0-0.19 s
+  interpolation: linear        # [paper] (Pandy et al. 1995)
+  bound_Nm: 400.0              # [ours]
+
+mesh:
+  intervals: 50                # [ours] collocation mesh, finer than the control grid
+  scheme: hermite_simpson      # [ours] or trapezoidal
+
+smoothing:                     # [ours] smoothed contact for the optimiser only
+  force_width_N: 0.05
+  depth_width_m: 5.0e-4
+  friction_width_N: 0.5
+  continuation: [1.0]
+
+homotopy:
+  pelvis_residuals: true       # [ours] first stage with pelvis residual forces, then removed
+  residual_weight: 1.0
+  residual_scale_N: 10.0
+
+ipopt:
+  max_iter: 1000
+  tol: 1.0e-6
+  linear_solver: mumps
+  hessian: exact
+  print_level: 0
+
+slip:
+  mu_start: 1.0                # [paper] from mu = 1.0 ...
+  mu_step: 0.01                # [paper] ... in decrements of 0.01
+  mu_floor: 0.05               # [ours]
+  critical_knee_max_deg: 5.0   # [ours] see docs of slipocp.analysis.critical_mu
+  onset_threshold_deg: 1.0     # [ours]
+
+swarm:
+  particles: 30                # [paper]
+  iterations: 5000             # [paper] one optimisation run = 5000 swarm iterations
+  nelder_mead_every: 50        # [paper]
+  nelder_mead_particles: 5     # [paper] global best + 5 random particles
+  seed: 1

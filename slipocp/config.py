@@ -1,0 +1,438 @@
+"""Load and validate subject and problem YAML files into frozen, typed objects.
+
+Why pydantic: it gives typed, frozen models with unknown keys rejected (``extra="forbid"``) and
+precise locations for every error, which we turn into the one-line messages the CLI prints.
+Units live in the field names (``mass_kg``, ``length_m``) so a YAML file reads unambiguously.
+
+Relative paths inside a YAML file are resolved against that file's folder, and data files are
+checked to exist at load time, so a typo fails before a long solve, not after.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal, Optional, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import InputError
+
+Side = Literal["l", "r"]
+
+#: The eight joint rotations of eq. 3 (paper §2) in CONVENTIONS names.
+TRACKED_ROTATIONS = (
+    "pelvis_tilt", "lumbar_extension",
+    "hip_flexion_l", "hip_flexion_r", "knee_angle_l", "knee_angle_r", "ankle_angle_l", "ankle_angle_r",
+)
+#: The seven actuated joints of the paper (bilateral hip, knee, ankle + lumbar).
+ACTUATED_JOINTS = (
+    "hip_flexion_l", "hip_flexion_r", "knee_angle_l", "knee_angle_r", "ankle_angle_l", "ankle_angle_r",
+    "lumbar_extension",
+)
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# ----------------------------------------------------------------------------------------- subject
+class ModelSource(_Strict):
+    """Where the segment parameters come from."""
+
+    source: Literal["anthropometric", "osim"] = "anthropometric"
+    #: OpenSim model to read bodies/joints from (``source: osim``); relative to the YAML file.
+    osim_file: Optional[Path] = None
+
+    @model_validator(mode="after")
+    def _osim_needs_file(self):
+        if self.source == "osim" and self.osim_file is None:
+            raise ValueError("source 'osim' needs osim_file")
+        return self
+
+
+class Shoe(_Strict):
+    """Parametric hard-sole shoe: outline and sole contour (paper §2, the 'scanned shoe').
+
+    All lengths in metres.  The sole is described in a shoe frame with x forward from the most
+    posterior point of the heel, y up from the lowest point of the sole, z lateral.
+    """
+
+    length_m: float = Field(gt=0.1, lt=0.45)
+    ball_width_m: float = Field(0.100, gt=0.03, lt=0.2)
+    heel_width_m: float = Field(0.070, gt=0.03, lt=0.2)
+    #: radius of the rounded heel seen from the side (the contour rises behind the heel contact)
+    heel_radius_m: float = Field(0.030, ge=0.0, lt=0.2)
+    #: rise of the sole under the toe tip ("toe spring")
+    toe_spring_m: float = Field(0.012, ge=0.0, lt=0.05)
+    #: fraction of the length where the toe spring starts (about the ball of the foot)
+    toe_spring_start: float = Field(0.70, gt=0.3, lt=1.0)
+    #: heel-to-ball sole drop: how much higher the sole sits under the heel than under the ball
+    heel_drop_m: float = Field(0.005, ge=0.0, lt=0.05)
+    #: where the shoe sits on the foot: heel point relative to the rear-foot (calcaneus) origin,
+    #: in the calcaneus frame of the generic model, scaled with the model (x back, y down are negative)
+    heel_in_calcn_m: tuple[float, float] = (-0.020, -0.045)
+
+
+class ContactParams(_Strict):
+    """Neptune et al. (2000) spring elements, paper eqs. 1-2.
+
+    Units: penetration depth v in m, velocities in m/s, forces in N per element:
+    F_V = a0 (a1 v^a2 + a3 v^a4 sign(vdot)|vdot|^a5),  F_H = -a0 a6 hdot saturated at mu F_V.
+    """
+
+    a0: float = 0.0684
+    a1: float = Field(gt=0)
+    a2: float = 2.2
+    a3: float = -16000.0
+    a4: float = 0.8
+    a5: float = 1.5
+    a6: float = 3000.0
+    #: exact number of elements per foot (the paper: 89 / 72 at 2 cm, 15 / 16 at 4 cm) ...
+    elements_per_foot: Optional[int] = Field(None, ge=1, le=2000)
+    #: ... or a grid spacing; with both, the spacing seeds the grid and the count is enforced
+    spacing_m: float = Field(0.02, gt=0.002, lt=0.2)
+    #: floor height in the (overground) lab frame
+    floor_height_m: float = 0.0
+
+
+class Passive(_Strict):
+    """Passive joint elements, the same in the dry solve and in slip trials."""
+
+    #: MTP joints are unactuated spring-dampers (paper: revolute MTP, no moment listed)
+    mtp_stiffness_Nm_per_rad: float = Field(100.0, gt=0)
+    mtp_damping_Nms_per_rad: float = Field(1.0, ge=0)
+    mtp_rest_angle_deg: float = 0.0
+    #: soft joint limits (exponential springs beyond the range, after Anderson & Pandy 2001)
+    knee_range_deg: tuple[float, float] = (-120.0, 0.0)
+    limit_stiffness_Nm_per_rad: float = Field(1000.0, ge=0)
+    limit_damping_Nms_per_rad: float = Field(1.0, ge=0)
+
+
+class GrfColumns(_Strict):
+    """Column prefixes of one foot's force and point (CoP) vectors, e.g. ``1_ground_force_v``."""
+
+    force: str
+    point: str
+
+
+class Trial(_Strict):
+    """The dry (non-slip) trial to track and, optionally, an experimental slip trial."""
+
+    ik_file: Path
+    grf_file: Path
+    #: OpenSim ExternalLoads .xml that maps GRF columns to calcn_l / calcn_r (alternative to grf_columns)
+    external_loads_file: Optional[Path] = None
+    grf_columns: Optional[dict[Side, GrfColumns]] = None
+    #: heel contact of the leading leg [s] in file time, or 'auto' (vertical GRF threshold)
+    heel_contact_s: Union[float, Literal["auto"]] = "auto"
+    contact_threshold_N: float = Field(20.0, gt=0)
+    #: simulated window 0-190 ms; data truncated at 200 ms and resampled at 100 Hz (paper §2)
+    window_s: float = Field(0.19, gt=0.02, le=1.0)
+    truncate_s: float = Field(0.20, gt=0.02, le=1.0)
+    resample_hz: float = Field(100.0, gt=10, le=2000)
+    #: treadmill belt speed [m/s] ('auto' estimates it from the stance foot; 0 = overground)
+    belt_speed_m_s: Union[float, Literal["auto"]] = 0.0
+    #: normal force above which RCOF is evaluated (CONVENTIONS: 50 N)
+    rcof_threshold_N: float = Field(50.0, gt=0)
+    #: optional experimental slip trial (IK) for the paper's Fig. 6
+    slip_ik_file: Optional[Path] = None
+    slip_heel_contact_s: Optional[float] = None
+    #: free text shown in reports (e.g. that the trial is synthetic)
+    note: str = ""
+
+    @model_validator(mode="after")
+    def _mapping(self):
+        if self.grf_columns is None and self.external_loads_file is None:
+            raise ValueError("give grf_columns or external_loads_file to map GRF columns to feet")
+        if self.grf_columns is not None and set(self.grf_columns) != {"l", "r"}:
+            raise ValueError("grf_columns needs both feet, 'l' and 'r'")
+        if self.truncate_s < self.window_s:
+            raise ValueError("truncate_s must be >= window_s")
+        return self
+
+
+class Subject(_Strict):
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    sex: Optional[Literal["male", "female"]] = None
+    age_yr: Optional[float] = Field(None, gt=0, lt=120)
+    mass_kg: float = Field(gt=10, lt=250)
+    height_m: float = Field(gt=0.8, lt=2.5)
+    leading_leg: Side
+    model: ModelSource = ModelSource()
+    shoe: Shoe
+    contact: ContactParams
+    passive: Passive = Passive()
+    trial: Trial
+    problem: Path
+
+    # filled by load_subject, not by the user
+    source_file: Optional[Path] = Field(None, exclude=True)
+
+    @property
+    def trailing_leg(self) -> Side:
+        return "r" if self.leading_leg == "l" else "l"
+
+
+# ----------------------------------------------------------------------------------------- problem
+class TrackingWeights(_Strict):
+    """Eq. 3 of the paper as a sum of goals: each channel's error is divided by its scale,
+    squared and weighted.  Scales default to the acceptance RMSE targets, which balances radians
+    against newtons without the paper's hand-tuned 1e5 / 0.08-5.12 weights."""
+
+    rotations: tuple[str, ...] = TRACKED_ROTATIONS
+    rotation_weight: dict[str, float] = Field(default_factory=dict)
+    rotation_scale_deg: float = Field(2.0, gt=0)
+    grf_weight: dict[str, float] = Field(default_factory=dict)  # keys: shear_l normal_l shear_r normal_r
+    shear_scale_N: float = Field(15.0, gt=0)
+    normal_scale_N: float = Field(25.0, gt=0)
+    #: optional weak tracking of pelvis translations (m); 0 = off (the initial state is pinned instead)
+    pelvis_translation_weight: float = Field(0.0, ge=0)
+    pelvis_translation_scale_m: float = Field(0.01, gt=0)
+    #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
+    moment_rate_weight: float = Field(1e-4, ge=0)
+    moment_rate_scale_Nm_per_s: float = Field(1000.0, gt=0)
+
+
+class Controls(_Strict):
+    joints: tuple[str, ...] = ACTUATED_JOINTS
+    #: 20 nodes evenly spaced over 0-0.19 s, linear interpolation (paper §2: 140 parameters)
+    nodes: int = Field(20, ge=2, le=400)
+    interpolation: Literal["linear"] = "linear"
+    bound_Nm: float = Field(400.0, gt=0)
+
+
+class Mesh(_Strict):
+    intervals: int = Field(50, ge=2, le=2000)
+    scheme: Literal["trapezoidal", "hermite_simpson"] = "hermite_simpson"
+
+
+class Smoothing(_Strict):
+    """Widths of the smoothed contact model used by the optimiser (forward sims use exact contact)."""
+
+    force_width_N: float = Field(0.05, gt=0)
+    depth_width_m: float = Field(5e-4, gt=0)
+    friction_width_N: float = Field(0.5, gt=0)
+    #: continuation: solve first with these factors times the widths, then 1.0
+    continuation: tuple[float, ...] = (1.0,)
+
+
+class Homotopy(_Strict):
+    """Pelvis residual forces as a first stage (they must be absent from the final solution)."""
+
+    pelvis_residuals: bool = True
+    residual_weight: float = Field(1.0, gt=0)
+    residual_scale_N: float = Field(10.0, gt=0)
+
+
+class IpoptOptions(_Strict):
+    max_iter: int = Field(1000, ge=1)
+    tol: float = Field(1e-6, gt=0)
+    constr_viol_tol: float = Field(1e-6, gt=0)
+    acceptable_tol: float = Field(1e-4, gt=0)
+    acceptable_iter: int = Field(15, ge=0)
+    linear_solver: str = "mumps"
+    hessian: Literal["exact", "limited-memory"] = "exact"
+    mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
+    print_level: int = Field(0, ge=0, le=12)
+    nlp_scaling_method: Literal["gradient-based", "none"] = "gradient-based"
+
+
+class SlipSweep(_Strict):
+    mu_start: float = Field(1.0, gt=0, le=2)
+    mu_step: float = Field(0.01, gt=0, le=1)
+    mu_floor: float = Field(0.05, gt=0, le=2)
+    #: a trial deviates "substantially" when the leading knee's max |diff| vs dry exceeds this
+    critical_knee_max_deg: float = Field(5.0, gt=0)
+    #: divergence onset: first time |diff| exceeds this
+    onset_threshold_deg: float = Field(1.0, gt=0)
+    rtol: float = Field(1e-6, gt=0)
+    atol: float = Field(1e-8, gt=0)
+
+    @model_validator(mode="after")
+    def _range(self):
+        if self.mu_floor > self.mu_start:
+            raise ValueError(f"mu_floor ({self.mu_floor}) is above mu_start ({self.mu_start})")
+        return self
+
+
+class Swarm(_Strict):
+    particles: int = Field(30, ge=2)
+    iterations: int = Field(5000, ge=1)
+    nelder_mead_every: int = Field(50, ge=1)
+    nelder_mead_particles: int = Field(5, ge=0)
+    nelder_mead_evals: int = Field(200, ge=1)
+    seed: int = 1
+    checkpoint_every: int = Field(25, ge=1)
+    #: moment bounds of the search space [N·m]
+    bound_Nm: float = Field(250.0, gt=0)
+
+
+class Problem(_Strict):
+    name: str = "dry_tracking"
+    description: str = ""
+    tracking: TrackingWeights = TrackingWeights()
+    controls: Controls = Controls()
+    mesh: Mesh = Mesh()
+    smoothing: Smoothing = Smoothing()
+    homotopy: Homotopy = Homotopy()
+    ipopt: IpoptOptions = IpoptOptions()
+    slip: SlipSweep = SlipSweep()
+    swarm: Swarm = Swarm()
+    source_file: Optional[Path] = Field(None, exclude=True)
+
+
+# ----------------------------------------------------------------------------------------- loading
+def _read_yaml(path: Path) -> dict:
+    if not path.exists():
+        raise InputError("file not found", path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise InputError(f"not valid YAML{where}: {getattr(exc, 'problem', exc)}", path) from None
+    if not isinstance(data, dict):
+        raise InputError("expected a mapping of fields at the top level", path)
+    return data
+
+
+_TYPE_TAGS = {"float", "int", "str", "bool", "list", "dict", "tuple", "none"}
+
+
+def _clean_loc(loc) -> str:
+    """Field path without pydantic's union-member tags (``float``, ``literal['auto']``...)."""
+    parts = [str(p) for p in loc if not (isinstance(p, str) and (p in _TYPE_TAGS or "[" in p or "-" in p))]
+    return ".".join(parts) or "(top level)"
+
+
+def _validation_error(exc: ValidationError, path: Path) -> InputError:
+    """The first problem as one line; the alternatives of a union are joined with 'or'."""
+    errs = exc.errors()
+    loc = _clean_loc(errs[0]["loc"])
+    same = [e for e in errs if _clean_loc(e["loc"]) == loc]
+    msgs = []
+    for e in same:
+        if e["type"] == "extra_forbidden":
+            msgs.append("unknown key (not a field of this section)")
+        elif e["type"] == "missing":
+            msgs.append("missing required field")
+        else:
+            msgs.append(e["msg"])
+    msg = " or ".join(dict.fromkeys(msgs))
+    e = same[0]
+    if e["type"] not in ("missing", "extra_forbidden") and "input" in e and not isinstance(e["input"], dict):
+        msg = f"{msg} (got {e['input']!r})"
+    rest = len(errs) - len(same)
+    more = f" (and {rest} more problem{'s' if rest > 1 else ''})" if rest else ""
+    return InputError(msg + more, path, loc)
+
+
+def _resolve(base: Path, p: Optional[Path]) -> Optional[Path]:
+    if p is None:
+        return None
+    p = Path(p).expanduser()
+    return p if p.is_absolute() else (base / p).resolve()
+
+
+def _with_paths(model: BaseModel, base: Path, path: Path, prefix: str = "", check: bool = True) -> dict:
+    """Rebuild the model's data with every Path field resolved against ``base`` (and checked)."""
+    out: dict[str, Any] = {}
+    for name in type(model).model_fields:
+        value = getattr(model, name)
+        field = f"{prefix}{name}"
+        if isinstance(value, BaseModel):
+            out[name] = type(value)(**_with_paths(value, base, path, field + ".", check))
+        elif isinstance(value, Path) and name != "source_file":
+            resolved = _resolve(base, value)
+            if check and not resolved.exists():
+                raise InputError(f"file not found: {resolved}", path, field)
+            out[name] = resolved
+        else:
+            out[name] = value
+    return out
+
+
+def apply_overrides(data: dict, overrides: list[str], path: Path) -> dict:
+    """Apply ``--set a.b=value`` overrides (value parsed as YAML) to a nested dict."""
+    data = dict(data)
+    for item in overrides or []:
+        if "=" not in item:
+            raise InputError(f"--set expects key.path=value, got {item!r}")
+        key, raw = item.split("=", 1)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise InputError(f"--set {key}: value {raw!r} is not valid YAML") from None
+        node = data
+        parts = key.strip().split(".")
+        for part in parts[:-1]:
+            nxt = node.get(part)
+            nxt = dict(nxt) if isinstance(nxt, dict) else {}
+            node[part] = nxt
+            node = nxt
+        node[parts[-1]] = value
+    return data
+
+
+def load_subject(path: str | Path, overrides: Optional[list[str]] = None, check_files: bool = True) -> Subject:
+    """Read a subject YAML file; raise :class:`InputError` (one line) on any problem."""
+    path = Path(path)
+    data = apply_overrides(_read_yaml(path), overrides or [], path)
+    try:
+        subject = Subject(**data)
+    except ValidationError as exc:
+        raise _validation_error(exc, path) from None
+    except TypeError as exc:  # e.g. a list where a mapping was expected at the top level
+        raise InputError(str(exc), path) from None
+    base = path.resolve().parent
+    resolved = _with_paths(subject, base, path, check=check_files)
+    resolved["source_file"] = path.resolve()
+    return Subject(**resolved)
+
+
+def load_problem(path: str | Path, overrides: Optional[list[str]] = None) -> Problem:
+    path = Path(path)
+    data = apply_overrides(_read_yaml(path), overrides or [], path)
+    try:
+        problem = Problem(**data)
+    except ValidationError as exc:
+        raise _validation_error(exc, path) from None
+    return Problem(**{**problem.model_dump(), "source_file": path.resolve()})
+
+
+def split_overrides(overrides: Optional[list[str]]) -> tuple[list[str], list[str]]:
+    """Route ``--set`` items: ``subject.x=..`` (or a subject field) to the subject, the rest to the problem."""
+    subj, prob = [], []
+    subject_keys = set(Subject.model_fields)
+    for item in overrides or []:
+        key = item.split("=", 1)[0].strip()
+        head = key.split(".", 1)[0]
+        if head == "subject":
+            subj.append(item.split(".", 1)[1])
+        elif head in subject_keys and head not in Problem.model_fields:
+            subj.append(item)
+        else:
+            prob.append(item)
+    return subj, prob
+
+
+def load_run_config(subject_file: str | Path, overrides: Optional[list[str]] = None) -> tuple[Subject, Problem]:
+    """The subject and the problem file it names, with ``--set`` overrides applied to either."""
+    subj_over, prob_over = split_overrides(overrides)
+    subject = load_subject(subject_file, subj_over)
+    problem = load_problem(subject.problem, prob_over)
+    return subject, problem
+
+
+def resolved_config(subject: Subject, problem: Problem) -> dict:
+    """Everything needed to rerun: both configurations, fully resolved, as plain data."""
+    return {
+        "subject": subject.model_dump(mode="json"),
+        "problem": problem.model_dump(mode="json"),
+    }
+
+
+def finite(x: float) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)

@@ -1,0 +1,530 @@
+"""The dry trial, from files to the tracking targets (paper §2).
+
+Paper §2: the measured joint angles and ground reaction forces were "truncated from heel contact of
+the leading leg to 200 ms after heel contact. Cubic splines were then fit to the data for smoothing
+and resampling (100 Hz), resulting in 20 discretized points evenly spaced in time" (0-0.19 s).
+
+Pipeline, one function each::
+
+    load_trial       IK + GRF files -> TrialData (SI, file time, lab frame)
+    detect_*         gait events from the vertical GRF (threshold crossings)
+    to_overground    treadmill lab frame -> overground frame (belt speed)
+    extract_window   heel contact, truncation, smoothing splines, 100 Hz samples -> Window
+    rcof, peak_rcof  required coefficient of friction (CONVENTIONS)
+
+Smoothing: ``scipy.interpolate.make_smoothing_spline``, a cubic smoothing spline whose smoothing
+parameter is chosen by generalised cross-validation (GCV).  Why this one: it is SciPy's
+re-implementation of Woltring's GCVSPL, the smoothing spline biomechanics has used for marker and
+force data since 1986, and GCV picks the amount of smoothing from the data themselves.  That matters
+here because the two signals need very different smoothing - GRF sampled at 600-1080 Hz carries
+force-plate noise, IK angles at 60-120 Hz are already smooth and need only light smoothing - and
+``UnivariateSpline``'s smoothing factor ``s`` would need a noise level per channel that we would have
+to guess.  It is a cubic spline, as in the paper, and returns a ``BSpline`` with exact derivatives.
+
+Boundary handling: a smoothing spline has natural end conditions (zero curvature at its ends), so a
+spline that ends exactly at heel contact has a wrong second derivative there - and the initial
+velocities and accelerations at t=0 seed the optimiser.  The splines are therefore fit to the data
+from ``pad_s`` (default 0.1 s) before heel contact to ``pad_s`` after truncation, where the file has
+them, and evaluated only inside [0, truncate_s].  ``pad_s=0`` is the paper's literal truncation.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable, Mapping, Optional
+
+import numpy as np
+from scipy.interpolate import BSpline, make_smoothing_spline
+from scipy.stats import theilslopes
+
+from .config import GrfColumns, Side, Subject, Trial
+from .errors import InputError
+from .opensim_io import kinematics_to_si, read_external_loads, read_sto, side_of_body
+
+#: coordinates the planar 12-DOF model needs from the IK file (CONVENTIONS names)
+REQUIRED_COORDINATES = (
+    "pelvis_tx", "pelvis_ty", "pelvis_tilt", "lumbar_extension",
+    "hip_flexion_r", "hip_flexion_l", "knee_angle_r", "knee_angle_l", "ankle_angle_r", "ankle_angle_l",
+)
+#: coordinates that may be absent (generic gait models have no toe joint): taken as 0 rad
+OPTIONAL_COORDINATES = ("mtp_angle_r", "mtp_angle_l")
+COORDINATES = REQUIRED_COORDINATES + OPTIONAL_COORDINATES
+SIDES: tuple[Side, Side] = ("l", "r")
+SIDE_NAME = {"l": "left", "r": "right"}
+
+#: debounce of gait events: a contact (or a swing) must last at least this long [s]
+MIN_PHASE_S = 0.05
+#: data kept beyond each end of the window when fitting splines [s] (see module docstring)
+SPLINE_PAD_S = 0.10
+#: fraction of stance over which the stance foot's speed is measured (foot flat, no heel strike
+#: transient, no push-off)
+STANCE_FRACTION = (0.2, 0.8)
+
+#: ``foot_x(side, coordinates, time) -> (n,)``: lab-frame x [m] of that foot's rear-foot (calcaneus)
+#: origin, computed by the model's forward kinematics from coordinates name -> (n,) [rad, m].
+FootX = Callable[[Side, Mapping[str, np.ndarray], np.ndarray], np.ndarray]
+
+
+# ----------------------------------------------------------------------------------------- containers
+@dataclass(frozen=True, eq=False)
+class FootGRF:
+    """Ground reaction force on one foot, all (n,): fx shear [N] (+anterior), fy normal [N] (+up),
+    cop_x, cop_y centre of pressure [m] (NaN where the foot is unloaded and the CoP is undefined)."""
+
+    fx: np.ndarray
+    fy: np.ndarray
+    cop_x: np.ndarray
+    cop_y: np.ndarray
+
+    def select(self, index) -> "FootGRF":
+        return FootGRF(self.fx[index], self.fy[index], self.cop_x[index], self.cop_y[index])
+
+
+@dataclass(frozen=True, eq=False)
+class TrialData:
+    """A trial in SI units and file time.
+
+    time: (n_ik,) [s]; coordinates: name -> (n_ik,) [rad, m], every name of :data:`COORDINATES`
+    (optional ones absent from the file are zeros and listed in ``zero_filled``).
+    grf_time: (n_grf,) [s]; grf: side -> :class:`FootGRF` (n_grf,).
+    belt_speed_m_s: the belt speed already added by :func:`to_overground` (0: the file's lab frame).
+    foot_x: side -> (n_ik,) [m] rear-foot x from the model, if it was supplied (same frame as pelvis_tx).
+    """
+
+    time: np.ndarray
+    coordinates: dict[str, np.ndarray]
+    grf_time: np.ndarray
+    grf: dict[Side, FootGRF]
+    ik_file: Path
+    grf_file: Path
+    grf_columns: dict[Side, GrfColumns]
+    zero_filled: tuple[str, ...] = ()
+    belt_speed_m_s: float = 0.0
+    foot_x: Optional[dict[Side, np.ndarray]] = None
+
+    def select(self, ik_index, grf_index) -> "TrialData":
+        """The same trial restricted to some IK samples and some GRF samples."""
+        return replace(
+            self, time=self.time[ik_index], grf_time=self.grf_time[grf_index],
+            coordinates={k: v[ik_index] for k, v in self.coordinates.items()},
+            grf={s: g.select(grf_index) for s, g in self.grf.items()},
+            foot_x=None if self.foot_x is None else {s: x[ik_index] for s, x in self.foot_x.items()})
+
+
+# ----------------------------------------------------------------------------------------- loading
+def grf_mapping(trial_cfg: Trial, subject_file: Optional[Path] = None) -> dict[Side, GrfColumns]:
+    """Which GRF columns belong to which foot: ``trial.grf_columns`` if given (explicit wins), else
+    the ExternalLoads xml, whose forces must be expressed in ground (the lab frame)."""
+    if trial_cfg.grf_columns is not None:
+        mapping, source, where = dict(trial_cfg.grf_columns), subject_file, "trial.grf_columns"
+    else:
+        mapping, source, where = _mapping_from_xml(trial_cfg.external_loads_file), trial_cfg.external_loads_file, None
+    for side in SIDES:
+        if side not in mapping:
+            raise InputError(f"no ground reaction force for the {SIDE_NAME[side]} foot", source, where)
+    if mapping["l"].force == mapping["r"].force or mapping["l"].point == mapping["r"].point:
+        raise InputError("both feet map to the same GRF columns", source, where)
+    return mapping
+
+
+def _mapping_from_xml(xml: Path) -> dict[Side, GrfColumns]:
+    mapping: dict[Side, GrfColumns] = {}
+    for spec in read_external_loads(xml).values():
+        if spec.disabled:
+            continue
+        side = side_of_body(spec.applied_to_body, xml)
+        if side in mapping:
+            raise InputError(f"two ExternalForces apply to the {SIDE_NAME[side]} foot", xml)
+        if spec.point_identifier is None:
+            raise InputError(f"ExternalForce '{spec.name}' has no <point_identifier> (CoP columns)", xml)
+        for what, body in (("force", spec.force_expressed_in_body), ("point", spec.point_expressed_in_body)):
+            if body != "ground":
+                raise InputError(f"ExternalForce '{spec.name}': {what} expressed in '{body}', "
+                                 "only 'ground' (lab frame) is supported", xml)
+        mapping[side] = GrfColumns(force=spec.force_identifier, point=spec.point_identifier)
+    return mapping
+
+
+def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
+    """Read the IK and GRF files of ``subject.trial`` into SI units (file time, lab frame).
+
+    Checks that every coordinate the model needs is in the IK file, that the GRF file has both feet's
+    force and CoP columns, and that the two files overlap in time.  With ``foot_x`` (from the model's
+    forward kinematics) the feet's lab-frame x is computed once and kept for belt-speed estimation.
+    """
+    cfg = subject.trial
+    ik = read_sto(cfg.ik_file)
+    missing = [c for c in REQUIRED_COORDINATES if c not in ik]
+    if missing:
+        raise InputError(f"missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
+                         "(coordinates the model needs)", cfg.ik_file)
+    coordinates = kinematics_to_si(ik, [c for c in COORDINATES if c in ik])
+    zero_filled = tuple(c for c in OPTIONAL_COORDINATES if c not in coordinates)
+    coordinates.update({c: np.zeros_like(ik.time) for c in zero_filled})
+    mapping = grf_mapping(cfg, subject.source_file)
+    grf_table = read_sto(cfg.grf_file)
+    grf = {side: FootGRF(*(np.array(grf_table.column(f"{prefix}{axis}")) for prefix, axis in (
+        (cols.force, "x"), (cols.force, "y"), (cols.point, "x"), (cols.point, "y"))))
+        for side, cols in mapping.items()}
+    _check_plausible(coordinates, grf, cfg)
+    _check_overlap(ik.time, grf_table.time, cfg)
+    trial = TrialData(time=np.array(ik.time), coordinates=coordinates, grf_time=np.array(grf_table.time),
+                      grf=grf, ik_file=cfg.ik_file, grf_file=cfg.grf_file, grf_columns=mapping,
+                      zero_filled=zero_filled)
+    return trial if foot_x is None else replace(trial, foot_x=_foot_x(foot_x, trial))
+
+
+def _check_plausible(coordinates: Mapping[str, np.ndarray], grf: Mapping[Side, FootGRF], cfg: Trial) -> None:
+    """Catch unit mistakes (millimetres) that would otherwise pass as numbers."""
+    for name in ("pelvis_tx", "pelvis_ty"):
+        if np.max(np.abs(coordinates[name])) > 20.0:
+            raise InputError(f"column '{name}' exceeds 20 m: millimetres? (expected metres)", cfg.ik_file)
+    for side, g in grf.items():
+        if max(np.max(np.abs(g.cop_x)), np.max(np.abs(g.cop_y))) > 20.0:
+            raise InputError(f"{SIDE_NAME[side]} foot CoP exceeds 20 m: millimetres? (expected metres)",
+                             cfg.grf_file)
+
+
+def _check_overlap(ik_time: np.ndarray, grf_time: np.ndarray, cfg: Trial) -> None:
+    lo, hi = max(ik_time[0], grf_time[0]), min(ik_time[-1], grf_time[-1])
+    if hi <= lo:
+        raise InputError(f"GRF time {grf_time[0]:g}-{grf_time[-1]:g} s does not overlap the IK time "
+                         f"{ik_time[0]:g}-{ik_time[-1]:g} s of {cfg.ik_file}", cfg.grf_file)
+
+
+def _foot_x(foot_x: FootX, trial: TrialData) -> dict[Side, np.ndarray]:
+    out = {}
+    for side in SIDES:
+        x = np.asarray(foot_x(side, trial.coordinates, trial.time), dtype=float)
+        if x.shape != trial.time.shape or not np.all(np.isfinite(x)):
+            raise ValueError(f"foot_x('{side}', ...) must return {trial.time.shape} finite values, got {x.shape}")
+        out[side] = x
+    return out
+
+
+# ----------------------------------------------------------------------------------------- gait events
+def detect_heel_contacts(time: np.ndarray, fy: np.ndarray, threshold: float = 20.0, min_gap_s: float = 0.1,
+                         min_phase_s: float = MIN_PHASE_S) -> np.ndarray:
+    """Heel contacts [s]: rising crossings of the vertical GRF ``fy`` (n,) [N] through ``threshold``.
+
+    The crossing time is interpolated linearly between the two samples around it.  Noise is handled
+    by debouncing: loaded runs separated by less than ``min_phase_s`` are merged (a brief dropout is
+    still the same contact), then loaded runs shorter than ``min_phase_s`` are discarded (a spike is
+    not a contact).  A contact counts only if the foot was unloaded for ``min_phase_s`` before it and
+    stays loaded ``min_phase_s`` after it, within the file; contacts closer than ``min_gap_s`` to the
+    previous one are dropped.
+    """
+    time, fy = np.asarray(time, float), np.asarray(fy, float)
+    runs = _loaded_runs(time, fy > threshold, min_phase_s)
+    events = [_crossing(time, fy, threshold, start - 1) for (start, _), prev_end in zip(runs, _prev_ends(runs))
+              if start > 0 and _span(time, prev_end, start) >= min_phase_s]
+    return _min_gap(np.array(events), min_gap_s)
+
+
+def detect_toe_offs(time: np.ndarray, fy: np.ndarray, threshold: float = 20.0, min_gap_s: float = 0.1,
+                    min_phase_s: float = MIN_PHASE_S) -> np.ndarray:
+    """Toe-offs [s]: falling crossings of ``fy`` through ``threshold``, debounced as
+    :func:`detect_heel_contacts`; the foot must stay unloaded ``min_phase_s`` after it."""
+    time, fy = np.asarray(time, float), np.asarray(fy, float)
+    runs = _loaded_runs(time, fy > threshold, min_phase_s)
+    starts = [s for s, _ in runs[1:]] + [len(time)]
+    events = [_crossing(time, fy, threshold, end - 1) for (_, end), next_start in zip(runs, starts)
+              if end < len(time) and _span(time, end, next_start) >= min_phase_s]
+    return _min_gap(np.array(events), min_gap_s)
+
+
+def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
+    """Index ranges [start, end) where ``flag`` is True."""
+    edges = np.diff(np.concatenate(([0], flag.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
+
+
+def _span(time: np.ndarray, start: int, end: int) -> float:
+    """Duration [s] of samples [start, end): up to the next sample, or the file's end."""
+    return float(time[min(end, len(time) - 1)] - time[start]) if end > start else 0.0
+
+
+def _loaded_runs(time: np.ndarray, loaded: np.ndarray, min_phase_s: float) -> list[tuple[int, int]]:
+    """Debounced loaded runs: close interior gaps shorter than ``min_phase_s``, then drop short runs."""
+    loaded = loaded.copy()
+    runs = _runs(loaded)
+    for (_, end), (start, _) in zip(runs[:-1], runs[1:]):
+        if _span(time, end, start) < min_phase_s:
+            loaded[end:start] = True
+    return [(s, e) for s, e in _runs(loaded) if _span(time, s, e) >= min_phase_s]
+
+
+def _prev_ends(runs: list[tuple[int, int]]) -> list[int]:
+    return [0] + [end for _, end in runs[:-1]]
+
+
+def _crossing(time: np.ndarray, fy: np.ndarray, threshold: float, i: int) -> float:
+    """Time where the segment between samples i and i+1 crosses ``threshold`` (linear interpolation)."""
+    f0, f1 = fy[i], fy[i + 1]
+    frac = 0.0 if f1 == f0 else (threshold - f0) / (f1 - f0)
+    return float(time[i] + np.clip(frac, 0.0, 1.0) * (time[i + 1] - time[i]))
+
+
+def _min_gap(events: np.ndarray, min_gap_s: float) -> np.ndarray:
+    kept: list[float] = []
+    for t in events:
+        if not kept or t - kept[-1] >= min_gap_s:
+            kept.append(float(t))
+    return np.array(kept)
+
+
+# ----------------------------------------------------------------------------------------- treadmill
+def estimate_belt_speed(time: np.ndarray, foot_x: np.ndarray, t_on: float, t_off: float,
+                        fraction: tuple[float, float] = STANCE_FRACTION, source=None) -> float:
+    """Belt speed [m/s] from the stance foot's lab-frame x, (n,) [m] at ``time`` (n,) [s].
+
+    On a treadmill the stance foot rides the belt, so its horizontal position falls at the belt
+    speed.  The slope is fit over the middle ``fraction`` of stance (t_on..t_off) - away from the
+    heel-strike transient and from heel rise - with the Theil-Sen estimator (median of pairwise
+    slopes), which a few marker/IK glitches cannot drag.  Positive = the belt carries the foot
+    backwards; about 0 for overground walking.
+    """
+    if not t_off > t_on:
+        raise InputError(f"stance {t_on:g}-{t_off:g} s is empty", source)
+    lo, hi = t_on + fraction[0] * (t_off - t_on), t_on + fraction[1] * (t_off - t_on)
+    inside = (time >= lo) & (time <= hi)
+    if inside.sum() < 3:
+        raise InputError(f"only {int(inside.sum())} samples in mid-stance {lo:.3f}-{hi:.3f} s: "
+                         "too few to estimate the belt speed", source)
+    return -float(theilslopes(np.asarray(foot_x)[inside], np.asarray(time)[inside]).slope)
+
+
+def to_overground(trial: TrialData, belt_speed_m_s: float, t0: float) -> TrialData:
+    """Treadmill lab frame -> overground frame moving with the belt: x' = x + v (t - t0).
+
+    Why this is exact: a belt at constant speed v is an inertial frame, so the equations of motion
+    are the same in it, and forces do not change between inertial frames - GRFs stay as measured.
+    Positions do: every absolute horizontal position gains v (t - t0), velocities gain v,
+    accelerations are unchanged.  In the planar model only ``pelvis_tx`` is an absolute horizontal
+    position (all other coordinates are angles or pelvis_ty), so shifting it shifts every body; the
+    CoP x and the feet's x shift the same way.  ``t0`` (heel contact) is where the frames coincide.
+    Ignored: the belt's speed dips at heel strike (a few percent on most treadmills).
+    """
+    if trial.belt_speed_m_s != 0.0:
+        raise ValueError("trial is already in an overground frame")
+    if belt_speed_m_s == 0.0:
+        return trial
+    ik_shift, grf_shift = belt_speed_m_s * (trial.time - t0), belt_speed_m_s * (trial.grf_time - t0)
+    coordinates = dict(trial.coordinates, pelvis_tx=trial.coordinates["pelvis_tx"] + ik_shift)
+    grf = {s: replace(g, cop_x=g.cop_x + grf_shift) for s, g in trial.grf.items()}
+    foot_x = None if trial.foot_x is None else {s: x + ik_shift for s, x in trial.foot_x.items()}
+    return replace(trial, coordinates=coordinates, grf=grf, foot_x=foot_x, belt_speed_m_s=float(belt_speed_m_s))
+
+
+# ----------------------------------------------------------------------------------------- RCOF
+def rcof(fx: np.ndarray, fy: np.ndarray, threshold: float = 50.0) -> np.ndarray:
+    """Required coefficient of friction |fx| / fy, (n,); NaN where fy <= ``threshold`` [N]
+    (CONVENTIONS: a ratio of two small forces at contact onset/offset means nothing)."""
+    fx, fy = np.asarray(fx, float), np.asarray(fy, float)
+    out = np.full(fy.shape, np.nan)
+    loaded = fy > threshold
+    out[loaded] = np.abs(fx[loaded]) / fy[loaded]
+    return out
+
+
+def peak_rcof(time: np.ndarray, fx: np.ndarray, fy: np.ndarray, threshold: float = 50.0) -> tuple[float, float]:
+    """(peak RCOF, its time [s]) over the samples given; (nan, nan) if fy never exceeds ``threshold``."""
+    r = rcof(fx, fy, threshold)
+    if np.all(np.isnan(r)):
+        return float("nan"), float("nan")
+    i = int(np.nanargmax(r))
+    return float(r[i]), float(np.asarray(time)[i])
+
+
+# ----------------------------------------------------------------------------------------- window
+@dataclass(frozen=True, eq=False)
+class Window:
+    """The tracking targets of paper §2, time t [s] since heel contact of the leading leg.
+
+    times: (n,) = 0, 1/resample_hz, ..., window_s (n = 20 for the paper's 0-0.19 s at 100 Hz).
+    coordinates / velocities / accelerations: name -> (n,) [rad, m], [rad/s, m/s], [rad/s^2, m/s^2],
+    overground frame.  grf: side -> :class:`FootGRF` (n,) (cop_x overground; NaN where unloaded).
+    heel_contact_s: file time of t = 0.  heel_contacts / toe_offs: side -> all events in the file
+    [s, file time].  raw: the samples the splines were fit to (overground, file time).
+    The splines (of t since heel contact) evaluate the data anywhere in [0, truncate_s] - see
+    :meth:`coordinates_at` and :meth:`grf_at`.
+    """
+
+    times: np.ndarray
+    coordinates: dict[str, np.ndarray]
+    velocities: dict[str, np.ndarray]
+    accelerations: dict[str, np.ndarray]
+    grf: dict[Side, FootGRF]
+    leading_leg: Side
+    heel_contact_s: float
+    heel_contacts: dict[Side, np.ndarray]
+    toe_offs: dict[Side, np.ndarray]
+    belt_speed_m_s: float
+    window_s: float
+    truncate_s: float
+    contact_threshold_N: float
+    ik_file: Path
+    grf_file: Path
+    raw: TrialData
+    coordinate_splines: dict[str, BSpline] = field(repr=False)
+    grf_splines: dict[Side, dict[str, Optional[BSpline]]] = field(repr=False)
+
+    def coordinates_at(self, t, derivative: int = 0) -> dict[str, np.ndarray]:
+        """Coordinates (or their ``derivative``-th time derivative, 0-2) at times ``t`` [s] in
+        [0, truncate_s]: name -> array shaped like t."""
+        return _eval_coordinates(self.coordinate_splines, _check_times(t, self.truncate_s), derivative)
+
+    def grf_at(self, side: Side, t) -> FootGRF:
+        """Smoothed GRF of one foot at times ``t`` [s] in [0, truncate_s] (see :func:`_eval_grf`)."""
+        return _eval_grf(self.grf_splines[side], _check_times(t, self.truncate_s), self.contact_threshold_N)
+
+    def peak_rcof(self, side: Optional[Side] = None, threshold: float = 50.0,
+                  hz: float = 1000.0) -> tuple[float, float]:
+        """(peak RCOF, time [s]) of one foot (default: the leading one) over [0, window_s], from the
+        smoothed GRF sampled at ``hz``."""
+        t = np.linspace(0.0, self.window_s, int(round(self.window_s * hz)) + 1)
+        g = self.grf_at(side or self.leading_leg, t)
+        return peak_rcof(t, g.fx, g.fy, threshold)
+
+
+def _check_times(t, t_max: float) -> np.ndarray:
+    t = np.asarray(t, dtype=float)
+    if np.any(t < -1e-9) or np.any(t > t_max + 1e-9):
+        raise ValueError(f"times must lie in [0, {t_max:g}] s, the data window")
+    return t
+
+
+def _eval_coordinates(splines: Mapping[str, BSpline], t: np.ndarray, derivative: int = 0) -> dict[str, np.ndarray]:
+    return {name: (spline.derivative(derivative) if derivative else spline)(t) for name, spline in splines.items()}
+
+
+def _eval_grf(splines: Mapping[str, Optional[BSpline]], t: np.ndarray, threshold: float) -> FootGRF:
+    """fy clipped at 0 (smoothing rings slightly below zero after toe-off; a plate cannot pull);
+    CoP NaN where the smoothed fy is at or below the contact threshold or outside the loaded samples
+    its spline was fit to (an unloaded foot has no centre of pressure)."""
+    fy = np.maximum(splines["fy"](t), 0.0)
+    cop = {k: _cop_eval(splines[k], t, fy > threshold) for k in ("cop_x", "cop_y")}
+    return FootGRF(fx=splines["fx"](t), fy=fy, cop_x=cop["cop_x"], cop_y=cop["cop_y"])
+
+
+def _cop_eval(spline: Optional[BSpline], t: np.ndarray, loaded: np.ndarray) -> np.ndarray:
+    if spline is None:
+        return np.full(t.shape, np.nan)
+    lo, hi = spline.t[0], spline.t[-1]
+    ok = loaded & (t >= lo) & (t <= hi)
+    return np.where(ok, spline(t), np.nan)
+
+
+def extract_window(trial: TrialData, subject: Subject, foot_x: Optional[FootX] = None, *,
+                   pad_s: float = SPLINE_PAD_S) -> Window:
+    """Heel contact, belt speed, truncation, smoothing splines and 100 Hz samples (paper §2).
+
+    ``foot_x`` (or ``trial.foot_x`` from :func:`load_trial`) is needed only for
+    ``belt_speed_m_s: auto``.
+    """
+    cfg, leg = subject.trial, subject.leading_leg
+    times = _sample_times(cfg, subject.source_file)
+    heel = {s: detect_heel_contacts(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in SIDES}
+    toe = {s: detect_toe_offs(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in SIDES}
+    t_hc = _heel_contact(trial, cfg, leg, heel[leg], subject.source_file)
+    v = _belt_speed(trial, subject, t_hc, heel, toe, foot_x)
+    over = to_overground(trial, v, t_hc)
+    raw = _truncate(over, t_hc - pad_s, t_hc + cfg.truncate_s + pad_s)
+    q_spl = {name: _smooth(raw.time - t_hc, y, name, trial.ik_file) for name, y in raw.coordinates.items()}
+    grf_spl = {s: _grf_splines(raw.grf_time - t_hc, raw.grf[s], cfg.contact_threshold_N, trial.grf_file)
+               for s in SIDES}
+    return Window(
+        times=times, coordinates=_eval_coordinates(q_spl, times), velocities=_eval_coordinates(q_spl, times, 1),
+        accelerations=_eval_coordinates(q_spl, times, 2),
+        grf={s: _eval_grf(grf_spl[s], times, cfg.contact_threshold_N) for s in SIDES},
+        leading_leg=leg, heel_contact_s=t_hc, heel_contacts=heel, toe_offs=toe, belt_speed_m_s=v,
+        window_s=cfg.window_s, truncate_s=cfg.truncate_s, contact_threshold_N=cfg.contact_threshold_N,
+        ik_file=trial.ik_file, grf_file=trial.grf_file, raw=raw, coordinate_splines=q_spl, grf_splines=grf_spl)
+
+
+def _sample_times(cfg: Trial, subject_file) -> np.ndarray:
+    """0, 1/hz, ..., window_s; the window must be a whole number of sample intervals."""
+    steps = cfg.window_s * cfg.resample_hz
+    if abs(steps - round(steps)) > 1e-6:
+        raise InputError(f"window_s={cfg.window_s} s is not a multiple of 1/resample_hz "
+                         f"({1 / cfg.resample_hz:g} s)", subject_file, "trial.window_s")
+    return np.arange(int(round(steps)) + 1) / cfg.resample_hz
+
+
+def _data_range(trial: TrialData) -> tuple[float, float]:
+    return max(trial.time[0], trial.grf_time[0]), min(trial.time[-1], trial.grf_time[-1])
+
+
+def _heel_contact(trial: TrialData, cfg: Trial, leg: Side, contacts: np.ndarray, subject_file) -> float:
+    """t = 0 in file time: the configured value, or the first detected contact with truncate_s of data after it."""
+    lo, hi = _data_range(trial)
+    if cfg.heel_contact_s != "auto":
+        t = float(cfg.heel_contact_s)
+        if not lo <= t <= hi - cfg.truncate_s:
+            raise InputError(f"heel contact {t:g} s must lie in the data, {lo:g}-{hi - cfg.truncate_s:g} s "
+                             f"(the files cover {lo:g}-{hi:g} s and {cfg.truncate_s:g} s are needed after it)",
+                             subject_file, "trial.heel_contact_s")
+        return t
+    usable = contacts[(contacts >= lo) & (contacts <= hi - cfg.truncate_s)]
+    if usable.size == 0:
+        raise InputError(f"no heel contact of the {SIDE_NAME[leg]} foot above {cfg.contact_threshold_N:g} N "
+                         f"in {trial.grf_file} with {cfg.truncate_s:g} s of data after it")
+    return float(usable[0])
+
+
+def _belt_speed(trial: TrialData, subject: Subject, t_hc: float, heel, toe, foot_x: Optional[FootX]) -> float:
+    cfg = subject.trial
+    if cfg.belt_speed_m_s != "auto":
+        return float(cfg.belt_speed_m_s)
+    if foot_x is not None:
+        trial = replace(trial, foot_x=_foot_x(foot_x, trial))
+    if trial.foot_x is None:
+        raise InputError("belt_speed_m_s 'auto' needs the feet's positions from the model (foot_x); "
+                         "give a number instead", subject.source_file, "trial.belt_speed_m_s")
+    side, t_on, t_off = _stance_near(t_hc, subject.leading_leg, heel, toe, trial.grf_file)
+    v = estimate_belt_speed(trial.time, trial.foot_x[side], t_on, t_off, source=trial.ik_file)
+    if not -0.1 <= v <= 5.0:
+        raise InputError(f"estimated belt speed {v:.3f} m/s is implausible (the {SIDE_NAME[side]} foot moves "
+                         f"{'forwards' if v < 0 else 'backwards'} in stance); set trial.belt_speed_m_s",
+                         subject.source_file, "trial.belt_speed_m_s")
+    return v
+
+
+def _stance_near(t_hc: float, leg: Side, heel, toe, grf_file) -> tuple[Side, float, float]:
+    """A complete stance phase: the leading foot's from t_hc, else the trailing foot's around t_hc."""
+    after = toe[leg][toe[leg] > t_hc]
+    if after.size:
+        return leg, t_hc, float(after[0])
+    other: Side = "r" if leg == "l" else "l"
+    on, off = heel[other][heel[other] < t_hc], toe[other][toe[other] > t_hc]
+    if on.size and off.size:
+        return other, float(on[-1]), float(off[0])
+    raise InputError("belt_speed_m_s 'auto' needs a complete stance phase around heel contact "
+                     f"{t_hc:g} s, none found", grf_file)
+
+
+def _truncate(trial: TrialData, lo: float, hi: float) -> TrialData:
+    """Samples covering [lo, hi], including the samples just outside it where the file has them."""
+    return trial.select(_bracket(trial.time, lo, hi), _bracket(trial.grf_time, lo, hi))
+
+
+def _bracket(time: np.ndarray, lo: float, hi: float) -> slice:
+    start = max(int(np.searchsorted(time, lo, side="right")) - 1, 0)
+    stop = min(int(np.searchsorted(time, hi, side="left")) + 1, len(time))
+    return slice(start, stop)
+
+
+def _smooth(t: np.ndarray, y: np.ndarray, name: str, source: Path) -> BSpline:
+    """GCV cubic smoothing spline of y(t) (see module docstring)."""
+    if t.size < 5:
+        raise InputError(f"only {t.size} samples of '{name}' in the window: too few for a smoothing spline", source)
+    return make_smoothing_spline(t, y)
+
+
+def _grf_splines(t: np.ndarray, g: FootGRF, threshold: float, source: Path) -> dict[str, Optional[BSpline]]:
+    """Splines of fx, fy and - fit to loaded samples only, where it is defined - the CoP."""
+    out: dict[str, Optional[BSpline]] = {"fx": _smooth(t, g.fx, "fx", source), "fy": _smooth(t, g.fy, "fy", source)}
+    loaded = g.fy > threshold
+    for key in ("cop_x", "cop_y"):
+        out[key] = make_smoothing_spline(t[loaded], getattr(g, key)[loaded]) if loaded.sum() >= 5 else None
+    return out

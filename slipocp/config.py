@@ -52,47 +52,74 @@ class ModelSource(_Strict):
 
 
 class Shoe(_Strict):
-    """Parametric hard-sole shoe: outline and sole contour (paper §2, the 'scanned shoe').
+    """Parametric hard-sole shoe: outline and sole contour (paper §2, the 'scanned shoe', Fig. 2).
 
     All lengths in metres.  The sole is described in a shoe frame with x forward from the most
-    posterior point of the heel, y up from the lowest point of the sole, z lateral.
+    posterior point of the heel, y up from the lowest point of the sole, z lateral; the frame is
+    fixed to the rear-foot (translated into it, not rotated, as the paper translated its scan).
+    ``slipocp.contact`` turns it into contact elements: outline (plan view) = rounded heel of
+    ``heel_width_m`` -> ``ball_width_m`` at ``toe_spring_start * length_m`` -> elliptic toe;
+    contour y(x) = heel rounding, heel-to-ball drop, toe spring.
     """
 
     length_m: float = Field(gt=0.1, lt=0.45)
     ball_width_m: float = Field(0.100, gt=0.03, lt=0.2)
     heel_width_m: float = Field(0.070, gt=0.03, lt=0.2)
-    #: radius of the rounded heel seen from the side (the contour rises behind the heel contact)
+    #: radius of the rounded heel seen from the side: the contour rises as a quarter circle
+    #: behind x = heel_radius_m, reaching y = heel_radius_m at the posterior point x = 0
     heel_radius_m: float = Field(0.030, ge=0.0, lt=0.2)
-    #: rise of the sole under the toe tip ("toe spring")
+    #: rise of the sole under the toe tip ("toe spring"), quadratic from toe_spring_start
     toe_spring_m: float = Field(0.012, ge=0.0, lt=0.05)
-    #: fraction of the length where the toe spring starts (about the ball of the foot)
+    #: fraction of the length where the toe spring starts; also where the outline is widest and
+    #: where the heel-to-ball drop ends (the ball of the foot, ~0.65-0.72 of a shoe's length)
     toe_spring_start: float = Field(0.70, gt=0.3, lt=1.0)
-    #: heel-to-ball sole drop: how much higher the sole sits under the heel than under the ball
+    #: heel-to-ball drop: the heel stack is this much thicker than the forefoot stack, so in the
+    #: foot-fixed shoe frame the sole under the ball sits this much *higher* than under the heel
+    #: (smoothstep ramp from x = heel_radius_m to the ball).  Standing flat then needs a slight
+    #: plantarflexion (5 mm over ~0.19 m = 1.5 deg), as in a real shoe with a heel.
     heel_drop_m: float = Field(0.005, ge=0.0, lt=0.05)
-    #: where the shoe sits on the foot: heel point relative to the rear-foot (calcaneus) origin,
-    #: in the calcaneus frame of the generic model, scaled with the model (x back, y down are negative)
-    heel_in_calcn_m: tuple[float, float] = (-0.020, -0.045)
+    #: where the shoe sits on the foot: its frame origin (posterior x, lowest y of the sole)
+    #: relative to the calcaneus origin, in the calcaneus frame of the generic 1.80 m model, scaled
+    #: with the model's length_scale.  Default checked against the real gait10dof18musc trial
+    #: (../shared/data/opensim_subject01, IK pose + force-plate CoP): y - at mid-stance, foot flat,
+    #: its ankle joint centre is 9.0-9.5 cm above the floor, and ours puts the sole 8.7 cm x scale
+    #: below the ankle (8.2 cm at 1.70 m); x - at 9 deg foot pitch (264 N) its CoP is 4.0 cm behind
+    #: the ankle, ours 3.9 cm (the heel 7.9 cm x scale behind the ankle; -0.020 gave 2.6 cm).
+    heel_in_calcn_m: tuple[float, float] = (-0.030, -0.045)
+
+    @model_validator(mode="after")
+    def _ball_after_heel(self):
+        ball = self.toe_spring_start * self.length_m
+        if self.heel_radius_m >= ball or self.heel_width_m / 2 >= ball:
+            raise ValueError(f"heel_radius_m ({self.heel_radius_m}) and heel_width_m / 2 ({self.heel_width_m / 2}) "
+                             f"must be shorter than the heel-to-ball distance toe_spring_start * length_m ({ball:.3f})")
+        return self
 
 
 class ContactParams(_Strict):
-    """Neptune et al. (2000) spring elements, paper eqs. 1-2.
+    """Neptune et al. (2000) spring elements, paper eqs. 1-2 (``slipocp.contact``).
 
-    Units: penetration depth v in m, velocities in m/s, forces in N per element:
-    F_V = a0 (a1 v^a2 + a3 v^a4 sign(vdot)|vdot|^a5),  F_H = -a0 a6 hdot saturated at mu F_V.
+    Units (settled in ``slipocp.contact``; the source paper is not at hand): penetration depth v in
+    m, velocities in m/s, forces in N **per element**:
+    F_V = a0 (a1 v^a2 + a3 v^a4 sign(ydot)|ydot|^a5) >= 0 (ydot the element's vertical velocity,
+    < 0 while compressing, so a3 < 0 adds force), F_H = -a0 a6 xdot clipped to +-mu F_V.
+    With a1 = 1.44e6, 69 kg and 89 elements per foot quiet standing sinks the sole 13.6 mm
+    (25.5 mm with 15; 17.5 mm on one foot), which only metres make plausible (mm would give µm).
     """
 
-    a0: float = 0.0684
-    a1: float = Field(gt=0)
-    a2: float = 2.2
-    a3: float = -16000.0
-    a4: float = 0.8
-    a5: float = 1.5
-    a6: float = 3000.0
+    a0: float = 0.0684                 # [-] scale (paper)
+    a1: float = Field(gt=0)            # [N/m^a2 / a0] stiffness, subject-specific (paper 1.44e6 / 1.45e6)
+    a2: float = 2.2                    # [-] stiffness exponent (paper)
+    a3: float = -16000.0               # damping coefficient (paper); < 0 dissipates with y up
+    a4: float = 0.8                    # [-] depth exponent of damping (paper)
+    a5: float = 1.5                    # [-] velocity exponent of damping (paper)
+    a6: float = 3000.0                 # [N s/m / a0] viscous friction for slow sliding (paper)
     #: exact number of elements per foot (the paper: 89 / 72 at 2 cm, 15 / 16 at 4 cm) ...
     elements_per_foot: Optional[int] = Field(None, ge=1, le=2000)
-    #: ... or a grid spacing; with both, the spacing seeds the grid and the count is enforced
+    #: ... or a grid spacing; with both, the spacing sets the rows along the length and the count
+    #: is enforced exactly by distributing elements over the rows (largest remainder)
     spacing_m: float = Field(0.02, gt=0.002, lt=0.2)
-    #: floor height in the (overground) lab frame
+    #: floor height in the (overground) lab frame [m]
     floor_height_m: float = 0.0
 
 
@@ -104,7 +131,7 @@ class Passive(_Strict):
     mtp_damping_Nms_per_rad: float = Field(1.0, ge=0)
     mtp_rest_angle_deg: float = 0.0
     #: soft joint limits (exponential springs beyond the range, after Anderson & Pandy 2001)
-    knee_range_deg: tuple[float, float] = (-120.0, 0.0)
+    knee_range_deg: tuple[float, float] = (-120.0, 10.0)
     limit_stiffness_Nm_per_rad: float = Field(1000.0, ge=0)
     limit_damping_Nms_per_rad: float = Field(1.0, ge=0)
 
@@ -209,13 +236,33 @@ class Mesh(_Strict):
 
 
 class Smoothing(_Strict):
-    """Widths of the smoothed contact model used by the optimiser (forward sims use exact contact)."""
+    """Widths of the smoothed contact model used by the optimiser (forward sims use exact contact).
+
+    ``slipocp.contact`` uses them per element (all exactly zero out of contact):
+
+    * ``force_width_N``: the F_V >= 0 clamp is a C2 quintic on [0, w] (0 below, F above);
+    * ``depth_width_m``: v^a4 of the damping term is a C1 cubic on [0, w] (exact beyond);
+    * ``velocity_width_m_s``: sign(x)|x|^a5 -> x (x^2 + w^2)^((a5-1)/2) (C-infinity; the exact one
+      has an infinite second derivative at rest, which gives NaN Hessians);
+    * ``friction_width_N``: the clip of the viscous law to +-mu F_V uses relu_w(z) = (z + sqrt(z^2+w^2))/2.
+    """
 
     force_width_N: float = Field(0.05, gt=0)
     depth_width_m: float = Field(5e-4, gt=0)
     friction_width_N: float = Field(0.5, gt=0)
+    velocity_width_m_s: float = Field(1e-3, gt=0)
     #: continuation: solve first with these factors times the widths, then 1.0
     continuation: tuple[float, ...] = (1.0,)
+
+    def scaled(self, factor: float) -> "Smoothing":
+        """The same smoothing with every width multiplied by ``factor`` (one continuation stage)."""
+        if not factor > 0:
+            raise ValueError(f"width factor must be > 0, got {factor}")
+        return self.model_copy(update={
+            "force_width_N": self.force_width_N * factor, "depth_width_m": self.depth_width_m * factor,
+            "friction_width_N": self.friction_width_N * factor,
+            "velocity_width_m_s": self.velocity_width_m_s * factor,
+        })
 
 
 class Homotopy(_Strict):
@@ -269,6 +316,16 @@ class Swarm(_Strict):
     bound_Nm: float = Field(250.0, gt=0)
 
 
+class InitialStateFit(_Strict):
+    """Paper §2's preliminary optimisation: which coordinates of the data pose at t = 0 are adjusted
+    so the contact forces match the measured GRF ({leading}/{trailing} stand for the legs).  The
+    trailing MTP angle is needed because IK models with a welded MTP (like gait10dof18musc) cannot
+    put the toes flat on the floor during heel-off."""
+
+    fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "mtp_angle_{trailing}")
+    regularization: float = Field(0.1, ge=0)
+
+
 class Problem(_Strict):
     name: str = "dry_tracking"
     description: str = ""
@@ -277,6 +334,7 @@ class Problem(_Strict):
     mesh: Mesh = Mesh()
     smoothing: Smoothing = Smoothing()
     homotopy: Homotopy = Homotopy()
+    initial_state: InitialStateFit = InitialStateFit()
     ipopt: IpoptOptions = IpoptOptions()
     slip: SlipSweep = SlipSweep()
     swarm: Swarm = Swarm()

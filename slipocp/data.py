@@ -39,7 +39,7 @@ from scipy.stats import theilslopes
 
 from .config import GrfColumns, Side, Subject, Trial
 from .errors import InputError
-from .opensim_io import kinematics_to_si, read_external_loads, read_sto, side_of_body
+from .opensim_io import Table, kinematics_to_si, read_external_loads, read_sto, side_of_body
 
 #: coordinates the planar 12-DOF model needs from the IK file (CONVENTIONS names)
 REQUIRED_COORDINATES = (
@@ -163,15 +163,21 @@ def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
     coordinates.update({c: np.zeros_like(ik.time) for c in zero_filled})
     mapping = grf_mapping(cfg, subject.source_file)
     grf_table = read_sto(cfg.grf_file)
-    grf = {side: FootGRF(*(np.array(grf_table.column(f"{prefix}{axis}")) for prefix, axis in (
-        (cols.force, "x"), (cols.force, "y"), (cols.point, "x"), (cols.point, "y"))))
-        for side, cols in mapping.items()}
+    grf = {side: _foot_grf(grf_table, cols) for side, cols in mapping.items()}
     _check_plausible(coordinates, grf, cfg)
     _check_overlap(ik.time, grf_table.time, cfg)
     trial = TrialData(time=np.array(ik.time), coordinates=coordinates, grf_time=np.array(grf_table.time),
                       grf=grf, ik_file=cfg.ik_file, grf_file=cfg.grf_file, grf_columns=mapping,
                       zero_filled=zero_filled)
     return trial if foot_x is None else replace(trial, foot_x=_foot_x(foot_x, trial))
+
+
+def _foot_grf(table: Table, cols: GrfColumns) -> FootGRF:
+    """``<force>x``, ``<force>y``, ``<point>x``, ``<point>y`` of one foot (missing column -> InputError)."""
+    def col(name: str) -> np.ndarray:
+        return np.array(table.column(name), dtype=float)
+    return FootGRF(fx=col(f"{cols.force}x"), fy=col(f"{cols.force}y"),
+                   cop_x=col(f"{cols.point}x"), cop_y=col(f"{cols.point}y"))
 
 
 def _check_plausible(coordinates: Mapping[str, np.ndarray], grf: Mapping[Side, FootGRF], cfg: Trial) -> None:
@@ -284,6 +290,7 @@ def estimate_belt_speed(time: np.ndarray, foot_x: np.ndarray, t_on: float, t_off
     slopes), which a few marker/IK glitches cannot drag.  Positive = the belt carries the foot
     backwards; about 0 for overground walking.
     """
+    time, foot_x = np.asarray(time, float), np.asarray(foot_x, float)
     if not t_off > t_on:
         raise InputError(f"stance {t_on:g}-{t_off:g} s is empty", source)
     lo, hi = t_on + fraction[0] * (t_off - t_on), t_on + fraction[1] * (t_off - t_on)
@@ -291,7 +298,7 @@ def estimate_belt_speed(time: np.ndarray, foot_x: np.ndarray, t_on: float, t_off
     if inside.sum() < 3:
         raise InputError(f"only {int(inside.sum())} samples in mid-stance {lo:.3f}-{hi:.3f} s: "
                          "too few to estimate the belt speed", source)
-    return -float(theilslopes(np.asarray(foot_x)[inside], np.asarray(time)[inside]).slope)
+    return -float(theilslopes(foot_x[inside], time[inside]).slope)
 
 
 def to_overground(trial: TrialData, belt_speed_m_s: float, t0: float) -> TrialData:
@@ -518,6 +525,8 @@ def _smooth(t: np.ndarray, y: np.ndarray, name: str, source: Path) -> BSpline:
     """GCV cubic smoothing spline of y(t) (see module docstring)."""
     if t.size < 5:
         raise InputError(f"only {t.size} samples of '{name}' in the window: too few for a smoothing spline", source)
+    if np.ptp(y) == 0.0:  # a constant (e.g. a zero-filled mtp angle): nothing to smooth, skip GCV
+        return make_smoothing_spline(t, y, lam=1.0)
     return make_smoothing_spline(t, y)
 
 

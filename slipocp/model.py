@@ -493,3 +493,25 @@ def load_urdf(path: str | Path) -> pin.Model:
     model = pin.buildModelFromUrdf(str(path))
     model.gravity = pin.Motion(np.array([0.0, -GRAVITY, 0.0, 0.0, 0.0, 0.0]))
     return model
+
+
+def foot_x_function(pm: PlanarModel):
+    """``foot_x(side, coordinates, time) -> (n,)``: x [m] of each sample's rear-foot (calcaneus) origin,
+    by Pinocchio forward kinematics.  The data module uses it to estimate a treadmill's belt speed
+    from the stance foot's drift."""
+    model = pm.model
+    data = model.createData()
+
+    def foot_x(side: str, coordinates, time) -> np.ndarray:
+        n = len(np.asarray(time))
+        jid = pm.joint_of[f"calcn_{side}"]
+        origin = pm.calcn_origin[side]
+        out = np.empty(n)
+        for k in range(n):
+            q = pm.q_from({name: float(np.asarray(vals)[k]) for name, vals in coordinates.items()
+                           if name in pm.idx_q})
+            pin.forwardKinematics(model, data, q)
+            out[k] = data.oMi[jid].act(origin)[0]
+        return out
+
+    return foot_x

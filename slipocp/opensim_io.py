@@ -60,8 +60,10 @@ class Table:
     comments: tuple[str, ...] = field(default=())
 
     def __post_init__(self):
-        for arr in (self.time, self.values):
+        for key in ("time", "values"):  # own read-only copies: a frozen table stays what was read
+            arr = np.array(getattr(self, key), dtype=float)
             arr.flags.writeable = False
+            object.__setattr__(self, key, arr)
 
     def __contains__(self, name: object) -> bool:
         return name in self.columns
@@ -89,7 +91,7 @@ class Table:
             self.column(name)  # raises a clear error if missing
             j = self.columns.index(name)
             values[:, j] = np.deg2rad(values[:, j])
-        return replace(self, values=values, time=np.array(self.time), in_degrees=False)
+        return replace(self, values=values, in_degrees=False)
 
 
 # ----------------------------------------------------------------------------------------- reading
@@ -201,7 +203,7 @@ def _parse_rows(lines: list[str], start: int, columns: list[str], path: Path) ->
     data = np.array(rows, dtype=float)
     _check_finite(data, columns, line_no, path)
     _check_monotonic(data[:, 0], line_no, path)
-    return data[:, 0].copy(), data[:, 1:].copy()
+    return data[:, 0], data[:, 1:]
 
 
 def _is_float(text: str) -> bool:

@@ -14,7 +14,7 @@ tracking:
   rotation_weight: {}          # per-channel multipliers, e.g. {knee_angle_l: 2.0}
   grf_weight: {}               # keys: shear_l normal_l shear_r normal_r
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead
-  moment_rate_weight: 1.0e-4   # [ours] tiny regularisation of dM/dt
+  moment_rate_weight: 1.0e-2   # [ours] small regularisation of dM/dt (scale 1000 N m/s)
 
 controls:
   joints: [hip_flexion_l, hip_flexion_r, knee_angle_l, knee_angle_r,
@@ -25,7 +25,7 @@ controls:
 
 mesh:
   intervals: 50                # [ours] collocation mesh, finer than the control grid
-  scheme: hermite_simpson      # [ours] or trapezoidal
+  scheme: radau                # [ours] L-stable (stiff friction); or hermite_simpson, trapezoidal
 
 smoothing:                     # [ours] smoothed contact for the optimiser only
   force_width_N: 0.05

@@ -51,6 +51,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite an existing URDF file")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_model)
+
+    p = sub.add_parser("inspect", help="check a trial: heel contacts, window, belt speed, peak RCOF, elements",
+                       description="Print what the data pipeline finds in a subject's trial - heel-contact times per "
+                                   "leg, the analysis window, treadmill belt speed, peak experimental RCOF, contact "
+                                   "elements per foot, body weight vs mean vertical GRF, the initial-state fit - so "
+                                   "a trial can be checked before a long solve.")
+    _add_common(p)
+    p.add_argument("--json", action="store_true", help="print as JSON")
+    p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser("solve", help="dry tracking by direct collocation + IPOPT (paper eq. 3)",
+                       description="Track the dry trial's 8 joint rotations and both feet's GRF over 0-190 ms after "
+                                   "heel contact with 7 joint moments x 20 nodes (paper eq. 3), by direct collocation "
+                                   "and IPOPT (pelvis-residual homotopy, coarse-to-fine mesh). Writes "
+                                   "results/<subject>/<run-id>/ (OpenSim .mot/.sto, summary.json, config.yaml, "
+                                   "figures). Exit code 0 converged, 1 solver failed (results saved, status "
+                                   "'failed'), 2 bad input.")
+    _add_common(p)
+    p.add_argument("--results", type=Path, default=None, help="results root folder (default: ./results)")
+    verbosity = p.add_mutually_exclusive_group()
+    verbosity.add_argument("--quiet", action="store_true", help="no progress output")
+    verbosity.add_argument("--verbose", action="store_true", help="IPOPT's own iteration log")
+    p.set_defaults(func=cmd_solve)
     return parser
 
 
@@ -93,6 +116,54 @@ def cmd_model(args) -> int:
         if args.urdf:
             print(f"  URDF written to {summary['urdf']}")
     return 0
+
+
+def cmd_inspect(args) -> int:
+    from .workflow import inspect
+
+    info = inspect(args.subject, args.overrides)
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    side = {"l": "left", "r": "right"}
+    lead = info["leading_leg"]
+    w = info["window"]
+    pr = info["peak_rcof_experimental"]
+    print(f"{info['subject']}: {info['ik_file']}")
+    for leg in ("l", "r"):
+        hc = ", ".join(f"{t:.3f}" for t in info["heel_contacts_s"][leg]) or "none"
+        to = ", ".join(f"{t:.3f}" for t in info["toe_offs_s"][leg]) or "none"
+        print(f"  {side[leg]:5s} heel contacts [s]: {hc:28s} toe-offs [s]: {to}")
+    print(f"  window: t = 0 at {w['t0_file_s']:.4f} s ({side[lead]} heel contact), {w['window_s'] * 1000:.0f} ms "
+          f"simulated, data truncated at {w['truncate_s'] * 1000:.0f} ms, {w['samples']} samples at "
+          f"{w['resample_hz']:g} Hz")
+    print(f"  belt speed: {info['belt_speed_m_s']:.3f} m/s" + ("  (overground)" if info["belt_speed_m_s"] == 0 else ""))
+    print(f"  peak experimental RCOF: {side[lead]} (leading) {pr['leading']:.3f} at {pr['leading_time_s'] * 1000:.0f} ms;"
+          f" trailing {pr['trailing']:.3f} at {pr['trailing_time_s'] * 1000:.0f} ms")
+    el, gr = info["elements_per_foot"], info["planar_element_groups_per_foot"]
+    print(f"  contact elements per foot: left {el['l']}, right {el['r']} "
+          f"(planar groups: {gr['l']}, {gr['r']})")
+    print(f"  body weight {info['body_weight_N']:.1f} N ({info['mass_kg']:.2f} kg), mean vertical GRF in window "
+          f"{info['mean_vertical_grf_N']:.1f} N")
+    fit = info["initial_state_fit"]
+    offs = ", ".join(f"{k} {v:+.4f}" for k, v in fit["offsets"].items())
+    print(f"  initial-state fit: {offs}")
+    print("    GRF at t=0 sim/exp [N]: " + ", ".join(
+        f"{k} {fit['grf_sim_N'][k]:.1f}/{fit['grf_exp_N'][k]:.1f}" for k in fit["grf_sim_N"]))
+    if info["note"]:
+        print(f"  note: {info['note']}")
+    return 0
+
+
+def cmd_solve(args) -> int:
+    from .workflow import error_table, solve
+
+    folder, summary = solve(args.subject, args.overrides, quiet=args.quiet, verbose=args.verbose,
+                            results_root=args.results)
+    if not args.quiet:
+        print(error_table(summary))
+    print(f"{summary['status']}: {summary['iterations']} IPOPT iterations, {summary['wall_time_s']:.1f} s -> {folder}")
+    return 0 if summary["status"] == "converged" else 1
 
 
 def main(argv=None) -> int:

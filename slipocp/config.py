@@ -232,7 +232,7 @@ class Controls(_Strict):
 
 class Mesh(_Strict):
     intervals: int = Field(50, ge=2, le=2000)
-    scheme: Literal["trapezoidal", "hermite_simpson"] = "hermite_simpson"
+    scheme: Literal["trapezoidal", "hermite_simpson", "radau"] = "radau"
 
 
 class Smoothing(_Strict):
@@ -271,6 +271,9 @@ class Homotopy(_Strict):
     pelvis_residuals: bool = True
     residual_weight: float = Field(1.0, gt=0)
     residual_scale_N: float = Field(10.0, gt=0)
+    #: the residual stage (and a first residual-free solve) run on this coarser mesh; the result is
+    #: interpolated onto mesh.intervals as the final stage's warm start (0 = same mesh throughout)
+    coarse_intervals: int = Field(20, ge=0, le=2000)
 
 
 class IpoptOptions(_Strict):
@@ -322,7 +325,8 @@ class InitialStateFit(_Strict):
     trailing MTP angle is needed because IK models with a welded MTP (like gait10dof18musc) cannot
     put the toes flat on the floor during heel-off."""
 
-    fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "mtp_angle_{trailing}")
+    fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "mtp_angle_{trailing}",
+                            "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}")
     regularization: float = Field(0.1, ge=0)
 
 

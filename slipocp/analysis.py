@@ -1,0 +1,101 @@
+"""Numbers of the paper: tracking errors (§3), RCOF (Fig. 4), slip metrics, critical mu, Table 1.
+
+Everything here takes arrays and returns plain numbers or dicts; no solving, no plotting.
+Errors are reported in degrees (rotations) and newtons (GRF), SI elsewhere.
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping, Optional, Sequence
+
+import numpy as np
+
+from .data import Window, peak_rcof, rcof
+from .plant import FEET, GRF_CHANNELS
+
+#: the paper's acceptance criteria on the maximum instantaneous error (§2)
+ACCEPT_MAX = {"rotation_deg": 10.0, "shear_N": 25.0, "normal_N": 100.0}
+
+
+def interpolate(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Rows of ``values`` (m, n) sampled at t_src, evaluated at t (piecewise cubic, C^1)."""
+    from scipy.interpolate import PchipInterpolator
+
+    return PchipInterpolator(t_src, values, axis=1)(t)
+
+
+def tracking_errors(window: Window, rotations: Sequence[str], idx_q: Mapping[str, int],
+                    t_sim: np.ndarray, q_sim: np.ndarray, grf_sim: np.ndarray) -> dict:
+    """Per-channel RMSE and max |error| at the data's samples (paper: 20 points over 0-190 ms).
+
+    q_sim (nq, n) [rad], grf_sim (4, n) [N] on times t_sim.  Returns {channel: {rmse, max_abs}} in
+    degrees / newtons, plus group summaries and the paper's acceptance verdict."""
+    t = window.times
+    q = interpolate(t_sim, q_sim, t)
+    g = interpolate(t_sim, grf_sim, t)
+    out: dict = {"channels": {}}
+    for name in rotations:
+        e = np.degrees(q[idx_q[name]] - window.coordinates[name])
+        out["channels"][name] = {"rmse": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(np.max(np.abs(e)))}
+    for k, ch in enumerate(GRF_CHANNELS):
+        side = ch[-1]
+        exp = window.grf[side].fx if ch.startswith("shear") else window.grf[side].fy
+        e = g[k] - exp
+        out["channels"][ch] = {"rmse": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(np.max(np.abs(e)))}
+    ch = out["channels"]
+    rot = [ch[n] for n in rotations]
+    shear = [ch[c] for c in GRF_CHANNELS if c.startswith("shear")]
+    normal = [ch[c] for c in GRF_CHANNELS if c.startswith("normal")]
+    out["summary"] = {
+        "rotation_rmse_deg_max": max(c["rmse"] for c in rot),
+        "rotation_rmse_deg_all": float(np.sqrt(np.mean([c["rmse"] ** 2 for c in rot]))),
+        "rotation_max_abs_deg": max(c["max_abs"] for c in rot),
+        "shear_rmse_N_max": max(c["rmse"] for c in shear),
+        "normal_rmse_N_max": max(c["rmse"] for c in normal),
+        "shear_max_abs_N": max(c["max_abs"] for c in shear),
+        "normal_max_abs_N": max(c["max_abs"] for c in normal),
+    }
+    s = out["summary"]
+    out["paper_acceptance"] = {
+        "rotation_max_abs_below_10deg": s["rotation_max_abs_deg"] < ACCEPT_MAX["rotation_deg"],
+        "shear_max_abs_below_25N": s["shear_max_abs_N"] < ACCEPT_MAX["shear_N"],
+        "normal_max_abs_below_100N": s["normal_max_abs_N"] < ACCEPT_MAX["normal_N"],
+    }
+    out["paper_acceptance"]["all"] = all(out["paper_acceptance"].values())
+    return out
+
+
+def rcof_series(grf: np.ndarray, side: str, threshold: float = 50.0) -> np.ndarray:
+    """RCOF(t) of one foot from grf (4, n): |shear| / normal where normal > threshold, else NaN."""
+    k = FEET.index(side) * 2
+    return rcof(grf[k], grf[k + 1], threshold)
+
+
+def peak_rcof_sim(t: np.ndarray, grf: np.ndarray, side: str, threshold: float = 50.0) -> tuple[float, float]:
+    k = FEET.index(side) * 2
+    return peak_rcof(t, grf[k], grf[k + 1], threshold)
+
+
+def rms_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(math.degrees(np.sqrt(np.mean((np.asarray(a) - np.asarray(b)) ** 2))))
+
+
+def max_abs_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(math.degrees(np.max(np.abs(np.asarray(a) - np.asarray(b)))))
+
+
+def consistency(t_a: np.ndarray, q_a: np.ndarray, t_b: np.ndarray, q_b: np.ndarray,
+                names: Sequence[str], idx_q: Mapping[str, int]) -> dict:
+    """RMS difference [deg] per joint between two trajectories (b resampled on a's times)."""
+    qb = interpolate(t_b, q_b, t_a)
+    return {n: rms_deg(q_a[idx_q[n]], qb[idx_q[n]]) for n in names}
+
+
+def moment_smoothness(u: np.ndarray, dt: float) -> float:
+    """Mean squared second difference of the moment nodes [(N m / s^2)^2], lower is smoother."""
+    d2 = np.diff(u, 2, axis=1) / dt ** 2
+    return float(np.mean(d2 ** 2))
+
+
+def optional(x: Optional[float]) -> Optional[float]:
+    return None if x is None or not np.isfinite(x) else float(x)

@@ -1,0 +1,212 @@
+"""The deterministic solver: IPOPT on a collocation NLP, exact Hessian from CasADi SX.
+
+One typed options object (:class:`slipocp.config.IpoptOptions`) maps onto IPOPT's options here
+and nowhere else.  A failed solve is recorded with IPOPT's own status and reported as failed -
+never passed off as a result (STYLE: no ``except: sol = opti.debug``).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import casadi as ca
+import numpy as np
+
+from .config import IpoptOptions
+from .problem import NLP
+from .solution import DrySolution
+
+SUCCESS = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+
+
+@dataclass
+class SolveResult:
+    success: bool
+    return_status: str
+    iterations: int
+    wall_time_s: float
+    objective: float
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    max_constraint_violation: float
+    #: (wall time [s], objective, constraint violation) per iteration
+    history: list = field(default_factory=list)
+
+
+class _Progress(ca.Callback):
+    """IPOPT iteration callback: a live status line (or nothing) and a cost history."""
+
+    def __init__(self, nlp: NLP, label: str, printer: Optional[Callable[[str], None]]):
+        ca.Callback.__init__(self)
+        self.nx, self.ng = nlp.x0.size, nlp.lbg.size
+        self.lbg, self.ubg = nlp.lbg, nlp.ubg
+        self.label, self.printer = label, printer
+        self.t0 = time.perf_counter()
+        self.tty = sys.stderr.isatty()
+        self.history: list = []
+        self.construct("progress", {"enable_fd": False})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        if name == "f":
+            return ca.Sparsity.dense(1)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        f = float(arg[ca.nlpsol_out().index("f")])
+        g = np.asarray(arg[ca.nlpsol_out().index("g")]).ravel()
+        viol = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
+        elapsed = time.perf_counter() - self.t0
+        self.history.append((elapsed, f, viol))
+        if self.printer and (self.tty or len(self.history) % 25 == 1):
+            line = (f"{self.label}: iter {len(self.history) - 1:4d}  cost {f:10.4e}  "
+                    f"constraint viol {viol:8.2e}  {elapsed:6.1f} s")
+            self.printer("\r" + line if self.tty else line + "\n")
+        return [0]
+
+
+def ipopt_options(opts: IpoptOptions, verbose: bool) -> dict:
+    return {
+        "ipopt.max_iter": opts.max_iter,
+        "ipopt.tol": opts.tol,
+        "ipopt.constr_viol_tol": opts.constr_viol_tol,
+        "ipopt.acceptable_tol": opts.acceptable_tol,
+        "ipopt.acceptable_iter": opts.acceptable_iter,
+        "ipopt.linear_solver": opts.linear_solver,
+        "ipopt.hessian_approximation": opts.hessian,
+        "ipopt.mu_strategy": opts.mu_strategy,
+        "ipopt.nlp_scaling_method": opts.nlp_scaling_method,
+        "ipopt.print_level": max(opts.print_level, 5) if verbose else opts.print_level,
+        "ipopt.sb": "yes",
+        "print_time": False,
+    }
+
+
+def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = True, verbose: bool = False,
+          warm: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None) -> SolveResult:
+    """Solve with IPOPT from ``nlp.x0`` (or a warm start (x, lam_x, lam_g))."""
+    printer = (lambda s: (sys.stderr.write(s), sys.stderr.flush())) if progress and not verbose else None
+    cb = _Progress(nlp, label, printer)
+    options = ipopt_options(opts, verbose)
+    options.update(nlp.derivatives)
+    options["iteration_callback"] = cb
+    x0, lam_x0, lam_g0 = nlp.x0, np.zeros_like(nlp.x0), np.zeros_like(nlp.lbg)
+    if warm is not None:
+        x0, lam_x0, lam_g0 = warm
+        options.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
+                        "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-4})
+    t0 = time.perf_counter()
+    solver = ca.nlpsol("tracking", "ipopt", nlp.nlp, options)
+    sol = solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
+    wall = time.perf_counter() - t0
+    if printer and cb.tty:
+        sys.stderr.write("\n")
+    stats = solver.stats()
+    g = np.asarray(sol["g"]).ravel()
+    viol = float(np.max(np.maximum(nlp.lbg - g, g - nlp.ubg), initial=0.0))
+    status = stats.get("return_status", "unknown")
+    return SolveResult(
+        success=bool(stats.get("success", False)) or status in SUCCESS, return_status=status,
+        iterations=int(stats.get("iter_count", len(cb.history))), wall_time_s=wall,
+        objective=float(sol["f"]), x=np.asarray(sol["x"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel(),
+        lam_g=np.asarray(sol["lam_g"]).ravel(), max_constraint_violation=viol, history=cb.history)
+
+
+# ----------------------------------------------------------------------------- the staged solve
+def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: bool = False,
+                   guess=None, log=None) -> DrySolution:
+    """Dry tracking by collocation, in stages (each warm-starting the next):
+
+    1. pelvis residual forces allowed (penalised), on the coarse mesh - keeps the solver out of the
+       "flying" local minimum a cold residual-free solve fell into in a feasibility spike;
+    2. residuals removed, same mesh;
+    3. residuals removed, on the final mesh (skipped when it equals the coarse one), started from
+       the stage-2 solution interpolated onto the new points.
+    Smoothing continuation (``smoothing.continuation`` factors) runs within the final stage.
+    ``guess`` (e.g. from the swarm) replaces the data-based guess of the first stage.
+    """
+    from .problem import TrackingProblem, data_guess, resample_guess
+
+    log = log or (lambda msg: None)
+    hz = cfg.homotopy
+    N_final = cfg.mesh.intervals
+    N_coarse = hz.coarse_intervals or N_final
+    plan = []
+    if hz.pelvis_residuals:
+        plan.append(("residuals", N_coarse, True))
+    plan.append(("no residuals", N_coarse, False))
+    if N_final != N_coarse:
+        plan.append(("final mesh", N_final, False))
+    t_start = time.perf_counter()
+    stages, history = [], []
+    prev_guess, prev_tp, warm = guess, None, None
+    result = tp = nlp = None
+    for k, (label, N, with_res) in enumerate(plan):
+        tp = TrackingProblem(plant, window, cfg, init, intervals=N)
+        if prev_guess is None:
+            g = data_guess(plant, window, tp.t_points, tp.t_nodes, init, cfg.smoothing)
+        elif prev_tp is None or prev_tp.N != N:
+            g = resample_guess(prev_guess, tp.t_points, prev_guess.source)
+        else:
+            g = prev_guess
+        factors = cfg.smoothing.continuation if k == len(plan) - 1 else (1.0,)
+        for factor in factors:
+            smoothing = cfg.smoothing.scaled(factor) if factor != 1.0 else cfg.smoothing
+            nlp = tp.build(smoothing, with_res, g)
+            same = warm is not None and prev_tp is not None and prev_tp.N == N and not with_res \
+                and warm[0].size == nlp.x0.size
+            name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
+            log(name)
+            result = solve(nlp, cfg.ipopt, label=name, progress=progress, verbose=verbose,
+                           warm=warm if same else None)
+            offset = history[-1][0] if history else 0.0
+            history += [(offset + t, f) for t, f, _ in result.history]
+            rec = {"stage": label, "intervals": N, "residuals": with_res, "smoothing_factor": factor,
+                   "status": result.return_status, "success": result.success, "iterations": result.iterations,
+                   "wall_time_s": result.wall_time_s, "objective": result.objective,
+                   "max_constraint_violation": result.max_constraint_violation}
+            if with_res:
+                r = nlp.unpack(result.x)["r"]
+                rec["max_abs_pelvis_residual"] = {"pelvis_tx_N": float(np.abs(r[0]).max()),
+                                                  "pelvis_ty_N": float(np.abs(r[1]).max()),
+                                                  "pelvis_tilt_Nm": float(np.abs(r[2]).max())}
+            stages.append(rec)
+            g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
+            warm = (result.x, result.lam_x, result.lam_g)
+        prev_guess, prev_tp = g, tp
+        if not result.success:
+            break
+    vals = nlp.unpack(result.x)
+    grf = np.asarray(nlp.outputs(result.x)[0])
+    di = tp.dyn_idx
+    if tp.Pd < tp.P:  # add t = 0
+        g0 = np.asarray(plant.contact(cfg.smoothing).forces(vals["q"][:, 0], vals["v"][:, 0], np.ones(2))[1]).ravel()
+        grf = np.hstack([g0[:, None], grf])
+    ok = result.success and len(stages) == sum(len(cfg.smoothing.continuation) if i == len(plan) - 1 else 1
+                                              for i in range(len(plan)))
+    return DrySolution(
+        method="ipopt", success=ok, status=result.return_status, actuated=plant.actuated,
+        t_nodes=tp.t_nodes, u=vals["u"], q0=vals["q"][:, 0].copy(), v0=vals["v"][:, 0].copy(),
+        t=tp.t_points, q=vals["q"], v=vals["v"], grf=grf, objective=result.objective,
+        terms=tp.cost_terms(nlp, result.x), iterations=sum(s["iterations"] for s in stages),
+        wall_time_s=time.perf_counter() - t_start, evaluations=sum(s["iterations"] for s in stages),
+        stages=stages, history=history)

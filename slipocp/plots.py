@@ -1,0 +1,172 @@
+"""Figures in the paper's style (Figs. 3-8).  Plots read arrays and write PNGs; they never solve.
+
+Angles are plotted in degrees, knee *flexion* as -knee_angle (CONVENTIONS), time in ms after heel
+contact of the leading leg.  matplotlib runs with the non-interactive Agg backend.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping, Optional, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+EXP = dict(color="k", marker="D", ms=4, ls="none", mfc="white", label="experiment")
+SIM = dict(color="tab:red", marker="s", ms=3.5, lw=1.2, label="simulation")
+
+
+def _finish(fig, path: Path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path
+
+
+def _panel_labels(leg: str) -> list[tuple[str, str, float]]:
+    side = {"l": "left", "r": "right"}[leg]
+    return [
+        (f"hip_flexion_{leg}", f"{side} hip flexion (deg)", 1.0),
+        (f"knee_flexion_{leg}", f"{side} knee flexion (deg)", 1.0),
+        (f"shear_{leg}", f"{side} shear GRF (N)", 1.0),
+        (f"normal_{leg}", f"{side} normal GRF (N)", 1.0),
+    ]
+
+
+def tracking_figure(path: Path, leg: str, t_exp: np.ndarray, exp: Mapping[str, np.ndarray],
+                    t_sim: np.ndarray, sim: Mapping[str, np.ndarray], title: str = "",
+                    t_mark: Optional[np.ndarray] = None, sim_mark: Optional[Mapping[str, np.ndarray]] = None) -> Path:
+    """Paper Fig. 3 / Fig. 8: leading-leg hip and knee flexion, shear and normal GRF, experiment
+    (diamonds) vs simulation (line, squares at the data times).  Channel keys: ``hip_flexion_l``,
+    ``knee_flexion_l`` (degrees, = -knee_angle), ``shear_l``, ``normal_l`` (N)."""
+    fig, axes = plt.subplots(4, 1, figsize=(4.2, 8.0), sharex=True)
+    for ax, (key, label, _) in zip(axes, _panel_labels(leg)):
+        ax.plot(np.asarray(t_sim) * 1e3, sim[key], color=SIM["color"], lw=SIM["lw"])
+        if t_mark is not None and sim_mark is not None:
+            ax.plot(np.asarray(t_mark) * 1e3, sim_mark[key], color=SIM["color"], marker="s", ms=3.5, ls="none",
+                    label="simulation")
+        ax.plot(np.asarray(t_exp) * 1e3, exp[key], **EXP)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, frameon=False)
+    axes[-1].set_xlabel("time after heel contact (ms)")
+    if title:
+        axes[0].set_title(title, fontsize=10)
+    return _finish(fig, path)
+
+
+def rcof_figure(path: Path, t_exp, rcof_exp, t_sim, rcof_sim, peak_exp: float, peak_sim: float,
+                title: str = "") -> Path:
+    """Paper Fig. 4: required coefficient of friction, experiment vs simulation, with the peaks."""
+    fig, ax = plt.subplots(figsize=(5.0, 3.2))
+    ax.plot(np.asarray(t_sim) * 1e3, rcof_sim, color=SIM["color"], lw=1.2, label=f"simulation (peak {peak_sim:.3f})")
+    ax.plot(np.asarray(t_exp) * 1e3, rcof_exp, **{**EXP, "label": f"experiment (peak {peak_exp:.3f})"})
+    ax.set_xlabel("time after heel contact (ms)")
+    ax.set_ylabel("RCOF = |shear| / normal")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, frameon=False)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _finish(fig, path)
+
+
+def slip_family_figure(path: Path, leg: str, t: np.ndarray, dry: Mapping[str, np.ndarray],
+                       trials: Sequence[tuple[float, Mapping[str, np.ndarray]]], critical_mu: Optional[float],
+                       onsets: Optional[Mapping[float, Mapping[str, float]]] = None, title: str = "") -> Path:
+    """Paper Fig. 5: leading hip and knee flexion for a family of mu with the dry curve (dash-dot);
+    arrows mark divergence onsets when given."""
+    fig, axes = plt.subplots(2, 1, figsize=(4.6, 6.0), sharex=True)
+    cmap = plt.get_cmap("viridis")
+    mus = [mu for mu, _ in trials]
+    lo, hi = (min(mus), max(mus)) if mus else (0, 1)
+    for ax, key, label in ((axes[0], f"hip_flexion_{leg}", "hip flexion (deg)"),
+                           (axes[1], f"knee_flexion_{leg}", "knee flexion (deg)")):
+        for mu, tr in trials:
+            c = cmap((mu - lo) / (hi - lo + 1e-12))
+            ax.plot(np.asarray(t) * 1e3, tr[key], color=c, lw=1.0, label=f"mu = {mu:.2f}")
+            if onsets and mu in onsets and np.isfinite(onsets[mu].get(key, np.nan)):
+                t_on = onsets[mu][key]
+                y = np.interp(t_on, t, tr[key])
+                ax.annotate("", xy=(t_on * 1e3, y), xytext=(t_on * 1e3, y + 6),
+                            arrowprops=dict(arrowstyle="->", color=c, lw=0.8))
+        ax.plot(np.asarray(t) * 1e3, dry[key], "k-.", lw=1.5, label="dry")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=6, frameon=False, ncol=2)
+    axes[1].set_xlabel("time after heel contact (ms)")
+    ttl = title + (f"  (critical mu = {critical_mu:.2f})" if critical_mu is not None else "")
+    axes[0].set_title(ttl.strip(), fontsize=9)
+    return _finish(fig, path)
+
+
+def heel_slip_figure(path: Path, t: np.ndarray, trials: Sequence[tuple[float, np.ndarray]], title: str = "") -> Path:
+    """Heel slip distance of the leading foot vs time for a family of mu."""
+    fig, ax = plt.subplots(figsize=(5.0, 3.2))
+    cmap = plt.get_cmap("viridis")
+    mus = [mu for mu, _ in trials]
+    lo, hi = (min(mus), max(mus)) if mus else (0, 1)
+    for mu, slip in trials:
+        ax.plot(np.asarray(t) * 1e3, np.asarray(slip) * 100, color=cmap((mu - lo) / (hi - lo + 1e-12)), lw=1.0,
+                label=f"mu = {mu:.2f}")
+    ax.set_xlabel("time after heel contact (ms)")
+    ax.set_ylabel("heel slip (cm)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, frameon=False, ncol=2)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _finish(fig, path)
+
+
+def experimental_slip_figure(path: Path, leg: str, t_exp, exp: Mapping[str, np.ndarray], t_sim,
+                             sim: Mapping[str, np.ndarray], mu: float, title: str = "") -> Path:
+    """Paper Fig. 6: experimental slip (dash-dot) vs the simulated slip at a given mu."""
+    fig, axes = plt.subplots(2, 1, figsize=(4.6, 5.5), sharex=True)
+    for ax, key, label in ((axes[0], f"hip_flexion_{leg}", "hip flexion (deg)"),
+                           (axes[1], f"knee_flexion_{leg}", "knee flexion (deg)")):
+        ax.plot(np.asarray(t_exp) * 1e3, exp[key], "k-.", lw=1.5, label="experimental slip")
+        ax.plot(np.asarray(t_sim) * 1e3, sim[key], color="tab:red", lw=1.2, label=f"simulated slip, mu = {mu:.2f}")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, frameon=False)
+    axes[1].set_xlabel("time after heel contact (ms)")
+    if title:
+        axes[0].set_title(title, fontsize=10)
+    return _finish(fig, path)
+
+
+def moments_figure(path: Path, leg: str, t: np.ndarray, sets: Mapping[str, Mapping[str, np.ndarray]],
+                   title: str = "") -> Path:
+    """Paper Fig. 7 style: leading hip and knee moments of several moment sets (e.g. IPOPT vs swarm)."""
+    fig, axes = plt.subplots(2, 1, figsize=(4.6, 5.5), sharex=True)
+    styles = ["-", "--", "-.", ":"]
+    for ax, key, label in ((axes[0], f"hip_flexion_{leg}", "hip flexion moment (N m)"),
+                           (axes[1], f"knee_angle_{leg}", "knee moment (N m, + extension)")):
+        for k, (name, moments) in enumerate(sets.items()):
+            ax.plot(np.asarray(t) * 1e3, moments[key], styles[k % 4], lw=1.3, label=name)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, frameon=False)
+    axes[1].set_xlabel("time after heel contact (ms)")
+    if title:
+        axes[0].set_title(title, fontsize=10)
+    return _finish(fig, path)
+
+
+def cost_history_figure(path: Path, histories: Mapping[str, tuple[np.ndarray, np.ndarray]], title: str = "") -> Path:
+    """Cost vs wall time for several optimisers on one log plot."""
+    fig, ax = plt.subplots(figsize=(5.0, 3.4))
+    for name, (t, cost) in histories.items():
+        ax.semilogy(np.maximum(np.asarray(t), 1e-3), cost, lw=1.3, label=name)
+    ax.set_xscale("log")
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel("cost (eq. 3, same evaluation)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, frameon=False)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _finish(fig, path)

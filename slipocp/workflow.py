@@ -1,0 +1,304 @@
+"""User-level jobs, each from a subject file to printed facts or a results folder.
+
+The data flow runs one way: subject YAML -> config -> data + model -> plant (dynamics + contact)
+-> problem -> solver -> results -> analysis/report.  This module wires those steps; it contains
+no physics, no numerics of its own and no plotting code.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from . import analysis, plots
+from .config import Problem, Subject, load_run_config, resolved_config
+from .data import Window, extract_window, load_trial
+from .model import foot_x_function
+from .plant import FEET, GRF_CHANNELS, Plant
+from .problem import InitialState, fit_initial_state
+from .results import RunFolder
+from .solution import DrySolution
+
+SIDE_NAME = {"l": "left", "r": "right"}
+
+
+def stderr_log(quiet: bool = False) -> Callable[[str], None]:
+    if quiet:
+        return lambda msg: None
+    return lambda msg: print(msg, file=sys.stderr, flush=True)
+
+
+@dataclass
+class Prepared:
+    """Everything built from the subject file before any optimisation."""
+
+    subject: Subject
+    problem: Problem
+    plant: Plant
+    window: Window
+    init: InitialState
+    seconds: float
+
+
+def prepare(subject_file, overrides=None, log=None) -> Prepared:
+    """Config -> model/plant -> trial window (heel contact, belt speed, splines) -> initial state."""
+    log = log or (lambda m: None)
+    t0 = time.perf_counter()
+    subject, problem = load_run_config(subject_file, overrides)
+    plant = Plant(subject, problem.controls.joints)
+    foot_x = foot_x_function(plant.pm)
+    trial = load_trial(subject, foot_x)
+    window = extract_window(trial, subject, foot_x)
+    log(f"{subject.name}: heel contact of the {SIDE_NAME[subject.leading_leg]} leg at {window.heel_contact_s:.3f} s, "
+        f"belt {window.belt_speed_m_s:.3f} m/s, {plant.elements_per_foot()[subject.leading_leg]} elements per foot")
+    init = fit_initial_state(plant, window, problem.smoothing, problem.initial_state.fit,
+                             problem.initial_state.regularization)
+    return Prepared(subject, problem, plant, window, init, time.perf_counter() - t0)
+
+
+# ------------------------------------------------------------------------------------ inspect
+def inspect(subject_file, overrides=None) -> dict:
+    """What the data pipeline found, so a trial can be checked before a long solve."""
+    prep = prepare(subject_file, overrides)
+    s, w, pl = prep.subject, prep.window, prep.plant
+    lead = s.leading_leg
+    peak, t_peak = w.peak_rcof(lead, s.trial.rcof_threshold_N)
+    peak_tr, t_peak_tr = w.peak_rcof(s.trailing_leg, s.trial.rcof_threshold_N)
+    total_fy = w.grf["l"].fy + w.grf["r"].fy
+    return {
+        "subject": s.name,
+        "ik_file": str(w.ik_file),
+        "grf_file": str(w.grf_file),
+        "leading_leg": lead,
+        "heel_contacts_s": {side: [round(float(x), 4) for x in w.heel_contacts[side]] for side in FEET},
+        "toe_offs_s": {side: [round(float(x), 4) for x in w.toe_offs[side]] for side in FEET},
+        "window": {"t0_file_s": w.heel_contact_s, "window_s": w.window_s, "truncate_s": w.truncate_s,
+                   "samples": len(w.times), "resample_hz": s.trial.resample_hz},
+        "belt_speed_m_s": w.belt_speed_m_s,
+        "peak_rcof_experimental": {"leading": peak, "leading_time_s": t_peak,
+                                   "trailing": peak_tr, "trailing_time_s": t_peak_tr},
+        "elements_per_foot": pl.elements_per_foot(),
+        "planar_element_groups_per_foot": {side: int(len(pl.feet[side].joint_ids)) for side in FEET},
+        "body_weight_N": pl.total_weight(),
+        "mean_vertical_grf_N": float(np.mean(total_fy)),
+        "mass_kg": pl.pm.total_mass,
+        "initial_state_fit": {"offsets": prep.init.offsets,
+                              "grf_sim_N": dict(zip(GRF_CHANNELS, prep.init.grf_sim.tolist())),
+                              "grf_exp_N": dict(zip(GRF_CHANNELS, prep.init.grf_exp.tolist()))},
+        "note": s.trial.note.strip(),
+    }
+
+
+# ------------------------------------------------------------------------------------ solve
+def channel_series(plant: Plant, leg: str, q: np.ndarray, grf: np.ndarray) -> dict:
+    """Leading-leg channels of the paper's figures in display units (deg, N)."""
+    k = FEET.index(leg) * 2
+    return {f"hip_flexion_{leg}": np.degrees(q[plant.idx(f"hip_flexion_{leg}")]),
+            f"knee_flexion_{leg}": -np.degrees(q[plant.idx(f"knee_angle_{leg}")]),
+            f"shear_{leg}": grf[k], f"normal_{leg}": grf[k + 1]}
+
+
+def evaluate_dry(prep: Prepared, sol: DrySolution) -> dict:
+    """Errors at the data samples, peak RCOF (sim and exp), dynamic consistency with a forward
+    simulation of the solution's moments from its initial state (exact contact, mu = 1)."""
+    from .simulate import Simulator
+
+    s, w, pl, cfg = prep.subject, prep.window, prep.plant, prep.problem
+    lead = s.leading_leg
+    errors = analysis.tracking_errors(w, cfg.tracking.rotations, pl.pm.idx_q, sol.t, sol.q, sol.grf)
+    peak_exp, t_exp = w.peak_rcof(lead, s.trial.rcof_threshold_N)
+    t_fine = np.linspace(0, w.window_s, int(round(w.window_s * 1000)) + 1)
+    grf_fine = analysis.interpolate(sol.t, sol.grf, t_fine)
+    peak_sim, t_sim = analysis.peak_rcof_sim(t_fine, grf_fine, lead, s.trial.rcof_threshold_N)
+    sim = Simulator(pl, sol.t_nodes, None, rtol=cfg.slip.rtol, atol=cfg.slip.atol)
+    fwd = sim.run(sol.q0, sol.v0, sol.u, (1.0, 1.0))
+    joints = [n for n in pl.pm.coordinate_names if not n.startswith("pelvis_t")]
+    cons = analysis.consistency(fwd.t, fwd.q, sol.t, sol.q, joints, pl.pm.idx_q) if fwd.success else {}
+    return {
+        "errors": errors,
+        "peak_rcof": {"experimental": peak_exp, "experimental_time_s": t_exp,
+                      "simulated": peak_sim, "simulated_time_s": t_sim},
+        "dynamic_consistency": {"forward_success": fwd.success,
+                                "rms_deg": cons, "max_rms_deg": max(cons.values()) if cons else None},
+        "forward": fwd,
+    }
+
+
+def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict) -> None:
+    """OpenSim files, figures; summary.json is written by the caller."""
+    pl, w, s = prep.plant, prep.window, prep.subject
+    names = pl.pm.coordinate_names
+    angles = [n for n in names if not n.startswith("pelvis_t")]
+    comments = [f"slipocp dry tracking ({sol.method}) of {s.name}; t = 0 at {SIDE_NAME[s.leading_leg]} heel contact "
+                f"({w.heel_contact_s:.4f} s in {w.ik_file.name})"]
+    if s.trial.note:
+        comments.append(" ".join(s.trial.note.split()))
+    run.write_sto("kinematics.mot", sol.t, {n: sol.q[pl.idx(n)] for n in names}, in_degrees=True,
+                  angle_columns=angles, comments=comments)
+    run.write_sto("speeds.sto", sol.t, {n: sol.v[pl.idx(n)] for n in names}, in_degrees=False, comments=comments)
+    run.write_sto("moments.sto", sol.t_nodes, {f"{j}_moment": sol.u[k] for k, j in enumerate(sol.actuated)},
+                  in_degrees=False, comments=comments + ["joint moment nodes, linear interpolation in between"])
+    cop = _cop(pl, prep.problem.smoothing, sol.q, sol.v)
+    run.write_sto("grf.mot", sol.t, _grf_columns(sol.grf, cop, s.contact.floor_height_m), in_degrees=False,
+                  comments=comments + ["ground reaction forces of the contact model (right: ground_force_*, "
+                                       "left: 1_ground_force_*)"])
+    (run.file("grf.xml")).write_text(_external_loads_xml("grf.mot"))
+    fwd = ev["forward"]
+    if fwd.success:
+        run.write_sto("forward_dry.mot", fwd.t, {n: fwd.q[pl.idx(n)] for n in names}, in_degrees=True,
+                      angle_columns=angles, comments=comments + ["forward simulation, exact contact, mu = 1"])
+    data_cols = {n: w.coordinates[n] for n in names if n in w.coordinates}
+    run.write_sto("experiment.mot", w.times, data_cols, in_degrees=True,
+                  angle_columns=[n for n in data_cols if not n.startswith("pelvis_t")],
+                  comments=["the tracked data: smoothing splines resampled at 100 Hz, overground frame"])
+    # figures (paper Figs. 3 and 4)
+    lead = s.leading_leg
+    exp_grf = np.vstack([x for side in FEET for x in (w.grf[side].fx, w.grf[side].fy)])
+    q_exp = np.vstack([w.coordinates.get(n, np.zeros_like(w.times)) for n in names])
+    t_fine = np.linspace(0, w.window_s, 191)
+    q_fine = analysis.interpolate(sol.t, sol.q, t_fine)
+    g_fine = analysis.interpolate(sol.t, sol.grf, t_fine)
+    plots.tracking_figure(run.file("figures/fig3_tracking.png"), lead, w.times,
+                          channel_series(pl, lead, q_exp, exp_grf), t_fine, channel_series(pl, lead, q_fine, g_fine),
+                          title=f"{s.name}: dry tracking ({sol.method}, {pl.elements_per_foot()[lead]} elements/foot)",
+                          t_mark=w.times, sim_mark=channel_series(pl, lead, analysis.interpolate(sol.t, sol.q, w.times),
+                                                                  analysis.interpolate(sol.t, sol.grf, w.times)))
+    pr = ev["peak_rcof"]
+    plots.rcof_figure(run.file("figures/fig4_rcof.png"), w.times,
+                      analysis.rcof_series(exp_grf, lead, s.trial.rcof_threshold_N), t_fine,
+                      analysis.rcof_series(g_fine, lead, s.trial.rcof_threshold_N),
+                      pr["experimental"], pr["simulated"], title=f"{s.name}: RCOF, {SIDE_NAME[lead]} foot")
+
+
+def _cop(plant: Plant, smoothing, q, v) -> np.ndarray:
+    f = plant.contact(smoothing).forces.map(q.shape[1])
+    return np.asarray(f(q, v, np.ones((2, q.shape[1])))[2])
+
+
+def _grf_columns(grf: np.ndarray, cop: np.ndarray, floor: float) -> dict:
+    cols = {}
+    for side, prefix in (("r", ""), ("l", "1_")):
+        k = FEET.index(side)
+        n = grf.shape[1]
+        cols.update({f"{prefix}ground_force_vx": grf[2 * k], f"{prefix}ground_force_vy": grf[2 * k + 1],
+                     f"{prefix}ground_force_vz": np.zeros(n), f"{prefix}ground_force_px": cop[k],
+                     f"{prefix}ground_force_py": np.full(n, floor), f"{prefix}ground_force_pz": np.zeros(n)})
+    for side, prefix in (("r", ""), ("l", "1_")):
+        n = grf.shape[1]
+        cols.update({f"{prefix}ground_torque_x": np.zeros(n), f"{prefix}ground_torque_y": np.zeros(n),
+                     f"{prefix}ground_torque_z": np.zeros(n)})
+    return cols
+
+
+def _external_loads_xml(datafile: str) -> str:
+    forces = []
+    for name, body, prefix in (("right", "calcn_r", ""), ("left", "calcn_l", "1_")):
+        forces.append(f"""\t\t\t<ExternalForce name="{name}">
+\t\t\t\t<applied_to_body>{body}</applied_to_body>
+\t\t\t\t<force_expressed_in_body>ground</force_expressed_in_body>
+\t\t\t\t<point_expressed_in_body>ground</point_expressed_in_body>
+\t\t\t\t<force_identifier>{prefix}ground_force_v</force_identifier>
+\t\t\t\t<point_identifier>{prefix}ground_force_p</point_identifier>
+\t\t\t\t<torque_identifier>{prefix}ground_torque_</torque_identifier>
+\t\t\t</ExternalForce>""")
+    body = "\n".join(forces)
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="30000">
+\t<ExternalLoads name="slipocp_grf">
+\t\t<objects>
+{body}
+\t\t</objects>
+\t\t<datafile>{datafile}</datafile>
+\t</ExternalLoads>
+</OpenSimDocument>
+"""
+
+
+def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str) -> dict:
+    s, pl = prep.subject, prep.plant
+    residual_stage = next((st for st in sol.stages if st.get("residuals")), None)
+    return {
+        "kind": "dry_tracking",
+        "run_id": run_id,
+        "subject": s.name,
+        "method": sol.method,
+        "status": "converged" if sol.success else "failed",
+        "solver_status": sol.status,
+        "iterations": sol.iterations,
+        "wall_time_s": sol.wall_time_s,
+        "preparation_s": prep.seconds,
+        "objective": sol.objective,
+        "objective_terms": sol.terms,
+        "stages": sol.stages,
+        "homotopy_residual_max": residual_stage.get("max_abs_pelvis_residual") if residual_stage else None,
+        "mesh": {"intervals": prep.problem.mesh.intervals, "scheme": prep.problem.mesh.scheme,
+                 "coarse_intervals": prep.problem.homotopy.coarse_intervals},
+        "elements_per_foot": pl.elements_per_foot(),
+        "leading_leg": s.leading_leg,
+        "heel_contact_s": prep.window.heel_contact_s,
+        "belt_speed_m_s": prep.window.belt_speed_m_s,
+        "initial_state_fit": {"offsets": prep.init.offsets,
+                              "grf_sim_N": dict(zip(GRF_CHANNELS, prep.init.grf_sim.tolist())),
+                              "grf_exp_N": dict(zip(GRF_CHANNELS, prep.init.grf_exp.tolist()))},
+        "errors": ev["errors"],
+        "peak_rcof": ev["peak_rcof"],
+        "dynamic_consistency": ev["dynamic_consistency"],
+        "synthetic_trial": "SYNTHETIC" in s.trial.note.upper(),
+    }
+
+
+def solve(subject_file, overrides=None, quiet=False, verbose=False, results_root=None,
+          run_id: Optional[str] = None, prep: Optional[Prepared] = None) -> tuple[Path, dict]:
+    """The `solve` job: dry tracking by collocation + IPOPT, evaluated and written to a new run folder."""
+    from .ipopt import solve_tracking
+
+    log = stderr_log(quiet)
+    prep = prep or prepare(subject_file, overrides, log)
+    run = RunFolder(prep.subject.name, "dry", results_root, run_id)
+    with run:
+        run.write_config(resolved_config(prep.subject, prep.problem))
+        sol = solve_tracking(prep.plant, prep.window, prep.problem, prep.init, progress=not quiet,
+                             verbose=verbose, log=log)
+        ev = evaluate_dry(prep, sol)
+        summary = dry_summary(prep, sol, ev, run.run_id)
+        write_dry_results(run, prep, sol, ev)
+        save_solution(run, sol)
+        run.write_json("summary.json", summary)
+    return run.final, summary
+
+
+def save_solution(run: RunFolder, sol: DrySolution) -> None:
+    """The solution itself (numpy archive) so sweeps and comparisons can reuse it."""
+    np.savez(run.file("solution.npz"), method=sol.method, actuated=np.array(sol.actuated), t_nodes=sol.t_nodes,
+             u=sol.u, q0=sol.q0, v0=sol.v0, t=sol.t, q=sol.q, v=sol.v, grf=sol.grf)
+
+
+def load_solution(run_dir: Path) -> dict:
+    with np.load(Path(run_dir) / "solution.npz", allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def error_table(summary: dict) -> str:
+    """The short table printed after a solve."""
+    ch = summary["errors"]["channels"]
+    lines = [f"{'channel':20s} {'RMSE':>9s} {'max |err|':>10s}"]
+    for name, e in ch.items():
+        unit = "N" if name.startswith(("shear", "normal")) else "deg"
+        lines.append(f"{name:20s} {e['rmse']:8.2f}{unit:>1s} {e['max_abs']:9.2f}{unit}")
+    pr = summary["peak_rcof"]
+    dc = summary["dynamic_consistency"]
+    lines.append(f"peak RCOF (leading): experiment {pr['experimental']:.3f}, simulation {pr['simulated']:.3f}")
+    if dc.get("max_rms_deg") is not None:
+        lines.append(f"forward simulation vs collocation: max joint RMS {dc['max_rms_deg']:.2f} deg")
+    acc = summary["errors"]["paper_acceptance"]["all"]
+    lines.append(f"paper acceptance (max errors < 10 deg / 25 N / 100 N): {'yes' if acc else 'no'}")
+    return "\n".join(lines)
+
+
+def fmt_deg(x: float) -> str:
+    return f"{math.degrees(x):.2f}"

@@ -11,8 +11,8 @@ tracking:
   rotation_scale_deg: 2.0      # [ours] errors are divided by these scales before squaring; the
   shear_scale_N: 15.0          # [ours] scales are our RMSE targets, so each channel weighs the same
   normal_scale_N: 25.0         # [ours] (the paper hand-tuned weights 8e4-1.2e5 and 0.08-5.12)
-  rotation_weight: {}          # per-channel multipliers, e.g. {knee_angle_l: 2.0}
-  grf_weight: {}               # keys: shear_l normal_l shear_r normal_r
+  rotation_weight: {pelvis_tilt: 2.0, lumbar_extension: 2.0, ankle_angle_r: 2.0, ankle_angle_l: 2.0}
+  grf_weight: {shear_l: 4.0, shear_r: 4.0}    # [ours] the paper hand-tuned its weights too
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead
   moment_rate_weight: 1.0e-2   # [ours] small regularisation of dM/dt (scale 1000 N m/s)
 
@@ -28,9 +28,9 @@ mesh:
   scheme: radau                # [ours] L-stable (stiff friction); or hermite_simpson, trapezoidal
 
 smoothing:                     # [ours] smoothed contact for the optimiser only
-  force_width_N: 0.05
+  force_width_N: 0.5          # N per element (clamp F_V >= 0)
   depth_width_m: 5.0e-4
-  friction_width_N: 0.5
+  friction_width_N: 5.0        # N per element (friction saturation)
   continuation: [1.0]
 
 homotopy:

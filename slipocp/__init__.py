@@ -11,6 +11,14 @@ Quick access for other tools::
 """
 from __future__ import annotations
 
+import os as _os
+
+# IPOPT's MUMPS and the BLAS bundled with CasADi spin OpenMP threads that only add system time on
+# the small, sparse KKT systems of this problem (measured: 60 -> 48 ms per factorisation, and
+# ~25 s of sys time per solve); parallelism is used across slip trials instead.
+_os.environ.setdefault("OMP_NUM_THREADS", "1")
+_os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 __version__ = "0.1.0"
 
 from .errors import InputError  # noqa: E402

@@ -286,6 +286,9 @@ class IpoptOptions(_Strict):
     hessian: Literal["exact", "limited-memory"] = "exact"
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
     print_level: int = Field(0, ge=0, le=12)
+    #: barrier parameter to restart from when a stage is warm-started from a good guess on a new
+    #: mesh (default IPOPT restarts at 0.1 and wanders; 1e-3 took 28 instead of 184 iterations)
+    refine_mu_init: float = Field(1e-3, gt=0)
     nlp_scaling_method: Literal["gradient-based", "none"] = "gradient-based"
 
 

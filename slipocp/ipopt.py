@@ -102,8 +102,9 @@ def ipopt_options(opts: IpoptOptions, verbose: bool) -> dict:
 
 
 def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = True, verbose: bool = False,
-          warm: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None) -> SolveResult:
-    """Solve with IPOPT from ``nlp.x0`` (or a warm start (x, lam_x, lam_g))."""
+          warm: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None, good_guess: bool = False) -> SolveResult:
+    """Solve with IPOPT from ``nlp.x0`` (or a warm start (x, lam_x, lam_g)); ``good_guess``: the
+    primal start is near a solution (mesh refinement), so restart the barrier low and monotone."""
     printer = (lambda s: (sys.stderr.write(s), sys.stderr.flush())) if progress and not verbose else None
     cb = _Progress(nlp, label, printer)
     options = ipopt_options(opts, verbose)
@@ -114,6 +115,8 @@ def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = T
         x0, lam_x0, lam_g0 = warm
         options.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                         "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-4})
+    elif good_guess:
+        options.update({"ipopt.mu_init": opts.refine_mu_init, "ipopt.mu_strategy": "monotone"})
     t0 = time.perf_counter()
     solver = ca.nlpsol("tracking", "ipopt", nlp.nlp, options)
     sol = solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
@@ -144,7 +147,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
     Smoothing continuation (``smoothing.continuation`` factors) runs within the final stage.
     ``guess`` (e.g. from the swarm) replaces the data-based guess of the first stage.
     """
-    from .problem import TrackingProblem, data_guess, resample_guess
+    from .problem import TrackingProblem, data_guess, forward_guess, resample_guess
 
     log = log or (lambda msg: None)
     hz = cfg.homotopy
@@ -164,8 +167,14 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
         tp = TrackingProblem(plant, window, cfg, init, intervals=N)
         if prev_guess is None:
             g = data_guess(plant, window, tp.t_points, tp.t_nodes, init, cfg.smoothing)
-        elif prev_tp is None or prev_tp.N != N:
+        elif prev_tp is None:
             g = resample_guess(prev_guess, tp.t_points, prev_guess.source)
+        elif prev_tp.N != N:
+            try:  # consistent states beat interpolated ones under stiff contact
+                g = forward_guess(plant, tp.t_points, tp.t_nodes, prev_guess.u, init.q, init.v, cfg.smoothing,
+                                  f"forward simulation of {prev_guess.source}")
+            except RuntimeError:
+                g = resample_guess(prev_guess, tp.t_points, prev_guess.source)
         else:
             g = prev_guess
         factors = cfg.smoothing.continuation if k == len(plan) - 1 else (1.0,)
@@ -177,7 +186,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
             name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
             log(name)
             result = solve(nlp, cfg.ipopt, label=name, progress=progress, verbose=verbose,
-                           warm=warm if same else None)
+                           warm=warm if same else None, good_guess=label == "final mesh")
             offset = history[-1][0] if history else 0.0
             history += [(offset + t, f) for t, f, _ in result.history]
             rec = {"stage": label, "intervals": N, "residuals": with_res, "smoothing_factor": factor,

@@ -527,6 +527,30 @@ def resample_guess(guess: Guess, t_new: np.ndarray, source: str) -> Guess:
     return Guess(np.asarray(t_new), q, v, a, guess.u.copy(), r, source)
 
 
+def forward_guess(plant: Plant, t_points: np.ndarray, t_nodes: np.ndarray, u: np.ndarray, q0: np.ndarray,
+                  v0: np.ndarray, smoothing: Optional[Smoothing], source: str) -> Guess:
+    """A dynamically consistent guess: integrate the plant forward from (q0, v0) with the moment
+    nodes u (the contact model the NLP uses), then sample states and accelerations at the points.
+    Used to move a solution onto a finer mesh (the stiff contact makes interpolated states
+    inconsistent) and to warm-start IPOPT from a swarm's best moments."""
+    from .simulate import Simulator
+
+    sim = Simulator(plant, t_nodes, smoothing, rtol=1e-7, atol=1e-9, substeps=20)
+    tr = sim.run(q0, v0, u, (1.0, 1.0))
+    if not tr.success:
+        raise RuntimeError("forward simulation for the guess failed")
+    ode = plant.ode(smoothing)
+    U = np.vstack([np.interp(tr.t, t_nodes, row) for row in u])
+    xdot = np.asarray(ode.map(len(tr.t))(np.vstack([tr.q, tr.v]), U, np.ones((2, len(tr.t))))[0])
+    acc = xdot[plant.nq:]
+    from scipy.interpolate import CubicHermiteSpline
+
+    q = CubicHermiteSpline(tr.t, tr.q, tr.v, axis=1)(t_points)
+    v = CubicHermiteSpline(tr.t, tr.v, acc, axis=1)(t_points)
+    a = np.vstack([np.interp(t_points, tr.t, row) for row in acc])
+    return Guess(np.asarray(t_points), q, v, a, np.asarray(u, float).copy(), np.zeros((3, len(t_points))), source)
+
+
 def _sx_to_sparse(J: ca.SX):
     """A constant SX matrix as a scipy sparse matrix."""
     import scipy.sparse as sps

@@ -89,7 +89,8 @@ class PointwiseNLP:
         sp_Jz = Jz.sparsity()
         sp_H = Hfull.sparsity()
         f_point = ca.Function("pt_f", [z, w, th], [gp, phi])
-        f_jac = ca.Function("pt_jac", [z, w, th], [Jz, gz])
+        f_jac = ca.Function("pt_jac", [z, w, th], [Jz])
+        f_grad = ca.Function("pt_grad", [z, w, th], [gz])
         f_hess = ca.Function("pt_hess", [z, w, th, lam, sig], [Hfull])
 
         # ---- MX wiring
@@ -108,12 +109,12 @@ class PointwiseNLP:
         g_expr = ca.vertcat(ca.vec(G_pts), ca.mtimes(Dm, x))
 
         # gradient: point gradients placed at zidx, plus Q x + c
-        _, GZ = f_jac.map(P, "serial")(Z, Wx, TH)
+        GZ = f_grad.map(P, "serial")(Z, Wx, TH)
         grad = ca.MX.zeros(self.n_x)
         grad = grad + _scatter(self.n_x, self.zidx, GZ) + ca.mtimes(Qm, x) + cm
 
         # Jacobian: per-point nonlinear part, constant linear-input part, linear constraints
-        JZ, _ = f_jac.map(P, "serial")(Z, Wx, TH)
+        JZ = f_jac.map(P, "serial")(Z, Wx, TH)
         jr, jc = sp_Jz.get_triplet()
         jr, jc = np.array(jr, int), np.array(jc, int)
         rows_nl = (np.arange(P)[:, None] * ng + jr[None, :]).ravel()

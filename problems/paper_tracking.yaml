@@ -49,7 +49,7 @@ slip:
   mu_start: 1.0                # [paper] from mu = 1.0 ...
   mu_step: 0.01                # [paper] ... in decrements of 0.01
   mu_floor: 0.05               # [ours]
-  critical_knee_max_deg: 5.0   # [ours] see docs of slipocp.analysis.critical_mu
+  critical_knee_rmse_deg: 5.0  # [ours] between the paper's Table 1 groups (~3 vs ~7.4 deg), see slipocp.analysis.critical_mu
   onset_threshold_deg: 1.0     # [ours]
 
 swarm:

@@ -99,3 +99,79 @@ def moment_smoothness(u: np.ndarray, dt: float) -> float:
 
 def optional(x: Optional[float]) -> Optional[float]:
     return None if x is None or not np.isfinite(x) else float(x)
+
+
+# ------------------------------------------------------------------------------------ slip trials
+def heel_point(plant, side: str):
+    """(joint id, local point (3,)) of the leading foot's heel: the rear-most contact element."""
+    foot = plant.feet[side]
+    rear = [k for k in range(len(foot.joint_ids)) if foot.joint_ids[k] == plant.pm.joint_of[f"calcn_{side}"]]
+    k = min(rear, key=lambda i: foot.local_points[0, i])
+    return int(foot.joint_ids[k]), foot.local_points[:, k].copy()
+
+
+def slip_metrics(t: np.ndarray, q: np.ndarray, q_dry: np.ndarray, heel_x: np.ndarray, heel_x_dry: np.ndarray,
+                 heel_vx: np.ndarray, heel_vx_dry: np.ndarray, idx_q: Mapping[str, int], leg: str,
+                 onset_deg: float) -> dict:
+    """Per-trial deviation from dry over the window (paper §3, Table 1, Fig. 5).
+
+    Leading hip and knee: RMSE and max |difference| [deg]; divergence onset: first time the
+    |difference| exceeds ``onset_deg`` (NaN if never); heel slip: the leading heel's extra forward
+    displacement vs dry (max, and at the end) [m] and the peak of its extra forward velocity [m/s]."""
+    out = {}
+    for joint in (f"hip_flexion_{leg}", f"knee_angle_{leg}"):
+        d = np.degrees(q[idx_q[joint]] - q_dry[idx_q[joint]])
+        above = np.flatnonzero(np.abs(d) > onset_deg)
+        key = joint.split("_")[0]
+        out[f"{key}_rmse_deg"] = float(np.sqrt(np.mean(d ** 2)))
+        out[f"{key}_max_abs_deg"] = float(np.max(np.abs(d)))
+        out[f"{key}_onset_s"] = float(t[above[0]]) if above.size else float("nan")
+    slip = heel_x - heel_x_dry
+    out["heel_slip_max_m"] = float(np.max(slip))
+    out["heel_slip_end_m"] = float(slip[-1])
+    out["heel_slip_velocity_peak_m_s"] = float(np.max(heel_vx - heel_vx_dry))
+    return out
+
+
+def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg: float) -> Optional[float]:
+    """The largest mu whose trial deviates *substantially* from dry: leading-knee RMSE over
+    0-190 ms above ``threshold_deg``.
+
+    Why the knee RMSE and 5 deg: the paper's Table 1 separates its trials exactly there - knee RMSE
+    2.8 / 3.1 deg for mu at or above the boundary ("only a minor deviation") against 7.4 / 7.3 deg
+    below it ("substantially different"), and the knee diverges first (Fig. 5); 5 deg lies between
+    the two groups of both subjects."""
+    bad = [mu for mu, r in zip(mus, knee_rmse) if np.isfinite(r) and r > threshold_deg]
+    return max(bad) if bad else None
+
+
+def table1(mus: Sequence[float], q_trials: Sequence[np.ndarray], q_dry: np.ndarray, idx_q: Mapping[str, int],
+           leg: str, critical: Optional[float]) -> dict:
+    """Paper Table 1: leading hip and knee RMSE pooled over the trials with mu above the critical
+    value (minor deviation) and at or below it (substantial), plus the max |difference| of the
+    latter group [deg]."""
+    def pooled(group):
+        out = {}
+        for joint in (f"hip_flexion_{leg}", f"knee_angle_{leg}"):
+            if not group:
+                out[joint] = {"rmse_deg": None, "max_abs_deg": None}
+                continue
+            d = np.concatenate([np.degrees(q[idx_q[joint]] - q_dry[idx_q[joint]]) for q in group])
+            out[joint] = {"rmse_deg": float(np.sqrt(np.mean(d ** 2))), "max_abs_deg": float(np.max(np.abs(d)))}
+        return out
+
+    if critical is None:
+        above, below = list(q_trials), []
+    else:
+        above = [q for mu, q in zip(mus, q_trials) if mu > critical + 1e-9]
+        below = [q for mu, q in zip(mus, q_trials) if mu <= critical + 1e-9]
+    return {"critical_mu": critical, "n_above": len(above), "n_below": len(below),
+            "above": pooled(above), "below": pooled(below)}
+
+
+def spearman(x: Sequence[float], y: Sequence[float]) -> float:
+    from scipy.stats import spearmanr
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    return float(spearmanr(x[ok], y[ok]).statistic)

@@ -74,6 +74,18 @@ def build_parser() -> argparse.ArgumentParser:
     verbosity.add_argument("--quiet", action="store_true", help="no progress output")
     verbosity.add_argument("--verbose", action="store_true", help="IPOPT's own iteration log")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("synthesize", help="regenerate a paper subject's SYNTHETIC dry trial from a real trial",
+                       description="The paper's trials are not public. This tracks a real trial (default "
+                                   "subjects/opensim_subject01.yaml, which needs ../shared) with the subject's model, "
+                                   "forward-simulates the result with exact contact, samples it at 120 Hz (motion) and "
+                                   "1080 Hz (forces), adds seeded measurement noise and writes the subject's trial "
+                                   "files, marked SYNTHETIC in their headers.")
+    p.add_argument("subject", type=Path, help="subject YAML whose trial files are written")
+    p.add_argument("--source", type=Path, default=None, help="subject YAML of the real trial to track")
+    p.add_argument("--seed", type=int, default=1, help="noise seed (default 1)")
+    p.add_argument("--force", action="store_true", help="overwrite existing trial files")
+    p.set_defaults(func=cmd_synthesize)
     return parser
 
 
@@ -164,6 +176,14 @@ def cmd_solve(args) -> int:
         print(error_table(summary))
     print(f"{summary['status']}: {summary['iterations']} IPOPT iterations, {summary['wall_time_s']:.1f} s -> {folder}")
     return 0 if summary["status"] == "converged" else 1
+
+
+def cmd_synthesize(args) -> int:
+    from .synthetic import synthesize
+
+    synthesize(args.subject, args.source, seed=args.seed, overwrite=args.force,
+               log=lambda m: print(m, file=sys.stderr))
+    return 0
 
 
 def main(argv=None) -> int:

@@ -160,6 +160,11 @@ class Trial(_Strict):
     resample_hz: float = Field(100.0, gt=10, le=2000)
     #: treadmill belt speed [m/s] ('auto' estimates it from the stance foot; 0 = overground)
     belt_speed_m_s: Union[float, Literal["auto"]] = 0.0
+    #: smoothing splines' effective cutoff [Hz] (gain 1/2), or 'gcv' for generalised cross-validation;
+    #: GCV picked ~9 Hz (IK) and ~19 Hz (GRF) on the real trial but can collapse to a straight line
+    #: on a sharp heel-strike ramp, hence fixed defaults
+    kinematics_cutoff_hz: Union[float, Literal["gcv"]] = 10.0
+    grf_cutoff_hz: Union[float, Literal["gcv"]] = 20.0
     #: normal force above which RCOF is evaluated (CONVENTIONS: 50 N)
     rcof_threshold_N: float = Field(50.0, gt=0)
     #: optional experimental slip trial (IK) for the paper's Fig. 6
@@ -296,8 +301,9 @@ class SlipSweep(_Strict):
     mu_start: float = Field(1.0, gt=0, le=2)
     mu_step: float = Field(0.01, gt=0, le=1)
     mu_floor: float = Field(0.05, gt=0, le=2)
-    #: a trial deviates "substantially" when the leading knee's max |diff| vs dry exceeds this
-    critical_knee_max_deg: float = Field(5.0, gt=0)
+    #: a trial deviates "substantially" when the leading knee's RMSE vs dry over the window exceeds
+    #: this (paper Table 1: 2.8 / 3.1 deg above the critical mu, 7.4 / 7.3 deg below it)
+    critical_knee_rmse_deg: float = Field(5.0, gt=0)
     #: divergence onset: first time |diff| exceeds this
     onset_threshold_deg: float = Field(1.0, gt=0)
     rtol: float = Field(1e-6, gt=0)

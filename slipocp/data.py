@@ -437,8 +437,10 @@ def extract_window(trial: TrialData, subject: Subject, foot_x: Optional[FootX] =
     v = _belt_speed(trial, subject, t_hc, heel, toe, foot_x)
     over = to_overground(trial, v, t_hc)
     raw = _truncate(over, t_hc - pad_s, t_hc + cfg.truncate_s + pad_s)
-    q_spl = {name: _smooth(raw.time - t_hc, y, name, trial.ik_file) for name, y in raw.coordinates.items()}
-    grf_spl = {s: _grf_splines(raw.grf_time - t_hc, raw.grf[s], cfg.contact_threshold_N, trial.grf_file)
+    q_spl = {name: _smooth(raw.time - t_hc, y, name, trial.ik_file, cfg.kinematics_cutoff_hz)
+             for name, y in raw.coordinates.items()}
+    grf_spl = {s: _grf_splines(raw.grf_time - t_hc, raw.grf[s], cfg.contact_threshold_N, trial.grf_file,
+                               cfg.grf_cutoff_hz)
                for s in SIDES}
     return Window(
         times=times, coordinates=_eval_coordinates(q_spl, times), velocities=_eval_coordinates(q_spl, times, 1),
@@ -521,19 +523,40 @@ def _bracket(time: np.ndarray, lo: float, hi: float) -> slice:
     return slice(start, stop)
 
 
-def _smooth(t: np.ndarray, y: np.ndarray, name: str, source: Path) -> BSpline:
-    """GCV cubic smoothing spline of y(t) (see module docstring)."""
+def _smooth(t: np.ndarray, y: np.ndarray, name: str, source: Path, cutoff_hz="gcv") -> BSpline:
+    """Cubic smoothing spline of y(t) with an effective cutoff frequency (or GCV, see module docstring).
+
+    scipy minimises sum (y_i - f(t_i))^2 + lam * int f''^2; for samples dt apart the gain is
+    1 / (1 + lam dt (2 pi f)^4), so lam = 1 / (dt (2 pi fc)^4) halves the amplitude at fc
+    (checked numerically on sines at 120 and 600 Hz)."""
     if t.size < 5:
         raise InputError(f"only {t.size} samples of '{name}' in the window: too few for a smoothing spline", source)
     if np.ptp(y) == 0.0:  # a constant (e.g. a zero-filled mtp angle): nothing to smooth, skip GCV
         return make_smoothing_spline(t, y, lam=1.0)
-    return make_smoothing_spline(t, y)
+    if cutoff_hz == "gcv":
+        return make_smoothing_spline(t, y)
+    dt = float(np.median(np.diff(t)))
+    return make_smoothing_spline(t, y, lam=1.0 / (dt * (2 * np.pi * float(cutoff_hz)) ** 4))
 
 
-def _grf_splines(t: np.ndarray, g: FootGRF, threshold: float, source: Path) -> dict[str, Optional[BSpline]]:
+def _grf_splines(t: np.ndarray, g: FootGRF, threshold: float, source: Path,
+                 cutoff_hz="gcv") -> dict[str, Optional[BSpline]]:
     """Splines of fx, fy and - fit to loaded samples only, where it is defined - the CoP."""
-    out: dict[str, Optional[BSpline]] = {"fx": _smooth(t, g.fx, "fx", source), "fy": _smooth(t, g.fy, "fy", source)}
+    out: dict[str, Optional[BSpline]] = {"fx": _smooth(t, g.fx, "fx", source, cutoff_hz),
+                                         "fy": _smooth(t, g.fy, "fy", source, cutoff_hz)}
     loaded = g.fy > threshold
     for key in ("cop_x", "cop_y"):
         out[key] = make_smoothing_spline(t[loaded], getattr(g, key)[loaded]) if loaded.sum() >= 5 else None
     return out
+
+
+def scale_grf(window: Window, factor: float) -> Window:
+    """The same window with every force scaled by ``factor`` (CoP unchanged): used to carry a
+    trial's loads over to a lighter or heavier model (forces scale with body weight)."""
+    def scaled(spline: Optional[BSpline]) -> Optional[BSpline]:
+        return None if spline is None else BSpline(spline.t, spline.c * factor, spline.k)
+
+    splines = {s: {k: (scaled(v) if k in ("fx", "fy") else v) for k, v in d.items()}
+               for s, d in window.grf_splines.items()}
+    grf = {s: replace(g, fx=g.fx * factor, fy=g.fy * factor) for s, g in window.grf.items()}
+    return replace(window, grf=grf, grf_splines=splines)

@@ -88,11 +88,12 @@ def data_state(plant: Plant, window: Window, t, offsets: Optional[dict] = None):
 #: bounds of the preliminary fit's offsets [m, rad; m/s, rad/s for speeds]: MTP dorsiflexion (toes
 #: flat during heel-off) is allowed, toes digging into the floor is not
 FIT_BOUNDS = {
-    "pelvis_ty": (-0.06, 0.06), "pelvis_tx": (-0.05, 0.05), "pelvis_tilt": (-math.radians(5), math.radians(5)),
+    "pelvis_ty": (-0.06, 0.06), "pelvis_tx": (-0.05, 0.05), "pelvis_tilt": (-math.radians(3), math.radians(3)),
     "mtp_angle": (-math.radians(10), math.radians(30)),
     "speed:pelvis_tx": (-0.3, 0.3), "speed:pelvis_ty": (-0.3, 0.3),
 }
-FIT_SCALES = {"pelvis_ty": 0.01, "pelvis_tx": 0.01, "speed:pelvis_tx": 0.05, "speed:pelvis_ty": 0.05}
+FIT_SCALES = {"pelvis_ty": 0.01, "pelvis_tx": 0.01, "pelvis_tilt": math.radians(1), "speed:pelvis_tx": 0.05,
+              "speed:pelvis_ty": 0.05}
 
 
 def _base(name: str) -> str:
@@ -102,11 +103,12 @@ def _base(name: str) -> str:
 #: bounds of the preliminary fit's offsets [m, rad; m/s, rad/s for speeds]: MTP dorsiflexion (toes
 #: flat during heel-off) is allowed, toes digging into the floor is not
 FIT_BOUNDS = {
-    "pelvis_ty": (-0.06, 0.06), "pelvis_tx": (-0.05, 0.05), "pelvis_tilt": (-math.radians(5), math.radians(5)),
+    "pelvis_ty": (-0.06, 0.06), "pelvis_tx": (-0.05, 0.05), "pelvis_tilt": (-math.radians(3), math.radians(3)),
     "mtp_angle": (-math.radians(10), math.radians(30)),
     "speed:pelvis_tx": (-0.3, 0.3), "speed:pelvis_ty": (-0.3, 0.3),
 }
-FIT_SCALES = {"pelvis_ty": 0.01, "pelvis_tx": 0.01, "speed:pelvis_tx": 0.05, "speed:pelvis_ty": 0.05}
+FIT_SCALES = {"pelvis_ty": 0.01, "pelvis_tx": 0.01, "pelvis_tilt": math.radians(1), "speed:pelvis_tx": 0.05,
+              "speed:pelvis_ty": 0.05}
 
 
 def _base(name: str) -> str:
@@ -174,12 +176,16 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
     scale = np.array([15.0, 25.0, 15.0, 25.0])
     reg_scale = np.array([FIT_SCALES.get(n, 0.5 if n.startswith("speed:") else math.radians(5)) for n in names])
 
+    # pelvis height: bounded and regularised around the bracketed height (a model shorter or
+    # taller than the one the IK was computed with needs a large, legitimate offset)
+    centre = np.array([dy0 if n == "pelvis_ty" else 0.0 for n in names])
+
     def resid(p):
-        return np.concatenate([(grf(*state(p)) - exp) / scale, regularization * p / reg_scale])
+        return np.concatenate([(grf(*state(p)) - exp) / scale, regularization * (p - centre) / reg_scale])
 
     bounds = np.array([FIT_BOUNDS.get(n, FIT_BOUNDS.get(_base(n), (-2.0, 2.0) if n.startswith("speed:")
-                                                         else (-0.2, 0.2))) for n in names]).T
-    p0 = np.clip(np.array([dy0 if n == "pelvis_ty" else 0.0 for n in names]), bounds[0] + 1e-9, bounds[1] - 1e-9)
+                                                         else (-0.2, 0.2))) for n in names]).T + centre
+    p0 = np.clip(centre, bounds[0] + 1e-9, bounds[1] - 1e-9)
     sol = least_squares(resid, p0, bounds=bounds, method="trf", xtol=1e-12, ftol=1e-12, max_nfev=2000)
     q0, v0 = state(sol.x)
     return InitialState(q0, v0, {n: float(x) for n, x in zip(names, sol.x)}, grf(q0, v0), exp)

@@ -82,22 +82,32 @@ class Scheme:
         q, v: (n, P) at all points; a: (n, Pd) at the dynamics points (see :meth:`dynamics_points`)."""
         h = T / N
         out = []
+        P = self.n_points(N)
+
+        def cols(start, step=self.per_interval, n=P):
+            # explicit column lists: CasADi's negative-stop slices misbehave on single-row matrices
+            return list(range(start, n, step))
+
         if self.name == "trapezoidal":
-            out.append(ca.vec((q[:, 1:] - q[:, :-1]) / h - (v[:, :-1] + v[:, 1:]) / 2))
-            out.append(ca.vec((v[:, 1:] - v[:, :-1]) / h - (a[:, :-1] + a[:, 1:]) / 2))
+            k, k1 = cols(0, 1, P - 1), cols(1, 1)
+            out.append(ca.vec((q[:, k1] - q[:, k]) / h - (v[:, k] + v[:, k1]) / 2))
+            out.append(ca.vec((v[:, k1] - v[:, k]) / h - (a[:, k] + a[:, k1]) / 2))
         elif self.name == "hermite_simpson":
-            qk, qm, qk1 = q[:, 0:-1:2], q[:, 1::2], q[:, 2::2]
-            vk, vm, vk1 = v[:, 0:-1:2], v[:, 1::2], v[:, 2::2]
-            ak, am, ak1 = a[:, 0:-1:2], a[:, 1::2], a[:, 2::2]
+            k, m, k1 = cols(0, 2, P - 1), cols(1), cols(2)
+            qk, qm, qk1 = q[:, k], q[:, m], q[:, k1]
+            vk, vm, vk1 = v[:, k], v[:, m], v[:, k1]
+            ak, am, ak1 = a[:, k], a[:, m], a[:, k1]
             out.append(ca.vec((qm - (qk + qk1) / 2) / h - (vk - vk1) / 8))
             out.append(ca.vec((vm - (vk + vk1) / 2) / h - (ak - ak1) / 8))
             out.append(ca.vec((qk1 - qk) / h - (vk + 4 * vm + vk1) / 6))
             out.append(ca.vec((vk1 - vk) / h - (ak + 4 * am + ak1) / 6))
         else:
-            qk, vk = q[:, 0:-1:2], v[:, 0:-1:2]
-            q1, q2 = q[:, 1::2], q[:, 2::2]
-            v1, v2 = v[:, 1::2], v[:, 2::2]
-            a1, a2 = a[:, 0::2], a[:, 1::2]
+            k, c1, c2 = cols(0, 2, P - 1), cols(1), cols(2)
+            qk, vk = q[:, k], v[:, k]
+            q1, q2 = q[:, c1], q[:, c2]
+            v1, v2 = v[:, c1], v[:, c2]
+            Pd = P - 1
+            a1, a2 = a[:, list(range(0, Pd, 2))], a[:, list(range(1, Pd, 2))]
             A = RADAU_A
             out.append(ca.vec(ca.vertcat((q1 - qk) / h - (A[0, 0] * v1 + A[0, 1] * v2),
                                          (q2 - qk) / h - (A[1, 0] * v1 + A[1, 1] * v2))))

@@ -20,6 +20,7 @@ from .config import Problem, Subject, load_run_config, resolved_config
 from .data import Window, extract_window, load_trial
 from .model import foot_x_function
 from .plant import FEET, GRF_CHANNELS, Plant
+from .opensim_io import TRANSLATIONS
 from .problem import InitialState, fit_initial_state
 from .results import RunFolder
 from .solution import DrySolution
@@ -117,7 +118,7 @@ def evaluate_dry(prep: Prepared, sol: DrySolution) -> dict:
     peak_sim, t_sim = analysis.peak_rcof_sim(t_fine, grf_fine, lead, s.trial.rcof_threshold_N)
     sim = Simulator(pl, sol.t_nodes, None, rtol=cfg.slip.rtol, atol=cfg.slip.atol)
     fwd = sim.run(sol.q0, sol.v0, sol.u, (1.0, 1.0))
-    joints = [n for n in pl.pm.coordinate_names if not n.startswith("pelvis_t")]
+    joints = [n for n in pl.pm.coordinate_names if n not in TRANSLATIONS]
     cons = analysis.consistency(fwd.t, fwd.q, sol.t, sol.q, joints, pl.pm.idx_q) if fwd.success else {}
     return {
         "errors": errors,
@@ -133,7 +134,7 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
     """OpenSim files, figures; summary.json is written by the caller."""
     pl, w, s = prep.plant, prep.window, prep.subject
     names = pl.pm.coordinate_names
-    angles = [n for n in names if not n.startswith("pelvis_t")]
+    angles = [n for n in names if n not in TRANSLATIONS]
     comments = [f"slipocp dry tracking ({sol.method}) of {s.name}; t = 0 at {SIDE_NAME[s.leading_leg]} heel contact "
                 f"({w.heel_contact_s:.4f} s in {w.ik_file.name})"]
     if s.trial.note:
@@ -154,7 +155,7 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
                       angle_columns=angles, comments=comments + ["forward simulation, exact contact, mu = 1"])
     data_cols = {n: w.coordinates[n] for n in names if n in w.coordinates}
     run.write_sto("experiment.mot", w.times, data_cols, in_degrees=True,
-                  angle_columns=[n for n in data_cols if not n.startswith("pelvis_t")],
+                  angle_columns=[n for n in data_cols if n not in TRANSLATIONS],
                   comments=["the tracked data: smoothing splines resampled at 100 Hz, overground frame"])
     # figures (paper Figs. 3 and 4)
     lead = s.leading_leg

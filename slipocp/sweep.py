@@ -1,0 +1,260 @@
+"""The paper's passive slip study (§2 last paragraph, §3, Table 1, Figs. 5-6) on a dry run folder.
+
+For every mu from ``mu_start`` down to ``mu_floor`` in ``mu_step`` decrements, the plant is
+integrated forward for the window from the dry solution's initial state with the dry joint
+moments, the trailing foot dry (mu = 1) and the leading foot at mu (exact contact, CVODES).
+Each trial is compared with the dry replay (mu = 1, same integrator): leading hip/knee RMSE and
+max |difference|, divergence onset per joint, heel slip.  The critical mu and Table 1 follow
+(:func:`slipocp.analysis.critical_mu`), beside the simulated and experimental peak RCOF.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+import yaml
+
+from . import analysis, plots
+from .config import Problem, SlipSweep, Subject
+from .errors import InputError
+from .plant import FEET, Plant
+from .results import open_run, read_summary
+from .simulate import Simulator, Trajectory
+
+
+def mu_values(cfg: SlipSweep, source: Optional[str] = None) -> np.ndarray:
+    """mu_start, mu_start - step, ..., down to mu_floor (inclusive), validated."""
+    for name in ("mu_start", "mu_step", "mu_floor"):
+        x = getattr(cfg, name)
+        if not (isinstance(x, (int, float)) and math.isfinite(x)):
+            raise InputError(f"must be a finite number, got {x!r}", source, f"slip.{name}")
+    if not 0 < cfg.mu_floor <= cfg.mu_start <= 2:
+        raise InputError(f"need 0 < mu_floor <= mu_start <= 2, got mu_start={cfg.mu_start}, "
+                         f"mu_floor={cfg.mu_floor}", source, "slip")
+    n = int(math.floor((cfg.mu_start - cfg.mu_floor) / cfg.mu_step + 1e-9)) + 1
+    return np.round(cfg.mu_start - cfg.mu_step * np.arange(n), 10)
+
+
+def check_mu(mu: float) -> float:
+    if not (isinstance(mu, (int, float)) and math.isfinite(mu) and 0 < mu <= 2):
+        raise InputError(f"mu must be a number in (0, 2], got {mu!r}", field="--mu")
+    return float(mu)
+
+
+def load_run(run_dir: Path) -> tuple[Subject, Problem, dict, dict]:
+    """The resolved subject and problem a run was made with, its solution arrays and summary."""
+    run_dir = open_run(run_dir)
+    cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
+    subject = Subject.model_validate({k: v for k, v in cfg["subject"].items()})
+    problem = Problem.model_validate(cfg["problem"])
+    with np.load(run_dir / "solution.npz", allow_pickle=False) as z:
+        sol = {k: z[k] for k in z.files}
+    return subject, problem, sol, read_summary(run_dir)
+
+
+class SlipStudy:
+    """Trials of one dry solution: built once, run for any set of mu."""
+
+    def __init__(self, plant: Plant, sol: dict, leg: str, cfg: SlipSweep, threads: Optional[int] = None):
+        self.plant, self.sol, self.leg, self.cfg = plant, sol, leg, cfg
+        self.sim = Simulator(plant, sol["t_nodes"], None, rtol=cfg.rtol, atol=cfg.atol, threads=threads)
+        jid, point = analysis.heel_point(plant, leg)
+        self.heel = plant.dyn.point_kinematics([jid], point.reshape(3, 1), name="heel")
+        self.dry = self.trial(1.0)
+
+    def mu_pair(self, mu: float) -> tuple[float, float]:
+        return (mu, 1.0) if self.leg == "l" else (1.0, mu)
+
+    def trial(self, mu: float) -> Trajectory:
+        return self.sim.run(self.sol["q0"], self.sol["v0"], self.sol["u"], self.mu_pair(mu))
+
+    def trials(self, mus: Sequence[float], progress=None) -> list[Trajectory]:
+        """Trials in chunks (one mapped, multi-threaded call per chunk) with a progress callback."""
+        out = []
+        chunk = max(2, 2 * self.sim.threads)
+        for i in range(0, len(mus), chunk):
+            part = [self.mu_pair(m) for m in mus[i:i + chunk]]
+            out += self.sim.run_many(self.sol["q0"], self.sol["v0"], self.sol["u"], part)
+            if progress:
+                progress(len(part))
+        return out
+
+    def heel_xv(self, tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+        pos, vel = self.heel.map(len(tr.t))(tr.q, tr.v)
+        return np.asarray(pos)[0], np.asarray(vel)[0]
+
+    def metrics(self, tr: Trajectory) -> dict:
+        if not tr.success:
+            return {"success": False}
+        hx, hv = self.heel_xv(tr)
+        dx, dv = self.heel_xv(self.dry)
+        m = analysis.slip_metrics(tr.t, tr.q, self.dry.q, hx, dx, hv, dv, self.plant.pm.idx_q, self.leg,
+                                  self.cfg.onset_threshold_deg)
+        k = FEET.index(self.leg) * 2
+        m["peak_rcof_leading"] = analysis.optional(analysis.peak_rcof(tr.t, tr.grf[k], tr.grf[k + 1])[0])
+        m["success"] = True
+        return m
+
+
+def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[float] = None, quiet: bool = False,
+        log=None) -> tuple[Path, dict]:
+    """The sweep job on an existing dry run folder; writes ``<run>/sweep[-n]/``."""
+    from tqdm import tqdm
+
+    log = log or (lambda m: None)
+    run_dir = Path(run_dir)
+    subject, problem, sol, dry_summary = load_run(run_dir)
+    cfg = problem.slip.model_copy(update=overrides or {})
+    if single_mu is not None:
+        mus = np.array([check_mu(single_mu)])
+    else:
+        mus = mu_values(cfg, str(run_dir / "config.yaml"))
+    plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
+    leg = subject.leading_leg
+    t0 = time.perf_counter()
+    study = SlipStudy(plant, sol, leg, cfg)
+    t_build = time.perf_counter() - t0
+    bar = tqdm(total=len(mus), desc="slip trials", unit="trial", disable=quiet, leave=False)
+    t1 = time.perf_counter()
+    trials = study.trials(list(mus), progress=bar.update)
+    t_trials = time.perf_counter() - t1
+    bar.close()
+    rows = []
+    for mu, tr in zip(mus, trials):
+        rows.append({"mu": float(mu), **study.metrics(tr)})
+    ok = [r for r in rows if r.get("success")]
+    crit = analysis.critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], cfg.critical_knee_rmse_deg) \
+        if single_mu is None else None
+    ok_trials = [tr for tr in trials if tr.success]
+    tab = analysis.table1([r["mu"] for r in ok], [tr.q for tr in ok_trials], study.dry.q, plant.pm.idx_q, leg, crit)
+    rho = analysis.spearman([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok]) if len(ok) > 2 else None
+    peak = dry_summary.get("peak_rcof", {})
+    dry_vs_coll = analysis.consistency(study.dry.t, study.dry.q, sol["t"], sol["q"],
+                                       [n for n in plant.pm.coordinate_names if n not in ("pelvis_tx", "pelvis_ty")],
+                                       plant.pm.idx_q)
+    summary = {
+        "kind": "slip_sweep", "run": str(run_dir), "subject": subject.name, "leading_leg": leg,
+        "contact": "exact", "integrator": f"CVODES rtol={cfg.rtol:g} atol={cfg.atol:g}",
+        "mu": {"start": cfg.mu_start, "step": cfg.mu_step, "floor": cfg.mu_floor, "n_trials": len(mus),
+               "single": single_mu},
+        "criterion": {"critical_knee_rmse_deg": cfg.critical_knee_rmse_deg,
+                      "onset_threshold_deg": cfg.onset_threshold_deg},
+        "critical_mu": crit,
+        "peak_rcof_simulated": peak.get("simulated"), "peak_rcof_experimental": peak.get("experimental"),
+        "critical_minus_peak_rcof_sim": None if crit is None or peak.get("simulated") is None
+        else crit - peak["simulated"],
+        "critical_minus_peak_rcof_exp": None if crit is None or peak.get("experimental") is None
+        else crit - peak["experimental"],
+        "spearman_mu_vs_knee_rmse": rho,
+        "table1": tab,
+        "dry_replay_vs_collocation_rms_deg": dry_vs_coll,
+        "knee_diverges_before_hip": _knee_first(rows, crit),
+        "failed_trials": [r["mu"] for r in rows if not r.get("success")],
+        "timing": {"build_s": t_build, "trials_s": t_trials, "per_trial_s": t_trials / max(len(mus), 1),
+                   "threads": study.sim.threads},
+        "trials": rows,
+    }
+    out = _new_dir(run_dir, "sweep" if single_mu is None else f"mu-{single_mu:.2f}")
+    _write(out, summary, rows, study, trials, mus, crit, subject, plant, tab)
+    log(f"sweep: {len(mus)} trials in {t_trials:.1f} s; critical mu {crit}; peak RCOF sim "
+        f"{_f(peak.get('simulated'))} exp {_f(peak.get('experimental'))}")
+    return out, summary
+
+
+def _f(x) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+def _knee_first(rows: list, crit: Optional[float]) -> dict:
+    """Onset of divergence of knee and hip for the trials below the critical mu (paper Fig. 5)."""
+    below = [r for r in rows if r.get("success") and (crit is None or r["mu"] <= crit + 1e-9)]
+    pairs = [(r["mu"], r["knee_onset_s"], r["hip_onset_s"]) for r in below]
+    both = [(mu, k, h) for mu, k, h in pairs if np.isfinite(k)]
+    first = [np.isfinite(k) and (not np.isfinite(h) or k < h) for _, k, h in both]
+    return {"trials": len(both), "knee_first": int(sum(first)),
+            "fraction": (sum(first) / len(both)) if both else None,
+            "onsets_s": [{"mu": mu, "knee": k, "hip": h} for mu, k, h in pairs]}
+
+
+def _new_dir(run_dir: Path, name: str) -> Path:
+    out, n = run_dir / name, 1
+    while out.exists():
+        n += 1
+        out = run_dir / f"{name}-{n}"
+    out.mkdir()
+    return out
+
+
+def _write(out: Path, summary: dict, rows: list, study: SlipStudy, trials, mus, crit, subject, plant, tab) -> None:
+    from .results import _jsonable
+
+    (out / "sweep.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+    keys = ["mu", "success", "hip_rmse_deg", "hip_max_abs_deg", "hip_onset_s", "knee_rmse_deg", "knee_max_abs_deg",
+            "knee_onset_s", "heel_slip_max_m", "heel_slip_end_m", "heel_slip_velocity_peak_m_s", "peak_rcof_leading"]
+    with open(out / "sweep.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in keys})
+    from .report import table1_csv, table1_markdown
+
+    (out / "table1.md").write_text(table1_markdown(summary, subject.name))
+    (out / "table1.csv").write_text(table1_csv(summary))
+    leg = study.leg
+    dry = _channels(plant, leg, study.dry)
+    family = _family(mus, crit)
+    sel = [(float(m), _channels(plant, leg, tr)) for m, tr in zip(mus, trials) if tr.success and float(m) in family]
+    onsets = {r["mu"]: {f"knee_flexion_{leg}": r["knee_onset_s"], f"hip_flexion_{leg}": r["hip_onset_s"]}
+              for r in rows if r.get("success") and r["mu"] in family}
+    if len(mus) > 1 or mus[0] != 1.0:
+        plots.slip_family_figure(out / "fig5_slip_family.png", leg, study.dry.t, dry, sel, crit, onsets,
+                                 title=f"{subject.name}: passive slips")
+        slips = [(float(m), study.heel_xv(tr)[0] - study.heel_xv(study.dry)[0])
+                 for m, tr in zip(mus, trials) if tr.success and float(m) in family]
+        plots.heel_slip_figure(out / "heel_slip.png", study.dry.t, slips, title=f"{subject.name}: leading heel slip")
+    note = _fig6(out, subject, plant, leg, study, trials, mus, crit)
+    summary["fig6"] = note
+    (out / "sweep.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+
+
+def _channels(plant: Plant, leg: str, tr: Trajectory) -> dict:
+    return {f"hip_flexion_{leg}": np.degrees(tr.q[plant.idx(f"hip_flexion_{leg}")]),
+            f"knee_flexion_{leg}": -np.degrees(tr.q[plant.idx(f"knee_angle_{leg}")])}
+
+
+def _family(mus: np.ndarray, crit: Optional[float]) -> set:
+    """The mu values drawn in Fig. 5: 1.0, a few intermediate, around the critical value, the floor."""
+    picks = {float(mus[0]), float(mus[-1])}
+    for target in (0.5, 0.3, 0.25):
+        picks.add(float(mus[np.argmin(np.abs(mus - target))]))
+    if crit is not None:
+        for d in (-0.02, 0.0, 0.01, 0.03):
+            picks.add(float(mus[np.argmin(np.abs(mus - (crit + d)))]))
+    return picks
+
+
+def _fig6(out, subject, plant, leg, study, trials, mus, crit) -> str:
+    """Paper Fig. 6 needs an experimental slip trial; a subject without one is noted, not faked."""
+    if subject.trial.slip_ik_file is None:
+        return "skipped: the subject file names no experimental slip trial (trial.slip_ik_file)"
+    from .data import COORDINATES
+    from .opensim_io import kinematics_to_si, read_sto
+
+    table = read_sto(subject.trial.slip_ik_file)
+    q = kinematics_to_si(table, [c for c in COORDINATES if c in table])
+    t0 = subject.trial.slip_heel_contact_s or 0.0
+    t = table.time - t0
+    keep = (t >= 0) & (t <= study.dry.t[-1])
+    mu = crit - 0.01 if crit is not None else float(mus[-1])
+    tr = trials[int(np.argmin(np.abs(mus - mu)))]
+    exp = {f"hip_flexion_{leg}": np.degrees(q[f"hip_flexion_{leg}"][keep]),
+           f"knee_flexion_{leg}": -np.degrees(q[f"knee_angle_{leg}"][keep])}
+    plots.experimental_slip_figure(out / "fig6_experimental_slip.png", leg, t[keep], exp, tr.t,
+                                   _channels(plant, leg, tr), float(mus[np.argmin(np.abs(mus - mu))]),
+                                   title=f"{subject.name}: experimental vs simulated slip")
+    return "written"

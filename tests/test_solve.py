@@ -1,0 +1,85 @@
+"""Dry tracking by collocation + IPOPT (issue: solve).  The real-trial cases run the whole
+staged solve (a few tens of seconds each) and are marked slow."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from slipocp.ipopt import solve_tracking
+from slipocp.workflow import evaluate_dry, prepare
+
+
+@pytest.fixture(scope="module", params=[89, 15], ids=["N89", "N15"])
+def real_solution(request, shared_data, root):
+    prep = prepare(root / "subjects" / "opensim_subject01.yaml", [f"contact.elements_per_foot={request.param}"])
+    assert prep.plant.elements_per_foot() == {"l": request.param, "r": request.param}
+    sol = solve_tracking(prep.plant, prep.window, prep.problem, prep.init, progress=False)
+    return request.param, prep, sol, evaluate_dry(prep, sol)
+
+
+@pytest.mark.slow
+def test_real_trial_converges_within_paper_criteria(real_solution):
+    n, prep, sol, ev = real_solution
+    assert sol.success, sol.status
+    s = ev["errors"]["summary"]
+    # the paper's acceptance: max instantaneous errors < 10 deg, 25 N shear, 100 N normal
+    assert s["rotation_max_abs_deg"] < 10.0
+    assert s["shear_max_abs_N"] < 25.0
+    assert s["normal_max_abs_N"] < 100.0
+    # ours: RMSE per channel <= 2 deg, 15 N shear, 25 N normal (paper: < 6 deg, < 18 / 33 N)
+    assert s["rotation_rmse_deg_max"] <= 2.0
+    assert s["shear_rmse_N_max"] <= 15.0
+    assert s["normal_rmse_N_max"] <= 25.0
+
+
+@pytest.mark.slow
+def test_real_trial_is_dynamically_consistent(real_solution):
+    """Forward integration (exact contact, mu = 1) from the solution's initial state with its
+    moments reproduces the collocation trajectory within 1 deg RMS on every joint."""
+    n, prep, sol, ev = real_solution
+    dc = ev["dynamic_consistency"]
+    assert dc["forward_success"]
+    assert len(dc["rms_deg"]) == 10  # pelvis tilt + 9 joints
+    assert dc["max_rms_deg"] < 1.0, dc["rms_deg"]
+
+
+@pytest.mark.slow
+def test_residual_homotopy_leaves_no_residuals(real_solution):
+    n, prep, sol, ev = real_solution
+    stage1 = sol.stages[0]
+    assert stage1["residuals"] and "max_abs_pelvis_residual" in stage1
+    assert all(not s["residuals"] for s in sol.stages[1:])
+    # the final NLP has no residual variables: its dynamics hold with the pelvis unactuated
+    assert sol.stages[-1]["max_constraint_violation"] < 1e-5
+
+
+@pytest.mark.slow
+def test_default_command_writes_results(tmp_path, root):
+    """`python -m slipocp solve subjects/subject1.yaml` on the shipped (synthetic) trial."""
+    proc = subprocess.run([sys.executable, "-m", "slipocp", "solve", str(root / "subjects" / "subject1.yaml"),
+                           "--quiet", "--results", str(tmp_path)], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    runs = list((tmp_path / "subject1").iterdir())
+    assert len(runs) == 1 and not runs[0].name.endswith(".partial")
+    summary = json.loads((runs[0] / "summary.json").read_text())
+    assert summary["status"] == "converged" and summary["synthetic_trial"]
+    for name in ("kinematics.mot", "moments.sto", "grf.mot", "grf.xml", "config.yaml",
+                 "figures/fig3_tracking.png", "figures/fig4_rcof.png"):
+        assert (runs[0] / name).exists(), name
+    # a second run gets a new folder; nothing is overwritten
+    from slipocp.results import RunFolder
+
+    again = RunFolder("subject1", "dry", tmp_path, run_id=runs[0].name)
+    assert again.final != runs[0]
+    again.finish()
+
+
+def test_bad_override_exits_2(root):
+    proc = subprocess.run([sys.executable, "-m", "slipocp", "solve", str(root / "subjects" / "subject1.yaml"),
+                           "--set", "mesh.intervals=-3"], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and "mesh.intervals" in proc.stderr

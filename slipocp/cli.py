@@ -75,6 +75,28 @@ def build_parser() -> argparse.ArgumentParser:
     verbosity.add_argument("--verbose", action="store_true", help="IPOPT's own iteration log")
     p.set_defaults(func=cmd_solve)
 
+    p = sub.add_parser("sweep", help="passive slip trials on an existing dry run: mu sweep, critical mu, Table 1",
+                       description="Re-run the slip study on a dry run folder (results/<subject>/<run-id>): forward "
+                                   "integration with the dry moments while the leading foot's mu drops from mu_start "
+                                   "to mu_floor in mu_step decrements (or one --mu), exact contact, all cores. Writes "
+                                   "<run>/sweep[-n]/: sweep.csv/json, table1.md/csv, Fig. 5, heel slip, Fig. 6 if "
+                                   "the subject has an experimental slip trial.")
+    p.add_argument("run", type=Path, help="dry run folder")
+    p.add_argument("--mu", type=float, default=None, help="a single mu instead of the sweep")
+    p.add_argument("--mu-start", type=float, default=None, help="first mu (default from the problem file, 1.00)")
+    p.add_argument("--mu-step", type=float, default=None, help="decrement (default 0.01)")
+    p.add_argument("--mu-floor", type=float, default=None, help="last mu (default 0.05)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("paper", help="the paper's result set for a subject: solve, slip sweep, Table 1, figures",
+                       description="Dry tracking (as `solve`), then the mu sweep (as `sweep`) on the new run: "
+                                   "Figs. 3-5, Table 1, critical mu vs peak RCOF, in one results folder.")
+    _add_common(p)
+    p.add_argument("--results", type=Path, default=None, help="results root folder (default: ./results)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=cmd_paper)
+
     p = sub.add_parser("synthesize", help="regenerate a paper subject's SYNTHETIC dry trial from a real trial",
                        description="The paper's trials are not public. This tracks a real trial (default "
                                    "subjects/opensim_subject01.yaml, which needs ../shared) with the subject's model, "
@@ -176,6 +198,73 @@ def cmd_solve(args) -> int:
         print(error_table(summary))
     print(f"{summary['status']}: {summary['iterations']} IPOPT iterations, {summary['wall_time_s']:.1f} s -> {folder}")
     return 0 if summary["status"] == "converged" else 1
+
+
+def _mu_overrides(args) -> dict:
+    import math
+
+    out = {}
+    for key in ("mu_start", "mu_step", "mu_floor"):
+        val = getattr(args, key)
+        if val is not None:
+            if not (math.isfinite(val) and 0 < val <= 2):
+                raise InputError(f"must be a number in (0, 2], got {val}", field="--" + key.replace("_", "-"))
+            out[key] = val
+    if args.mu is not None and out:
+        raise InputError("give either --mu or a range (--mu-start/--mu-step/--mu-floor), not both", field="--mu")
+    return out
+
+
+def _print_sweep(summary: dict) -> None:
+    from .report import table1_markdown
+
+    crit = summary["critical_mu"]
+    t = summary["timing"]
+    print(f"{summary['mu']['n_trials']} trials, {t['trials_s']:.1f} s ({t['per_trial_s'] * 1000:.0f} ms per trial, "
+          f"{t['threads']} threads)")
+    if summary["mu"]["single"] is None:
+        pr_s, pr_e = summary.get("peak_rcof_simulated"), summary.get("peak_rcof_experimental")
+        fmt = (lambda x: "n/a" if x is None else f"{x:.3f}")
+        print(f"critical mu {fmt(crit)}   peak RCOF simulated {fmt(pr_s)}, experimental {fmt(pr_e)}")
+        rho = summary.get("spearman_mu_vs_knee_rmse")
+        if rho is not None:
+            print(f"Spearman rho (mu vs knee RMSE): {rho:.3f}")
+        kf = summary["knee_diverges_before_hip"]
+        if kf["trials"]:
+            print(f"knee diverges before hip in {kf['knee_first']} of {kf['trials']} trials below the critical mu")
+        print(table1_markdown(summary, summary["subject"]))
+    else:
+        r = summary["trials"][0]
+        if r.get("success"):
+            print(f"mu {r['mu']:.2f}: knee RMSE {r['knee_rmse_deg']:.2f} deg (max {r['knee_max_abs_deg']:.2f}), "
+                  f"hip RMSE {r['hip_rmse_deg']:.2f} deg, heel slip {r['heel_slip_max_m'] * 100:.1f} cm")
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import run
+
+    overrides = _mu_overrides(args)
+    folder, summary = run(args.run, overrides, single_mu=args.mu, quiet=args.quiet,
+                          log=lambda m: print(m, file=sys.stderr))
+    _print_sweep(summary)
+    print(f"-> {folder}")
+    return 0 if not summary["failed_trials"] else 1
+
+
+def cmd_paper(args) -> int:
+    from .sweep import run
+    from .workflow import error_table, solve
+
+    folder, summary = solve(args.subject, args.overrides, quiet=args.quiet, results_root=args.results)
+    if not args.quiet:
+        print(error_table(summary))
+    if summary["status"] != "converged":
+        print(f"failed: the dry solve did not converge ({summary['solver_status']}) -> {folder}")
+        return 1
+    sweep_dir, sw = run(folder, quiet=args.quiet, log=lambda m: print(m, file=sys.stderr))
+    _print_sweep(sw)
+    print(f"-> {folder}")
+    return 0
 
 
 def cmd_synthesize(args) -> int:

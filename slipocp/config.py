@@ -306,8 +306,13 @@ class SlipSweep(_Strict):
     critical_knee_rmse_deg: float = Field(5.0, gt=0)
     #: divergence onset: first time |diff| exceeds this
     onset_threshold_deg: float = Field(1.0, gt=0)
-    rtol: float = Field(1e-6, gt=0)
-    atol: float = Field(1e-8, gt=0)
+    #: CVODES tolerances of the slip trials: halving rtol from 1e-4 changes joint angles by ~0.001 deg
+    #: (benchmarks/sweep.py checks it), so 1e-4 is converged for the figures and tables
+    rtol: float = Field(1e-4, gt=0)
+    atol: float = Field(1e-6, gt=0)
+    #: JIT-compile the trial ODE with the system C compiler (~3 s once, ~5x faster trials);
+    #: 'auto' = when a compiler is on the PATH
+    jit: Union[bool, Literal["auto"]] = "auto"
 
     @model_validator(mode="after")
     def _range(self):

@@ -19,3 +19,31 @@ def shared_data() -> Path:
     if not (SHARED_DATA / "subject01_walk_IK.mot").exists():
         pytest.skip("real trial ../shared/data/opensim_subject01 not available")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def real_runs(shared_data, tmp_path_factory):
+    """Dry solves of the real trial, cached per element count: ``real_runs(n) -> dict`` with the
+    prepared problem, the solution, its evaluation and a written run folder."""
+    from slipocp.ipopt import solve_tracking
+    from slipocp.results import RunFolder
+    from slipocp.workflow import dry_summary, evaluate_dry, prepare, save_solution, write_dry_results
+    from slipocp.config import resolved_config
+
+    cache = {}
+    root = tmp_path_factory.mktemp("real_runs")
+
+    def get(n: int) -> dict:
+        if n not in cache:
+            prep = prepare(ROOT / "subjects" / "opensim_subject01.yaml", [f"contact.elements_per_foot={n}"])
+            sol = solve_tracking(prep.plant, prep.window, prep.problem, prep.init, progress=False)
+            ev = evaluate_dry(prep, sol)
+            with RunFolder(prep.subject.name, f"dry-N{n}", root) as run:
+                run.write_config(resolved_config(prep.subject, prep.problem))
+                write_dry_results(run, prep, sol, ev)
+                save_solution(run, sol)
+                run.write_json("summary.json", dry_summary(prep, sol, ev, run.run_id))
+            cache[n] = {"prep": prep, "sol": sol, "ev": ev, "run": run.final}
+        return cache[n]
+
+    return get

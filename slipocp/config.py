@@ -292,8 +292,8 @@ class IpoptOptions(_Strict):
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
     print_level: int = Field(0, ge=0, le=12)
     #: barrier parameter to restart from when a stage is warm-started from a good guess on a new
-    #: mesh (default IPOPT restarts at 0.1 and wanders; 1e-3 took 28 instead of 184 iterations)
-    refine_mu_init: float = Field(1e-3, gt=0)
+    #: mesh (IPOPT restarts at 0.1 by default and wanders: 184 iterations; 1e-4 took 36, benchmarks/solve.py)
+    refine_mu_init: float = Field(1e-4, gt=0)
     nlp_scaling_method: Literal["gradient-based", "none"] = "gradient-based"
 
 

@@ -1,0 +1,55 @@
+"""Slip trials: wall time of one trial and of the full sweep 1.00 -> 0.05 (96 trials), and the
+tolerance check (halving rtol), on a dry run of the real trial at N = 89.
+
+    python benchmarks/sweep.py [RUN_DIR]     (default: solve the real trial first)
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from slipocp.plant import Plant
+from slipocp.sweep import SlipStudy, load_run, mu_values
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    if len(sys.argv) > 1:
+        run = Path(sys.argv[1])
+    else:
+        from slipocp.workflow import solve
+
+        run, _ = solve(ROOT / "subjects" / "opensim_subject01.yaml", quiet=True)
+    subject, problem, sol, _ = load_run(run)
+    plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
+    cfg = problem.slip
+    mus = list(mu_values(cfg))
+    for jit in (False, True):
+        t0 = time.perf_counter()
+        study = SlipStudy(plant, sol, subject.leading_leg, cfg.model_copy(update={"jit": jit}))
+        t_build = time.perf_counter() - t0
+        times = []
+        for mu in (1.0, 0.5, 0.1):
+            t0 = time.perf_counter()
+            study.trial(mu)
+            times.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        trials = study.trials(mus)
+        t_sweep = time.perf_counter() - t0
+        print(f"jit={jit!s:5s} build {t_build:5.2f} s | one trial (1 thread): "
+              + ", ".join(f"mu={m}: {t * 1000:.0f} ms" for m, t in zip((1.0, 0.5, 0.1), times))
+              + f" | sweep of {len(mus)} trials on {study.sim.threads} threads: {t_sweep:.2f} s "
+              f"({t_sweep / len(mus) * 1000:.1f} ms per trial), failed: {sum(not t.success for t in trials)}")
+    half = SlipStudy(plant, sol, subject.leading_leg, cfg.model_copy(update={"rtol": cfg.rtol / 2, "atol": cfg.atol / 2}))
+    for mu in (1.0, 0.1):
+        d = np.abs(study.trial(mu).q[2:] - half.trial(mu).q[2:]).max()
+        print(f"tolerance check mu={mu}: rtol {cfg.rtol:g} vs {cfg.rtol / 2:g}: max joint-angle change {math.degrees(d):.4f} deg")
+
+
+if __name__ == "__main__":
+    main()

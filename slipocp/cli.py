@@ -97,6 +97,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_paper)
 
+    p = sub.add_parser("compare", help="IPOPT collocation vs the paper's PSO + Nelder-Mead on one problem",
+                       description="Solve the dry tracking with IPOPT and with the paper's particle swarm + "
+                                   "Nelder-Mead, warm-start IPOPT from the swarm after K iterations, and judge both "
+                                   "final moment sets with the same forward simulation and eq. 3: cost, errors, wall "
+                                   "time, evaluations, moment smoothness, critical mu; figures and compare.md.")
+    _add_common(p)
+    p.add_argument("--swarm-iterations", type=int, default=None,
+                   help="swarm budget (default from the problem file: the paper's 5000, ~20 min)")
+    p.add_argument("--resume", type=Path, default=None, help="resume the swarm from a checkpoint folder")
+    p.add_argument("--results", type=Path, default=None, help="results root folder (default: ./results)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=cmd_compare)
+
     p = sub.add_parser("synthesize", help="regenerate a paper subject's SYNTHETIC dry trial from a real trial",
                        description="The paper's trials are not public. This tracks a real trial (default "
                                    "subjects/opensim_subject01.yaml, which needs ../shared) with the subject's model, "
@@ -263,6 +276,17 @@ def cmd_paper(args) -> int:
         return 1
     sweep_dir, sw = run(folder, quiet=args.quiet, log=lambda m: print(m, file=sys.stderr))
     _print_sweep(sw)
+    print(f"-> {folder}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .compare import run
+
+    if args.swarm_iterations is not None and args.swarm_iterations < 1:
+        raise InputError(f"must be >= 1, got {args.swarm_iterations}", field="--swarm-iterations")
+    folder, summary = run(args.subject, args.overrides, args.swarm_iterations, args.results, args.quiet, args.resume)
+    print((folder / "compare.md").read_text())
     print(f"-> {folder}")
     return 0
 

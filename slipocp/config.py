@@ -322,15 +322,34 @@ class SlipSweep(_Strict):
 
 
 class Swarm(_Strict):
-    particles: int = Field(30, ge=2)
-    iterations: int = Field(5000, ge=1)
-    nelder_mead_every: int = Field(50, ge=1)
-    nelder_mead_particles: int = Field(5, ge=0)
-    nelder_mead_evals: int = Field(200, ge=1)
+    """The paper's stochastic optimiser: particle swarm (Kennedy & Eberhart 1995) with the
+    constriction coefficients of Clerc & Kennedy (2002), plus Nelder-Mead refinements."""
+
+    particles: int = Field(30, ge=2)                    # paper: 30
+    iterations: int = Field(5000, ge=1)                 # paper: one run = 5000 swarm iterations
+    nelder_mead_every: int = Field(50, ge=1)            # paper: after every 50 swarm iterations
+    nelder_mead_particles: int = Field(5, ge=0)         # paper: global best + 5 random particles
+    #: function evaluations per Nelder-Mead run (the 140-D initial simplex alone needs 141)
+    nelder_mead_evals: int = Field(200, ge=2)
+    nelder_mead_step: float = Field(0.05, gt=0)         # initial simplex edge, fraction of the bound
+    constriction: float = Field(0.7298, gt=0, lt=1)     # Clerc & Kennedy (2002), phi = 4.1
+    c1: float = Field(2.05, gt=0)
+    c2: float = Field(2.05, gt=0)
+    max_velocity: float = Field(0.2, gt=0)              # fraction of the search range
+    #: particles start around the data-based inverse-dynamics moments (the collocation's guess)
+    #: with this spread [N m]; particle 0 is the guess itself
+    init_spread_Nm: float = Field(20.0, ge=0)
     seed: int = 1
     checkpoint_every: int = Field(25, ge=1)
-    #: moment bounds of the search space [N·m]
+    #: moment bounds of the search space [N m]
     bound_Nm: float = Field(250.0, gt=0)
+    #: integrator tolerance of the swarm's forward simulations (the comparison re-evaluates both
+    #: methods with the slip study's tighter one)
+    #: (1e-3 keeps joint angles within ~0.6 deg of a 1e-5 integration at half the cost of 1e-4)
+    rtol: float = Field(1e-3, gt=0)
+    atol: float = Field(1e-5, gt=0)
+    #: iterations of the swarm whose best moments warm-start IPOPT (`solve --swarm-start`)
+    warm_start_iterations: int = Field(50, ge=1)
 
 
 class InitialStateFit(_Strict):

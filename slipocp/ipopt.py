@@ -34,13 +34,18 @@ class SolveResult:
     max_constraint_violation: float
     #: (wall time [s], objective, constraint violation) per iteration
     history: list = field(default_factory=list)
+    #: the decision vector at every iteration (only when asked for: keep_iterates=True)
+    iterates: list = field(default_factory=list)
+    #: objective evaluations (IPOPT's nlp_f calls, line-search trials included)
+    f_evaluations: int = 0
 
 
 class _Progress(ca.Callback):
     """IPOPT iteration callback: a live status line (or nothing) and a cost history."""
 
-    def __init__(self, nlp: NLP, label: str, printer: Optional[Callable[[str], None]]):
+    def __init__(self, nlp: NLP, label: str, printer: Optional[Callable[[str], None]], keep: bool = False):
         ca.Callback.__init__(self)
+        self.keep, self.iterates = keep, []
         self.nx, self.ng = nlp.x0.size, nlp.lbg.size
         self.lbg, self.ubg = nlp.lbg, nlp.ubg
         self.label, self.printer = label, printer
@@ -73,6 +78,8 @@ class _Progress(ca.Callback):
 
     def eval(self, arg):
         f = float(arg[ca.nlpsol_out().index("f")])
+        if self.keep:
+            self.iterates.append(np.asarray(arg[ca.nlpsol_out().index("x")]).ravel().copy())
         g = np.asarray(arg[ca.nlpsol_out().index("g")]).ravel()
         viol = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
         elapsed = time.perf_counter() - self.t0
@@ -102,11 +109,12 @@ def ipopt_options(opts: IpoptOptions, verbose: bool) -> dict:
 
 
 def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = True, verbose: bool = False,
-          warm: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None, good_guess: bool = False) -> SolveResult:
+          warm: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None, good_guess: bool = False,
+          keep_iterates: bool = False) -> SolveResult:
     """Solve with IPOPT from ``nlp.x0`` (or a warm start (x, lam_x, lam_g)); ``good_guess``: the
     primal start is near a solution (mesh refinement), so restart the barrier low and monotone."""
     printer = (lambda s: (sys.stderr.write(s), sys.stderr.flush())) if progress and not verbose else None
-    cb = _Progress(nlp, label, printer)
+    cb = _Progress(nlp, label, printer, keep_iterates)
     options = ipopt_options(opts, verbose)
     options.update(nlp.derivatives)
     options["iteration_callback"] = cb
@@ -131,12 +139,13 @@ def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = T
         success=bool(stats.get("success", False)) or status in SUCCESS, return_status=status,
         iterations=int(stats.get("iter_count", len(cb.history))), wall_time_s=wall,
         objective=float(sol["f"]), x=np.asarray(sol["x"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel(),
-        lam_g=np.asarray(sol["lam_g"]).ravel(), max_constraint_violation=viol, history=cb.history)
+        lam_g=np.asarray(sol["lam_g"]).ravel(), max_constraint_violation=viol, history=cb.history,
+        iterates=cb.iterates, f_evaluations=int(stats.get("n_call_nlp_f", 0)))
 
 
 # ----------------------------------------------------------------------------- the staged solve
 def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: bool = False,
-                   guess=None, log=None) -> DrySolution:
+                   guess=None, log=None, keep_iterates: bool = False) -> DrySolution:
     """Dry tracking by collocation, in stages (each warm-starting the next):
 
     1. pelvis residual forces allowed (penalised), on the coarse mesh - keeps the solver out of the
@@ -160,7 +169,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
     if N_final != N_coarse:
         plan.append(("final mesh", N_final, False))
     t_start = time.perf_counter()
-    stages, history = [], []
+    stages, history, iterate_u = [], [], []
     prev_guess, prev_tp, warm = guess, None, None
     result = tp = nlp = None
     for k, (label, N, with_res) in enumerate(plan):
@@ -186,13 +195,16 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
             name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
             log(name)
             result = solve(nlp, cfg.ipopt, label=name, progress=progress, verbose=verbose,
-                           warm=warm if same else None, good_guess=label == "final mesh")
+                           warm=warm if same else None, good_guess=label == "final mesh", keep_iterates=keep_iterates)
             offset = history[-1][0] if history else 0.0
             history += [(offset + t, f) for t, f, _ in result.history]
+            if keep_iterates:
+                iterate_u += [(offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(result.history, result.iterates)]
             rec = {"stage": label, "intervals": N, "residuals": with_res, "smoothing_factor": factor,
                    "status": result.return_status, "success": result.success, "iterations": result.iterations,
                    "wall_time_s": result.wall_time_s, "objective": result.objective,
-                   "max_constraint_violation": result.max_constraint_violation}
+                   "max_constraint_violation": result.max_constraint_violation,
+                   "f_evaluations": result.f_evaluations}
             if with_res:
                 r = nlp.unpack(result.x)["r"]
                 rec["max_abs_pelvis_residual"] = {"pelvis_tx_N": float(np.abs(r[0]).max()),
@@ -217,5 +229,5 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
         t_nodes=tp.t_nodes, u=vals["u"], q0=vals["q"][:, 0].copy(), v0=vals["v"][:, 0].copy(),
         t=tp.t_points, q=vals["q"], v=vals["v"], grf=grf, objective=result.objective,
         terms=tp.cost_terms(nlp, result.x), iterations=sum(s["iterations"] for s in stages),
-        wall_time_s=time.perf_counter() - t_start, evaluations=sum(s["iterations"] for s in stages),
-        stages=stages, history=history)
+        wall_time_s=time.perf_counter() - t_start, evaluations=sum(s["f_evaluations"] for s in stages),
+        stages=stages, history=history, iterate_u=iterate_u)

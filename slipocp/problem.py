@@ -564,3 +564,35 @@ def _sx_to_sparse(J: ca.SX):
     Jd = ca.evalf(J)
     r, c = Jd.sparsity().get_triplet()
     return sps.csr_matrix((np.asarray(Jd.nonzeros(), float), (r, c)), shape=Jd.shape)
+
+
+class SampleCost:
+    """Eq. 3 on the data samples of a simulated trajectory - the paper's own objective (§2: squared
+    errors at the 20 resampled points over 0-0.19 s) with this problem's weights and scales, as a
+    mean over the samples so its size matches the collocation objective's tracking terms.
+
+    Used by the swarm (single shooting) and to judge IPOPT and swarm solutions by one yardstick."""
+
+    def __init__(self, plant: Plant, window: Window, cfg: Problem):
+        tr = cfg.tracking
+        self.plant = plant
+        self.t = window.times
+        self.rotations = tuple(tr.rotations)
+        tg = targets_at(window, self.rotations, self.t)
+        self.rot_target, self.grf_target = tg.rotations, tg.grf
+        self.idx = [plant.idx(n) for n in self.rotations]
+        self.rot_w = np.array([tr.rotation_weight.get(n, 1.0) for n in self.rotations])
+        self.grf_w = np.array([tr.grf_weight.get(c, 1.0) for c in GRF_CHANNELS])
+        self.grf_s = np.array([tr.shear_scale_N, tr.normal_scale_N] * 2)
+        self.rot_s = math.radians(tr.rotation_scale_deg)
+
+    def __call__(self, q: np.ndarray, grf: np.ndarray) -> tuple[float, dict]:
+        """q (nq, 20) [rad], grf (4, 20) [N] at the samples -> (cost, max |error| per group)."""
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(grf))):
+            return float("inf"), {"rotation_deg": float("inf"), "shear_N": float("inf"), "normal_N": float("inf")}
+        e_rot = q[self.idx] - self.rot_target
+        e_grf = grf - self.grf_target
+        cost = float(np.mean(self.rot_w @ (e_rot / self.rot_s) ** 2) + np.mean(self.grf_w @ (e_grf / self.grf_s[:, None]) ** 2))
+        worst = {"rotation_deg": float(np.degrees(np.abs(e_rot).max())),
+                 "shear_N": float(np.abs(e_grf[[0, 2]]).max()), "normal_N": float(np.abs(e_grf[[1, 3]]).max())}
+        return cost, worst

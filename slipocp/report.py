@@ -49,3 +49,48 @@ def table1_csv(summary: dict) -> str:
     for label, a, b, m in table1_rows(summary):
         out.append(",".join([label.lower(), _n(crit, "{:.4f}"), _n(a, "{:.4f}"), _n(b, "{:.4f}"), _n(m, "{:.4f}")]))
     return "\n".join(out) + "\n"
+
+
+def compare_markdown(summary: dict) -> str:
+    """The deterministic-vs-stochastic report of `slipocp compare`."""
+    ip, sw = summary["ipopt"], summary["swarm"]
+
+    def row(label, key, fmt="{:.3g}", src=None):
+        a = (src or (lambda d: d[key]))(ip)
+        b = (src or (lambda d: d[key]))(sw)
+        return f"| {label} | {_n(a, fmt)} | {_n(b, fmt)} |"
+
+    s_ip, s_sw = ip["errors"]["summary"], sw["errors"]["summary"]
+    lines = [
+        f"# Deterministic vs stochastic - {summary['subject']}", "",
+        "Both final moment sets re-evaluated with the same forward simulation (CVODES, exact contact) and the same "
+        "eq. 3 on the 20 data samples; neither is judged by its own surrogate.", "",
+        f"Swarm budget: {summary['swarm_budget_iterations']} iterations (paper: 5000).", "",
+        "| | IPOPT (collocation) | PSO + Nelder-Mead (paper) |", "|---|---|---|",
+        row("eq. 3 cost (forward simulation)", "eq3_cost_forward", "{:.4g}"),
+        row("wall time (s)", "wall_time_s", "{:.1f}"),
+        row("iterations", "iterations", "{:d}"),
+        row("objective evaluations", "objective_evaluations", "{:d}"),
+        row("moment smoothness, mean squared 2nd difference ((N m/s^2)^2)", "moment_smoothness_mean_sq_second_diff",
+            "{:.3g}"),
+        f"| rotation RMSE, worst channel (deg) | {s_ip['rotation_rmse_deg_max']:.2f} | {s_sw['rotation_rmse_deg_max']:.2f} |",
+        f"| shear / normal RMSE, worst (N) | {s_ip['shear_rmse_N_max']:.1f} / {s_ip['normal_rmse_N_max']:.1f} | "
+        f"{s_sw['shear_rmse_N_max']:.1f} / {s_sw['normal_rmse_N_max']:.1f} |",
+        f"| max errors rotation / shear / normal | {s_ip['rotation_max_abs_deg']:.1f} deg / {s_ip['shear_max_abs_N']:.0f} N"
+        f" / {s_ip['normal_max_abs_N']:.0f} N | {s_sw['rotation_max_abs_deg']:.1f} deg / {s_sw['shear_max_abs_N']:.0f} N"
+        f" / {s_sw['normal_max_abs_N']:.0f} N |",
+        row("critical mu", "critical_mu", "{:.2f}"),
+        "",
+        f"Lower cost: **{summary['lower_cost']}** (swarm / IPOPT cost ratio "
+        f"{_n(summary.get('cost_ratio_swarm_over_ipopt'), '{:.3g}')}); swarm / IPOPT moment roughness ratio "
+        f"{_n(summary.get('smoothness_ratio_swarm_over_ipopt'), '{:.3g}')}.",
+    ]
+    ws = summary.get("warm_start")
+    if ws:
+        lines += ["", f"Swarm warm start: IPOPT from the swarm's best after {ws['after_swarm_iterations']} iterations "
+                      f"took {ws['ipopt_iterations']} iterations / {ws['ipopt_wall_time_s']:.1f} s against "
+                      f"{ws['data_start_iterations']} / {ws['data_start_wall_time_s']:.1f} s from the data "
+                      f"(iteration ratio {ws['iteration_ratio']:.2f}; final objective {ws['objective']:.4g} vs "
+                      f"{ws['data_start_objective']:.4g})."]
+    lines += ["", "Figures: `figures/cost_vs_time.png` (both on one log plot), `figures/fig7_moments.png`."]
+    return "\n".join(lines) + "\n"

@@ -55,7 +55,7 @@ class Simulator:
 
     def __init__(self, plant: Plant, t_nodes: np.ndarray, smoothing: Optional[Smoothing] = None,
                  rtol: float = 1e-6, atol: float = 1e-8, substeps: int = 10, threads: Optional[int] = None,
-                 jit=False):
+                 jit=False, fail_soft: bool = False, max_steps: int = 500000):
         self.plant = plant
         self.t_nodes = np.asarray(t_nodes, float)
         self.dt = float(self.t_nodes[1] - self.t_nodes[0])
@@ -74,7 +74,9 @@ class Simulator:
         u = ca.mtimes(U, hat)
         out = plant.forward_expr(x[:nq], x[nq:], u, mu, smoothing)
         ode = ca.vertcat(x[nq:], out["a"])
-        opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 500000}
+        # fail_soft: a failing trial returns whatever CVODES reached instead of raising (the swarm
+        # evaluates wild moment sets by the thousand; their cost is what matters, not an exception)
+        opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "error_on_fail": not fail_soft}
         if self.jit:
             opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}})
         p = ca.vertcat(ca.vec(U), mu)
@@ -116,6 +118,23 @@ class Simulator:
         except RuntimeError:
             X, ok = np.full((2 * self.plant.nq, len(self.times)), np.nan), False
         return self._trajectory(X, u_nodes, mu, ok)
+
+    def run_batch(self, q0, v0, u_list: Sequence[np.ndarray], mu=(1.0, 1.0)) -> np.ndarray:
+        """States (n, 2 nq, n_t) for several moment sets at one mu, in one multi-threaded call."""
+        n = len(u_list)
+        key = ("batch", n)
+        if key not in self._maps:
+            self._maps[key] = self.trial.map(n, "thread", min(self.threads, n))
+        x0 = np.concatenate([q0, v0])
+        out = np.asarray(self._maps[key](x0, np.hstack(u_list), np.repeat(np.asarray(mu, float).reshape(2, 1), n, 1)))
+        return np.stack(np.split(out, n, axis=1))
+
+    def grf_of(self, X: np.ndarray, mu=(1.0, 1.0)) -> np.ndarray:
+        """grf (4, n_t) along states X (2 nq, n_t)."""
+        nq = self.plant.nq
+        return np.asarray(self.contact_forces.map(X.shape[1])(X[:nq], X[nq:],
+                                                                np.repeat(np.asarray(mu, float).reshape(2, 1),
+                                                                          X.shape[1], 1))[1])
 
     def run_many(self, q0, v0, u_nodes, mus: Sequence) -> list[Trajectory]:
         """Trials for several mu (each (l, r)) in one mapped call over all cores; a trial whose

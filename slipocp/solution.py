@@ -38,3 +38,5 @@ class DrySolution:
     evaluations: int = 0
     stages: list = field(default_factory=list)
     history: list = field(default_factory=list)
+    #: (wall time [s], moment nodes) of intermediate iterates, when recorded (IPOPT keep_iterates)
+    iterate_u: list = field(default_factory=list)

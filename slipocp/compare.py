@@ -1,0 +1,189 @@
+"""Deterministic vs stochastic (paper §2 and §4): IPOPT collocation against the paper's PSO +
+Nelder-Mead on the same problem, judged by one yardstick.
+
+Both final moment sets are re-evaluated with the *same* forward simulation (CVODES, exact
+contact, the slip study's tolerance) and the *same* eq. 3 on the data samples
+(:class:`slipocp.problem.SampleCost`) - neither is judged by its own surrogate (IPOPT's
+collocation objective, the swarm's looser-tolerance shooting).  Reported: cost, per-channel
+RMSE and max errors, wall time, objective evaluations, moment smoothness (mean squared second
+difference of the nodes - the paper expected gradient-based moments to be smoother, §4), and the
+critical mu each moment set gives.  IPOPT's iterates are replayed through the same evaluation so
+cost vs wall time is comparable on one plot.  The swarm warm start: IPOPT started from the swarm's
+best forward trajectory after K iterations, against the data-based start.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from . import analysis, plots
+from .config import resolved_config
+from .ipopt import solve_tracking
+from .problem import SampleCost, TrackingProblem, data_guess, forward_guess
+from .results import RunFolder
+from .simulate import Simulator
+from .solution import DrySolution
+from .sweep import SlipStudy, mu_values
+from .swarm import run_swarm
+from .workflow import Prepared, prepare, save_solution, stderr_log
+
+
+def judge(prep: Prepared, sim: Simulator, cost: SampleCost, sol: DrySolution, sample_idx: np.ndarray) -> dict:
+    """The common evaluation of one moment set."""
+    tr = sim.run(prep.init.q, prep.init.v, sol.u)
+    Xs = np.vstack([tr.q, tr.v])[:, sample_idx]
+    c, worst = cost(Xs[: prep.plant.nq], tr.grf[:, sample_idx])
+    errors = analysis.tracking_errors(prep.window, prep.problem.tracking.rotations, prep.plant.pm.idx_q,
+                                      tr.t, tr.q, tr.grf)
+    dt = sol.t_nodes[1] - sol.t_nodes[0]
+    return {"eq3_cost": c, "worst": worst, "errors": errors, "smoothness": analysis.moment_smoothness(sol.u, dt),
+            "trajectory": tr}
+
+
+def critical_of(prep: Prepared, sol: DrySolution) -> Optional[float]:
+    """The critical mu a moment set gives (the slip sweep on it)."""
+    cfg = prep.problem.slip
+    study = SlipStudy(prep.plant, {"q0": prep.init.q, "v0": prep.init.v, "u": sol.u, "t_nodes": sol.t_nodes},
+                      prep.subject.leading_leg, cfg)
+    mus = list(mu_values(cfg))
+    rows = [study.metrics(tr) for tr in study.trials(mus)]
+    ok = [(m, r) for m, r in zip(mus, rows) if r.get("success")]
+    return analysis.critical_mu([m for m, _ in ok], [r["knee_rmse_deg"] for _, r in ok], cfg.critical_knee_rmse_deg)
+
+
+def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, results_root=None, quiet=False,
+        resume: Optional[Path] = None) -> tuple[Path, dict]:
+    log = stderr_log(quiet)
+    prep = prepare(subject_file, overrides, log)
+    cfg = prep.problem
+    K = cfg.swarm.warm_start_iterations
+    iters = swarm_iterations or cfg.swarm.iterations
+    run_dir = RunFolder(prep.subject.name, "compare", results_root)
+    with run_dir:
+        run_dir.write_config(resolved_config(prep.subject, prep.problem), seed=cfg.swarm.seed)
+        # 1. IPOPT from the data-based guess (iterates kept for the cost-vs-time replay)
+        log("IPOPT (data-based start)")
+        ip = solve_tracking(prep.plant, prep.window, cfg, prep.init, progress=not quiet, keep_iterates=True)
+        # 2. the paper's swarm; remember the best moments after K iterations for the warm start
+        log(f"swarm: {cfg.swarm.particles} particles, {iters} iterations (Nelder-Mead every "
+            f"{cfg.swarm.nelder_mead_every})")
+        tp_coarse = TrackingProblem(prep.plant, prep.window, cfg, prep.init, cfg.homotopy.coarse_intervals or None)
+        guess = data_guess(prep.plant, prep.window, tp_coarse.t_points, tp_coarse.t_nodes, prep.init, cfg.smoothing)
+        at_K: dict = {}
+        t_last = [time.perf_counter()]
+
+        def progress(st):
+            if st.iteration == K:
+                at_K["u"] = st.gbest.copy()
+                at_K["wall"] = st.elapsed_s
+            if not quiet and (time.perf_counter() - t_last[0] > 2 or st.iteration == iters):
+                t_last[0] = time.perf_counter()
+                print(f"\rswarm: iter {st.iteration}/{iters}  best eq.3 cost {st.gbest_f:.4g}  "
+                      f"{st.evaluations} evaluations  {st.elapsed_s:.0f} s", end="", flush=True,
+                      file=__import__("sys").stderr)
+
+        sw = run_swarm(prep.plant, prep.window, cfg, prep.init, guess.u, iterations=iters,
+                       checkpoint_dir=resume or run_dir.file("swarm_checkpoint"), resume=resume is not None,
+                       progress=progress, stop_when_acceptable=False)
+        if not quiet:
+            print(file=__import__("sys").stderr)
+        # 3. IPOPT warm-started from the swarm after K iterations
+        warm = None
+        if "u" in at_K:
+            log(f"IPOPT (warm start from the swarm after {K} iterations)")
+            u_K = np.asarray(at_K["u"]).reshape(prep.plant.nu, -1)
+            try:
+                g = forward_guess(prep.plant, tp_coarse.t_points, tp_coarse.t_nodes, u_K, prep.init.q, prep.init.v,
+                                  cfg.smoothing, f"swarm after {K} iterations")
+                warm = solve_tracking(prep.plant, prep.window, cfg, prep.init, progress=not quiet, guess=g)
+            except RuntimeError as exc:
+                log(f"  warm start skipped: {exc}")
+        # 4. one yardstick
+        sim = Simulator(prep.plant, ip.t_nodes, None, rtol=cfg.slip.rtol, atol=cfg.slip.atol, jit=cfg.slip.jit)
+        cost = SampleCost(prep.plant, prep.window, cfg)
+        idx = np.array([int(np.argmin(np.abs(sim.times - t))) for t in prep.window.times])
+        judged = {"ipopt": judge(prep, sim, cost, ip, idx), "swarm": judge(prep, sim, cost, sw, idx)}
+        crit = {"ipopt": critical_of(prep, ip), "swarm": critical_of(prep, sw)}
+        replay = _replay_ipopt(prep, sim, cost, idx, ip)
+        summary = _summary(prep, ip, sw, warm, judged, crit, K, at_K, iters)
+        save_solution(_Sub(run_dir, "ipopt_"), ip)
+        save_solution(_Sub(run_dir, "swarm_"), sw)
+        _figures(run_dir, prep, ip, sw, replay)
+        from .report import compare_markdown
+
+        run_dir.file("compare.md").write_text(compare_markdown(summary))
+        run_dir.write_json("summary.json", summary)
+    return run_dir.final, summary
+
+
+class _Sub:
+    """Write a solution under a file-name prefix inside a run folder."""
+
+    def __init__(self, run: RunFolder, prefix: str):
+        self.run, self.prefix = run, prefix
+
+    def file(self, name: str) -> Path:
+        return self.run.file(self.prefix + name)
+
+
+def _replay_ipopt(prep, sim, cost, idx, ip: DrySolution) -> list:
+    """(wall time, eq. 3 by forward simulation) of IPOPT's iterates, batched."""
+    if not ip.iterate_u:
+        return []
+    picks = ip.iterate_u[:: max(1, len(ip.iterate_u) // 60)] + [ip.iterate_u[-1]]
+    out = []
+    for i in range(0, len(picks), 16):
+        chunk = picks[i:i + 16]
+        X = sim.run_batch(prep.init.q, prep.init.v, [u for _, u in chunk])
+        for (t, _), Xk in zip(chunk, X):
+            Xs = Xk[:, idx]
+            c, _ = cost(Xs[: prep.plant.nq], sim.grf_of(Xs)) if np.all(np.isfinite(Xs)) else (np.inf, None)
+            out.append((t, c))
+    return out
+
+
+def _summary(prep, ip, sw, warm, judged, crit, K, at_K, iters) -> dict:
+    def block(name, sol):
+        j = judged[name]
+        return {"eq3_cost_forward": j["eq3_cost"], "max_errors": j["worst"], "errors": j["errors"],
+                "moment_smoothness_mean_sq_second_diff": j["smoothness"], "wall_time_s": sol.wall_time_s,
+                "iterations": sol.iterations, "objective_evaluations": sol.evaluations, "status": sol.status,
+                "own_objective": sol.objective, "critical_mu": crit[name]}
+
+    out = {"kind": "compare", "subject": prep.subject.name, "swarm_budget_iterations": iters,
+           "ipopt": block("ipopt", ip), "swarm": block("swarm", sw)}
+    a, b = out["ipopt"]["eq3_cost_forward"], out["swarm"]["eq3_cost_forward"]
+    out["lower_cost"] = "ipopt" if a < b else "swarm"
+    out["cost_ratio_swarm_over_ipopt"] = b / a if a > 0 else None
+    out["smoothness_ratio_swarm_over_ipopt"] = (out["swarm"]["moment_smoothness_mean_sq_second_diff"]
+                                                / max(out["ipopt"]["moment_smoothness_mean_sq_second_diff"], 1e-30))
+    if warm is not None:
+        out["warm_start"] = {"after_swarm_iterations": K, "swarm_wall_time_s": at_K.get("wall"),
+                             "ipopt_iterations": warm.iterations, "ipopt_wall_time_s": warm.wall_time_s,
+                             "data_start_iterations": ip.iterations, "data_start_wall_time_s": ip.wall_time_s,
+                             "iteration_ratio": warm.iterations / max(ip.iterations, 1), "success": warm.success,
+                             "objective": warm.objective, "data_start_objective": ip.objective}
+    return out
+
+
+def _figures(run: RunFolder, prep, ip, sw, replay) -> None:
+    hist = {}
+    if replay:
+        t, c = zip(*[(t, c) for t, c in replay if np.isfinite(c)]) if any(np.isfinite(c) for _, c in replay) else ([], [])
+        if t:
+            hist["IPOPT (iterates replayed: forward sim + eq. 3)"] = (np.array(t), np.array(c))
+    if sw.history:
+        t, c = zip(*sw.history)
+        hist["PSO + Nelder-Mead (eq. 3, forward sim)"] = (np.array(t), np.array(c))
+    if hist:
+        plots.cost_history_figure(run.file("figures/cost_vs_time.png"), hist,
+                                  title=f"{prep.subject.name}: deterministic vs stochastic")
+    leg = prep.subject.leading_leg
+    sets = {}
+    for name, sol in (("IPOPT", ip), ("PSO + Nelder-Mead", sw)):
+        sets[name] = {j: sol.u[k] for k, j in enumerate(sol.actuated)}
+    plots.moments_figure(run.file("figures/fig7_moments.png"), leg, ip.t_nodes, sets,
+                         title=f"{prep.subject.name}: leading-leg moments")

@@ -110,6 +110,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_compare)
 
+    p = sub.add_parser("reproduce", help="the paper end to end -> results/REPRODUCTION.md",
+                       description="Dry solve, slip sweep and deterministic-vs-stochastic comparison for subject 1, "
+                                   "subject 2 and (with ../shared) the real trial, plus the 15/16-element variants; "
+                                   "writes results/REPRODUCTION.md with the paper's numbers beside ours, read from the "
+                                   "runs' summary files, and copies the figures to results/figures/. About 20-30 min "
+                                   "with the default 200-iteration swarm.")
+    p.add_argument("--swarm-iterations", type=int, default=200, help="swarm budget of the comparison (default 200)")
+    p.add_argument("--paper-budget", action="store_true",
+                   help="use the paper's 5000-iteration swarm (adds ~20-25 min per subject; projected time printed)")
+    p.add_argument("--mu-floor", type=float, default=None, help="lowest mu of the sweeps (default 0.05)")
+    p.add_argument("--only", nargs="+", default=None, metavar="CASE",
+                   help="run only these cases: subject1 subject2 subject1_coarse subject2_coarse real real_coarse")
+    p.add_argument("--no-compare", action="store_true", help="skip the deterministic-vs-stochastic comparison")
+    p.add_argument("--results", type=Path, default=None, help="results root folder (default: ./results)")
+    p.add_argument("--report", type=Path, default=None, help="report path (default: <results>/REPRODUCTION.md)")
+    p.set_defaults(func=cmd_reproduce)
+
     p = sub.add_parser("synthesize", help="regenerate a paper subject's SYNTHETIC dry trial from a real trial",
                        description="The paper's trials are not public. This tracks a real trial (default "
                                    "subjects/opensim_subject01.yaml, which needs ../shared) with the subject's model, "
@@ -288,6 +305,26 @@ def cmd_compare(args) -> int:
     folder, summary = run(args.subject, args.overrides, args.swarm_iterations, args.results, args.quiet, args.resume)
     print((folder / "compare.md").read_text())
     print(f"-> {folder}")
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    from .reproduce import cases, run
+
+    known = {c.key for c in cases(True)}
+    for key in args.only or []:
+        if key not in known:
+            raise InputError(f"unknown case {key!r}; choose from {' '.join(sorted(known))}", field="--only")
+    if args.swarm_iterations < 1:
+        raise InputError(f"must be >= 1, got {args.swarm_iterations}", field="--swarm-iterations")
+    if args.mu_floor is not None and not (0 < args.mu_floor <= 1):
+        raise InputError(f"must be in (0, 1], got {args.mu_floor}", field="--mu-floor")
+    if args.paper_budget:
+        print("paper budget: 5000 swarm iterations per subject, projected ~20-25 min each on 2 cores "
+              "(benchmarks/swarm.py measures it)", file=sys.stderr)
+    path = run(args.results, args.swarm_iterations, args.paper_budget, args.mu_floor, args.only,
+               not args.no_compare, args.report, log=lambda m: print(m, file=sys.stderr))
+    print(f"-> {path}")
     return 0
 
 

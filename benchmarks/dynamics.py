@@ -17,16 +17,7 @@ import pinocchio as pin
 from slipocp.dynamics import SymbolicDynamics
 from slipocp.model import anthropometric_skeleton, assemble
 
-
-def per_call(fn, reps: int) -> float:
-    fn()  # warm-up
-    best = np.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / reps)
-    return best
+from common import per_call
 
 
 def main() -> None:

@@ -100,21 +100,6 @@ def _base(name: str) -> str:
     return name.rsplit("_", 1)[0] if name.endswith(("_l", "_r")) else name
 
 
-#: bounds of the preliminary fit's offsets [m, rad; m/s, rad/s for speeds]: MTP dorsiflexion (toes
-#: flat during heel-off) is allowed, toes digging into the floor is not
-FIT_BOUNDS = {
-    "pelvis_ty": (-0.06, 0.06), "pelvis_tx": (-0.05, 0.05), "pelvis_tilt": (-math.radians(3), math.radians(3)),
-    "mtp_angle": (-math.radians(10), math.radians(30)),
-    "speed:pelvis_tx": (-0.3, 0.3), "speed:pelvis_ty": (-0.3, 0.3),
-}
-FIT_SCALES = {"pelvis_ty": 0.01, "pelvis_tx": 0.01, "pelvis_tilt": math.radians(1), "speed:pelvis_tx": 0.05,
-              "speed:pelvis_ty": 0.05}
-
-
-def _base(name: str) -> str:
-    return name.rsplit("_", 1)[0] if name.endswith(("_l", "_r")) else name
-
-
 @dataclass(frozen=True)
 class InitialState:
     """The fixed state at t = 0: q0, v0 (nq,); offsets added to the data's coordinates (and speeds,

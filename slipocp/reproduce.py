@@ -36,8 +36,7 @@ PAPER = {
                             "hip_max": 7.4, "knee_max": 23.0},
                  "coarse": {"elements": 16, "joint_rmse_deg": 6.0, "shear_rmse_N": 36.0, "normal_rmse_N": 60.0}},
 }
-WHY_SYNTHETIC = ("the paper's trials are not public: this subject's dry trial is synthetic (the OpenSim subject01 "
-                 "treadmill walk tracked with this subject's model), so its gait, loads and RCOF are not the paper's")
+WHY_SYNTHETIC = "synthetic trial (see above), not the paper's walk"
 
 
 @dataclass
@@ -206,9 +205,10 @@ def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s:
         o = sw[k]["critical_mu"] if sw[k] else None
         row += [f"{PAPER[k]['critical_mu']:.2f}", _v(o)]
         if o is not None and abs(o - PAPER[k]["critical_mu"]) > 0.02:
-            notes.append(f"{k}, critical μ: ours {o:.2f} vs paper {PAPER[k]['critical_mu']:.2f} — "
-                         f"it tracks this trial's own friction demand (simulated peak RCOF "
-                         f"{_v(sw[k]['peak_rcof_simulated'], '{:.3f}')}); " + WHY_SYNTHETIC)
+            notes.append(f"{k}, critical μ: ours {o:.2f} vs paper {PAPER[k]['critical_mu']:.2f} — it follows this "
+                         f"trial's own friction demand (simulated peak RCOF "
+                         f"{_v(sw[k]['peak_rcof_simulated'], '{:.3f}')}, experimental "
+                         f"{_v(sw[k]['peak_rcof_experimental'], '{:.3f}')}); " + WHY_SYNTHETIC)
     row += [_v(sw[k]["critical_mu"]) if sw[k] else "—" for k in extra]
     lines.append("| critical μ | " + " | ".join(row) + " |")
     row = []
@@ -232,10 +232,15 @@ def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s:
             p, o = PAPER[k]["table1"][key], t1[k].get(key)
             row += [f"{p:.2f}", _v(o)]
             if o is not None and abs(o - p) > max(1.0, 0.5 * p):
-                notes.append(f"{k}, Table 1 {label}: ours {o:.2f} vs paper {p:.2f} — the deviation after the "
-                             f"critical μ depends on how far below it the sweep goes (ours to μ = "
-                             f"{sw[k]['mu']['floor']:.2f}, {sw[k]['table1']['n_below']} trials) and on the trial; "
-                             + WHY_SYNTHETIC)
+                if key.endswith("above"):
+                    why = (f"pooled over all {sw[k]['table1']['n_above']} trials from mu = {sw[k]['mu']['start']:.2f} "
+                           f"down, most of which do not slip (the paper does not say which trials it pooled)")
+                else:
+                    last = min((r for r in sw[k]["trials"] if r.get("success")), key=lambda r: r["mu"])
+                    why = (f"our sweep runs {sw[k]['table1']['n_below']} trials down to mu = {last['mu']:.2f}, where "
+                           f"the heel slides {last['heel_slip_max_m'] * 100:.0f} cm within 190 ms; the paper decreased "
+                           f"mu only 'until deviation from the dry pattern emerged'")
+                notes.append(f"{k}, Table 1 {label}: ours {o:.2f} vs paper {p:.2f} — {why}")
         row += [_v(t1[k].get(key)) for k in extra]
         lines.append(f"| Table 1: {label} | " + " | ".join(row) + " |")
     lines.append("")
@@ -298,7 +303,12 @@ def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s:
                          f"paper-budget run is `python -m slipocp reproduce --paper-budget` "
                          f"(projected {runs[k]['projected_paper_budget_min']:.0f} min per subject).")
     # ---- notes and figures
-    lines += ["## Differences from the paper, explained", ""]
+    lines += ["## Differences from the paper, explained", "",
+              "Common cause: the paper's trials are not public. Subjects 1 and 2 carry the paper's masses, heights, "
+              "shoes and contact parameters, but their dry trials are synthetic - the OpenSim subject01 treadmill walk "
+              "tracked with each subject's model and forward-simulated - so gait speed, loads and friction demand are "
+              "that walker's, not the paper's subjects'. Tolerances: upper bounds must hold; RCOF and critical mu "
+              "+/-0.02; Table 1 +/-max(1 deg, 50 %).", ""]
     lines += [f"- {n}" for n in notes] or ["- none beyond the tolerances"]
     lines += ["", "Not reproduced: Fig. 6 (experimental vs simulated slip) needs the paper's experimental slip "
                   "trial, which is not public; the sweep skips it and says so.", "", "## Figures", ""]
@@ -343,10 +353,7 @@ def _knee_first(sw: Optional[dict]) -> str:
 
 def _why(key: str, subject: str, runs: dict) -> str:
     if key.startswith("peak_rcof"):
-        return WHY_SYNTHETIC
-    if "normal" in key or "shear" in key:
-        return ("our per-channel scales weight GRF against angles differently from the paper's hand-tuned weights; "
-                + WHY_SYNTHETIC)
+        return "the peak is this walk's heel-strike transient; " + WHY_SYNTHETIC
     return WHY_SYNTHETIC
 
 

@@ -8,7 +8,6 @@ Compare ratios within one run: the machine is shared and noisy.
 from __future__ import annotations
 
 import argparse
-import time
 
 import casadi as ca
 import numpy as np
@@ -32,7 +31,6 @@ def main() -> None:
     rng = np.random.default_rng(0)
     n = args.n
     Q, V, T = (rng.standard_normal((model.nq, n)) for _ in range(3))
-    F = np.zeros((6, model.njoints - 1))
     q, v, tau = Q[:, 0], V[:, 0], T[:, 0]
 
     x = ca.SX.sym("x", 2 * model.nq)

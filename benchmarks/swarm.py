@@ -32,7 +32,7 @@ def main() -> None:
     sol = run_swarm(prep.plant, prep.window, cfg, prep.init, g.u, iterations=args.iterations,
                     progress=lambda st: marks.append((st.iteration, time.perf_counter() - t0, st.evaluations)),
                     stop_when_acceptable=False)
-    t, it, ev = np.array([m[1] for m in marks]), np.array([m[0] for m in marks]), np.array([m[2] for m in marks])
+    t, it = np.array([m[1] for m in marks]), np.array([m[0] for m in marks])
     dt = np.diff(np.concatenate([[0.0], t]))
     nm = it % cfg.swarm.nelder_mead_every == 0
     swarm_it = float(np.median(dt[~nm]))

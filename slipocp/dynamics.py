@@ -198,7 +198,7 @@ class SymbolicDynamics:
         if backend == "slipocp":
             return backend
         try:
-            import pinocchio.casadi  # noqa: F401
+            import pinocchio.casadi  # noqa: F401  (availability probe)
         except ImportError:
             if backend == "pinocchio":
                 raise ImportError("pinocchio.casadi is not available (the PyPI 'pin' wheel lacks it)") from None

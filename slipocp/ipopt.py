@@ -218,7 +218,6 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
             break
     vals = nlp.unpack(result.x)
     grf = np.asarray(nlp.outputs(result.x)[0])
-    di = tp.dyn_idx
     if tp.Pd < tp.P:  # add t = 0
         g0 = np.asarray(plant.contact(cfg.smoothing).forces(vals["q"][:, 0], vals["v"][:, 0], np.ones(2))[1]).ravel()
         grf = np.hstack([g0[:, None], grf])

@@ -273,7 +273,7 @@ def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s:
     # ---- deterministic vs stochastic
     comps = {k: runs[k].get("compare") for k in subjects + extra if runs[k].get("compare")}
     if comps:
-        lines += [f"## Deterministic vs stochastic (paper §2, §4, Fig. 7)", "",
+        lines += ["## Deterministic vs stochastic (paper §2, §4, Fig. 7)", "",
                   f"IPOPT collocation against the paper's PSO + Nelder-Mead at a budget of {swarm_iterations} swarm "
                   f"iterations (paper: 5000), both judged by the same forward simulation and eq. 3.", "",
                   "| | " + " | ".join(f"{k} IPOPT | {k} swarm" for k in comps) + " |",
@@ -291,7 +291,7 @@ def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s:
         for k, cs in comps.items():
             ws = cs.get("warm_start")
             row += [f"{ws['ipopt_iterations']} it. (data start {ws['data_start_iterations']})" if ws else "—", ""]
-        lines.append(f"| IPOPT warm-started from the swarm | " + " | ".join(row) + " |")
+        lines.append("| IPOPT warm-started from the swarm | " + " | ".join(row) + " |")
         row = []
         for k in comps:
             row += ["", f"{runs[k]['projected_paper_budget_min']:.0f} min"]

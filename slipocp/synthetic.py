@@ -46,7 +46,6 @@ def synthesize(subject_file, source_file: Optional[Path] = None, seed: int = 1, 
     least ``truncate_s`` of data follow the simulated 20 N crossing (which comes a few ms after
     t = 0) - the paper's 0-190 ms window stays inside the tracked part."""
     from .ipopt import solve_tracking
-    from .problem import data_state
     from .simulate import Simulator
 
     subject = load_subject(subject_file, check_files=False)
@@ -104,7 +103,7 @@ def synthesize(subject_file, source_file: Optional[Path] = None, seed: int = 1, 
     trail = "r" if source.leading_leg == "l" else "l"
     t_all = np.concatenate([t_pre, tr.t])
     q_all = np.hstack([q_pre, tr.q])
-    grf_all, cop_all = {}, {}
+    grf_all = {}
     for side in FEET:
         k = FEET.index(side)
         f = raw.grf[side]

@@ -299,7 +299,3 @@ def error_table(summary: dict) -> str:
     acc = summary["errors"]["paper_acceptance"]["all"]
     lines.append(f"paper acceptance (max errors < 10 deg / 25 N / 100 N): {'yes' if acc else 'no'}")
     return "\n".join(lines)
-
-
-def fmt_deg(x: float) -> str:
-    return f"{math.degrees(x):.2f}"

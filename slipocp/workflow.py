@@ -6,7 +6,6 @@ no physics, no numerics of its own and no plotting code.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 from dataclasses import dataclass

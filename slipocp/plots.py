@@ -37,6 +37,24 @@ def _panel_labels(leg: str) -> list[tuple[str, str, float]]:
     ]
 
 
+def _hip_knee_panels(leg: str, keys=("hip_flexion", "knee_flexion"),
+                     labels=("hip flexion (deg)", "knee flexion (deg)"), size=(4.6, 5.5)):
+    """Two stacked panels (leading hip, leading knee) sharing the time axis: fig, [(ax, key, label)]."""
+    fig, axes = plt.subplots(2, 1, figsize=size, sharex=True)
+    return fig, [(ax, f"{k}_{leg}", lab) for ax, k, lab in zip(axes, keys, labels)]
+
+
+def _finish_panels(fig, panels, path: Path, title: str, legend_size: float = 8, ncol: int = 1) -> Path:
+    for ax, _, label in panels:
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    panels[0][0].legend(fontsize=legend_size, frameon=False, ncol=ncol)
+    panels[-1][0].set_xlabel("time after heel contact (ms)")
+    if title:
+        panels[0][0].set_title(title, fontsize=9)
+    return _finish(fig, path)
+
+
 def tracking_figure(path: Path, leg: str, t_exp: np.ndarray, exp: Mapping[str, np.ndarray],
                     t_sim: np.ndarray, sim: Mapping[str, np.ndarray], title: str = "",
                     t_mark: Optional[np.ndarray] = None, sim_mark: Optional[Mapping[str, np.ndarray]] = None) -> Path:
@@ -80,12 +98,11 @@ def slip_family_figure(path: Path, leg: str, t: np.ndarray, dry: Mapping[str, np
                        onsets: Optional[Mapping[float, Mapping[str, float]]] = None, title: str = "") -> Path:
     """Paper Fig. 5: leading hip and knee flexion for a family of mu with the dry curve (dash-dot);
     arrows mark divergence onsets when given."""
-    fig, axes = plt.subplots(2, 1, figsize=(4.6, 6.0), sharex=True)
+    fig, panels = _hip_knee_panels(leg, size=(4.6, 6.0))
     cmap = plt.get_cmap("viridis")
     mus = [mu for mu, _ in trials]
     lo, hi = (min(mus), max(mus)) if mus else (0, 1)
-    for ax, key, label in ((axes[0], f"hip_flexion_{leg}", "hip flexion (deg)"),
-                           (axes[1], f"knee_flexion_{leg}", "knee flexion (deg)")):
+    for ax, key, _ in panels:
         for mu, tr in trials:
             c = cmap((mu - lo) / (hi - lo + 1e-12))
             ax.plot(np.asarray(t) * 1e3, tr[key], color=c, lw=1.0, label=f"mu = {mu:.2f}")
@@ -95,13 +112,8 @@ def slip_family_figure(path: Path, leg: str, t: np.ndarray, dry: Mapping[str, np
                 ax.annotate("", xy=(t_on * 1e3, y), xytext=(t_on * 1e3, y + 6),
                             arrowprops=dict(arrowstyle="->", color=c, lw=0.8))
         ax.plot(np.asarray(t) * 1e3, dry[key], "k-.", lw=1.5, label="dry")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=6, frameon=False, ncol=2)
-    axes[1].set_xlabel("time after heel contact (ms)")
     ttl = title + (f"  (critical mu = {critical_mu:.2f})" if critical_mu is not None else "")
-    axes[0].set_title(ttl.strip(), fontsize=9)
-    return _finish(fig, path)
+    return _finish_panels(fig, panels, path, ttl.strip(), legend_size=6, ncol=2)
 
 
 def heel_slip_figure(path: Path, t: np.ndarray, trials: Sequence[tuple[float, np.ndarray]], title: str = "") -> Path:
@@ -125,36 +137,23 @@ def heel_slip_figure(path: Path, t: np.ndarray, trials: Sequence[tuple[float, np
 def experimental_slip_figure(path: Path, leg: str, t_exp, exp: Mapping[str, np.ndarray], t_sim,
                              sim: Mapping[str, np.ndarray], mu: float, title: str = "") -> Path:
     """Paper Fig. 6: experimental slip (dash-dot) vs the simulated slip at a given mu."""
-    fig, axes = plt.subplots(2, 1, figsize=(4.6, 5.5), sharex=True)
-    for ax, key, label in ((axes[0], f"hip_flexion_{leg}", "hip flexion (deg)"),
-                           (axes[1], f"knee_flexion_{leg}", "knee flexion (deg)")):
+    fig, panels = _hip_knee_panels(leg)
+    for ax, key, _ in panels:
         ax.plot(np.asarray(t_exp) * 1e3, exp[key], "k-.", lw=1.5, label="experimental slip")
         ax.plot(np.asarray(t_sim) * 1e3, sim[key], color="tab:red", lw=1.2, label=f"simulated slip, mu = {mu:.2f}")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, frameon=False)
-    axes[1].set_xlabel("time after heel contact (ms)")
-    if title:
-        axes[0].set_title(title, fontsize=10)
-    return _finish(fig, path)
+    return _finish_panels(fig, panels, path, title)
 
 
 def moments_figure(path: Path, leg: str, t: np.ndarray, sets: Mapping[str, Mapping[str, np.ndarray]],
                    title: str = "") -> Path:
     """Paper Fig. 7 style: leading hip and knee moments of several moment sets (e.g. IPOPT vs swarm)."""
-    fig, axes = plt.subplots(2, 1, figsize=(4.6, 5.5), sharex=True)
+    fig, panels = _hip_knee_panels(leg, keys=("hip_flexion", "knee_angle"),
+                                   labels=("hip flexion moment (N m)", "knee moment (N m, + extension)"))
     styles = ["-", "--", "-.", ":"]
-    for ax, key, label in ((axes[0], f"hip_flexion_{leg}", "hip flexion moment (N m)"),
-                           (axes[1], f"knee_angle_{leg}", "knee moment (N m, + extension)")):
+    for ax, key, _ in panels:
         for k, (name, moments) in enumerate(sets.items()):
             ax.plot(np.asarray(t) * 1e3, moments[key], styles[k % 4], lw=1.3, label=name)
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, frameon=False)
-    axes[1].set_xlabel("time after heel contact (ms)")
-    if title:
-        axes[0].set_title(title, fontsize=10)
-    return _finish(fig, path)
+    return _finish_panels(fig, panels, path, title)
 
 
 def cost_history_figure(path: Path, histories: Mapping[str, tuple[np.ndarray, np.ndarray]], title: str = "") -> Path:

@@ -193,7 +193,6 @@ def _new_dir(run_dir: Path, name: str) -> Path:
 def _write(out: Path, summary: dict, rows: list, study: SlipStudy, trials, mus, crit, subject, plant, tab) -> None:
     from .results import _jsonable
 
-    (out / "sweep.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
     keys = ["mu", "success", "hip_rmse_deg", "hip_max_abs_deg", "hip_onset_s", "knee_rmse_deg", "knee_max_abs_deg",
             "knee_onset_s", "heel_slip_max_m", "heel_slip_end_m", "heel_slip_velocity_peak_m_s", "peak_rcof_leading"]
     with open(out / "sweep.csv", "w", newline="") as fh:

@@ -30,6 +30,10 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                         "e.g. --set mesh.intervals=50 --set contact.elements_per_foot=15; repeatable")
 
 
+def _add_results(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--results", type=Path, default=None, help="results root folder (default: ./results)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="slipocp",
@@ -69,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "figures). Exit code 0 converged, 1 solver failed (results saved, status "
                                    "'failed'), 2 bad input.")
     _add_common(p)
-    p.add_argument("--results", type=Path, default=None, help="results root folder (default: ./results)")
+    _add_results(p)
     verbosity = p.add_mutually_exclusive_group()
     verbosity.add_argument("--quiet", action="store_true", help="no progress output")
     verbosity.add_argument("--verbose", action="store_true", help="IPOPT's own iteration log")
@@ -93,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Dry tracking (as `solve`), then the mu sweep (as `sweep`) on the new run: "
                                    "Figs. 3-5, Table 1, critical mu vs peak RCOF, in one results folder.")
     _add_common(p)
-    p.add_argument("--results", type=Path, default=None, help="results root folder (default: ./results)")
+    _add_results(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_paper)
 
@@ -106,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--swarm-iterations", type=int, default=None,
                    help="swarm budget (default from the problem file: the paper's 5000, ~20 min)")
     p.add_argument("--resume", type=Path, default=None, help="resume the swarm from a checkpoint folder")
-    p.add_argument("--results", type=Path, default=None, help="results root folder (default: ./results)")
+    _add_results(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_compare)
 
@@ -123,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", nargs="+", default=None, metavar="CASE",
                    help="run only these cases: subject1 subject2 subject1_coarse subject2_coarse real real_coarse")
     p.add_argument("--no-compare", action="store_true", help="skip the deterministic-vs-stochastic comparison")
-    p.add_argument("--results", type=Path, default=None, help="results root folder (default: ./results)")
+    _add_results(p)
     p.add_argument("--report", type=Path, default=None, help="report path (default: <results>/REPRODUCTION.md)")
     p.set_defaults(func=cmd_reproduce)
 

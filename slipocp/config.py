@@ -471,29 +471,29 @@ def apply_overrides(data: dict, overrides: list[str], path: Path) -> dict:
     return data
 
 
-def load_subject(path: str | Path, overrides: Optional[list[str]] = None, check_files: bool = True) -> Subject:
-    """Read a subject YAML file; raise :class:`InputError` (one line) on any problem."""
-    path = Path(path)
+def _validated(cls, path: Path, overrides: Optional[list[str]]):
+    """Read a YAML file, apply ``--set`` overrides and validate it as ``cls`` (one-line errors)."""
     data = apply_overrides(_read_yaml(path), overrides or [], path)
     try:
-        subject = Subject(**data)
+        return cls(**data)
     except ValidationError as exc:
         raise _validation_error(exc, path) from None
     except TypeError as exc:  # e.g. a list where a mapping was expected at the top level
         raise InputError(str(exc), path) from None
-    base = path.resolve().parent
-    resolved = _with_paths(subject, base, path, check=check_files)
+
+
+def load_subject(path: str | Path, overrides: Optional[list[str]] = None, check_files: bool = True) -> Subject:
+    """Read a subject YAML file; raise :class:`InputError` (one line) on any problem."""
+    path = Path(path)
+    subject = _validated(Subject, path, overrides)
+    resolved = _with_paths(subject, path.resolve().parent, path, check=check_files)
     resolved["source_file"] = path.resolve()
     return Subject(**resolved)
 
 
 def load_problem(path: str | Path, overrides: Optional[list[str]] = None) -> Problem:
     path = Path(path)
-    data = apply_overrides(_read_yaml(path), overrides or [], path)
-    try:
-        problem = Problem(**data)
-    except ValidationError as exc:
-        raise _validation_error(exc, path) from None
+    problem = _validated(Problem, path, overrides)
     return Problem(**{**problem.model_dump(), "source_file": path.resolve()})
 
 

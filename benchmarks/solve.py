@@ -11,7 +11,7 @@ import argparse
 import time
 from pathlib import Path
 
-from slipocp.ipopt import solve_tracking
+from slipocp.homotopy import solve_tracking
 from slipocp.workflow import evaluate_dry, prepare
 
 ROOT = Path(__file__).resolve().parents[1]

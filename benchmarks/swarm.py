@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from slipocp.problem import TrackingProblem, data_guess
+from slipocp.guess import data_guess
+from slipocp.problem import TrackingProblem
 from slipocp.swarm import run_swarm
 from slipocp.workflow import prepare
 

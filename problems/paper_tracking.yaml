@@ -11,6 +11,8 @@ tracking:
   rotation_scale_deg: 2.0      # [ours] errors are divided by these scales before squaring; the
   shear_scale_N: 15.0          # [ours] scales are our RMSE targets, so each channel weighs the same
   normal_scale_N: 25.0         # [ours] (the paper hand-tuned weights 8e4-1.2e5 and 0.08-5.12)
+  shear_scale_fraction_bw: 0.021   # [ours] ... as fractions of body weight, so the weights travel across
+  normal_scale_fraction_bw: 0.035  # [ours] subjects (= 15 / 25 N at 712 N); these override the N values
   rotation_weight: {pelvis_tilt: 2.0, lumbar_extension: 2.0, ankle_angle_r: 2.0, ankle_angle_l: 2.0}
   grf_weight: {shear_l: 4.0, shear_r: 4.0}    # [ours] the paper hand-tuned its weights too
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead
@@ -25,7 +27,8 @@ controls:
 
 mesh:
   intervals: 50                # [ours] collocation mesh, finer than the control grid
-  scheme: radau                # [ours] L-stable (stiff friction); or hermite_simpson, trapezoidal
+  scheme: radau                # [ours] Radau IIA, 2 stages, L-stable (stiff friction); or radau3 (3 stages).
+                               # trapezoidal / hermite_simpson are withdrawn (wrong answers on stiff contact)
 
 smoothing:                     # [ours] smoothed contact for the optimiser only
   force_width_N: 0.5          # N per element (clamp F_V >= 0)
@@ -37,6 +40,16 @@ homotopy:
   pelvis_residuals: true       # [ours] first stage with pelvis residual forces, then removed
   residual_weight: 1.0
   residual_scale_N: 10.0
+  coarse_intervals: 20
+  rescue_swarm_iterations: 40  # [ours] swarm rescue when the first solve is not converged (0 = off)
+
+acceptance:                    # [ours] a dry run is 'converged' only if IPOPT succeeded AND the forward
+  consistency_rotation_rms_deg: 1.0       # simulation (exact contact, solved moments) reproduces the
+  consistency_grf_rms_fraction_bw: 0.10   # collocation within these RMS limits (every rotation / GRF channel)
+
+weight_tuning:                 # [paper] weights raised between runs on the channel that differs most
+  rounds: 0                    # [ours] off by default; `slipocp solve --tune-weights [K]`
+  factor: 2.0
 
 ipopt:
   max_iter: 1000

@@ -11,10 +11,8 @@ from typing import Mapping, Optional, Sequence
 import numpy as np
 
 from .data import Window, peak_rcof, rcof
-from .plant import FEET, GRF_CHANNELS
+from .conventions import ACCEPT_MAX, FEET, GRF_CHANNELS
 
-#: the paper's acceptance criteria on the maximum instantaneous error (§2)
-ACCEPT_MAX = {"rotation_deg": 10.0, "shear_N": 25.0, "normal_N": 100.0}
 
 
 def interpolate(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:

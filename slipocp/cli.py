@@ -70,10 +70,18 @@ def build_parser() -> argparse.ArgumentParser:
                                    "heel contact with 7 joint moments x 20 nodes (paper eq. 3), by direct collocation "
                                    "and IPOPT (pelvis-residual homotopy, coarse-to-fine mesh). Writes "
                                    "results/<subject>/<run-id>/ (OpenSim .mot/.sto, summary.json, config.yaml, "
-                                   "figures). Exit code 0 converged, 1 solver failed (results saved, status "
-                                   "'failed'), 2 bad input.")
+                                   "figures). A run is 'converged' only when IPOPT succeeded AND a forward simulation "
+                                   "with exact contact, driven by the solved moments, reproduces the collocation "
+                                   "(limits in the problem file's 'acceptance' section); otherwise it is 'inconsistent' "
+                                   "or 'failed' and its folder name says so. When the first solve is not converged, a "
+                                   "short particle swarm rescues it (homotopy.rescue_swarm_iterations). Exit code 0 "
+                                   "converged, 1 inconsistent or failed (results saved), 2 bad input.")
     _add_common(p)
     _add_results(p)
+    p.add_argument("--tune-weights", type=int, nargs="?", const=5, default=None, metavar="K",
+                   help="the paper's weight rule: after a solve, raise the weight of the channel that misses its "
+                        "RMSE target most and re-solve, until all channels meet their targets or after K rounds "
+                        "(default 5); recorded in summary.json")
     verbosity = p.add_mutually_exclusive_group()
     verbosity.add_argument("--quiet", action="store_true", help="no progress output")
     verbosity.add_argument("--verbose", action="store_true", help="IPOPT's own iteration log")
@@ -90,6 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mu-start", type=float, default=None, help="first mu (default from the problem file, 1.00)")
     p.add_argument("--mu-step", type=float, default=None, help="decrement (default 0.01)")
     p.add_argument("--mu-floor", type=float, default=None, help="last mu (default 0.05)")
+    p.add_argument("--force", action="store_true",
+                   help="sweep a dry run that is not 'converged' (the output is marked as forced)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
 
@@ -110,6 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--swarm-iterations", type=int, default=None,
                    help="swarm budget (default from the problem file: the paper's 5000, ~20 min)")
     p.add_argument("--resume", type=Path, default=None, help="resume the swarm from a checkpoint folder")
+    p.add_argument("--force", action="store_true",
+                   help="compare even when IPOPT's dry solve is not 'converged' (the output is marked as forced)")
     _add_results(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_compare)
@@ -223,14 +235,35 @@ def cmd_inspect(args) -> int:
     return 0
 
 
+def _tuning_overrides(args) -> list:
+    if args.tune_weights is None:
+        return []
+    if args.tune_weights < 1:
+        raise InputError(f"must be >= 1, got {args.tune_weights}", field="--tune-weights")
+    return [f"weight_tuning.rounds={args.tune_weights}"]
+
+
+def _status_line(summary: dict, folder) -> str:
+    """One line that says whether the run is good, and if not, why."""
+    st = summary["status"]
+    head = f"{st}: {summary['iterations']} IPOPT iterations, {summary['wall_time_s']:.1f} s"
+    if summary.get("rescue", {}).get("needed"):
+        head += f" (swarm rescue: {summary['rescue'].get('status_before')} -> {summary['rescue'].get('status_after')})"
+    if st == "inconsistent":
+        head += f"; NOT A GOOD RUN: IPOPT converged but the forward simulation differs: {summary['dynamic_consistency']['worst']}"
+    elif st == "failed":
+        head += f"; NOT A GOOD RUN: IPOPT {summary['solver_status']}"
+    return f"{head} -> {folder}"
+
+
 def cmd_solve(args) -> int:
     from .workflow import error_table, solve
 
-    folder, summary = solve(args.subject, args.overrides, quiet=args.quiet, verbose=args.verbose,
-                            results_root=args.results)
+    folder, summary = solve(args.subject, args.overrides + _tuning_overrides(args), quiet=args.quiet,
+                            verbose=args.verbose, results_root=args.results)
     if not args.quiet:
         print(error_table(summary))
-    print(f"{summary['status']}: {summary['iterations']} IPOPT iterations, {summary['wall_time_s']:.1f} s -> {folder}")
+    print(_status_line(summary, folder))
     return 0 if summary["status"] == "converged" else 1
 
 
@@ -279,7 +312,7 @@ def cmd_sweep(args) -> int:
 
     overrides = _mu_overrides(args)
     folder, summary = run(args.run, overrides, single_mu=args.mu, quiet=args.quiet,
-                          log=lambda m: print(m, file=sys.stderr))
+                          log=lambda m: print(m, file=sys.stderr), force=args.force)
     _print_sweep(summary)
     print(f"-> {folder}")
     return 0 if not summary["failed_trials"] else 1
@@ -293,7 +326,7 @@ def cmd_paper(args) -> int:
     if not args.quiet:
         print(error_table(summary))
     if summary["status"] != "converged":
-        print(f"failed: the dry solve did not converge ({summary['solver_status']}) -> {folder}")
+        print(_status_line(summary, folder) + "; no slip sweep on it")
         return 1
     sweep_dir, sw = run(folder, quiet=args.quiet, log=lambda m: print(m, file=sys.stderr))
     _print_sweep(sw)
@@ -306,7 +339,8 @@ def cmd_compare(args) -> int:
 
     if args.swarm_iterations is not None and args.swarm_iterations < 1:
         raise InputError(f"must be >= 1, got {args.swarm_iterations}", field="--swarm-iterations")
-    folder, summary = run(args.subject, args.overrides, args.swarm_iterations, args.results, args.quiet, args.resume)
+    folder, summary = run(args.subject, args.overrides, args.swarm_iterations, args.results, args.quiet, args.resume,
+                          force=args.force)
     print((folder / "compare.md").read_text())
     print(f"-> {folder}")
     return 0

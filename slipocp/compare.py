@@ -21,8 +21,10 @@ import numpy as np
 
 from . import analysis, plots
 from .config import resolved_config
-from .ipopt import solve_tracking
-from .problem import SampleCost, TrackingProblem, data_guess, forward_guess
+from .errors import InputError
+from .homotopy import solve_tracking
+from .guess import data_guess, forward_guess
+from .problem import SampleCost, TrackingProblem
 from .results import RunFolder
 from .simulate import Simulator
 from .solution import DrySolution
@@ -55,7 +57,11 @@ def critical_of(prep: Prepared, sol: DrySolution) -> Optional[float]:
 
 
 def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, results_root=None, quiet=False,
-        resume: Optional[Path] = None) -> tuple[Path, dict]:
+        resume: Optional[Path] = None, force: bool = False) -> tuple[Path, dict]:
+    """The comparison job; refuses (InputError) when IPOPT's data-start solve is not `converged`
+    unless ``force`` (then the summary carries ``forced_on_ipopt_status``)."""
+    from .tracking import consistency_check, status_of
+
     log = stderr_log(quiet)
     prep = prepare(subject_file, overrides, log)
     cfg = prep.problem
@@ -67,6 +73,11 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         # 1. IPOPT from the data-based guess (iterates kept for the cost-vs-time replay)
         log("IPOPT (data-based start)")
         ip = solve_tracking(prep.plant, prep.window, cfg, prep.init, progress=not quiet, keep_iterates=True)
+        ip_status = status_of(ip, consistency_check(prep.plant, cfg, ip))
+        if ip_status != "converged" and not force:
+            raise InputError(f"IPOPT's dry solve is '{ip_status}', not 'converged': the comparison would judge a wrong "
+                             f"answer - pass --force to compare anyway (the output is then marked as forced)",
+                             subject_file, "compare")
         # 2. the paper's swarm; remember the best moments after K iterations for the warm start
         log(f"swarm: {cfg.swarm.particles} particles, {iters} iterations (Nelder-Mead every "
             f"{cfg.swarm.nelder_mead_every})")
@@ -109,6 +120,10 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         crit = {"ipopt": critical_of(prep, ip), "swarm": critical_of(prep, sw)}
         replay = _replay_ipopt(prep, sim, cost, idx, ip)
         summary = _summary(prep, ip, sw, warm, judged, crit, K, at_K, iters)
+        summary["ipopt"]["verdict"] = ip_status
+        summary["forced_on_ipopt_status"] = None if ip_status == "converged" else ip_status
+        if warm is not None:
+            summary["warm_start"]["verdict"] = status_of(warm, consistency_check(prep.plant, cfg, warm))
         save_solution(_Sub(run_dir, "ipopt_"), ip)
         save_solution(_Sub(run_dir, "swarm_"), sw)
         _figures(run_dir, prep, ip, sw, replay)

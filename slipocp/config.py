@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Literal, Optional, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import InputError
 
@@ -219,12 +219,23 @@ class TrackingWeights(_Strict):
     grf_weight: dict[str, float] = Field(default_factory=dict)  # keys: shear_l normal_l shear_r normal_r
     shear_scale_N: float = Field(15.0, gt=0)
     normal_scale_N: float = Field(25.0, gt=0)
+    #: GRF scales as fractions of body weight (override the newton scales when given), so one set of
+    #: weights travels across subjects: 0.021 / 0.035 BW = 15 / 25 N for the 712 N real subject
+    shear_scale_fraction_bw: Optional[float] = Field(None, gt=0, lt=1)
+    normal_scale_fraction_bw: Optional[float] = Field(None, gt=0, lt=1)
     #: optional weak tracking of pelvis translations (m); 0 = off (the initial state is pinned instead)
     pelvis_translation_weight: float = Field(0.0, ge=0)
     pelvis_translation_scale_m: float = Field(0.01, gt=0)
     #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
     moment_rate_weight: float = Field(1e-4, ge=0)
     moment_rate_scale_Nm_per_s: float = Field(1000.0, gt=0)
+
+    def grf_scales(self, body_weight_N: float) -> tuple[float, float, float, float]:
+        """Error scales [N] of (shear_l, normal_l, shear_r, normal_r) for a subject of this weight."""
+        shear = self.shear_scale_N if self.shear_scale_fraction_bw is None else self.shear_scale_fraction_bw * body_weight_N
+        normal = (self.normal_scale_N if self.normal_scale_fraction_bw is None
+                  else self.normal_scale_fraction_bw * body_weight_N)
+        return (shear, normal, shear, normal)
 
 
 class Controls(_Strict):
@@ -237,7 +248,17 @@ class Controls(_Strict):
 
 class Mesh(_Strict):
     intervals: int = Field(50, ge=2, le=2000)
-    scheme: Literal["trapezoidal", "hermite_simpson", "radau"] = "radau"
+    #: collocation scheme, see slipocp.transcription (Radau IIA, 2 or 3 stages; both L-stable)
+    scheme: Literal["radau", "radau3"] = "radau"
+
+    @field_validator("scheme", mode="before")
+    @classmethod
+    def _withdrawn(cls, v):
+        from .transcription import WITHDRAWN
+
+        if isinstance(v, str) and v in WITHDRAWN:
+            raise ValueError(WITHDRAWN[v])
+        return v
 
 
 class Smoothing(_Strict):
@@ -279,6 +300,31 @@ class Homotopy(_Strict):
     #: the residual stage (and a first residual-free solve) run on this coarser mesh; the result is
     #: interpolated onto mesh.intervals as the final stage's warm start (0 = same mesh throughout)
     coarse_intervals: int = Field(20, ge=0, le=2000)
+    #: when the data-guess solve is not `converged` (IPOPT failed, or the forward simulation does not
+    #: reproduce it), run this many particle-swarm iterations from the data's moments and solve again
+    #: from the swarm's best moment set (0 = no rescue)
+    rescue_swarm_iterations: int = Field(40, ge=0)
+
+
+class Acceptance(_Strict):
+    """When a dry solution counts as `converged`: IPOPT succeeded *and* the forward simulation with
+    exact contact, driven by the solved moments from the solved initial state, reproduces the
+    collocation trajectory within these limits (RMS over the window, every tracked rotation and
+    every GRF channel)."""
+
+    consistency_rotation_rms_deg: float = Field(1.0, gt=0)
+    consistency_grf_rms_fraction_bw: float = Field(0.10, gt=0)
+
+
+class WeightTuning(_Strict):
+    """The paper's weight rule (§2: weights "adjusted by trial and error, between parameter
+    optimization runs, depending on which simulated joint rotation or ground reaction force
+    component differed most"), automated: after a solve, the channel whose RMSE exceeds its target
+    (the channel's scale) by the largest factor gets its weight multiplied by ``factor``; repeat
+    until every channel meets its target or after ``rounds`` re-solves (0 = off; ``--tune-weights``)."""
+
+    rounds: int = Field(0, ge=0, le=50)
+    factor: float = Field(2.0, gt=1)
 
 
 class IpoptOptions(_Strict):
@@ -371,6 +417,8 @@ class Problem(_Strict):
     mesh: Mesh = Mesh()
     smoothing: Smoothing = Smoothing()
     homotopy: Homotopy = Homotopy()
+    acceptance: Acceptance = Acceptance()
+    weight_tuning: WeightTuning = WeightTuning()
     initial_state: InitialStateFit = InitialStateFit()
     ipopt: IpoptOptions = IpoptOptions()
     slip: SlipSweep = SlipSweep()

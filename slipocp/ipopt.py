@@ -16,7 +16,6 @@ import numpy as np
 
 from .config import IpoptOptions
 from .problem import NLP
-from .solution import DrySolution
 
 SUCCESS = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
 
@@ -141,92 +140,3 @@ def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = T
         objective=float(sol["f"]), x=np.asarray(sol["x"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel(),
         lam_g=np.asarray(sol["lam_g"]).ravel(), max_constraint_violation=viol, history=cb.history,
         iterates=cb.iterates, f_evaluations=int(stats.get("n_call_nlp_f", 0)))
-
-
-# ----------------------------------------------------------------------------- the staged solve
-def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: bool = False,
-                   guess=None, log=None, keep_iterates: bool = False) -> DrySolution:
-    """Dry tracking by collocation, in stages (each warm-starting the next):
-
-    1. pelvis residual forces allowed (penalised), on the coarse mesh - keeps the solver out of the
-       "flying" local minimum a cold residual-free solve fell into in a feasibility spike;
-    2. residuals removed, same mesh;
-    3. residuals removed, on the final mesh (skipped when it equals the coarse one), started from
-       the stage-2 solution interpolated onto the new points.
-    Smoothing continuation (``smoothing.continuation`` factors) runs within the final stage.
-    ``guess`` (e.g. from the swarm) replaces the data-based guess of the first stage.
-    """
-    from .problem import TrackingProblem, data_guess, forward_guess, resample_guess
-
-    log = log or (lambda msg: None)
-    hz = cfg.homotopy
-    N_final = cfg.mesh.intervals
-    N_coarse = hz.coarse_intervals or N_final
-    plan = []
-    if hz.pelvis_residuals:
-        plan.append(("residuals", N_coarse, True))
-    plan.append(("no residuals", N_coarse, False))
-    if N_final != N_coarse:
-        plan.append(("final mesh", N_final, False))
-    t_start = time.perf_counter()
-    stages, history, iterate_u = [], [], []
-    prev_guess, prev_tp, warm = guess, None, None
-    result = tp = nlp = None
-    for k, (label, N, with_res) in enumerate(plan):
-        tp = TrackingProblem(plant, window, cfg, init, intervals=N)
-        if prev_guess is None:
-            g = data_guess(plant, window, tp.t_points, tp.t_nodes, init, cfg.smoothing)
-        elif prev_tp is None:
-            g = resample_guess(prev_guess, tp.t_points, prev_guess.source)
-        elif prev_tp.N != N:
-            try:  # consistent states beat interpolated ones under stiff contact
-                g = forward_guess(plant, tp.t_points, tp.t_nodes, prev_guess.u, init.q, init.v, cfg.smoothing,
-                                  f"forward simulation of {prev_guess.source}")
-            except RuntimeError:
-                g = resample_guess(prev_guess, tp.t_points, prev_guess.source)
-        else:
-            g = prev_guess
-        factors = cfg.smoothing.continuation if k == len(plan) - 1 else (1.0,)
-        for factor in factors:
-            smoothing = cfg.smoothing.scaled(factor) if factor != 1.0 else cfg.smoothing
-            nlp = tp.build(smoothing, with_res, g)
-            same = warm is not None and prev_tp is not None and prev_tp.N == N and not with_res \
-                and warm[0].size == nlp.x0.size
-            name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
-            log(name)
-            result = solve(nlp, cfg.ipopt, label=name, progress=progress, verbose=verbose,
-                           warm=warm if same else None, good_guess=label == "final mesh", keep_iterates=keep_iterates)
-            offset = history[-1][0] if history else 0.0
-            history += [(offset + t, f) for t, f, _ in result.history]
-            if keep_iterates:
-                iterate_u += [(offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(result.history, result.iterates)]
-            rec = {"stage": label, "intervals": N, "residuals": with_res, "smoothing_factor": factor,
-                   "status": result.return_status, "success": result.success, "iterations": result.iterations,
-                   "wall_time_s": result.wall_time_s, "objective": result.objective,
-                   "max_constraint_violation": result.max_constraint_violation,
-                   "f_evaluations": result.f_evaluations}
-            if with_res:
-                r = nlp.unpack(result.x)["r"]
-                rec["max_abs_pelvis_residual"] = {"pelvis_tx_N": float(np.abs(r[0]).max()),
-                                                  "pelvis_ty_N": float(np.abs(r[1]).max()),
-                                                  "pelvis_tilt_Nm": float(np.abs(r[2]).max())}
-            stages.append(rec)
-            g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
-            warm = (result.x, result.lam_x, result.lam_g)
-        prev_guess, prev_tp = g, tp
-        if not result.success:
-            break
-    vals = nlp.unpack(result.x)
-    grf = np.asarray(nlp.outputs(result.x)[0])
-    if tp.Pd < tp.P:  # add t = 0
-        g0 = np.asarray(plant.contact(cfg.smoothing).forces(vals["q"][:, 0], vals["v"][:, 0], np.ones(2))[1]).ravel()
-        grf = np.hstack([g0[:, None], grf])
-    ok = result.success and len(stages) == sum(len(cfg.smoothing.continuation) if i == len(plan) - 1 else 1
-                                              for i in range(len(plan)))
-    return DrySolution(
-        method="ipopt", success=ok, status=result.return_status, actuated=plant.actuated,
-        t_nodes=tp.t_nodes, u=vals["u"], q0=vals["q"][:, 0].copy(), v0=vals["v"][:, 0].copy(),
-        t=tp.t_points, q=vals["q"], v=vals["v"], grf=grf, objective=result.objective,
-        terms=tp.cost_terms(nlp, result.x), iterations=sum(s["iterations"] for s in stages),
-        wall_time_s=time.perf_counter() - t_start, evaluations=sum(s["f_evaluations"] for s in stages),
-        stages=stages, history=history, iterate_u=iterate_u)

@@ -39,9 +39,9 @@ from typing import Optional
 import numpy as np
 import pinocchio as pin
 
+from .conventions import GRAVITY
 from .errors import InputError
 
-GRAVITY = 9.80665
 SIDES = ("r", "l")
 COORDINATES = (
     "pelvis_tx", "pelvis_ty", "pelvis_tilt", "lumbar_extension",

@@ -22,12 +22,11 @@ import numpy as np
 
 from .config import ACTUATED_JOINTS, Smoothing, Subject
 from .contact import ContactModel, foot_contacts
+from .conventions import FEET, GRAVITY, GRF_CHANNELS  # noqa: F401  (re-exported for callers)
 from .dynamics import SymbolicDynamics
 from .model import PlanarModel, build_model
 from .passive import passive_torques
 
-FEET = ("l", "r")
-GRF_CHANNELS = ("shear_l", "normal_l", "shear_r", "normal_r")
 
 
 class Plant:
@@ -101,7 +100,7 @@ class Plant:
         return self.contact(None).forces
 
     def total_weight(self) -> float:
-        return self.pm.total_mass * 9.80665
+        return self.pm.total_mass * GRAVITY
 
     def elements_per_foot(self) -> dict[str, int]:
         return {s: int(self.feet[s].n_elements) for s in FEET}

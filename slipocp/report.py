@@ -27,7 +27,10 @@ def table1_rows(summary: dict) -> list[tuple]:
 def table1_markdown(summary: dict, subject: str) -> str:
     crit = summary["critical_mu"]
     c = _n(crit)
-    lines = [f"# Table 1 - {subject}", "",
+    forced = summary.get("forced_on_dry_status")
+    warn = ([f"**FORCED: the dry run's status is '{forced}', not 'converged' - these trials replay moments whose "
+             f"forward simulation does not reproduce the tracked motion.**", ""] if forced else [])
+    lines = [f"# Table 1 - {subject}", ""] + warn + [
              f"Leading ({'left' if summary['leading_leg'] == 'l' else 'right'}) hip and knee angles of the passive slip "
              f"trials vs the dry replay, 0-190 ms, pooled over the trials of each group (paper Table 1).", "",
              f"Critical mu (largest mu whose leading-knee RMSE exceeds "

@@ -40,3 +40,5 @@ class DrySolution:
     history: list = field(default_factory=list)
     #: (wall time [s], moment nodes) of intermediate iterates, when recorded (IPOPT keep_iterates)
     iterate_u: list = field(default_factory=list)
+    #: the solver's final iterate as a warm start for a re-solve (a slipocp.guess.Guess; IPOPT only)
+    guess: object = None

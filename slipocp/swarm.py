@@ -32,7 +32,8 @@ import numpy as np
 from .config import Problem
 from .data import Window
 from .plant import Plant
-from .problem import InitialState, SampleCost
+from .guess import InitialState
+from .problem import SampleCost
 from .simulate import Simulator
 from .solution import DrySolution
 

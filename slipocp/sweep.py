@@ -101,14 +101,31 @@ class SlipStudy:
         return m
 
 
+def require_good_run(summary: dict, run_dir: Path, force: bool) -> Optional[str]:
+    """A slip study replays the dry moments, so it means something only for a `converged` dry run
+    (IPOPT succeeded and its forward simulation reproduces it).  Returns the status when forced."""
+    status = summary.get("status")
+    if status == "converged":
+        return None
+    if not force:
+        why = (summary.get("dynamic_consistency") or {}).get("worst") or summary.get("solver_status")
+        raise InputError(f"the dry run is '{status}', not 'converged' ({why}); its slip trials would replay wrong "
+                         f"moments - pass --force to sweep it anyway (the output is then marked as forced)",
+                         run_dir / "summary.json", "status")
+    return str(status)
+
+
 def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[float] = None, quiet: bool = False,
-        log=None) -> tuple[Path, dict]:
+        log=None, force: bool = False) -> tuple[Path, dict]:
     """The sweep job on an existing dry run folder; writes ``<run>/sweep[-n]/``."""
     from tqdm import tqdm
 
     log = log or (lambda m: None)
     run_dir = Path(run_dir)
     subject, problem, sol, dry_summary = load_run(run_dir)
+    forced = require_good_run(dry_summary, run_dir, force)
+    if forced:
+        log(f"WARNING: sweeping a dry run whose status is '{forced}' (--force); the output is marked as forced")
     cfg = problem.slip.model_copy(update=overrides or {})
     if single_mu is not None:
         mus = np.array([check_mu(single_mu)])
@@ -139,6 +156,7 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
                                        plant.pm.idx_q)
     summary = {
         "kind": "slip_sweep", "run": str(run_dir), "subject": subject.name, "leading_leg": leg,
+        "forced_on_dry_status": forced,
         "contact": "exact", "integrator": f"CVODES rtol={cfg.rtol:g} atol={cfg.atol:g}",
         "mu": {"start": cfg.mu_start, "step": cfg.mu_step, "floor": cfg.mu_floor, "n_trials": len(mus),
                "single": single_mu},

@@ -26,7 +26,7 @@ from .errors import InputError
 from .model import foot_x_function
 from .opensim_io import TRANSLATIONS, write_sto
 from .plant import FEET, Plant
-from .problem import fit_initial_state
+from .guess import fit_initial_state
 
 MOTION_HZ = 120.0   # paper: Vicon at 120 Hz
 FORCE_HZ = 1080.0   # paper: force plates at 1080 Hz
@@ -45,7 +45,7 @@ def synthesize(subject_file, source_file: Optional[Path] = None, seed: int = 1, 
     simulation runs ``hold_s`` beyond the tracked window with the last moments held, so that at
     least ``truncate_s`` of data follow the simulated 20 N crossing (which comes a few ms after
     t = 0) - the paper's 0-190 ms window stays inside the tracked part."""
-    from .ipopt import solve_tracking
+    from .homotopy import solve_tracking
     from .simulate import Simulator
 
     subject = load_subject(subject_file, check_files=False)

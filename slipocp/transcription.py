@@ -2,49 +2,74 @@
 
 A scheme lays *points* over a uniform mesh of N intervals on [0, T].  At every point j the
 transcription has states q_j, v_j; at the scheme's *dynamics points* it also has an acceleration
-a_j and the problem's dynamics residual (inverse dynamics = applied forces).  The scheme says
-where the points are, how they are linked (the defect constraints) and how to integrate a cost
-integrand over them.
+a_j and the problem's dynamics residual (inverse dynamics = applied forces).  Each scheme is one
+class (like rockit's one file per method) that owns:
 
-* ``trapezoidal``: points at the mesh nodes; q_{k+1} - q_k = h/2 (v_k + v_{k+1}), likewise for v.
-  Second order, A-stable but not L-stable (Betts 2010, §4.6.6).
-* ``hermite_simpson``: separated Hermite-Simpson (Betts 2010, §4.6.7): nodes and interval midpoints;
-  the midpoint state is the cubic Hermite interpolant's, x_{k+1} - x_k = h/6 (f_k + 4 f_m + f_{k+1}).
-  Fourth order for smooth solutions, A-stable.
-* ``radau``: Radau IIA, 2 stages (c = 1/3, 1), order 3, **L-stable** (Hairer & Wanner 1996,
-  Table IV.5.5).  The foot-floor friction is extremely stiff (viscous coefficient a0*a6 = 205
-  N s/m per element, time constants ~1e-4 s on the feet and toes), far below any mesh step; an
-  L-stable scheme damps those modes instead of ringing, and it needs no dynamics at t = 0, where
-  the pinned initial state may imply an enormous, meaningless acceleration.
+* where its points are (:meth:`Scheme.times`) and which carry dynamics (its rule at t = 0),
+* its defect constraints, already scaled to O(1) (:meth:`Scheme.defects`),
+* its quadrature for the cost integrand (:meth:`Scheme.quadrature`).
 
-Defects are scaled by 1/h so they carry the units of the derivative (velocity, acceleration).
+The tracking problem never branches on a scheme's name; a new scheme is a new subclass added to
+:data:`SCHEMES`.
+
+Offered: **Radau IIA** with 2 stages (``radau``, order 3, the default) and 3 stages (``radau3``,
+order 5), both **L-stable** (Hairer & Wanner 1996, §IV.5, Table 5.5/5.6).  The foot-floor friction
+is extremely stiff - the viscous coefficient a0 a6 = 205 N s/m per element puts time constants
+of ~1e-4 s on the feet and toes, far below any mesh step - and an L-stable scheme damps those
+modes instead of letting them ring; Radau also needs no dynamics at t = 0, where the pinned
+initial state may imply an enormous, meaningless acceleration.
+
+Withdrawn: trapezoidal and Hermite-Simpson collocation (A-stable, not L-stable: the stiff modes'
+amplification factor tends to -1).  On subject 2 they returned "optimal" NLP solutions whose
+forward simulation was 6.5-19.6 deg away (normal-GRF RMSE 117-324 N): the defects were satisfied
+by oscillating foot velocities that no integrator of the true dynamics produces.  See
+:data:`WITHDRAWN`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from abc import ABC, abstractmethod
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
-RADAU_C = np.array([1.0 / 3.0, 1.0])
-RADAU_A = np.array([[5.0 / 12.0, -1.0 / 12.0], [3.0 / 4.0, 1.0 / 4.0]])
-RADAU_B = np.array([3.0 / 4.0, 1.0 / 4.0])
+#: position defects carry velocity units (~1 m/s, rad/s); velocity defects carry acceleration
+#: units and are divided by this so both are O(1) for IPOPT (STYLE 5: scaling beside the variable)
+VELOCITY_DEFECT_SCALE = 10.0
+
+WITHDRAWN = {
+    "trapezoidal": "trapezoidal collocation is withdrawn: it is not L-stable and returned wrong solutions "
+                   "(forward simulation 8.6-19.6 deg away) on the stiff foot-floor friction; use 'radau' or 'radau3'",
+    "hermite_simpson": "Hermite-Simpson collocation is withdrawn: it is not L-stable and returned wrong solutions "
+                       "(forward simulation 6.5 deg away) on the stiff foot-floor friction; use 'radau' or 'radau3'",
+}
 
 
-@dataclass(frozen=True)
-class Scheme:
+class Scheme(ABC):
+    """A collocation scheme on a uniform mesh of N intervals: points, defects, quadrature."""
+
+    #: name used in problem files (``mesh.scheme``)
     name: str
-    #: points per interval excluding the interval's start node
+    #: points per interval, excluding the interval's start node
     per_interval: int
-    #: whether the first point (t = 0) carries dynamics (a and the residual)
-    dynamics_at_start: bool = True
+    #: whether the first point (t = 0) carries dynamics (an acceleration and the residual)
+    dynamics_at_start: bool
+    #: order of accuracy for smooth solutions (checked by tests/test_transcription.py)
+    order: int
 
+    @abstractmethod
     def times(self, T: float, N: int) -> np.ndarray:
         """Point times (P,), first 0, last T."""
-        h = T / N
-        if self.name == "radau":
-            return np.concatenate([[0.0], (np.arange(N)[:, None] * h + RADAU_C[None, :] * h).ravel()])
-        return np.linspace(0.0, T, self.per_interval * N + 1)
+
+    @abstractmethod
+    def quadrature(self, T: float, N: int) -> np.ndarray:
+        """Weights (P,) with sum = T, nonzero only on dynamics points."""
+
+    @abstractmethod
+    def defects(self, q, v, a, T: float, N: int):
+        """All defect constraints as one scaled column (SX/MX).
+
+        q, v: (n, P) at all points; a: (n, Pd) at the dynamics points (see :meth:`dynamics_points`)."""
 
     def n_points(self, N: int) -> int:
         return self.per_interval * N + 1
@@ -58,90 +83,100 @@ class Scheme:
         """Indices of the mesh nodes among the points."""
         return np.arange(N + 1) * self.per_interval
 
-    def quadrature(self, T: float, N: int) -> np.ndarray:
-        """Weights (P,) with sum = T: trapezoid, Simpson or the Radau weights (0 at t = 0)."""
+
+class RadauIIA(Scheme):
+    """Radau IIA collocation with s stages per interval (order 2s - 1, L-stable, stiffly accurate).
+
+    Stage abscissae c_i are the zeros of d^(s-1)/dx^(s-1) [x^(s-1) (x - 1)^s] (c_s = 1), and
+    A_ij = integral_0^{c_i} l_j(tau) d tau with l_j the Lagrange basis on c; b = last row of A
+    (Hairer & Wanner 1996, §IV.5).  Per interval k with step h and stages i:
+        (q_ki - q_k) / h = sum_j A_ij v_kj,   (v_ki - v_k) / h = sum_j A_ij a_kj,
+    and the last stage is the next mesh node.  No dynamics at t = 0."""
+
+    dynamics_at_start = False
+
+    def __init__(self, stages: int, name: str):
+        if stages < 1:
+            raise ValueError("Radau IIA needs at least one stage")
+        self.stages = self.per_interval = stages
+        self.name = name
+        self.order = 2 * stages - 1
+
+    @cached_property
+    def tableau(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(c, A, b) of the Butcher tableau."""
+        s = self.stages
+        p = np.polynomial.polynomial
+        poly = p.polymul(p.polypow([0.0, 1.0], s - 1), p.polypow([-1.0, 1.0], s))
+        c = np.sort(np.real(p.polyroots(p.polyder(poly, s - 1)))) if s > 1 else np.array([1.0])
+        c[-1] = 1.0
+        A = np.zeros((s, s))
+        for j in range(s):
+            lj = np.array([1.0])
+            for m in range(s):
+                if m != j:
+                    lj = p.polymul(lj, np.array([-c[m], 1.0]) / (c[j] - c[m]))
+            Lj = p.polyint(lj)
+            A[:, j] = p.polyval(c, Lj)
+        return c, A, A[-1].copy()
+
+    def times(self, T: float, N: int) -> np.ndarray:
+        c = self.tableau[0]
         h = T / N
+        return np.concatenate([[0.0], (np.arange(N)[:, None] * h + c[None, :] * h).ravel()])
+
+    def quadrature(self, T: float, N: int) -> np.ndarray:
+        b = self.tableau[2]
         w = np.zeros(self.n_points(N))
-        for k in range(N):
-            j = k * self.per_interval
-            if self.name == "trapezoidal":
-                w[j] += h / 2
-                w[j + 1] += h / 2
-            elif self.name == "hermite_simpson":
-                w[j] += h / 6
-                w[j + 1] += 4 * h / 6
-                w[j + 2] += h / 6
-            else:
-                w[j + 1] += RADAU_B[0] * h
-                w[j + 2] += RADAU_B[1] * h
+        w[1:] = np.tile(b * (T / N), N)
         return w
 
-    def defects(self, q, v, a, T: float, N: int) -> list:
-        """Defect constraints, each scaled by 1/h: [position defects, velocity defects, ...].
-
-        q, v: (n, P) at all points; a: (n, Pd) at the dynamics points (see :meth:`dynamics_points`)."""
-        h = T / N
-        out = []
+    def defects(self, q, v, a, T: float, N: int):
+        _, A, _ = self.tableau
+        s, h = self.stages, T / N
         P = self.n_points(N)
-
-        def cols(start, step=self.per_interval, n=P):
-            # explicit column lists: CasADi's negative-stop slices misbehave on single-row matrices
-            return list(range(start, n, step))
-
-        if self.name == "trapezoidal":
-            k, k1 = cols(0, 1, P - 1), cols(1, 1)
-            out.append(ca.vec((q[:, k1] - q[:, k]) / h - (v[:, k] + v[:, k1]) / 2))
-            out.append(ca.vec((v[:, k1] - v[:, k]) / h - (a[:, k] + a[:, k1]) / 2))
-        elif self.name == "hermite_simpson":
-            k, m, k1 = cols(0, 2, P - 1), cols(1), cols(2)
-            qk, qm, qk1 = q[:, k], q[:, m], q[:, k1]
-            vk, vm, vk1 = v[:, k], v[:, m], v[:, k1]
-            ak, am, ak1 = a[:, k], a[:, m], a[:, k1]
-            out.append(ca.vec((qm - (qk + qk1) / 2) / h - (vk - vk1) / 8))
-            out.append(ca.vec((vm - (vk + vk1) / 2) / h - (ak - ak1) / 8))
-            out.append(ca.vec((qk1 - qk) / h - (vk + 4 * vm + vk1) / 6))
-            out.append(ca.vec((vk1 - vk) / h - (ak + 4 * am + ak1) / 6))
-        else:
-            k, c1, c2 = cols(0, 2, P - 1), cols(1), cols(2)
-            qk, vk = q[:, k], v[:, k]
-            q1, q2 = q[:, c1], q[:, c2]
-            v1, v2 = v[:, c1], v[:, c2]
-            Pd = P - 1
-            a1, a2 = a[:, list(range(0, Pd, 2))], a[:, list(range(1, Pd, 2))]
-            A = RADAU_A
-            out.append(ca.vec(ca.vertcat((q1 - qk) / h - (A[0, 0] * v1 + A[0, 1] * v2),
-                                         (q2 - qk) / h - (A[1, 0] * v1 + A[1, 1] * v2))))
-            out.append(ca.vec(ca.vertcat((v1 - vk) / h - (A[0, 0] * a1 + A[0, 1] * a2),
-                                         (v2 - vk) / h - (A[1, 0] * a1 + A[1, 1] * a2))))
-        return out
-
-    def interpolate(self, t_points: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray, t: np.ndarray):
-        """The solution at times t (e.g. the data's 100 Hz samples): cubic Hermite on (q, v) and on
-        (v, a) between consecutive points; a (n, P) at all points.  Returns q(t), v(t)."""
-        from scipy.interpolate import CubicHermiteSpline
-
-        qs = CubicHermiteSpline(t_points, q, v, axis=1)(t)
-        vs = CubicHermiteSpline(t_points, v, a, axis=1)(t)
-        return qs, vs
+        start = list(range(0, P - 1, s))                          # the interval start nodes
+        stage_cols = [list(range(1 + i, P, s)) for i in range(s)]  # stage i of every interval
+        a_cols = [list(range(i, P - 1, s)) for i in range(s)]      # a lives on points 1..P-1
+        qk, vk = q[:, start], v[:, start]
+        pos, vel = [], []
+        for i in range(s):
+            vsum = sum(A[i, j] * v[:, stage_cols[j]] for j in range(s))
+            asum = sum(A[i, j] * a[:, a_cols[j]] for j in range(s))
+            pos.append((q[:, stage_cols[i]] - qk) / h - vsum)
+            vel.append(((v[:, stage_cols[i]] - vk) / h - asum) / VELOCITY_DEFECT_SCALE)
+        return ca.vertcat(ca.vec(ca.vertcat(*pos)), ca.vec(ca.vertcat(*vel)))
 
 
-SCHEMES = {
-    "trapezoidal": Scheme("trapezoidal", 1),
-    "hermite_simpson": Scheme("hermite_simpson", 2),
-    "radau": Scheme("radau", 2, dynamics_at_start=False),
+SCHEMES: dict[str, Scheme] = {
+    "radau": RadauIIA(2, "radau"),
+    "radau3": RadauIIA(3, "radau3"),
 }
 
 
 def get_scheme(name: str) -> Scheme:
+    if name in WITHDRAWN:
+        raise ValueError(WITHDRAWN[name])
     try:
         return SCHEMES[name]
     except KeyError:
         raise ValueError(f"unknown collocation scheme {name!r}; choose from {sorted(SCHEMES)}") from None
 
 
+def interpolate_solution(t_points: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray, t: np.ndarray):
+    """A collocation solution at times t (e.g. the data's samples): cubic Hermite on (q, v) and on
+    (v, a) between consecutive points; a (n, P) at all points.  Returns q(t), v(t)."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    return CubicHermiteSpline(t_points, q, v, axis=1)(t), CubicHermiteSpline(t_points, v, a, axis=1)(t)
+
+
 def linear_interpolation_matrix(t_nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
     """L (len(t), len(t_nodes)) with u(t) = L @ u_nodes for piecewise-linear interpolation
-    (the paper's 20 moment nodes, Pandy et al. 1995); t outside the nodes is clamped."""
+    (the paper's 20 moment nodes, Pandy et al. 1995); t outside the nodes is clamped.
+
+    The one definition of the moment interpolation: :func:`interpolate_moments` (numeric) and the
+    simulator's hat functions are the same piecewise-linear rule."""
     L = np.zeros((len(t), len(t_nodes)))
     for i, ti in enumerate(t):
         ti = min(max(ti, t_nodes[0]), t_nodes[-1])
@@ -150,3 +185,8 @@ def linear_interpolation_matrix(t_nodes: np.ndarray, t: np.ndarray) -> np.ndarra
         L[i, k] = 1 - s
         L[i, k + 1] = s
     return L
+
+
+def interpolate_moments(t_nodes: np.ndarray, u_nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Moments (nu, len(t)) at times t from the nodes (nu, M), piecewise linear, clamped."""
+    return np.asarray(u_nodes, float) @ linear_interpolation_matrix(np.asarray(t_nodes, float), np.asarray(t, float)).T

@@ -20,7 +20,7 @@ from .data import Window, extract_window, load_trial
 from .model import foot_x_function
 from .plant import FEET, GRF_CHANNELS, Plant
 from .opensim_io import TRANSLATIONS
-from .problem import InitialState, fit_initial_state
+from .guess import InitialState, fit_initial_state
 from .results import RunFolder
 from .solution import DrySolution
 
@@ -103,10 +103,11 @@ def channel_series(plant: Plant, leg: str, q: np.ndarray, grf: np.ndarray) -> di
             f"shear_{leg}": grf[k], f"normal_{leg}": grf[k + 1]}
 
 
-def evaluate_dry(prep: Prepared, sol: DrySolution) -> dict:
-    """Errors at the data samples, peak RCOF (sim and exp), dynamic consistency with a forward
-    simulation of the solution's moments from its initial state (exact contact, mu = 1)."""
-    from .simulate import Simulator
+def evaluate_dry(prep: Prepared, sol: DrySolution, check: Optional[dict] = None) -> dict:
+    """Errors at the data samples, peak RCOF (sim and exp), and dynamic consistency: the forward
+    simulation of the solution's moments from its initial state (exact contact, mu = 1) against the
+    solver's trajectory (:func:`slipocp.tracking.consistency_check`; pass ``check`` to reuse one)."""
+    from .tracking import consistency_check
 
     s, w, pl, cfg = prep.subject, prep.window, prep.plant, prep.problem
     lead = s.leading_leg
@@ -115,17 +116,13 @@ def evaluate_dry(prep: Prepared, sol: DrySolution) -> dict:
     t_fine = np.linspace(0, w.window_s, int(round(w.window_s * 1000)) + 1)
     grf_fine = analysis.interpolate(sol.t, sol.grf, t_fine)
     peak_sim, t_sim = analysis.peak_rcof_sim(t_fine, grf_fine, lead, s.trial.rcof_threshold_N)
-    sim = Simulator(pl, sol.t_nodes, None, rtol=cfg.slip.rtol, atol=cfg.slip.atol)
-    fwd = sim.run(sol.q0, sol.v0, sol.u, (1.0, 1.0))
-    joints = [n for n in pl.pm.coordinate_names if n not in TRANSLATIONS]
-    cons = analysis.consistency(fwd.t, fwd.q, sol.t, sol.q, joints, pl.pm.idx_q) if fwd.success else {}
+    check = check if check is not None else consistency_check(pl, cfg, sol)
     return {
         "errors": errors,
         "peak_rcof": {"experimental": peak_exp, "experimental_time_s": t_exp,
                       "simulated": peak_sim, "simulated_time_s": t_sim},
-        "dynamic_consistency": {"forward_success": fwd.success,
-                                "rms_deg": cons, "max_rms_deg": max(cons.values()) if cons else None},
-        "forward": fwd,
+        "dynamic_consistency": {k: v for k, v in check.items() if k != "forward"},
+        "forward": check["forward"],
     }
 
 
@@ -219,7 +216,11 @@ def _external_loads_xml(datafile: str) -> str:
 """
 
 
-def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str) -> dict:
+def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str, tracked=None) -> dict:
+    """summary.json of a dry run; ``status`` is :mod:`slipocp.tracking`'s verdict (IPOPT and the
+    forward simulation), ``solver_status`` IPOPT's own."""
+    from .tracking import status_of
+
     s, pl = prep.subject, prep.plant
     residual_stage = next((st for st in sol.stages if st.get("residuals")), None)
     return {
@@ -227,7 +228,7 @@ def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str) -> dict
         "run_id": run_id,
         "subject": s.name,
         "method": sol.method,
-        "status": "converged" if sol.success else "failed",
+        "status": tracked.status if tracked is not None else status_of(sol, ev["dynamic_consistency"]),
         "solver_status": sol.status,
         "iterations": sol.iterations,
         "wall_time_s": sol.wall_time_s,
@@ -249,23 +250,29 @@ def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str) -> dict
         "peak_rcof": ev["peak_rcof"],
         "dynamic_consistency": ev["dynamic_consistency"],
         "synthetic_trial": "SYNTHETIC" in s.trial.note.upper(),
+        "rescue": tracked.rescue if tracked is not None else {"needed": False},
+        "weight_tuning": ({"rounds": tracked.tuning,
+                           "final_weights": {"rotation": dict(tracked.problem.tracking.rotation_weight),
+                                             "grf": dict(tracked.problem.tracking.grf_weight)}}
+                          if tracked is not None and tracked.tuning else None),
+        "acceptance": prep.problem.acceptance.model_dump(),
     }
 
 
 def solve(subject_file, overrides=None, quiet=False, verbose=False, results_root=None,
           run_id: Optional[str] = None, prep: Optional[Prepared] = None) -> tuple[Path, dict]:
     """The `solve` job: dry tracking by collocation + IPOPT, evaluated and written to a new run folder."""
-    from .ipopt import solve_tracking
+    from .tracking import track
 
     log = stderr_log(quiet)
     prep = prep or prepare(subject_file, overrides, log)
     run = RunFolder(prep.subject.name, "dry", results_root, run_id)
     with run:
         run.write_config(resolved_config(prep.subject, prep.problem))
-        sol = solve_tracking(prep.plant, prep.window, prep.problem, prep.init, progress=not quiet,
-                             verbose=verbose, log=log)
-        ev = evaluate_dry(prep, sol)
-        summary = dry_summary(prep, sol, ev, run.run_id)
+        tracked = track(prep, progress=not quiet, verbose=verbose, log=log)
+        sol = tracked.sol
+        ev = evaluate_dry(prep, sol, tracked.check)
+        summary = dry_summary(prep, sol, ev, run.run_id, tracked)
         write_dry_results(run, prep, sol, ev)
         save_solution(run, sol)
         run.write_json("summary.json", summary)
@@ -294,7 +301,7 @@ def error_table(summary: dict) -> str:
     dc = summary["dynamic_consistency"]
     lines.append(f"peak RCOF (leading): experiment {pr['experimental']:.3f}, simulation {pr['simulated']:.3f}")
     if dc.get("max_rms_deg") is not None:
-        lines.append(f"forward simulation vs collocation: max joint RMS {dc['max_rms_deg']:.2f} deg")
+        lines.append(f"forward simulation vs collocation: worst {dc['worst']}")
     acc = summary["errors"]["paper_acceptance"]["all"]
     lines.append(f"paper acceptance (max errors < 10 deg / 25 N / 100 N): {'yes' if acc else 'no'}")
     return "\n".join(lines)

@@ -25,7 +25,7 @@ def shared_data() -> Path:
 def real_runs(shared_data, tmp_path_factory):
     """Dry solves of the real trial, cached per element count: ``real_runs(n) -> dict`` with the
     prepared problem, the solution, its evaluation and a written run folder."""
-    from slipocp.ipopt import solve_tracking
+    from slipocp.homotopy import solve_tracking
     from slipocp.results import RunFolder
     from slipocp.workflow import dry_summary, evaluate_dry, prepare, save_solution, write_dry_results
     from slipocp.config import resolved_config

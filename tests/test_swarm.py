@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipocp.problem import TrackingProblem, data_guess
+from slipocp.guess import data_guess
+from slipocp.problem import TrackingProblem
 from slipocp.swarm import SwarmState, acceptable, run_swarm
 from slipocp.workflow import prepare
 

@@ -7,22 +7,23 @@ import pytest
 import scipy.sparse as sp
 
 from slipocp.structured import PointwiseNLP
-from slipocp.transcription import get_scheme, linear_interpolation_matrix
+from slipocp.transcription import SCHEMES, WITHDRAWN, get_scheme, interpolate_moments, linear_interpolation_matrix
 
 
-@pytest.mark.parametrize("name,order", [("trapezoidal", 2), ("hermite_simpson", 4), ("radau", 3)])
+@pytest.mark.parametrize("name,order", [("radau", 3), ("radau3", 5)])
 def test_scheme_converges_at_its_order(name, order):
     """Solve q'' = -q, q(0)=1, v(0)=0 over [0, 1] from the defects alone; the error at T falls
-    with the mesh like h^order (within a margin)."""
+    with the mesh like h^order (within a margin) - Radau IIA with s stages is of order 2s - 1."""
     scheme = get_scheme(name)
+    assert scheme.order == order
     errs = []
-    for N in (8, 16, 32):
+    for N in ((4, 8, 16) if order > 4 else (8, 16, 32)):
         P = scheme.n_points(N)
         di = scheme.dynamics_points(N)
         q = ca.SX.sym("q", 1, P)
         v = ca.SX.sym("v", 1, P)
         a = -q[:, di]                      # the dynamics, imposed at the dynamics points
-        d = ca.vertcat(*scheme.defects(q, v, a, 1.0, N))
+        d = scheme.defects(q, v, a, 1.0, N)
         x = ca.vertcat(ca.vec(q), ca.vec(v))
         g = ca.vertcat(d, q[0] - 1, v[0])
         sol = ca.rootfinder("r", "newton", ca.Function("f", [x], [g]))(np.zeros(2 * P))
@@ -32,8 +33,37 @@ def test_scheme_converges_at_its_order(name, order):
     assert np.all(rates > order - 0.5), (name, errs, rates)
 
 
+def test_radau_tableau_matches_hairer_wanner():
+    """The computed Butcher tableaux equal the published ones (Hairer & Wanner 1996, Table IV.5.5/5.6)."""
+    c, A, b = get_scheme("radau").tableau
+    assert np.allclose(c, [1 / 3, 1]) and np.allclose(A, [[5 / 12, -1 / 12], [3 / 4, 1 / 4]]) and np.allclose(b, [3 / 4, 1 / 4])
+    c, A, b = get_scheme("radau3").tableau
+    r6 = np.sqrt(6)
+    assert np.allclose(c, [(4 - r6) / 10, (4 + r6) / 10, 1])
+    assert np.allclose(A[0], [(88 - 7 * r6) / 360, (296 - 169 * r6) / 1800, (-2 + 3 * r6) / 225])
+    assert np.allclose(b, [(16 - r6) / 36, (16 + r6) / 36, 1 / 9])
+
+
+def test_l_stability():
+    """Stability function R(z) = 1 + z b^T (I - z A)^-1 1 tends to 0 as z -> -inf (stiff modes damped)
+    and stays below 1 in modulus on the negative real axis."""
+    for scheme in SCHEMES.values():
+        _, A, b = scheme.tableau
+        one = np.ones(len(b))
+        for z in (-1e-2, -1.0, -1e2, -1e6):
+            R = 1 + z * b @ np.linalg.solve(np.eye(len(b)) - z * A, one)
+            assert abs(R) < 1
+        assert abs(1 + -1e9 * b @ np.linalg.solve(np.eye(len(b)) + 1e9 * A, one)) < 1e-6
+
+
+@pytest.mark.parametrize("name", sorted(WITHDRAWN))
+def test_withdrawn_schemes_refused_with_reason(name):
+    with pytest.raises(ValueError, match="withdrawn"):
+        get_scheme(name)
+
+
 def test_quadrature_weights_integrate_polynomials():
-    for name in ("trapezoidal", "hermite_simpson", "radau"):
+    for name in SCHEMES:
         s = get_scheme(name)
         t = s.times(0.19, 10)
         w = s.quadrature(0.19, 10)
@@ -48,6 +78,8 @@ def test_linear_interpolation_matrix():
     u = np.sin(nodes * 30)
     assert np.allclose(L @ u, np.interp(t, nodes, u))
     assert np.allclose(L.sum(1), 1)
+    U = np.vstack([u, -2 * u])
+    assert np.allclose(interpolate_moments(nodes, U, t), np.vstack([np.interp(t, nodes, row) for row in U]))
 
 
 def test_structured_derivatives_match_casadi():

@@ -1,0 +1,116 @@
+"""The staged plan of the deterministic solve (homotopy), independent of the solver's internals.
+
+1. pelvis residual forces allowed (penalised), on the coarse mesh - keeps the solver out of the
+   "flying" local minimum a cold residual-free solve can fall into;
+2. residuals removed, same mesh (warm start: same variables but the residuals);
+3. residuals removed, on the final mesh (skipped when it equals the coarse one), started from a
+   forward simulation of the stage-2 moments (consistent states beat interpolated ones under
+   stiff contact) with a low barrier restart.
+
+Smoothing continuation (``smoothing.continuation`` factors) runs within the final stage.
+Each stage is one call of :func:`slipocp.ipopt.solve`.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .guess import data_guess, forward_guess, resample_guess
+from .ipopt import solve
+from .problem import TrackingProblem
+from .solution import DrySolution
+
+
+def stage_plan(cfg, refine_only: bool = False) -> list:
+    """[(label, intervals, with residuals)] of the staged solve; ``refine_only``: just the final mesh
+    (a re-solve from a good guess, e.g. between weight-tuning rounds)."""
+    hz = cfg.homotopy
+    N_final = cfg.mesh.intervals
+    N_coarse = hz.coarse_intervals or N_final
+    if refine_only:
+        return [("final mesh", N_final, False)]
+    plan = [("residuals", N_coarse, True)] if hz.pelvis_residuals else []
+    plan.append(("no residuals", N_coarse, False))
+    if N_final != N_coarse:
+        plan.append(("final mesh", N_final, False))
+    return plan
+
+
+def _stage_guess(plant, window, cfg, init, tp, prev_guess, prev_tp):
+    """The start of one stage: the data, the caller's guess, or the previous stage's solution."""
+    if prev_guess is None:
+        return data_guess(plant, window, tp.t_points, tp.t_nodes, init, cfg.smoothing)
+    if prev_tp is not None and prev_tp.N == tp.N:
+        return prev_guess
+    if prev_tp is None:  # the caller's guess
+        same = len(prev_guess.t) == tp.P and np.allclose(prev_guess.t, tp.t_points)
+        return prev_guess if same else resample_guess(prev_guess, tp.t_points, prev_guess.source)
+    try:  # consistent states beat interpolated ones under stiff contact
+        return forward_guess(plant, tp.t_points, tp.t_nodes, prev_guess.u, init.q, init.v, cfg.smoothing,
+                             f"forward simulation of {prev_guess.source}")
+    except RuntimeError:
+        return resample_guess(prev_guess, tp.t_points, prev_guess.source)
+
+
+def _record(label, N, with_res, factor, result, nlp) -> dict:
+    rec = {"stage": label, "intervals": N, "residuals": with_res, "smoothing_factor": factor,
+           "status": result.return_status, "success": result.success, "iterations": result.iterations,
+           "wall_time_s": result.wall_time_s, "objective": result.objective,
+           "max_constraint_violation": result.max_constraint_violation, "f_evaluations": result.f_evaluations}
+    if with_res:
+        r = nlp.unpack(result.x)["r"]
+        rec["max_abs_pelvis_residual"] = {"pelvis_tx_N": float(np.abs(r[0]).max()),
+                                          "pelvis_ty_N": float(np.abs(r[1]).max()),
+                                          "pelvis_tilt_Nm": float(np.abs(r[2]).max())}
+    return rec
+
+
+def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: bool = False,
+                   guess=None, log=None, keep_iterates: bool = False, refine_only: bool = False) -> DrySolution:
+    """Dry tracking by collocation in the stages of :func:`stage_plan`, each warm-starting the next.
+
+    ``guess`` (a :class:`slipocp.guess.Guess`, e.g. from the swarm or an earlier solve) replaces the
+    data-based start of the first stage; ``refine_only`` runs only the final-mesh stage from it.
+    ``success`` is IPOPT's verdict on every stage; whether the answer is physically right is
+    decided afterwards by :mod:`slipocp.tracking` (forward simulation)."""
+    log = log or (lambda msg: None)
+    plan = stage_plan(cfg, refine_only and guess is not None)
+    t_start = time.perf_counter()
+    stages, history, iterate_u = [], [], []
+    prev_guess, prev_tp, warm = guess, None, None
+    result = tp = nlp = None
+    for k, (label, N, with_res) in enumerate(plan):
+        tp = TrackingProblem(plant, window, cfg, init, intervals=N)
+        g = _stage_guess(plant, window, cfg, init, tp, prev_guess, prev_tp)
+        factors = cfg.smoothing.continuation if k == len(plan) - 1 else (1.0,)
+        for factor in factors:
+            smoothing = cfg.smoothing.scaled(factor) if factor != 1.0 else cfg.smoothing
+            nlp = tp.build(smoothing, with_res, g)
+            same = warm is not None and prev_tp is not None and prev_tp.N == N and not with_res \
+                and warm[0].size == nlp.x0.size
+            name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
+            log(name)
+            result = solve(nlp, cfg.ipopt, label=name, progress=progress, verbose=verbose,
+                           warm=warm if same else None, good_guess=label == "final mesh", keep_iterates=keep_iterates)
+            offset = history[-1][0] if history else 0.0
+            history += [(offset + t, f) for t, f, _ in result.history]
+            if keep_iterates:
+                iterate_u += [(offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(result.history, result.iterates)]
+            stages.append(_record(label, N, with_res, factor, result, nlp))
+            g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
+            warm = (result.x, result.lam_x, result.lam_g)
+        prev_guess, prev_tp = g, tp
+        if not result.success:
+            break
+    vals = nlp.unpack(result.x)
+    grf = tp.grf_at_points(nlp, result.x, cfg.smoothing)
+    planned = sum(len(cfg.smoothing.continuation) if i == len(plan) - 1 else 1 for i in range(len(plan)))
+    ok = result.success and len(stages) == planned
+    return DrySolution(
+        method="ipopt", success=ok, status=result.return_status, actuated=plant.actuated,
+        t_nodes=tp.t_nodes, u=vals["u"], q0=vals["q"][:, 0].copy(), v0=vals["v"][:, 0].copy(),
+        t=tp.t_points, q=vals["q"], v=vals["v"], grf=grf, objective=result.objective,
+        terms=tp.cost_terms(nlp, result.x), iterations=sum(s["iterations"] for s in stages),
+        wall_time_s=time.perf_counter() - t_start, evaluations=sum(s["f_evaluations"] for s in stages),
+        stages=stages, history=history, iterate_u=iterate_u, guess=g)

@@ -1,0 +1,30 @@
+"""The tracked data at any time: joint rotations and GRF from the trial's splines (paper §2: cubic
+splines fitted for smoothing and resampling)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .conventions import FEET
+from .data import Window
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Tracking targets at times t (P,): rotations (8, P) [rad] in the order of ``names``, grf (4, P) [N]."""
+
+    t: np.ndarray
+    names: tuple[str, ...]
+    rotations: np.ndarray
+    grf: np.ndarray
+
+
+def targets_at(window: Window, rotations: tuple[str, ...], t: np.ndarray) -> Targets:
+    coords = window.coordinates_at(t)
+    rot = np.vstack([coords[name] for name in rotations])
+    grf = []
+    for side in FEET:
+        g = window.grf_at(side, t)
+        grf += [g.fx, g.fy]
+    return Targets(np.asarray(t, float), tuple(rotations), rot, np.vstack(grf))

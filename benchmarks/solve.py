@@ -3,7 +3,8 @@ N in {15, 89} elements per foot x {20, 50} mesh intervals (Radau IIA, staged hom
 
     python benchmarks/solve.py [--subject subjects/opensim_subject01.yaml]
 
-Preparation (data window, initial-state fit) is reported separately from the solve.
+Preparation (data window, initial-state fit) is reported separately from the solve; the solve time
+includes the forward-simulation check that decides `converged` (and any swarm rescue).
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import argparse
 import time
 from pathlib import Path
 
-from slipocp.homotopy import solve_tracking
+from slipocp.tracking import track
 from slipocp.workflow import evaluate_dry, prepare
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,14 +31,15 @@ def main() -> None:
             t0 = time.perf_counter()
             prep = prepare(args.subject, [f"contact.elements_per_foot={n}", f"mesh.intervals={m}"])
             t_prep = time.perf_counter() - t0
-            sol = solve_tracking(prep.plant, prep.window, prep.problem, prep.init, progress=False)
-            ev = evaluate_dry(prep, sol)
+            res = track(prep, progress=False)
+            sol = res.sol
+            ev = evaluate_dry(prep, sol, res.check)
             s = ev["errors"]["summary"]
             stages = " ".join(f"{st['iterations']}/{st['wall_time_s']:.1f}" for st in sol.stages)
             print(f"{n:3d} {m:4d} {t_prep:7.2f} {sol.wall_time_s:8.2f} {sol.iterations:6d}  {stages:26s} "
                   f"{s['rotation_rmse_deg_max']:7.2f}d {s['shear_rmse_N_max']:5.1f}N {s['normal_rmse_N_max']:5.1f}N "
                   f"{s['rotation_max_abs_deg']:6.2f}d {s['shear_max_abs_N']:5.1f}N {s['normal_max_abs_N']:5.1f}N "
-                  f"{ev['dynamic_consistency']['max_rms_deg']:4.2f}d  {'ok' if sol.success else sol.status}",
+                  f"{ev['dynamic_consistency']['max_rms_deg']:4.2f}d  {res.status}",
                   flush=True)
 
 

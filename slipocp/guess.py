@@ -24,6 +24,7 @@ from .conventions import FEET
 from .data import Window
 from .plant import Plant
 from .targets import targets_at
+from .transcription import interpolate_moments
 
 
 def data_state(plant: Plant, window: Window, t, offsets: Optional[dict] = None):
@@ -254,7 +255,7 @@ def forward_guess(plant: Plant, t_points: np.ndarray, t_nodes: np.ndarray, u: np
     if not tr.success:
         raise RuntimeError("forward simulation for the guess failed")
     ode = plant.ode(smoothing)
-    U = np.vstack([np.interp(tr.t, t_nodes, row) for row in u])
+    U = interpolate_moments(t_nodes, u, tr.t)
     xdot = np.asarray(ode.map(len(tr.t))(np.vstack([tr.q, tr.v]), U, np.ones((2, len(tr.t))))[0])
     acc = xdot[plant.nq:]
     from scipy.interpolate import CubicHermiteSpline

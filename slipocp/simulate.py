@@ -23,6 +23,7 @@ import numpy as np
 
 from .config import Smoothing
 from .plant import Plant
+from .transcription import interpolate_moments
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ class Simulator:
 
     def _moments_at(self, u_nodes: np.ndarray) -> np.ndarray:
         t = self.times
-        return np.vstack([np.interp(t, self.t_nodes, row) for row in u_nodes])
+        return interpolate_moments(self.t_nodes, u_nodes, t)
 
     def _trajectory(self, X: np.ndarray, u_nodes: np.ndarray, mu: np.ndarray, ok: bool) -> Trajectory:
         nq = self.plant.nq

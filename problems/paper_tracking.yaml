@@ -11,8 +11,8 @@ tracking:
   rotation_scale_deg: 2.0      # [ours] errors are divided by these scales before squaring; the
   shear_scale_N: 15.0          # [ours] scales are our RMSE targets, so each channel weighs the same
   normal_scale_N: 25.0         # [ours] (the paper hand-tuned weights 8e4-1.2e5 and 0.08-5.12)
-  shear_scale_fraction_bw: 0.021   # [ours] ... as fractions of body weight, so the weights travel across
-  normal_scale_fraction_bw: 0.035  # [ours] subjects (= 15 / 25 N at 712 N); these override the N values
+  shear_scale_fraction_bw: 0.0210674   # [ours] ... as fractions of body weight (15 / 712 N, 25 / 712 N), so
+  normal_scale_fraction_bw: 0.0351124  # [ours] the weights travel across subjects; they override the N values
   rotation_weight: {pelvis_tilt: 2.0, lumbar_extension: 2.0, ankle_angle_r: 2.0, ankle_angle_l: 2.0}
   grf_weight: {shear_l: 4.0, shear_r: 4.0}    # [ours] the paper hand-tuned its weights too
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead

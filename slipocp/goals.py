@@ -21,9 +21,12 @@ subjects (:meth:`slipocp.config.TrackingWeights.grf_scales`).
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
+from functools import reduce
 from typing import Sequence
 
+import casadi as ca
 import numpy as np
 
 from .conventions import GRF_CHANNELS
@@ -46,6 +49,9 @@ class TrackingGoal:
         """Weighted squared scaled error summed over channels: SX scalar for one point
         (targets indexable per channel), numpy (n,) for samples (targets (nc, n))."""
         x = self.select(q, grf)
+        if isinstance(q, ca.SX):  # one point: a weighted dot product (the compact SX graph IPOPT differentiates)
+            e = (ca.vertcat(*x) - targets) / ca.DM(self.scales)
+            return ca.dot(ca.DM(self.weights), e ** 2)
         return sum(float(w) * ((x[k] - targets[k]) / float(s)) ** 2
                    for k, (w, s) in enumerate(zip(self.weights, self.scales)))
 
@@ -144,4 +150,4 @@ def goal_targets(goal: TrackingGoal, rotations: np.ndarray, grf: np.ndarray, pel
 
 def total(goals: Sequence[TrackingGoal], q, grf, targets: Sequence) -> object:
     """Sum of the goals' integrands (targets: one array per goal)."""
-    return sum(g.integrand(q, grf, t) for g, t in zip(goals, targets))
+    return reduce(operator.add, (g.integrand(q, grf, t) for g, t in zip(goals, targets)))

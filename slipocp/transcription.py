@@ -104,7 +104,15 @@ class RadauIIA(Scheme):
 
     @cached_property
     def tableau(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(c, A, b) of the Butcher tableau."""
+        """(c, A, b) of the Butcher tableau: the published closed forms where we have them (exact to
+        the last bit, so results do not move with rounding), else :meth:`computed_tableau`."""
+        if self.stages in _CLOSED_FORM:
+            c, A = (np.array(x, float) for x in _CLOSED_FORM[self.stages])
+            return c, A, A[-1].copy()
+        return self.computed_tableau()
+
+    def computed_tableau(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(c, A, b) from the collocation conditions (any number of stages)."""
         s = self.stages
         p = np.polynomial.polynomial
         poly = p.polymul(p.polypow([0.0, 1.0], s - 1), p.polypow([-1.0, 1.0], s))
@@ -147,6 +155,17 @@ class RadauIIA(Scheme):
             vel.append(((v[:, stage_cols[i]] - vk) / h - asum) / VELOCITY_DEFECT_SCALE)
         return ca.vertcat(ca.vec(ca.vertcat(*pos)), ca.vec(ca.vertcat(*vel)))
 
+
+_R6 = 6 ** 0.5
+#: Radau IIA tableaux (c, A) in closed form, Hairer & Wanner (1996) Table IV.5.5 (s = 2) and 5.6 (s = 3)
+_CLOSED_FORM = {
+    1: ([1.0], [[1.0]]),
+    2: ([1 / 3, 1.0], [[5 / 12, -1 / 12], [3 / 4, 1 / 4]]),
+    3: ([(4 - _R6) / 10, (4 + _R6) / 10, 1.0],
+        [[(88 - 7 * _R6) / 360, (296 - 169 * _R6) / 1800, (-2 + 3 * _R6) / 225],
+         [(296 + 169 * _R6) / 1800, (88 + 7 * _R6) / 360, (-2 - 3 * _R6) / 225],
+         [(16 - _R6) / 36, (16 + _R6) / 36, 1 / 9]]),
+}
 
 SCHEMES: dict[str, Scheme] = {
     "radau": RadauIIA(2, "radau"),

@@ -42,6 +42,9 @@ def test_radau_tableau_matches_hairer_wanner():
     assert np.allclose(c, [(4 - r6) / 10, (4 + r6) / 10, 1])
     assert np.allclose(A[0], [(88 - 7 * r6) / 360, (296 - 169 * r6) / 1800, (-2 + 3 * r6) / 225])
     assert np.allclose(b, [(16 - r6) / 36, (16 + r6) / 36, 1 / 9])
+    for scheme in SCHEMES.values():  # the general construction agrees with the closed forms
+        for x, y in zip(scheme.tableau, scheme.computed_tableau()):
+            assert np.allclose(x, y, atol=1e-14)
 
 
 def test_l_stability():

@@ -76,6 +76,20 @@ def peak_rcof_sim(t: np.ndarray, grf: np.ndarray, side: str, threshold: float = 
     return peak_rcof(t, grf[k], grf[k + 1], threshold)
 
 
+def braking_peak_rcof(t: np.ndarray, fx: np.ndarray, fy: np.ndarray, min_normal_N: float) -> tuple[float, float]:
+    """(peak RCOF, its time [s]) over the *braking phase*: samples with posterior shear on the foot
+    (fx < 0, x anterior) and normal force fy > ``min_normal_N`` [N] (e.g. 10 % of body weight);
+    (nan, nan) if there is none.  Unlike :func:`peak_rcof_sim` this ignores the contact-onset
+    transient (anterior shear over a small normal force), which the slip does not act against."""
+    fx, fy, t = (np.asarray(a, float) for a in (fx, fy, t))
+    ok = (fx < 0) & (fy > min_normal_N)
+    if not np.any(ok):
+        return float("nan"), float("nan")
+    r = np.where(ok, np.abs(fx) / np.where(ok, fy, 1.0), -np.inf)
+    i = int(np.argmax(r))
+    return float(r[i]), float(t[i])
+
+
 def rms_deg(a: np.ndarray, b: np.ndarray) -> float:
     return float(math.degrees(np.sqrt(np.mean((np.asarray(a) - np.asarray(b)) ** 2))))
 
@@ -126,11 +140,41 @@ def slip_metrics(t: np.ndarray, q: np.ndarray, q_dry: np.ndarray, heel_x: np.nda
         out[f"{key}_rmse_deg"] = float(np.sqrt(np.mean(d ** 2)))
         out[f"{key}_max_abs_deg"] = float(np.max(np.abs(d)))
         out[f"{key}_onset_s"] = float(t[above[0]]) if above.size else float("nan")
+        out[f"{key}_diff_end_deg"] = float(d[-1])
     slip = heel_x - heel_x_dry
     out["heel_slip_max_m"] = float(np.max(slip))
     out["heel_slip_end_m"] = float(slip[-1])
     out["heel_slip_velocity_peak_m_s"] = float(np.max(heel_vx - heel_vx_dry))
     return out
+
+
+#: leading-foot normal force [N] below which the foot counts as off the floor (slip realism)
+LIFT_THRESHOLD_N = 10.0
+
+
+def slip_realism(t: np.ndarray, q: np.ndarray, grf: np.ndarray, idx_q: Mapping[str, int], leg: str,
+                 lift_threshold_N: float = LIFT_THRESHOLD_N) -> dict:
+    """Is a slip trial still a slip?  Minimum total vertical GRF (and its time), whether the leading
+    foot left the floor after contact (its normal force first above, then below
+    ``lift_threshold_N``: the heel travel is then "lift", not "slip"), and the leading knee's
+    maximum extension max(knee_angle) [deg] (positive = hyperextension).  grf (4, n) [N]."""
+    k = FEET.index(leg) * 2
+    total = grf[1] + grf[3]
+    normal = grf[k + 1]
+    i = int(np.argmin(total))
+    on = np.flatnonzero(normal > lift_threshold_N)
+    lift_s, min_after = float("nan"), float("nan")
+    if on.size:
+        after = normal[on[0]:]
+        min_after = float(np.min(after))
+        below = np.flatnonzero(after < lift_threshold_N)
+        if below.size:
+            lift_s = float(t[on[0] + below[0]])
+    return {"min_total_vertical_grf_N": float(total[i]), "min_total_vertical_grf_s": float(t[i]),
+            "leading_normal_min_after_contact_N": min_after,
+            "leading_foot_lifted": bool(np.isfinite(lift_s)), "leading_foot_lift_s": lift_s,
+            "heel_travel": "lift" if np.isfinite(lift_s) else "slip",
+            "knee_max_extension_deg": float(np.degrees(np.max(q[idx_q[f"knee_angle_{leg}"]])))}
 
 
 def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg: float) -> Optional[float]:

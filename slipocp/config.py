@@ -124,16 +124,43 @@ class ContactParams(_Strict):
 
 
 class Passive(_Strict):
-    """Passive joint elements, the same in the dry solve and in slip trials."""
+    """Passive joint elements, the same in the dry solve and in slip trials (:mod:`slipocp.passive`).
 
+    ``model: anderson1999`` (default): Anderson (1999, PhD thesis, UT Austin) eq. 4.4 double
+    exponentials with Table G.2 parameters at hips, knees, ankles and lumbar + linear damping,
+    a stiff knee extension stop (ours) and the MTP springs.  ``model: range_limit``: the previous
+    model, MTP springs + the soft knee range limit only.  Angles in rad, OpenSim signs (CONVENTIONS).
+    """
+
+    model: Literal["anderson1999", "range_limit"] = "anderson1999"
     #: MTP joints are unactuated spring-dampers (paper: revolute MTP, no moment listed)
     mtp_stiffness_Nm_per_rad: float = Field(100.0, gt=0)
     mtp_damping_Nms_per_rad: float = Field(1.0, ge=0)
     mtp_rest_angle_deg: float = 0.0
-    #: soft joint limits (exponential springs beyond the range, after Anderson & Pandy 2001)
+    #: range_limit model: soft joint limits beyond the range (Huber ramp over 2 deg)
     knee_range_deg: tuple[float, float] = (-120.0, 10.0)
     limit_stiffness_Nm_per_rad: float = Field(1000.0, ge=0)
     limit_damping_Nms_per_rad: float = Field(1.0, ge=0)
+    #: anderson1999 model: (k1 [N m], k2 [1/rad], k3 [N m], k4 [1/rad], theta1 [rad], theta2 [rad]) of
+    #: M = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)); Anderson (1999) eq. 4.4, Table G.2 as
+    #: transcribed by Falisse et al. (2019, 3dpredictsim PassiveMomentsData.m) and the Stanford HPL
+    #: *_andersen1999.m scripts; hip theta1 -0.47 rad from the latter (Falisse: -0.6981)
+    hip: tuple[float, float, float, float, float, float] = (-2.44, 5.05, 1.51, -21.88, -0.47, 1.81)
+    knee: tuple[float, float, float, float, float, float] = (-6.09, 33.94, 11.03, -11.33, -2.40, 0.13)
+    ankle: tuple[float, float, float, float, float, float] = (-2.03, 38.11, 0.18, -12.12, -0.74, 0.52)
+    #: lumbar (trunk extension) row of Falisse et al. (2019); theta1 = -30 deg
+    lumbar: tuple[float, float, float, float, float, float] = (-0.35, 30.72, 0.25, -20.36,
+                                                                -0.5235987755982988, 0.17)
+    #: linear damping of the double-exponential joints (Falisse et al. 2019: 0.1 N m s/rad)
+    joint_damping_Nms_per_rad: float = Field(0.1, ge=0)
+    #: exp(z) continues as a quadratic beyond z = exponent_cap (overflow guard, C^2)
+    exponent_cap: float = Field(10.0, gt=0, le=50)
+    #: knee extension stop [ours]: C^2 ramp from knee_stop_deg over knee_stop_transition_deg, then
+    #: linear at knee_stop_stiffness_Nm_per_rad (0 = off); damping gated by the ramp's slope
+    knee_stop_deg: float = Field(2.0, ge=-10, le=20)
+    knee_stop_transition_deg: float = Field(1.0, gt=0, le=10)
+    knee_stop_stiffness_Nm_per_rad: float = Field(20000.0, ge=0)
+    knee_stop_damping_Nms_per_rad: float = Field(5.0, ge=0)
 
 
 class GrfColumns(_Strict):
@@ -167,6 +194,8 @@ class Trial(_Strict):
     grf_cutoff_hz: Union[float, Literal["gcv"]] = 20.0
     #: normal force above which RCOF is evaluated (CONVENTIONS: 50 N)
     rcof_threshold_N: float = Field(50.0, gt=0)
+    #: braking-phase peak RCOF: posterior shear and normal force above this fraction of body weight
+    rcof_braking_threshold_fraction_bw: float = Field(0.10, gt=0, lt=2)
     #: optional experimental slip trial (IK) for the paper's Fig. 6
     slip_ik_file: Optional[Path] = None
     slip_heel_contact_s: Optional[float] = None

@@ -95,9 +95,11 @@ def rcof_figure(path: Path, t_exp, rcof_exp, t_sim, rcof_sim, peak_exp: float, p
 
 def slip_family_figure(path: Path, leg: str, t: np.ndarray, dry: Mapping[str, np.ndarray],
                        trials: Sequence[tuple[float, Mapping[str, np.ndarray]]], critical_mu: Optional[float],
-                       onsets: Optional[Mapping[float, Mapping[str, float]]] = None, title: str = "") -> Path:
+                       onsets: Optional[Mapping[float, Mapping[str, float]]] = None, title: str = "",
+                       lifted: Optional[set] = None) -> Path:
     """Paper Fig. 5: leading hip and knee flexion for a family of mu with the dry curve (dash-dot);
-    arrows mark divergence onsets when given."""
+    arrows mark divergence onsets when given; trials whose leading foot left the floor (``lifted``)
+    are dashed and labelled "lift"."""
     fig, panels = _hip_knee_panels(leg, size=(4.6, 6.0))
     cmap = plt.get_cmap("viridis")
     mus = [mu for mu, _ in trials]
@@ -105,7 +107,9 @@ def slip_family_figure(path: Path, leg: str, t: np.ndarray, dry: Mapping[str, np
     for ax, key, _ in panels:
         for mu, tr in trials:
             c = cmap((mu - lo) / (hi - lo + 1e-12))
-            ax.plot(np.asarray(t) * 1e3, tr[key], color=c, lw=1.0, label=f"mu = {mu:.2f}")
+            lift = bool(lifted) and mu in lifted
+            ax.plot(np.asarray(t) * 1e3, tr[key], color=c, lw=1.0, ls="--" if lift else "-",
+                    label=f"mu = {mu:.2f}" + (" (lift)" if lift else ""))
             if onsets and mu in onsets and np.isfinite(onsets[mu].get(key, np.nan)):
                 t_on = onsets[mu][key]
                 y = np.interp(t_on, t, tr[key])

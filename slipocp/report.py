@@ -33,13 +33,24 @@ def table1_markdown(summary: dict, subject: str) -> str:
              f"Critical mu (largest mu whose leading-knee RMSE exceeds "
              f"{summary['criterion']['critical_knee_rmse_deg']:g} deg): **{c}**; peak RCOF simulated "
              f"{_n(summary.get('peak_rcof_simulated'), '{:.3f}')}, experimental "
-             f"{_n(summary.get('peak_rcof_experimental'), '{:.3f}')}.", "",
+             f"{_n(summary.get('peak_rcof_experimental'), '{:.3f}')} (braking phase "
+             f"{_n(summary.get('peak_rcof_experimental_braking'), '{:.3f}')}).", "",
              f"| | mu > {c}: RMSE (deg) | mu <= {c}: RMSE (deg) | mu <= {c}: max abs diff (deg) |",
              "|---|---|---|---|"]
     for label, a, b, m in table1_rows(summary):
         lines.append(f"| {label} | {_n(a)} | {_n(b)} | {_n(m)} |")
     tab = summary["table1"]
     lines += ["", f"Trials: {tab['n_above']} above, {tab['n_below']} at or below the critical mu."]
+    real = summary.get("realism") or {}
+    if real:
+        lifted = real["lifted_trials_mu"]
+        lines += ["", "Slip realism (all trials): leading knee max extension "
+                  f"{real['knee_max_extension_deg']:+.1f} deg (knee_angle, + = hyperextension; mu = "
+                  f"{real['knee_max_extension_mu']:.2f}); min total vertical GRF {real['min_total_vertical_grf_N']:.0f} N "
+                  f"= {real['min_total_vertical_grf_bw']:.2f} BW (mu = {real['min_total_vertical_grf_mu']:.2f}); "
+                  + (f"**leading foot lifted** (normal < {real['lift_threshold_N']:g} N after contact, heel travel is "
+                     f"lift, not slip) at mu = {', '.join(f'{m:.2f}' for m in lifted)}." if lifted else
+                     f"leading foot never lifted (normal stayed >= {real['lift_threshold_N']:g} N after contact).")]
     return "\n".join(lines) + "\n"
 
 

@@ -97,6 +97,7 @@ class SlipStudy:
                                   self.cfg.onset_threshold_deg)
         k = FEET.index(self.leg) * 2
         m["peak_rcof_leading"] = analysis.optional(analysis.peak_rcof(tr.t, tr.grf[k], tr.grf[k + 1])[0])
+        m.update(analysis.slip_realism(tr.t, tr.q, tr.grf, self.plant.pm.idx_q, self.leg))
         m["success"] = True
         return m
 
@@ -150,6 +151,11 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
         else crit - peak["simulated"],
         "critical_minus_peak_rcof_exp": None if crit is None or peak.get("experimental") is None
         else crit - peak["experimental"],
+        "peak_rcof_experimental_braking": peak.get("experimental_braking"),
+        "peak_rcof_experimental_braking_time_s": peak.get("experimental_braking_time_s"),
+        "critical_minus_peak_rcof_exp_braking": None if crit is None or peak.get("experimental_braking") is None
+        else crit - peak["experimental_braking"],
+        "realism": _realism(ok, plant.total_weight()),
         "spearman_mu_vs_knee_rmse": rho,
         "table1": tab,
         "dry_replay_vs_collocation_rms_deg": dry_vs_coll,
@@ -162,12 +168,26 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     out = _new_dir(run_dir, "sweep" if single_mu is None else f"mu-{single_mu:.2f}")
     _write(out, summary, rows, study, trials, mus, crit, subject, plant, tab)
     log(f"sweep: {len(mus)} trials in {t_trials:.1f} s; critical mu {crit}; peak RCOF sim "
-        f"{_f(peak.get('simulated'))} exp {_f(peak.get('experimental'))}")
+        f"{_f(peak.get('simulated'))} exp {_f(peak.get('experimental'))} (braking {_f(peak.get('experimental_braking'))})")
     return out, summary
 
 
 def _f(x) -> str:
     return "n/a" if x is None else f"{x:.3f}"
+
+
+def _realism(ok: list, body_weight_N: float) -> dict:
+    """Slip realism over all successful trials: is any of them a lift, a hyperextension, a fall?"""
+    if not ok:
+        return {}
+    low = min(ok, key=lambda r: r["min_total_vertical_grf_N"])
+    knee = max(ok, key=lambda r: r["knee_max_extension_deg"])
+    return {"lift_threshold_N": analysis.LIFT_THRESHOLD_N,
+            "lifted_trials_mu": [r["mu"] for r in ok if r["leading_foot_lifted"]],
+            "knee_max_extension_deg": knee["knee_max_extension_deg"], "knee_max_extension_mu": knee["mu"],
+            "min_total_vertical_grf_N": low["min_total_vertical_grf_N"], "min_total_vertical_grf_mu": low["mu"],
+            "min_total_vertical_grf_bw": low["min_total_vertical_grf_N"] / body_weight_N,
+            "body_weight_N": body_weight_N}
 
 
 def _knee_first(rows: list, crit: Optional[float]) -> dict:
@@ -194,7 +214,9 @@ def _write(out: Path, summary: dict, rows: list, study: SlipStudy, trials, mus, 
     from .results import _jsonable
 
     keys = ["mu", "success", "hip_rmse_deg", "hip_max_abs_deg", "hip_onset_s", "knee_rmse_deg", "knee_max_abs_deg",
-            "knee_onset_s", "heel_slip_max_m", "heel_slip_end_m", "heel_slip_velocity_peak_m_s", "peak_rcof_leading"]
+            "knee_onset_s", "heel_slip_max_m", "heel_slip_end_m", "heel_slip_velocity_peak_m_s", "peak_rcof_leading",
+            "hip_diff_end_deg", "knee_diff_end_deg", "knee_max_extension_deg", "min_total_vertical_grf_N",
+            "leading_foot_lifted", "leading_foot_lift_s", "heel_travel"]
     with open(out / "sweep.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -211,8 +233,9 @@ def _write(out: Path, summary: dict, rows: list, study: SlipStudy, trials, mus, 
     onsets = {r["mu"]: {f"knee_flexion_{leg}": r["knee_onset_s"], f"hip_flexion_{leg}": r["hip_onset_s"]}
               for r in rows if r.get("success") and r["mu"] in family}
     if len(mus) > 1 or mus[0] != 1.0:
+        lifted = {r["mu"] for r in rows if r.get("success") and r.get("leading_foot_lifted")}
         plots.slip_family_figure(out / "fig5_slip_family.png", leg, study.dry.t, dry, sel, crit, onsets,
-                                 title=f"{subject.name}: passive slips")
+                                 title=f"{subject.name}: passive slips", lifted=lifted)
         slips = [(float(m), study.heel_xv(tr)[0] - study.heel_xv(study.dry)[0])
                  for m, tr in zip(mus, trials) if tr.success and float(m) in family]
         plots.heel_slip_figure(out / "heel_slip.png", study.dry.t, slips, title=f"{subject.name}: leading heel slip")

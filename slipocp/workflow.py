@@ -115,6 +115,10 @@ def evaluate_dry(prep: Prepared, sol: DrySolution) -> dict:
     t_fine = np.linspace(0, w.window_s, int(round(w.window_s * 1000)) + 1)
     grf_fine = analysis.interpolate(sol.t, sol.grf, t_fine)
     peak_sim, t_sim = analysis.peak_rcof_sim(t_fine, grf_fine, lead, s.trial.rcof_threshold_N)
+    braking_N = s.trial.rcof_braking_threshold_fraction_bw * pl.total_weight()
+    g_exp, k = w.grf_at(lead, t_fine), FEET.index(lead) * 2
+    brake_exp, t_brake_exp = analysis.braking_peak_rcof(t_fine, g_exp.fx, g_exp.fy, braking_N)
+    brake_sim, t_brake_sim = analysis.braking_peak_rcof(t_fine, grf_fine[k], grf_fine[k + 1], braking_N)
     sim = Simulator(pl, sol.t_nodes, None, rtol=cfg.slip.rtol, atol=cfg.slip.atol)
     fwd = sim.run(sol.q0, sol.v0, sol.u, (1.0, 1.0))
     joints = [n for n in pl.pm.coordinate_names if n not in TRANSLATIONS]
@@ -122,7 +126,13 @@ def evaluate_dry(prep: Prepared, sol: DrySolution) -> dict:
     return {
         "errors": errors,
         "peak_rcof": {"experimental": peak_exp, "experimental_time_s": t_exp,
-                      "simulated": peak_sim, "simulated_time_s": t_sim},
+                      "simulated": peak_sim, "simulated_time_s": t_sim,
+                      "experimental_braking": analysis.optional(brake_exp),
+                      "experimental_braking_time_s": analysis.optional(t_brake_exp),
+                      "simulated_braking": analysis.optional(brake_sim),
+                      "simulated_braking_time_s": analysis.optional(t_brake_sim),
+                      "braking_rule": f"posterior shear and normal > {s.trial.rcof_braking_threshold_fraction_bw:g} BW "
+                                      f"({braking_N:.1f} N)"},
         "dynamic_consistency": {"forward_success": fwd.success,
                                 "rms_deg": cons, "max_rms_deg": max(cons.values()) if cons else None},
         "forward": fwd,
@@ -293,6 +303,9 @@ def error_table(summary: dict) -> str:
     pr = summary["peak_rcof"]
     dc = summary["dynamic_consistency"]
     lines.append(f"peak RCOF (leading): experiment {pr['experimental']:.3f}, simulation {pr['simulated']:.3f}")
+    if pr.get("experimental_braking") is not None:
+        lines.append(f"braking-phase peak RCOF ({pr['braking_rule']}): experiment {pr['experimental_braking']:.3f} "
+                     f"at {pr['experimental_braking_time_s'] * 1e3:.0f} ms")
     if dc.get("max_rms_deg") is not None:
         lines.append(f"forward simulation vs collocation: max joint RMS {dc['max_rms_deg']:.2f} deg")
     acc = summary["errors"]["paper_acceptance"]["all"]

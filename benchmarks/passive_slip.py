@@ -14,10 +14,12 @@ e.g. the previous passive model:  --set subject.passive.model=range_limit
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's slipocp, not an installed one
 
 
 def _trial(rows: list, mu: float) -> dict:

@@ -29,6 +29,26 @@ contact:                 # Neptune et al. (2000) elements, paper eqs. 1-2
   spacing_m: 0.02        # [paper]
 
 passive:
+  # Passive joint moments (slipocp/passive.py), in the dry solve and in every slip trial alike.
+  # Hips, knees, ankles, lumbar: Anderson (1999, PhD thesis, Univ. of Texas at Austin) eq. 4.4,
+  #   M = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)) - c qdot, Table G.2 parameters
+  #   [k1 N m, k2 1/rad, k3 N m, k4 1/rad, theta1 rad, theta2 rad] in OpenSim gait2392 signs (ours:
+  #   hip flexion +, knee_angle negative in flexion, ankle dorsiflexion +, lumbar extension +), as
+  #   transcribed by Falisse et al. (2019, J R Soc Interface 16:20190402; 3dpredictsim
+  #   PassiveMomentsData.m) and by the Stanford HPL *_andersen1999.m scripts. [published]
+  model: anderson1999      # 'range_limit' = the previous model (MTP springs + soft +10 deg knee limit only)
+  hip: [-2.44, 5.05, 1.51, -21.88, -0.47, 1.81]      # theta1 -0.47 per HPL; Falisse has -0.6981 (-40 deg)
+  knee: [-6.09, 33.94, 11.03, -11.33, -2.40, 0.13]   # extension term from +7.4 deg
+  ankle: [-2.03, 38.11, 0.18, -12.12, -0.74, 0.52]
+  lumbar: [-0.35, 30.72, 0.25, -20.36, -0.5235987755982988, 0.17]   # Falisse's trunk-extension row
+  joint_damping_Nms_per_rad: 0.1   # [published] Falisse et al. 2019
+  # Knee extension stop [ours, no source]: C^2 ramp from +2 deg over 1 deg, then 20 000 N m/rad,
+  # so unloaded slips cannot hyperextend the knee (Anderson's knee term alone: ~65 N m at +11.5 deg).
+  knee_stop_deg: 2.0
+  knee_stop_transition_deg: 1.0
+  knee_stop_stiffness_Nm_per_rad: 20000.0
+  knee_stop_damping_Nms_per_rad: 5.0
+  # MTP: linear spring-damper [ours]; the source's MTP row is not used (see slipocp/passive.py)
   mtp_stiffness_Nm_per_rad: 100.0   # [ours] 20 let the trailing toes collapse in a spike
   mtp_damping_Nms_per_rad: 1.0      # [ours]
 

@@ -51,7 +51,8 @@ def report(run_dir: Path, dry: dict, sw: dict) -> str:
              f"(mu = {real.get('knee_max_extension_mu')}); min total vertical GRF "
              f"{real.get('min_total_vertical_grf_N', float('nan')):.0f} N = "
              f"{real.get('min_total_vertical_grf_bw', float('nan')):.2f} BW (mu = {real.get('min_total_vertical_grf_mu')}); "
-             f"lifted trials (mu): {real.get('lifted_trials_mu')}"]
+             f"leading-foot normal min after contact {real.get('leading_normal_min_after_contact_N', float('nan')):.0f} N; "
+             f"lifted trials (mu, normal < {real.get('lift_threshold_N')} N): {real.get('lifted_trials_mu')}"]
     targets = ([crit - 0.02] if crit is not None else []) + [0.05]
     for mu in targets:
         r = _trial(ok, mu)
@@ -59,8 +60,34 @@ def report(run_dir: Path, dry: dict, sw: dict) -> str:
                      f"{_dirn(r['knee_diff_end_deg'], 'extension', 'flexion')} vs dry at the window end; "
                      f"knee max {r['knee_max_extension_deg']:+.1f} deg; knee RMSE {r['knee_rmse_deg']:.1f}, hip RMSE "
                      f"{r['hip_rmse_deg']:.1f}; min total Fy {r['min_total_vertical_grf_N']:.0f} N; "
+                     f"leading normal min {r['leading_normal_min_after_contact_N']:.0f} N; "
                      f"heel slip max {r['heel_slip_max_m'] * 100:.1f} cm ({r['heel_travel']})")
     return "\n".join(lines)
+
+
+def trace(run_dir: Path, mus: list) -> str:
+    """Leading hip / knee difference from dry [deg] and total vertical GRF [N] at 80-190 ms."""
+    import numpy as np
+
+    from slipocp.plant import Plant
+    from slipocp.sweep import SlipStudy, load_run
+
+    subject, problem, sol, _ = load_run(run_dir)
+    plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
+    leg = subject.leading_leg
+    study = SlipStudy(plant, sol, leg, problem.slip, threads=1)
+    times = (0.08, 0.10, 0.12, 0.14, 0.16, 0.18, 0.19)
+    out = []
+    for mu in mus:
+        tr = study.trial(mu)
+        out.append(f"mu = {mu:.2f}   t (ms): " + " ".join(f"{t * 1e3:6.0f}" for t in times))
+        for name, label, sign in ((f"hip_flexion_{leg}", "hip (+ flexion)", 1), (f"knee_angle_{leg}", "knee (+ extension)", 1)):
+            i = plant.idx(name)
+            d = np.degrees(tr.q[i] - study.dry.q[i]) * sign
+            out.append(f"  {label:22s}" + " ".join(f"{np.interp(t, tr.t, d):+6.1f}" for t in times))
+        fy = tr.grf[1] + tr.grf[3]
+        out.append(f"  {'total Fy (N)':22s}" + " ".join(f"{np.interp(t, tr.t, fy):6.0f}" for t in times))
+    return "\n".join(out)
 
 
 def main() -> None:
@@ -69,6 +96,8 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], dest="overrides")
     ap.add_argument("--run", type=Path, help="reuse this dry run folder (no solve)")
     ap.add_argument("--results", type=Path, help="results root (default: a temporary folder)")
+    ap.add_argument("--trace", type=float, action="append", default=[], metavar="MU",
+                    help="also print the hip/knee difference from dry over time at this mu (repeatable)")
     a = ap.parse_args()
     from slipocp import sweep
     from slipocp.results import read_summary
@@ -81,6 +110,8 @@ def main() -> None:
         run_dir, dry = a.run, read_summary(a.run)
     _, sw = sweep.run(run_dir, quiet=True)
     print(report(run_dir, dry, sw))
+    if a.trace:
+        print(trace(Path(run_dir), a.trace))
 
 
 if __name__ == "__main__":

@@ -150,28 +150,32 @@ def slip_metrics(t: np.ndarray, q: np.ndarray, q_dry: np.ndarray, heel_x: np.nda
 
 #: leading-foot normal force [N] below which the foot counts as off the floor (slip realism)
 LIFT_THRESHOLD_N = 10.0
+#: ... after its normal force first exceeded this [N] (contact established; CONVENTIONS' RCOF threshold)
+LOADED_N = 50.0
 
 
 def slip_realism(t: np.ndarray, q: np.ndarray, grf: np.ndarray, idx_q: Mapping[str, int], leg: str,
-                 lift_threshold_N: float = LIFT_THRESHOLD_N) -> dict:
+                 lift_threshold_N: float = LIFT_THRESHOLD_N, loaded_N: float = LOADED_N) -> dict:
     """Is a slip trial still a slip?  Minimum total vertical GRF (and its time), whether the leading
-    foot left the floor after contact (its normal force first above, then below
-    ``lift_threshold_N``: the heel travel is then "lift", not "slip"), and the leading knee's
-    maximum extension max(knee_angle) [deg] (positive = hyperextension).  grf (4, n) [N]."""
+    foot left the floor after contact (its normal force first above ``loaded_N``, contact
+    established, then below ``lift_threshold_N``: the heel travel is then "lift", not "slip"), and
+    the leading knee's maximum extension max(knee_angle) [deg] (positive = hyperextension).
+    grf (4, n) [N]."""
     k = FEET.index(leg) * 2
     total = grf[1] + grf[3]
     normal = grf[k + 1]
     i = int(np.argmin(total))
-    on = np.flatnonzero(normal > lift_threshold_N)
+    on = np.flatnonzero(normal > max(loaded_N, lift_threshold_N))
     lift_s, min_after = float("nan"), float("nan")
     if on.size:
         after = normal[on[0]:]
-        min_after = float(np.min(after))
+        falling = np.flatnonzero(np.diff(after) < 0)     # past the loading ramp: from its first peak on
+        min_after = float(np.min(after[falling[0]:] if falling.size else after[-1:]))
         below = np.flatnonzero(after < lift_threshold_N)
         if below.size:
             lift_s = float(t[on[0] + below[0]])
     return {"min_total_vertical_grf_N": float(total[i]), "min_total_vertical_grf_s": float(t[i]),
-            "leading_normal_min_after_contact_N": min_after,
+            "leading_normal_min_after_contact_N": min_after,   # after the first peak of the loading ramp
             "leading_foot_lifted": bool(np.isfinite(lift_s)), "leading_foot_lift_s": lift_s,
             "heel_travel": "lift" if np.isfinite(lift_s) else "slip",
             "knee_max_extension_deg": float(np.degrees(np.max(q[idx_q[f"knee_angle_{leg}"]])))}

@@ -33,12 +33,15 @@ same passive moments.  Two models (``Passive.model``):
     Knee extension stop (ours, not in the source): Anderson's knee term starts at +7.4 deg and
     reaches only ~65 N m at +11.5 deg, too soft for the 200-250 N m that unloaded slips put
     through the knee (science review §4: +23-25 deg hyperextension with the old +10 deg limit).
-    Beyond ``knee_stop_deg`` (default +2 deg, above the dry trial's IK knee angles in the left
-    window, 0.6 deg) a stiff C^2 ramp adds -K r(q - q_stop) - c_s r'(q - q_stop) qdot with
-    K = ``knee_stop_stiffness_Nm_per_rad``; r(x) = 0 (x <= 0), x^3/d^2 - x^4/(2 d^3) (0 < x < d),
-    x - d/2 (x >= d), d = ``knee_stop_transition_deg``: exactly zero inside the range, C^2, linear
-    beyond.  The default K = 20 000 N m/rad is an engineering value (no source): the stiffness at
-    which the review's test limit held the knee near +5 deg (+3 deg / 20 000 -> 5.6 deg).
+    Beyond ``knee_stop_deg`` (default +2 deg; the real trial's IK leading knee reaches +0.6 deg in
+    the left window, +2.6 deg in the right one) a stiff C^2 ramp adds
+    -K r(q - q_stop) - c_s r'(q - q_stop) qdot with K = ``knee_stop_stiffness_Nm_per_rad``;
+    r(x) = 0 (x <= 0), x^3/d^2 - x^4/(2 d^3) (0 < x < d), x - d/2 (x >= d),
+    d = ``knee_stop_transition_deg``: exactly zero inside the range, C^2, linear beyond.  The
+    default K = 20 000 N m/rad, c_s = 5 N m s/rad are engineering values (no source), chosen so
+    that no slip hyperextends the knee beyond +5 deg: measured max knee_angle over the default
+    sweep 4.4 deg (left window) and 4.7 deg (right); Anderson's terms alone gave 14.1 deg, the old
+    +10 deg / 1000 N m/rad limit 25.2 deg (benchmarks/passive_slip.py).
 
     Exponent guard: exp(z) is evaluated as exp(min(z, z_max)) (1 + d + d^2/2), d = max(z - z_max, 0)
     (z_max = ``exponent_cap``): identical to exp below z_max, C^2 there, quadratic beyond, so no

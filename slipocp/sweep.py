@@ -182,11 +182,12 @@ def _realism(ok: list, body_weight_N: float) -> dict:
         return {}
     low = min(ok, key=lambda r: r["min_total_vertical_grf_N"])
     knee = max(ok, key=lambda r: r["knee_max_extension_deg"])
-    return {"lift_threshold_N": analysis.LIFT_THRESHOLD_N,
+    return {"lift_threshold_N": analysis.LIFT_THRESHOLD_N, "contact_established_N": analysis.LOADED_N,
             "lifted_trials_mu": [r["mu"] for r in ok if r["leading_foot_lifted"]],
             "knee_max_extension_deg": knee["knee_max_extension_deg"], "knee_max_extension_mu": knee["mu"],
             "min_total_vertical_grf_N": low["min_total_vertical_grf_N"], "min_total_vertical_grf_mu": low["mu"],
             "min_total_vertical_grf_bw": low["min_total_vertical_grf_N"] / body_weight_N,
+            "leading_normal_min_after_contact_N": min(r["leading_normal_min_after_contact_N"] for r in ok),
             "body_weight_N": body_weight_N}
 
 

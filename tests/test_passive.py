@@ -300,3 +300,14 @@ def test_real_trial_braking_peak_is_not_the_onset_transient(root, shared_data):
     assert peak < onset and t_peak > t_on + 0.02
     assert g.fx[np.argmin(np.abs(t - t_peak))] < 0 and g.fy[np.argmin(np.abs(t - t_peak))] > 0.10 * bw
     print(f"onset {onset:.3f} at {t_on * 1e3:.0f} ms, braking {peak:.3f} at {t_peak * 1e3:.0f} ms")
+
+
+def test_leading_normal_minimum_skips_the_loading_ramp(pm):
+    """The minimum leading normal force 'after contact' is taken after the loading ramp's first peak,
+    not at the ramp's first sample above the contact level."""
+    t = np.linspace(0, 0.19, 191)
+    q = np.zeros((pm.model.nq, t.size))
+    lead = np.interp(t, [0, 0.03, 0.10, 0.14, 0.19], [0, 600, 600, 120, 700])
+    grf = np.vstack([np.zeros_like(t), lead, np.zeros_like(t), np.full_like(t, 100.0)])
+    m = analysis.slip_realism(t, q, grf, pm.idx_q, "l")
+    assert m["leading_normal_min_after_contact_N"] == pytest.approx(120.0) and not m["leading_foot_lifted"]

@@ -91,6 +91,25 @@ def test_knee_onset_reported_and_outputs_written(sweep):
 
 
 @pytest.mark.slow
+def test_slip_realism_and_braking_rcof_reported(sweep):
+    """Issue 12: per-trial realism flags in sweep.json/csv/Table 1; with the default passive joint
+    moments the leading knee never hyperextends beyond +5 deg; critical mu beside the braking RCOF."""
+    folder, s = sweep
+    ok = [r for r in s["trials"] if r.get("success")]
+    for key in ("knee_max_extension_deg", "min_total_vertical_grf_N", "leading_foot_lifted", "heel_travel",
+                "hip_diff_end_deg", "knee_diff_end_deg"):
+        assert all(key in r for r in ok), key
+    assert "knee_max_extension_deg" in (folder / "sweep.csv").read_text().splitlines()[0]
+    assert "Slip realism" in (folder / "table1.md").read_text()
+    real = s["realism"]
+    assert real["knee_max_extension_deg"] <= 5.0, real
+    assert s["peak_rcof_experimental_braking"] is not None
+    assert s["peak_rcof_experimental_braking"] < s["peak_rcof_experimental"]
+    assert s["critical_minus_peak_rcof_exp_braking"] == pytest.approx(
+        s["critical_mu"] - s["peak_rcof_experimental_braking"])
+
+
+@pytest.mark.slow
 def test_tolerance_is_converged(real_runs):
     """Halving the integrator tolerance changes joint angles by < 0.05 deg (at mu = 1 and 0.1)."""
     subject, problem, sol, _ = load_run(real_runs(89)["run"])

@@ -11,13 +11,14 @@ same passive moments.  Two models (``Passive.model``):
         M(q, qdot) = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)) - c qdot          [N m]
 
     Source: F. C. Anderson (1999), *A dynamic optimization solution for a complete cycle of normal
-    gait*, PhD dissertation, University of Texas at Austin, eq. 4.4 (p. 74) and Table G.2 (also
-    used by Anderson & Pandy 2001, J. Biomech. Eng. 123:381).  The thesis itself was not at hand;
+    gait*, PhD dissertation, University of Texas at Austin, eq. 4.4 (p. 74) and Table G.2 (the
+    model of Anderson & Pandy 2001, J. Biomech. Eng. 123:381).  The thesis itself was not at hand;
     the parameters are those of two independent public transcriptions of Table G.2, which agree
     on every value we use except one (below):
       (a) Falisse et al. (2019, J. R. Soc. Interface 16:20190402), code ``3dpredictsim``,
           ``PassiveMomentsData.m`` (k1..k4, theta1, theta2 in rad, the same OpenSim gait2392
-          coordinate conventions as ours) and its damping c = 0.1 N m s/rad;
+          coordinate conventions as ours; its README attributes them to Anderson & Pandy) and its
+          damping c = 0.1 N m s/rad (``f_PassiveMoments``);
       (b) the Stanford HPL sprinting scripts ``*_andersen1999.m`` ("Frank Anderson 1999 thesis,
           table G.2 and eq. 4.4 (pg 74)"), written for knee *flexion* positive.
     Hip extension onset theta1: (b) gives -0.47 rad, (a) -0.6981 rad (= -40 deg, a round value);

@@ -147,6 +147,19 @@ def _tune(prep, result: Tracked, progress: bool, verbose: bool, log) -> Tracked:
     return result
 
 
+_RANK = {"converged": 0, "inconsistent": 1, "failed": 2}
+
+
+def _better(status_a: str, sol_a: DrySolution, status_b: str, sol_b: DrySolution) -> bool:
+    """Whether solution a (the rescue) should replace b (the first solve): a better verdict wins,
+    unless b was an IPOPT success and a's objective is more than twice b's (a 'converged' answer that
+    tracks the data far worse is not a rescue); with equal verdicts the lower objective wins."""
+    if _RANK[status_a] != _RANK[status_b]:
+        return _RANK[status_a] < _RANK[status_b] and not (
+            status_b != "failed" and sol_a.objective > 2.0 * sol_b.objective)
+    return sol_a.objective < sol_b.objective
+
+
 def track(prep, progress: bool = True, verbose: bool = False, log: Optional[Callable[[str], None]] = None) -> Tracked:
     """Staged IPOPT solve from the data, verified by forward simulation; swarm rescue when it is not
     converged; optional weight tuning.  Iterations and wall time in ``sol`` cover all solves."""
@@ -166,8 +179,11 @@ def track(prep, progress: bool = True, verbose: bool = False, log: Optional[Call
             r_check = consistency_check(prep.plant, problem, rescued)
             r_status = status_of(rescued, r_check)
             info["status_after"] = r_status
-            if r_status == "converged" or (r_status == "inconsistent" and result.status == "failed"):
+            if _better(r_status, rescued, result.status, result.sol):
                 result = Tracked(rescued, r_check, r_status, problem)
+                info["kept"] = "rescue"
+            else:
+                info["kept"] = "first solve"
         result.rescue = info
     if result.status == "converged" and problem.weight_tuning.rounds > 0:
         result = _tune(prep, result, progress, verbose, log)

@@ -6,7 +6,8 @@ three can never disagree about the system: generalised forces are
     tau_total = B u + tau_passive(q, v) + J^T F_contact(q, v, mu)
 
 with u the 7 joint moments (paper §2), B the selection of the actuated coordinates (pelvis
-unactuated), tau_passive the MTP spring-dampers and knee range limits (:mod:`slipocp.passive`),
+unactuated), tau_passive the passive joint moments - Anderson (1999) double exponentials at hips, knees,
+ankles and lumbar, a stiff knee extension stop, MTP spring-dampers (:mod:`slipocp.passive`) -
 F_contact the Neptune elements (:mod:`slipocp.contact`, exact or smoothed).
 
 ``mu`` is always a 2-vector ordered (l, r) - a symbolic input, so friction sweeps reuse the same

@@ -1,7 +1,8 @@
 """Command line: parse, call the pipeline, print, exit codes.
 
 Exit codes: 0 success / converged, 1 solver failed (results still saved, status 'failed'),
-2 bad input (one line on stderr, no traceback), 130 interrupted.
+2 bad input (one line on stderr, no traceback), 130 interrupted (SIGINT / Ctrl-C), 143 terminated
+(SIGTERM); an interrupted run keeps its ``.partial`` folder and never gets a final name.
 
 argparse (standard library) is enough for a handful of sub-commands with ``--help`` text and
 keeps the dependency list short.
@@ -130,6 +131,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_results(p)
     p.add_argument("--report", type=Path, default=None, help="report path (default: <results>/REPRODUCTION.md)")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("runs", help="list run folders (id, kind, status, partial/stale); remove stale ones",
+                       description="List the run folders under the results root and the sweep folders inside them: "
+                                   "name, kind and status (from summary.json / sweep.json) and state - final, "
+                                   "running (a live process owns the .partial folder), stale (its process is gone) "
+                                   "or unknown (owned by another host). --clean-stale removes the stale .partial "
+                                   "folders; nothing is removed without it.")
+    _add_results(p)
+    p.add_argument("--clean-stale", action="store_true", help="remove .partial folders whose process is gone")
+    p.add_argument("--json", action="store_true", help="print as JSON")
+    p.set_defaults(func=cmd_runs)
 
     p = sub.add_parser("synthesize", help="regenerate a paper subject's SYNTHETIC dry trial from a real trial",
                        description="The paper's trials are not public. This tracks a real trial (default "
@@ -332,6 +344,29 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_runs(args) -> int:
+    from .results import list_runs, remove_partial
+
+    rows = list_runs(args.results)
+    removed = []
+    if args.clean_stale:
+        for r in rows:
+            if r["state"] == "stale":
+                remove_partial(Path(r["path"]))
+                removed.append(r["path"])
+    if args.json:
+        print(json.dumps({"runs": rows, "removed": removed}, indent=2))
+        return 0
+    if not rows:
+        print("no runs")
+    for r in rows:
+        state = r["state"] + (f" (pid {r['pid']})" if r.get("pid") and r["state"] != "final" else "")
+        print(f"{r['subject']:20s} {r['name']:44s} {r['kind'] or '-':14s} {r['status'] or '-':22s} {state}")
+    for path in removed:
+        print(f"removed stale {path}")
+    return 0
+
+
 def cmd_synthesize(args) -> int:
     from .synthetic import synthesize
 
@@ -346,14 +381,26 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from . import interrupt
+
     try:
-        return int(args.func(args) or 0)
+        with interrupt.guard():
+            try:
+                return int(args.func(args) or 0)
+            except BaseException as exc:
+                # whatever CasADi made of a Ctrl-C (an IPOPT status is caught in ipopt.solve; here:
+                # RuntimeError, SystemError, KeyboardInterrupt) is an interrupt, not a failure
+                code = interrupt.exit_code(exc)
+                if code is None or isinstance(exc, SystemExit):
+                    raise
+                print(f"interrupted ({'SIGTERM' if code == 143 else 'SIGINT'}); the run folder stays .partial",
+                      file=sys.stderr)
+                return code
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # a signal in the instant the guard was being installed/removed
+        return getattr(exc, "exit_code", 130)
     except BrokenPipeError:  # output piped into `head` and the like
         sys.stderr.close()
         return 0

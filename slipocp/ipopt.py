@@ -14,6 +14,7 @@ from typing import Callable, Optional
 import casadi as ca
 import numpy as np
 
+from . import interrupt
 from .config import IpoptOptions
 from .problem import NLP
 from .solution import DrySolution
@@ -77,6 +78,8 @@ class _Progress(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
+        if interrupt.requested() is not None:  # Ctrl-C / SIGTERM: ask IPOPT to stop (User_Requested_Stop)
+            return [1]
         f = float(arg[ca.nlpsol_out().index("f")])
         if self.keep:
             self.iterates.append(np.asarray(arg[ca.nlpsol_out().index("x")]).ravel().copy())
@@ -127,7 +130,8 @@ def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = T
         options.update({"ipopt.mu_init": opts.refine_mu_init, "ipopt.mu_strategy": "monotone"})
     t0 = time.perf_counter()
     solver = ca.nlpsol("tracking", "ipopt", nlp.nlp, options)
-    sol = solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
+    with interrupt.deferred():  # a signal stops IPOPT via the callback, then raises Interrupted here
+        sol = solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
     wall = time.perf_counter() - t0
     if printer and cb.tty:
         sys.stderr.write("\n")

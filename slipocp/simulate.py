@@ -21,6 +21,7 @@ from typing import Optional, Sequence
 import casadi as ca
 import numpy as np
 
+from . import interrupt
 from .config import Smoothing
 from .plant import Plant
 
@@ -112,11 +113,12 @@ class Simulator:
     def run(self, q0, v0, u_nodes, mu=(1.0, 1.0)) -> Trajectory:
         """One trial from (q0, v0) with moment nodes u_nodes (nu, M) and mu (l, r)."""
         x0 = np.concatenate([q0, v0])
-        try:
-            X = np.asarray(self.trial(x0, u_nodes, np.asarray(mu, float)))
-            ok = bool(np.all(np.isfinite(X)))
-        except RuntimeError:
-            X, ok = np.full((2 * self.plant.nq, len(self.times)), np.nan), False
+        with interrupt.deferred():  # Ctrl-C inside CVODES: recorded, raised after the call
+            try:
+                X = np.asarray(self.trial(x0, u_nodes, np.asarray(mu, float)))
+                ok = bool(np.all(np.isfinite(X)))
+            except RuntimeError:
+                X, ok = np.full((2 * self.plant.nq, len(self.times)), np.nan), False
         return self._trajectory(X, u_nodes, mu, ok)
 
     def run_batch(self, q0, v0, u_list: Sequence[np.ndarray], mu=(1.0, 1.0)) -> np.ndarray:
@@ -126,7 +128,9 @@ class Simulator:
         if key not in self._maps:
             self._maps[key] = self.trial.map(n, "thread", min(self.threads, n))
         x0 = np.concatenate([q0, v0])
-        out = np.asarray(self._maps[key](x0, np.hstack(u_list), np.repeat(np.asarray(mu, float).reshape(2, 1), n, 1)))
+        with interrupt.deferred():  # threaded map: a signal must not surface as SystemError
+            out = np.asarray(self._maps[key](x0, np.hstack(u_list),
+                                             np.repeat(np.asarray(mu, float).reshape(2, 1), n, 1)))
         return np.stack(np.split(out, n, axis=1))
 
     def grf_of(self, X: np.ndarray, mu=(1.0, 1.0)) -> np.ndarray:
@@ -145,7 +149,8 @@ class Simulator:
             self._maps[n] = self.trial.map(n, "thread", min(self.threads, n))
         x0 = np.concatenate([q0, v0])
         try:
-            out = np.asarray(self._maps[n](x0, u_nodes, mus.T))
+            with interrupt.deferred():  # threaded map: a signal must not surface as SystemError
+                out = np.asarray(self._maps[n](x0, u_nodes, mus.T))
             blocks = np.split(out, n, axis=1)
             return [self._trajectory(b, u_nodes, m, bool(np.all(np.isfinite(b)))) for b, m in zip(blocks, mus)]
         except RuntimeError:

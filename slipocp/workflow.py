@@ -269,6 +269,7 @@ def solve(subject_file, overrides=None, quiet=False, verbose=False, results_root
         write_dry_results(run, prep, sol, ev)
         save_solution(run, sol)
         run.write_json("summary.json", summary)
+        run.finish(summary["status"])  # only now a final name (<id> or <id>-<status>); any exception: .partial
     return run.final, summary
 
 

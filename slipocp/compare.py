@@ -10,9 +10,15 @@ difference of the nodes - the paper expected gradient-based moments to be smooth
 critical mu each moment set gives.  IPOPT's iterates are replayed through the same evaluation so
 cost vs wall time is comparable on one plot.  The swarm warm start: IPOPT started from the swarm's
 best forward trajectory after K iterations, against the data-based start.
+
+``--resume`` continues the swarm of an interrupted comparison (its ``.partial`` folder or its
+``swarm_checkpoint/``) in a *new* run folder; the swarm's best after K iterations is part of the
+checkpoint, so a resumed comparison keeps the warm-start block.  The folder is finished
+(``<id>`` for status "complete", ``<id>-<status>`` otherwise) only after summary.json is written.
 """
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Optional
@@ -61,6 +67,11 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
     cfg = prep.problem
     K = cfg.swarm.warm_start_iterations
     iters = swarm_iterations or cfg.swarm.iterations
+    context = json.dumps(resolved_config(prep.subject, prep.problem), sort_keys=True, default=str)
+    if resume is not None:  # a missing or foreign checkpoint fails before any work is done
+        from .swarm import SwarmState
+
+        SwarmState.load(resume)
     run_dir = RunFolder(prep.subject.name, "compare", results_root)
     with run_dir:
         run_dir.write_config(resolved_config(prep.subject, prep.problem), seed=cfg.swarm.seed)
@@ -76,19 +87,22 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         t_last = [time.perf_counter()]
 
         def progress(st):
-            if st.iteration == K:
-                at_K["u"] = st.gbest.copy()
-                at_K["wall"] = st.elapsed_s
-            if not quiet and (time.perf_counter() - t_last[0] > 2 or st.iteration == iters):
+            if str(K) in st.kept and "u" not in at_K:   # kept in the checkpoint: survives a resume
+                at_K["u"] = st.kept[str(K)]["gbest"].copy()
+                at_K["wall"] = st.kept[str(K)]["elapsed_s"]
+            err = __import__("sys").stderr
+            tty = err.isatty()
+            due = (time.perf_counter() - t_last[0] > 2) if tty else (st.iteration <= 5 or st.iteration % 25 == 0)
+            if not quiet and (due or st.iteration == iters):
                 t_last[0] = time.perf_counter()
-                print(f"\rswarm: iter {st.iteration}/{iters}  best eq.3 cost {st.gbest_f:.4g}  "
-                      f"{st.evaluations} evaluations  {st.elapsed_s:.0f} s", end="", flush=True,
-                      file=__import__("sys").stderr)
+                print(("\r" if tty else "") + f"swarm: iter {st.iteration}/{iters}  best eq.3 cost {st.gbest_f:.4g}  "
+                      f"{st.evaluations} evaluations  {st.elapsed_s:.0f} s", end="" if tty else "\n", flush=True,
+                      file=err)
 
         sw = run_swarm(prep.plant, prep.window, cfg, prep.init, guess.u, iterations=iters,
-                       checkpoint_dir=resume or run_dir.file("swarm_checkpoint"), resume=resume is not None,
-                       progress=progress, stop_when_acceptable=False)
-        if not quiet:
+                       checkpoint_dir=run_dir.file("swarm_checkpoint"), resume_from=resume,
+                       progress=progress, stop_when_acceptable=False, keep_at=(K,), context=context)
+        if not quiet and __import__("sys").stderr.isatty():
             print(file=__import__("sys").stderr)
         # 3. IPOPT warm-started from the swarm after K iterations
         warm = None
@@ -109,6 +123,8 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         crit = {"ipopt": critical_of(prep, ip), "swarm": critical_of(prep, sw)}
         replay = _replay_ipopt(prep, sim, cost, idx, ip)
         summary = _summary(prep, ip, sw, warm, judged, crit, K, at_K, iters)
+        summary["run_id"] = run_dir.run_id
+        summary["resumed_from"] = str(resume) if resume is not None else None
         save_solution(_Sub(run_dir, "ipopt_"), ip)
         save_solution(_Sub(run_dir, "swarm_"), sw)
         _figures(run_dir, prep, ip, sw, replay)
@@ -116,6 +132,7 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
 
         run_dir.file("compare.md").write_text(compare_markdown(summary))
         run_dir.write_json("summary.json", summary)
+        run_dir.finish(summary["status"])
     return run_dir.final, summary
 
 
@@ -156,6 +173,8 @@ def _summary(prep, ip, sw, warm, judged, crit, K, at_K, iters) -> dict:
     out = {"kind": "compare", "subject": prep.subject.name, "swarm_budget_iterations": iters,
            "ipopt": block("ipopt", ip), "swarm": block("swarm", sw)}
     a, b = out["ipopt"]["eq3_cost_forward"], out["swarm"]["eq3_cost_forward"]
+    # complete: both moment sets were judged (finite costs); their own solver statuses are reported above
+    out["status"] = "complete" if np.isfinite(a) and np.isfinite(b) else "failed"
     out["lower_cost"] = "ipopt" if a < b else "swarm"
     out["cost_ratio_swarm_over_ipopt"] = b / a if a > 0 else None
     out["smoothness_ratio_swarm_over_ipopt"] = (out["swarm"]["moment_smoothness_mean_sq_second_diff"]

@@ -13,15 +13,22 @@ after 5000 swarm iterations.
   clamped to a fraction of the range, positions clamped to the bounds.
 * Nelder-Mead: scipy's implementation (bounded), started from each chosen particle with an
   initial simplex of +step along every coordinate; the simplex is evaluated as one batch.
-* Reproducible: one seeded numpy Generator; the run is checkpointed (state + generator state)
-  every ``checkpoint_every`` iterations and on Ctrl-C / SIGTERM, and :func:`run_swarm` resumes
-  from a checkpoint to exactly the result an uninterrupted run gives.
+* Reproducible: one seeded numpy Generator.  The run is checkpointed every ``checkpoint_every``
+  iterations and on Ctrl-C / SIGTERM - always as the snapshot taken at the last *iteration
+  boundary* (positions, velocities, personal/global bests, generator state, evaluation count,
+  Nelder-Mead runs, history), never the half-updated state of the iteration that was running
+  (its positions and generator already advanced, its bests not: resuming from that gave another
+  answer).  The checkpoint is one file written atomically (temporary file, fsync, os.replace) and
+  carries a fingerprint of everything that determines the run, so :func:`run_swarm` resumes to
+  exactly the result an uninterrupted run gives, and refuses (InputError) a missing checkpoint or
+  one of another subject / problem / seed / swarm size.
 """
 from __future__ import annotations
 
+import copy
+import hashlib
 import json
 import os
-import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,8 +36,10 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from . import interrupt
 from .config import Problem
 from .data import Window
+from .errors import InputError
 from .plant import Plant
 from .problem import InitialState, SampleCost
 from .simulate import Simulator
@@ -82,9 +91,36 @@ def acceptable(w: dict) -> bool:
     return w["rotation_deg"] < 10.0 and w["shear_N"] < 25.0 and w["normal_N"] < 100.0
 
 
+CHECKPOINT_FILE = "state.npz"
+CHECKPOINT_VERSION = 2
+#: swarm settings that do not change the trajectory of a run: a resume may change them
+_NOT_FINGERPRINTED = ("iterations", "checkpoint_every", "warm_start_iterations")
+
+
+def fingerprint(cfg: Problem, init: InitialState, guess_u: np.ndarray, window: Window, plant: Plant,
+                context: str = "") -> tuple[str, dict]:
+    """A hash of everything that determines a swarm run (problem settings, initial state, guess,
+    tracked data, model size; ``context``: e.g. the resolved subject + problem of the caller), and
+    the few values a mismatch message names."""
+    problem = cfg.model_dump(mode="json")
+    problem["swarm"] = {k: v for k, v in problem["swarm"].items() if k not in _NOT_FINGERPRINTED}
+    h = hashlib.sha256()
+    h.update(json.dumps({"version": CHECKPOINT_VERSION, "problem": problem, "nq": plant.nq, "nu": plant.nu,
+                         "mass": plant.pm.total_mass, "elements": plant.elements_per_foot(),
+                         "context": context}, sort_keys=True, default=str).encode())
+    arrays = [init.q, init.v, np.asarray(guess_u, float), window.times]
+    arrays += [window.coordinates[k] for k in sorted(window.coordinates)]
+    arrays += [np.asarray(getattr(window.grf[side], c), float) for side in sorted(window.grf) for c in ("fx", "fy")]
+    for a in arrays:
+        h.update(np.ascontiguousarray(np.asarray(a, float)).tobytes())
+    describe = {"seed": cfg.swarm.seed, "particles": cfg.swarm.particles, "problem": cfg.name,
+                "elements_per_foot": plant.elements_per_foot(), "mass_kg": round(plant.pm.total_mass, 6)}
+    return h.hexdigest(), describe
+
+
 @dataclass
 class SwarmState:
-    """Everything needed to continue a run bit-for-bit."""
+    """Everything needed to continue a run bit-for-bit, as it stands at an iteration boundary."""
 
     iteration: int
     x: np.ndarray
@@ -98,32 +134,68 @@ class SwarmState:
     evaluations: int
     elapsed_s: float
     history: list = field(default_factory=list)   # (iteration, wall time, evaluations, best cost)
+    nelder_mead_runs: int = 0
+    #: the global best at chosen iterations (the comparison's warm start): "K" -> gbest, gbest_f, elapsed_s
+    kept: dict = field(default_factory=dict)
+    fingerprint: str = ""
+    describe: dict = field(default_factory=dict)
 
-    def save(self, path: Path) -> None:
-        """Atomic checkpoint: arrays in .npz, the rest in .json."""
+    def copy(self) -> "SwarmState":
+        """A deep copy: the loop updates arrays in place, a snapshot must not move with them."""
+        return copy.deepcopy(self)
+
+    def save(self, path: Path) -> Path:
+        """Atomic checkpoint: one .npz (arrays + a JSON header), written to a temporary file,
+        flushed to disk and moved into place, so a checkpoint is always one whole snapshot."""
         path = Path(path)
         path.mkdir(parents=True, exist_ok=True)
-        np.savez(path / "state.tmp.npz", x=self.x, v=self.v, pbest=self.pbest, pbest_f=self.pbest_f, gbest=self.gbest)
-        meta = {"iteration": self.iteration, "gbest_f": self.gbest_f, "gbest_worst": self.gbest_worst,
-                "rng_state": self.rng_state, "evaluations": self.evaluations, "elapsed_s": self.elapsed_s,
-                "history": self.history}
-        (path / "state.tmp.json").write_text(json.dumps(meta, default=float))
-        os.replace(path / "state.tmp.npz", path / "state.npz")
-        os.replace(path / "state.tmp.json", path / "state.json")
+        meta = {"version": CHECKPOINT_VERSION, "iteration": self.iteration, "gbest_f": self.gbest_f,
+                "gbest_worst": self.gbest_worst, "rng_state": self.rng_state, "evaluations": self.evaluations,
+                "elapsed_s": self.elapsed_s, "history": self.history, "nelder_mead_runs": self.nelder_mead_runs,
+                "kept": {k: {"gbest_f": d["gbest_f"], "elapsed_s": d["elapsed_s"]} for k, d in self.kept.items()},
+                "fingerprint": self.fingerprint, "describe": self.describe}
+        arrays = {"x": self.x, "v": self.v, "pbest": self.pbest, "pbest_f": self.pbest_f, "gbest": self.gbest}
+        arrays.update({f"kept_{k}": d["gbest"] for k, d in self.kept.items()})
+        tmp = path / f".{CHECKPOINT_FILE}.{os.getpid()}.tmp"
+        with open(tmp, "wb") as fh:
+            # json keeps floats exactly (shortest repr) and writes inf as Infinity, which it reads back
+            np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path / CHECKPOINT_FILE)
+        return path / CHECKPOINT_FILE
 
     @staticmethod
     def load(path: Path) -> "SwarmState":
+        """A checkpoint file, or the folder holding one (``swarm_checkpoint/`` or a compare run folder)."""
         path = Path(path)
-        meta = json.loads((path / "state.json").read_text())
-        with np.load(path / "state.npz") as z:
-            arrays = {k: z[k] for k in z.files}
+        candidates = [path] if path.suffix == ".npz" else [path / CHECKPOINT_FILE,
+                                                            path / "swarm_checkpoint" / CHECKPOINT_FILE]
+        found = next((c for c in candidates if c.is_file()), None)
+        if found is None:
+            raise InputError(f"no swarm checkpoint ({CHECKPOINT_FILE}) here; nothing to resume", path)
+        try:
+            with np.load(found, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+            meta = json.loads(str(arrays.pop("meta")))
+        except (OSError, ValueError, KeyError) as exc:
+            raise InputError(f"unreadable swarm checkpoint: {exc}", found) from None
+        if meta.get("version") != CHECKPOINT_VERSION:
+            raise InputError(f"swarm checkpoint format {meta.get('version')}, expected {CHECKPOINT_VERSION}", found)
+        kept = {k: {"gbest": arrays[f"kept_{k}"], **d} for k, d in meta["kept"].items()}
         return SwarmState(meta["iteration"], arrays["x"], arrays["v"], arrays["pbest"], arrays["pbest_f"],
                           arrays["gbest"], meta["gbest_f"], meta["gbest_worst"], meta["rng_state"],
-                          meta["evaluations"], meta["elapsed_s"], [tuple(h) for h in meta["history"]])
+                          meta["evaluations"], meta["elapsed_s"], [tuple(h) for h in meta["history"]],
+                          meta["nelder_mead_runs"], kept, meta["fingerprint"], meta["describe"])
 
 
-class _Interrupt(Exception):
-    pass
+def _check_foreign(st: SwarmState, fp: str, describe: dict, source: Path, n: int, dim: int) -> None:
+    """A checkpoint of another run is an input error, never a silent fresh start or a mix."""
+    if st.fingerprint == fp and st.x.shape == (n, dim):
+        return
+    diffs = [f"{k} {st.describe.get(k)!r} (now {v!r})" for k, v in describe.items() if st.describe.get(k) != v]
+    what = "; ".join(diffs) if diffs else "the subject, problem settings, data or initial guess differ"
+    raise InputError(f"swarm checkpoint belongs to another run: {what}", source)
 
 
 def _nelder_mead(objective: SwarmObjective, x0: np.ndarray, lb: np.ndarray, ub: np.ndarray, step: np.ndarray,
@@ -160,92 +232,115 @@ def _nelder_mead(objective: SwarmObjective, x0: np.ndarray, lb: np.ndarray, ub: 
 def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, guess_u: np.ndarray,
               iterations: Optional[int] = None, checkpoint_dir: Optional[Path] = None, resume: bool = False,
               progress: Optional[Callable] = None, threads: Optional[int] = None,
-              stop_when_acceptable: bool = True) -> DrySolution:
-    """Run (or resume) the hybrid PSO + Nelder-Mead; returns a :class:`DrySolution` (method 'swarm')."""
+              stop_when_acceptable: bool = True, resume_from: Optional[Path] = None, keep_at: tuple = (),
+              context: str = "") -> DrySolution:
+    """Run (or resume) the hybrid PSO + Nelder-Mead; returns a :class:`DrySolution` (method 'swarm').
+
+    ``checkpoint_dir``: where checkpoints are written.  ``resume_from`` (or ``resume=True``: from
+    ``checkpoint_dir``): continue the run saved there - an :class:`InputError` if there is no
+    checkpoint or it belongs to another run (``context`` is part of the fingerprint).
+    ``keep_at``: iterations whose global best is kept in the state (``state.kept``), checkpoints
+    included, so a resumed run still knows them.  ``progress(state)`` is called after every
+    iteration and once after a resume."""
     sw = cfg.swarm
     iterations = iterations or sw.iterations
     t_nodes = np.linspace(0.0, window.window_s, cfg.controls.nodes)
-    obj = SwarmObjective(plant, window, cfg, init, t_nodes, threads)
     n, dim = sw.particles, plant.nu * len(t_nodes)
+    fp, describe = fingerprint(cfg, init, guess_u, window, plant, context)
+    if resume and resume_from is None:
+        if checkpoint_dir is None:
+            raise InputError("resume needs a checkpoint folder", field="--resume")
+        resume_from = checkpoint_dir
+    loaded = None
+    if resume_from is not None:  # before building the objective: a bad checkpoint fails fast
+        loaded = SwarmState.load(resume_from)
+        _check_foreign(loaded, fp, describe, Path(resume_from), n, dim)
+    obj = SwarmObjective(plant, window, cfg, init, t_nodes, threads)
     lb, ub = np.full(dim, -sw.bound_Nm), np.full(dim, sw.bound_Nm)
     vmax = sw.max_velocity * (ub - lb)
-    if resume and checkpoint_dir is not None and (Path(checkpoint_dir) / "state.json").exists():
-        st = SwarmState.load(checkpoint_dir)
-        rng = np.random.default_rng()
-        rng.bit_generator.state = st.rng_state
-        obj.evaluations = st.evaluations
-    else:
-        rng = np.random.default_rng(sw.seed)
-        base = np.clip(np.asarray(guess_u, float).ravel(), lb, ub)
-        x = np.clip(base + rng.uniform(-1, 1, (n, dim)) * sw.init_spread_Nm, lb, ub)
-        x[0] = base
-        v = rng.uniform(-1, 1, (n, dim)) * 0.1 * vmax
-        f, worst = obj(x)
-        g = int(np.argmin(f))
-        st = SwarmState(0, x, v, x.copy(), f.copy(), x[g].copy(), float(f[g]), worst[g],
-                        rng.bit_generator.state, obj.evaluations, 0.0, [(0, 0.0, obj.evaluations, float(f[g]))])
     chi, c1, c2 = sw.constriction, sw.c1, sw.c2
-    t_start = time.perf_counter() - st.elapsed_s
-
-    def on_term(signum, frame):
-        raise _Interrupt()
-
-    old = signal.signal(signal.SIGTERM, on_term) if hasattr(signal, "SIGTERM") else None
+    keep = {int(k) for k in keep_at}
+    resumed_at = loaded.iteration if loaded is not None else None
     status = "budget spent"
-    try:
-        while st.iteration < iterations:
-            if stop_when_acceptable and acceptable(st.gbest_worst):
-                status = "acceptable errors reached"
-                break
-            r1, r2 = rng.random((n, dim)), rng.random((n, dim))
-            st.v = chi * (st.v + c1 * r1 * (st.pbest - st.x) + c2 * r2 * (st.gbest - st.x))
-            st.v = np.clip(st.v, -vmax, vmax)
-            st.x = np.clip(st.x + st.v, lb, ub)
-            f, worst = obj(st.x)
-            better = f < st.pbest_f
-            st.pbest[better], st.pbest_f[better] = st.x[better], f[better]
-            g = int(np.argmin(st.pbest_f))
-            if st.pbest_f[g] < st.gbest_f:
-                st.gbest, st.gbest_f = st.pbest[g].copy(), float(st.pbest_f[g])
-                st.gbest_worst = worst[g] if better[g] else st.gbest_worst
-            st.iteration += 1
-            if sw.nelder_mead_particles >= 0 and st.iteration % sw.nelder_mead_every == 0:
-                picks = [int(np.argmin(st.pbest_f))] + list(rng.choice(n, size=min(sw.nelder_mead_particles, n),
-                                                                        replace=False))
-                step = sw.nelder_mead_step * (ub - lb) / 2
-                for k in picks:
-                    start = st.gbest if k == picks[0] else st.x[k]
-                    xb, fb, wb = _nelder_mead(obj, start, lb, ub, step, sw.nelder_mead_evals)
-                    st.x[k] = xb
-                    if fb < st.pbest_f[k]:
-                        st.pbest[k], st.pbest_f[k] = xb, fb
-                    if fb < st.gbest_f:
-                        st.gbest, st.gbest_f, st.gbest_worst = xb.copy(), fb, wb
-            st.evaluations = obj.evaluations
-            st.elapsed_s = time.perf_counter() - t_start
-            st.history.append((st.iteration, st.elapsed_s, st.evaluations, st.gbest_f))
-            st.rng_state = rng.bit_generator.state
-            if progress:
-                progress(st)
-            if checkpoint_dir is not None and st.iteration % sw.checkpoint_every == 0:
+    with interrupt.guard():   # SIGINT/SIGTERM -> Interrupted (a KeyboardInterrupt), also in library use
+        if loaded is not None:
+            st = loaded
+            rng = np.random.default_rng()
+            rng.bit_generator.state = st.rng_state
+            obj.evaluations = st.evaluations
+        else:
+            rng = np.random.default_rng(sw.seed)
+            base = np.clip(np.asarray(guess_u, float).ravel(), lb, ub)
+            x = np.clip(base + rng.uniform(-1, 1, (n, dim)) * sw.init_spread_Nm, lb, ub)
+            x[0] = base
+            v = rng.uniform(-1, 1, (n, dim)) * 0.1 * vmax
+            f, worst = obj(x)
+            g = int(np.argmin(f))
+            st = SwarmState(0, x, v, x.copy(), f.copy(), x[g].copy(), float(f[g]), worst[g],
+                            rng.bit_generator.state, obj.evaluations, 0.0, [(0, 0.0, obj.evaluations, float(f[g]))],
+                            fingerprint=fp, describe=describe)
+            if checkpoint_dir is not None:
                 st.save(checkpoint_dir)
-    except (KeyboardInterrupt, _Interrupt):
-        st.rng_state = rng.bit_generator.state
+        t_start = time.perf_counter() - st.elapsed_s
+        snapshot = st.copy()   # the last iteration boundary: what an interrupt checkpoints
+        try:
+            if loaded is not None and progress:
+                progress(st)
+            while st.iteration < iterations:
+                if stop_when_acceptable and acceptable(st.gbest_worst):
+                    status = "acceptable errors reached"
+                    break
+                r1, r2 = rng.random((n, dim)), rng.random((n, dim))
+                st.v = chi * (st.v + c1 * r1 * (st.pbest - st.x) + c2 * r2 * (st.gbest - st.x))
+                st.v = np.clip(st.v, -vmax, vmax)
+                st.x = np.clip(st.x + st.v, lb, ub)
+                f, worst = obj(st.x)
+                better = f < st.pbest_f
+                st.pbest[better], st.pbest_f[better] = st.x[better], f[better]
+                g = int(np.argmin(st.pbest_f))
+                if st.pbest_f[g] < st.gbest_f:
+                    st.gbest, st.gbest_f = st.pbest[g].copy(), float(st.pbest_f[g])
+                    st.gbest_worst = worst[g] if better[g] else st.gbest_worst
+                st.iteration += 1
+                if sw.nelder_mead_particles >= 0 and st.iteration % sw.nelder_mead_every == 0:
+                    picks = [int(np.argmin(st.pbest_f))] + list(rng.choice(n, size=min(sw.nelder_mead_particles, n),
+                                                                            replace=False))
+                    step = sw.nelder_mead_step * (ub - lb) / 2
+                    for k in picks:
+                        start = st.gbest if k == picks[0] else st.x[k]
+                        xb, fb, wb = _nelder_mead(obj, start, lb, ub, step, sw.nelder_mead_evals)
+                        st.x[k] = xb
+                        if fb < st.pbest_f[k]:
+                            st.pbest[k], st.pbest_f[k] = xb, fb
+                        if fb < st.gbest_f:
+                            st.gbest, st.gbest_f, st.gbest_worst = xb.copy(), fb, wb
+                    st.nelder_mead_runs += len(picks)
+                st.evaluations = obj.evaluations
+                st.elapsed_s = time.perf_counter() - t_start
+                st.history.append((st.iteration, st.elapsed_s, st.evaluations, st.gbest_f))
+                st.rng_state = rng.bit_generator.state
+                if st.iteration in keep:
+                    st.kept[str(st.iteration)] = {"gbest": st.gbest.copy(), "gbest_f": st.gbest_f,
+                                                  "elapsed_s": st.elapsed_s}
+                snapshot = st.copy()
+                if checkpoint_dir is not None and st.iteration % sw.checkpoint_every == 0:
+                    snapshot.save(checkpoint_dir)
+                if progress:
+                    progress(st)
+        except KeyboardInterrupt:   # Ctrl-C, SIGTERM (interrupt.Interrupted), a test hook
+            if checkpoint_dir is not None:
+                snapshot.save(checkpoint_dir)
+            raise
         if checkpoint_dir is not None:
             st.save(checkpoint_dir)
-        raise KeyboardInterrupt
-    finally:
-        if old is not None:
-            signal.signal(signal.SIGTERM, old)
-    if checkpoint_dir is not None:
-        st.save(checkpoint_dir)
-    u = obj.unflatten(st.gbest)
-    tr = obj.trajectory(st.gbest)
+        u = obj.unflatten(st.gbest)
+        tr = obj.trajectory(st.gbest)
     return DrySolution(
         method="swarm", success=bool(tr.success and np.isfinite(st.gbest_f)), status=status, actuated=plant.actuated,
         t_nodes=t_nodes, u=u, q0=init.q.copy(), v0=init.v.copy(), t=tr.t, q=tr.q, v=tr.v, grf=tr.grf,
         objective=st.gbest_f, terms={"eq3_samples": st.gbest_f, "worst": st.gbest_worst}, iterations=st.iteration,
         wall_time_s=st.elapsed_s, evaluations=st.evaluations,
         stages=[{"stage": "pso+nelder-mead", "iterations": st.iteration, "evaluations": st.evaluations,
-                 "wall_time_s": st.elapsed_s, "status": status}],
+                 "wall_time_s": st.elapsed_s, "status": status, "nelder_mead_runs": st.nelder_mead_runs,
+                 "resumed_from_iteration": resumed_at}],
         history=[(h[1], h[3]) for h in st.history])

@@ -10,7 +10,6 @@ max |difference|, divergence onset per joint, heel slip.  The critical mu and Ta
 from __future__ import annotations
 
 import csv
-import json
 import math
 import time
 from pathlib import Path
@@ -23,7 +22,7 @@ from . import analysis, plots
 from .config import Problem, SlipSweep, Subject
 from .errors import InputError
 from .plant import FEET, Plant
-from .results import open_run, read_summary
+from .results import PartialDir, dumps, open_run, read_summary
 from .simulate import Simulator, Trajectory
 
 
@@ -103,7 +102,8 @@ class SlipStudy:
 
 def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[float] = None, quiet: bool = False,
         log=None) -> tuple[Path, dict]:
-    """The sweep job on an existing dry run folder; writes ``<run>/sweep[-n]/``."""
+    """The sweep job on an existing dry run folder; writes ``<run>/sweep[-n].partial/`` and renames it
+    to ``<run>/sweep[-n]`` (``-trials_failed`` appended when trials failed) once sweep.json is written."""
     from tqdm import tqdm
 
     log = log or (lambda m: None)
@@ -159,8 +159,10 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
                    "threads": study.sim.threads},
         "trials": rows,
     }
-    out = _new_dir(run_dir, "sweep" if single_mu is None else f"mu-{single_mu:.2f}")
-    _write(out, summary, rows, study, trials, mus, crit, subject, plant, tab)
+    summary["status"] = "complete" if not summary["failed_trials"] else "trials_failed"
+    folder = PartialDir(run_dir, "sweep" if single_mu is None else f"mu-{single_mu:.2f}")
+    _write(folder.path, summary, rows, study, trials, mus, crit, subject, plant, tab)
+    out = folder.finish(summary["status"])   # <run>/sweep[-n] or <run>/sweep[-n]-trials_failed
     log(f"sweep: {len(mus)} trials in {t_trials:.1f} s; critical mu {crit}; peak RCOF sim "
         f"{_f(peak.get('simulated'))} exp {_f(peak.get('experimental'))}")
     return out, summary
@@ -181,18 +183,7 @@ def _knee_first(rows: list, crit: Optional[float]) -> dict:
             "onsets_s": [{"mu": mu, "knee": k, "hip": h} for mu, k, h in pairs]}
 
 
-def _new_dir(run_dir: Path, name: str) -> Path:
-    out, n = run_dir / name, 1
-    while out.exists():
-        n += 1
-        out = run_dir / f"{name}-{n}"
-    out.mkdir()
-    return out
-
-
 def _write(out: Path, summary: dict, rows: list, study: SlipStudy, trials, mus, crit, subject, plant, tab) -> None:
-    from .results import _jsonable
-
     keys = ["mu", "success", "hip_rmse_deg", "hip_max_abs_deg", "hip_onset_s", "knee_rmse_deg", "knee_max_abs_deg",
             "knee_onset_s", "heel_slip_max_m", "heel_slip_end_m", "heel_slip_velocity_peak_m_s", "peak_rcof_leading"]
     with open(out / "sweep.csv", "w", newline="") as fh:
@@ -218,7 +209,7 @@ def _write(out: Path, summary: dict, rows: list, study: SlipStudy, trials, mus, 
         plots.heel_slip_figure(out / "heel_slip.png", study.dry.t, slips, title=f"{subject.name}: leading heel slip")
     note = _fig6(out, subject, plant, leg, study, trials, mus, crit)
     summary["fig6"] = note
-    (out / "sweep.json").write_text(json.dumps(_jsonable(summary), indent=2) + "\n")
+    (out / "sweep.json").write_text(dumps(summary))  # non-finite floats as "nan"/"inf", see results.py
 
 
 def _channels(plant: Plant, leg: str, tr: Trajectory) -> dict:

@@ -42,7 +42,9 @@ def real_runs(shared_data, tmp_path_factory):
                 run.write_config(resolved_config(prep.subject, prep.problem))
                 write_dry_results(run, prep, sol, ev)
                 save_solution(run, sol)
-                run.write_json("summary.json", dry_summary(prep, sol, ev, run.run_id))
+                summary = dry_summary(prep, sol, ev, run.run_id)
+                run.write_json("summary.json", summary)
+                run.finish(summary["status"])
             cache[n] = {"prep": prep, "sol": sol, "ev": ev, "run": run.final}
         return cache[n]
 

@@ -80,7 +80,7 @@ def test_default_command_writes_results(tmp_path, root):
 
     again = RunFolder("subject1", "dry", tmp_path, run_id=runs[0].name)
     assert again.final != runs[0]
-    again.finish()
+    again.finish("converged")
 
 
 def test_bad_override_exits_2(root):

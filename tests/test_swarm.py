@@ -1,10 +1,16 @@
-"""The paper's PSO + Nelder-Mead: reproducibility and resume-after-interruption (small budgets)."""
+"""The paper's PSO + Nelder-Mead: reproducibility and resume-after-interruption (small budgets).
+
+Resume is tested from interrupts *inside* the objective (a KeyboardInterrupt on the k-th batched
+evaluation: mid-iteration, positions and generator already advanced) as well as between
+iterations, and must give the uninterrupted run's answer bit for bit."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from slipocp.problem import TrackingProblem, data_guess
+from slipocp import swarm as swarm_mod
+from slipocp.errors import InputError
 from slipocp.swarm import SwarmState, acceptable, run_swarm
 from slipocp.workflow import prepare
 
@@ -26,6 +32,24 @@ def _run(setup, iterations, **kw):
                      threads=2, stop_when_acceptable=False, **kw)
 
 
+@pytest.fixture(scope="module")
+def full4(setup):
+    """The uninterrupted 4-iteration run and how many objective calls it made."""
+    calls = [0]
+    original = swarm_mod.SwarmObjective.__call__
+
+    def counting(self, P):
+        calls[0] += 1
+        return original(self, P)
+
+    swarm_mod.SwarmObjective.__call__ = counting
+    try:
+        sol = _run(setup, 4)
+    finally:
+        swarm_mod.SwarmObjective.__call__ = original
+    return sol, calls[0]
+
+
 def test_same_seed_same_history(setup):
     a = _run(setup, 3)
     b = _run(setup, 3)
@@ -35,8 +59,8 @@ def test_same_seed_same_history(setup):
     assert a.history[-1][1] <= a.history[0][1]
 
 
-def test_resume_equals_uninterrupted(setup, tmp_path):
-    full = _run(setup, 4)
+def test_resume_equals_uninterrupted(setup, tmp_path, full4):
+    full, _ = full4
 
     def stop_at_2(state):
         if state.iteration == 2:
@@ -49,6 +73,60 @@ def test_resume_equals_uninterrupted(setup, tmp_path):
     assert np.array_equal(resumed.u, full.u)
     assert resumed.objective == full.objective and resumed.evaluations == full.evaluations
     assert [h[1] for h in resumed.history] == [h[1] for h in full.history]
+
+
+def _same(a, b):
+    assert np.array_equal(a.u, b.u)
+    assert a.objective == b.objective and a.evaluations == b.evaluations and a.iterations == b.iterations
+    assert [h[1] for h in a.history] == [h[1] for h in b.history]
+    assert a.terms["worst"] == b.terms["worst"]
+
+
+@pytest.mark.parametrize("where", ["first PSO step", "inside the last Nelder-Mead"])
+def test_resume_after_interrupt_inside_objective(setup, tmp_path, full4, monkeypatch, where):
+    """Ctrl-C arriving while the swarm evaluates (the checkpoint must be the last iteration
+    boundary, not the half-updated state) - then resume equals the uninterrupted run exactly."""
+    full, calls = full4
+    k = 2 if where == "first PSO step" else calls - 2
+    original = swarm_mod.SwarmObjective.__call__
+    seen = [0]
+
+    def hook(self, P):
+        seen[0] += 1
+        if seen[0] == k:
+            raise KeyboardInterrupt
+        return original(self, P)
+
+    monkeypatch.setattr(swarm_mod.SwarmObjective, "__call__", hook)
+    with pytest.raises(KeyboardInterrupt):
+        _run(setup, 4, checkpoint_dir=tmp_path, keep_at=(1,))
+    monkeypatch.setattr(swarm_mod.SwarmObjective, "__call__", original)
+    saved = SwarmState.load(tmp_path)
+    assert saved.iteration == (0 if k == 2 else 3)
+    resumed = _run(setup, 4, checkpoint_dir=tmp_path / "new", resume_from=tmp_path, keep_at=(1,))
+    _same(resumed, full)
+    assert resumed.stages[0]["resumed_from_iteration"] == saved.iteration
+    # the kept best after 1 iteration (the comparison's warm start) survives the resume
+    assert "1" in SwarmState.load(tmp_path / "new").kept
+
+
+def test_resume_needs_a_checkpoint_of_this_run(setup, tmp_path):
+    prep, u = setup
+    with pytest.raises(InputError, match="no swarm checkpoint"):
+        _run(setup, 2, resume_from=tmp_path)
+    with pytest.raises(InputError, match="no swarm checkpoint"):
+        _run(setup, 2, checkpoint_dir=tmp_path, resume=True)
+    # a checkpoint of another seed / swarm size: refused, naming the difference
+    st = SwarmState(0, np.zeros((6, u.size)), np.zeros((6, u.size)), np.zeros((6, u.size)), np.zeros(6),
+                    np.zeros(u.size), 1.0, {}, {}, 0, 0.0)
+    fp, describe = swarm_mod.fingerprint(prep.problem, prep.init, u, prep.window, prep.plant)
+    st.fingerprint, st.describe = fp, dict(describe, seed=8)
+    other = prep.problem.model_copy(update={"swarm": prep.problem.swarm.model_copy(update={"seed": 8})})
+    st.fingerprint = swarm_mod.fingerprint(other, prep.init, u, prep.window, prep.plant)[0]
+    st.save(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["state.npz"]   # no temporary file left
+    with pytest.raises(InputError, match="seed 8"):
+        _run(setup, 2, resume_from=tmp_path)
 
 
 def test_stopping_rule():

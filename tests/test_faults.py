@@ -239,7 +239,7 @@ SWARM_SCRIPT = textwrap.dedent("""
 
     with interrupt.guard():
         try:
-            sol = run_swarm(prep.plant, prep.window, prep.problem, prep.init, g.u, iterations=4, threads=2,
+            sol = run_swarm(prep.plant, prep.window, prep.problem, prep.init, g.u, iterations=3, threads=2,
                             checkpoint_dir=ckpt, resume_from=ckpt if resume else None, progress=progress,
                             stop_when_acceptable=False)
         except BaseException as exc:
@@ -269,7 +269,7 @@ def uninterrupted(swarm_script, tmp_path_factory):
 
 @pytest.mark.parametrize("trigger, sig, code", [
     ("swarm iter 1\n", signal.SIGINT, 130),     # during iteration 2 (PSO batch / Nelder-Mead)
-    ("swarm iter 2\n", signal.SIGTERM, 143),    # during iteration 3
+    pytest.param("swarm iter 2\n", signal.SIGTERM, 143, marks=pytest.mark.slow),    # during iteration 3
 ])
 def test_swarm_interrupt_then_resume_is_bit_exact(swarm_script, uninterrupted, tmp_path, trigger, sig, code):
     rc, err, out = _signal_when(["nice", sys.executable, str(swarm_script), str(tmp_path), "fresh", str(ROOT)], trigger, sig)

@@ -16,7 +16,7 @@ def _run(*args):
 def test_help_lists_commands():
     proc = _run("--help")
     assert proc.returncode == 0
-    for cmd in ("model", "inspect", "solve", "sweep", "paper", "synthesize"):
+    for cmd in ("model", "inspect", "solve", "sweep", "paper", "synthesize", "runs"):
         assert cmd in proc.stdout
 
 

@@ -110,7 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.add_argument("--swarm-iterations", type=int, default=None,
                    help="swarm budget (default from the problem file: the paper's 5000, ~20 min)")
-    p.add_argument("--resume", type=Path, default=None, help="resume the swarm from a checkpoint folder")
+    p.add_argument("--resume", type=Path, default=None,
+                   help="continue the swarm of an interrupted comparison (its .partial folder or swarm_checkpoint/) "
+                        "in a new run folder; a missing or foreign checkpoint is exit 2")
     _add_results(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_compare)
@@ -321,7 +323,7 @@ def cmd_compare(args) -> int:
     folder, summary = run(args.subject, args.overrides, args.swarm_iterations, args.results, args.quiet, args.resume)
     print((folder / "compare.md").read_text())
     print(f"-> {folder}")
-    return 0
+    return 0 if summary["status"] == "complete" else 1
 
 
 def cmd_reproduce(args) -> int:

@@ -33,7 +33,7 @@ from .results import RunFolder
 from .simulate import Simulator
 from .solution import DrySolution
 from .sweep import SlipStudy, mu_values
-from .swarm import run_swarm
+from .swarm import load_checkpoint, run_swarm
 from .workflow import Prepared, prepare, save_solution, stderr_log
 
 
@@ -68,10 +68,10 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
     K = cfg.swarm.warm_start_iterations
     iters = swarm_iterations or cfg.swarm.iterations
     context = json.dumps(resolved_config(prep.subject, prep.problem), sort_keys=True, default=str)
-    if resume is not None:  # a missing or foreign checkpoint fails before any work is done
-        from .swarm import SwarmState
-
-        SwarmState.load(resume)
+    tp_coarse = TrackingProblem(prep.plant, prep.window, cfg, prep.init, cfg.homotopy.coarse_intervals or None)
+    guess = data_guess(prep.plant, prep.window, tp_coarse.t_points, tp_coarse.t_nodes, prep.init, cfg.smoothing)
+    if resume is not None:  # a missing or foreign checkpoint fails before any work is done (exit 2)
+        load_checkpoint(resume, prep.plant, prep.window, cfg, prep.init, guess.u, context)
     run_dir = RunFolder(prep.subject.name, "compare", results_root)
     with run_dir:
         run_dir.write_config(resolved_config(prep.subject, prep.problem), seed=cfg.swarm.seed)
@@ -81,8 +81,6 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         # 2. the paper's swarm; remember the best moments after K iterations for the warm start
         log(f"swarm: {cfg.swarm.particles} particles, {iters} iterations (Nelder-Mead every "
             f"{cfg.swarm.nelder_mead_every})")
-        tp_coarse = TrackingProblem(prep.plant, prep.window, cfg, prep.init, cfg.homotopy.coarse_intervals or None)
-        guess = data_guess(prep.plant, prep.window, tp_coarse.t_points, tp_coarse.t_nodes, prep.init, cfg.smoothing)
         at_K: dict = {}
         t_last = [time.perf_counter()]
 

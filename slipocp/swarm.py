@@ -189,6 +189,16 @@ class SwarmState:
                           meta["nelder_mead_runs"], kept, meta["fingerprint"], meta["describe"])
 
 
+def load_checkpoint(path: Path, plant: Plant, window: Window, cfg: Problem, init: InitialState,
+                    guess_u: np.ndarray, context: str = "") -> SwarmState:
+    """The checkpoint to resume from, checked against this run - an InputError if it is missing
+    or belongs to another run (callers check it before any long work)."""
+    st = SwarmState.load(path)
+    fp, describe = fingerprint(cfg, init, guess_u, window, plant, context)
+    _check_foreign(st, fp, describe, Path(path), cfg.swarm.particles, plant.nu * cfg.controls.nodes)
+    return st
+
+
 def _check_foreign(st: SwarmState, fp: str, describe: dict, source: Path, n: int, dim: int) -> None:
     """A checkpoint of another run is an input error, never a silent fresh start or a mix."""
     if st.fingerprint == fp and st.x.shape == (n, dim):
@@ -253,8 +263,7 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
         resume_from = checkpoint_dir
     loaded = None
     if resume_from is not None:  # before building the objective: a bad checkpoint fails fast
-        loaded = SwarmState.load(resume_from)
-        _check_foreign(loaded, fp, describe, Path(resume_from), n, dim)
+        loaded = load_checkpoint(resume_from, plant, window, cfg, init, guess_u, context)
     obj = SwarmObjective(plant, window, cfg, init, t_nodes, threads)
     lb, ub = np.full(dim, -sw.bound_Nm), np.full(dim, sw.bound_Nm)
     vmax = sw.max_velocity * (ub - lb)

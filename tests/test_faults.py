@@ -280,13 +280,24 @@ def test_swarm_interrupt_then_resume_is_bit_exact(swarm_script, uninterrupted, t
     assert json.loads(out) == uninterrupted          # best cost, moments, evaluations, history: exact
 
 
-def test_resume_missing_checkpoint_exits_2(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "slipocp", "compare", "subjects/subject2.yaml",
-                           "--resume", str(tmp_path / "nothing"), "--results", str(tmp_path)],
-                          capture_output=True, text=True, cwd=ROOT)
+def test_resume_missing_or_foreign_checkpoint_exits_2(tmp_path):
+    from slipocp.swarm import SwarmState
+
+    def compare_resume(path):
+        return subprocess.run([sys.executable, "-m", "slipocp", "compare", "subjects/subject2.yaml", *SHORT,
+                               "--resume", str(path), "--results", str(tmp_path / "out")],
+                              capture_output=True, text=True, cwd=ROOT)
+
+    proc = compare_resume(tmp_path / "nothing")
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert "no swarm checkpoint" in proc.stderr and "Traceback" not in proc.stderr
-    assert _folders(tmp_path) == []
+    z = np.zeros((30, 140))
+    SwarmState(3, z, z, z, np.zeros(30), z[0], 1.0, {}, {}, 0, 0.0, fingerprint="another run",
+               describe={"seed": 99, "particles": 30}).save(tmp_path / "foreign")
+    proc = compare_resume(tmp_path / "foreign")
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "another run" in proc.stderr and "seed 99 (now 1)" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "out").exists()     # refused before any folder or work
 
 
 # ----------------------------------------------------------------------------- slipocp compare (slow)

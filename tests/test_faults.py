@@ -116,6 +116,28 @@ def test_pending_interrupt_blocks_finish(tmp_path):
     assert run.path.name.endswith(PARTIAL) and not run.final.exists()
 
 
+def test_signal_handling_rules():
+    """Outside C calls a signal raises at once; inside, it is recorded and raised on leaving; a
+    second Ctrl-C while one is pending raises at once (the escape hatch)."""
+    with interrupt.guard():
+        with pytest.raises(interrupt.Interrupted) as info:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+        assert info.value.exit_code == 130
+    with interrupt.guard():
+        reached = []
+        with pytest.raises(interrupt.Interrupted):
+            with interrupt.deferred():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+                reached.append("after first")
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1)
+                reached.append("after second")
+        assert reached == ["after first"]
+    assert interrupt.requested() is None and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_nonfinite_json_is_explicit(tmp_path):
     run = RunFolder("s", "dry", tmp_path)
     run.write_json("summary.json", {"a": float("nan"), "b": np.inf, "c": [-np.inf, 1.5], "d": np.float64("nan")})

@@ -11,7 +11,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from pathlib import Path
+from typing import Optional
 
 from .errors import InputError
 
@@ -340,6 +342,22 @@ def cmd_synthesize(args) -> int:
     return 0
 
 
+def _check_results_root(root: Optional[Path]) -> None:
+    """``--results`` must be a folder we can write run folders in - checked before a long solve,
+    which otherwise ended in a NotADirectoryError / PermissionError traceback after the work.
+    Trying is the only reliable test (permission bits say nothing for root or on /proc)."""
+    if root is None:
+        return
+    if root.exists() and not root.is_dir():
+        raise InputError("is a file, expected a results folder", root, "--results")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=root):
+            pass
+    except OSError as exc:
+        raise InputError(f"cannot write a results folder here: {exc.strerror or exc}", root, "--results") from None
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -347,6 +365,7 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     try:
+        _check_results_root(getattr(args, "results", None))
         return int(args.func(args) or 0)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)

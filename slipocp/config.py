@@ -9,16 +9,52 @@ checked to exist at load time, so a typo fails before a long solve, not after.
 """
 from __future__ import annotations
 
+import functools
 import math
+import reprlib
 from pathlib import Path
-from typing import Any, Literal, Optional, Union
+from typing import Annotated, Any, Literal, Optional, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, ValidationInfo, field_validator,
+                      model_validator)
 
 from .errors import InputError
 
 Side = Literal["l", "r"]
+
+
+def _not_bool(value):
+    """YAML reads ``true``/``yes``/``on`` as booleans and pydantic would take them as 1 / 1.0
+    (``elements_per_foot: true`` -> one contact element): a number field must get a number."""
+    if isinstance(value, bool):
+        raise ValueError(f"expected a number, got the boolean {value}")
+    return value
+
+
+#: a number that is not a boolean; NaN and inf are refused for every model (``allow_inf_nan=False``)
+Float = Annotated[float, BeforeValidator(_not_bool)]
+Int = Annotated[int, BeforeValidator(_not_bool)]
+#: a cutoff frequency [Hz]: positive (0 or less has no meaning and divides by zero in the spline)
+CutoffHz = Union[Annotated[Float, Field(gt=0, le=1000)], Literal["gcv"]]
+#: a subject name becomes the folder ``results/<name>/``: one safe path component - no '/', not
+#: '.' or '..', no leading dot (hidden folders), at most 64 characters
+SafeName = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$")]
+
+#: bounded repr of a user's value in a message: a YAML alias bomb once printed a 398 MB line
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother = 3, 80, 80
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 6
+
+
+def _short(value) -> str:
+    """``repr(value)`` cut to at most ~200 characters, without building the full repr first."""
+    text = _REPR.repr(value)
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+#: the four GRF channels of eq. 3, in the order slipocp.plant uses (keys of tracking.grf_weight)
+GRF_CHANNELS = ("shear_l", "normal_l", "shear_r", "normal_r")
 
 #: The eight joint rotations of eq. 3 (paper §2) in CONVENTIONS names.
 TRACKED_ROTATIONS = (
@@ -33,7 +69,9 @@ ACTUATED_JOINTS = (
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # allow_inf_nan=False: a NaN or inf in any float field (YAML .nan / .inf) is refused at load
+    # time; unchecked, it surfaced as "residuals are not finite" deep in the solver or passed silently
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 # ----------------------------------------------------------------------------------------- subject
@@ -62,22 +100,22 @@ class Shoe(_Strict):
     contour y(x) = heel rounding, heel-to-ball drop, toe spring.
     """
 
-    length_m: float = Field(gt=0.1, lt=0.45)
-    ball_width_m: float = Field(0.100, gt=0.03, lt=0.2)
-    heel_width_m: float = Field(0.070, gt=0.03, lt=0.2)
+    length_m: Float = Field(gt=0.1, lt=0.45)
+    ball_width_m: Float = Field(0.100, gt=0.03, lt=0.2)
+    heel_width_m: Float = Field(0.070, gt=0.03, lt=0.2)
     #: radius of the rounded heel seen from the side: the contour rises as a quarter circle
     #: behind x = heel_radius_m, reaching y = heel_radius_m at the posterior point x = 0
-    heel_radius_m: float = Field(0.030, ge=0.0, lt=0.2)
+    heel_radius_m: Float = Field(0.030, ge=0.0, lt=0.2)
     #: rise of the sole under the toe tip ("toe spring"), quadratic from toe_spring_start
-    toe_spring_m: float = Field(0.012, ge=0.0, lt=0.05)
+    toe_spring_m: Float = Field(0.012, ge=0.0, lt=0.05)
     #: fraction of the length where the toe spring starts; also where the outline is widest and
     #: where the heel-to-ball drop ends (the ball of the foot, ~0.65-0.72 of a shoe's length)
-    toe_spring_start: float = Field(0.70, gt=0.3, lt=1.0)
+    toe_spring_start: Float = Field(0.70, gt=0.3, lt=1.0)
     #: heel-to-ball drop: the heel stack is this much thicker than the forefoot stack, so in the
     #: foot-fixed shoe frame the sole under the ball sits this much *higher* than under the heel
     #: (smoothstep ramp from x = heel_radius_m to the ball).  Standing flat then needs a slight
     #: plantarflexion (5 mm over ~0.19 m = 1.5 deg), as in a real shoe with a heel.
-    heel_drop_m: float = Field(0.005, ge=0.0, lt=0.05)
+    heel_drop_m: Float = Field(0.005, ge=0.0, lt=0.05)
     #: where the shoe sits on the foot: its frame origin (posterior x, lowest y of the sole)
     #: relative to the calcaneus origin, in the calcaneus frame of the generic 1.80 m model, scaled
     #: with the model's length_scale.  Default checked against the real gait10dof18musc trial
@@ -85,7 +123,7 @@ class Shoe(_Strict):
     #: its ankle joint centre is 9.0-9.5 cm above the floor, and ours puts the sole 8.7 cm x scale
     #: below the ankle (8.2 cm at 1.70 m); x - at 9 deg foot pitch (264 N) its CoP is 4.0 cm behind
     #: the ankle, ours 3.9 cm (the heel 7.9 cm x scale behind the ankle; -0.020 gave 2.6 cm).
-    heel_in_calcn_m: tuple[float, float] = (-0.030, -0.045)
+    heel_in_calcn_m: tuple[Float, Float] = (-0.030, -0.045)
 
     @model_validator(mode="after")
     def _ball_after_heel(self):
@@ -107,33 +145,50 @@ class ContactParams(_Strict):
     (25.5 mm with 15; 17.5 mm on one foot), which only metres make plausible (mm would give µm).
     """
 
-    a0: float = 0.0684                 # [-] scale (paper)
-    a1: float = Field(gt=0)            # [N/m^a2 / a0] stiffness, subject-specific (paper 1.44e6 / 1.45e6)
-    a2: float = 2.2                    # [-] stiffness exponent (paper)
-    a3: float = -16000.0               # damping coefficient (paper); < 0 dissipates with y up
-    a4: float = 0.8                    # [-] depth exponent of damping (paper)
-    a5: float = 1.5                    # [-] velocity exponent of damping (paper)
-    a6: float = 3000.0                 # [N s/m / a0] viscous friction for slow sliding (paper)
+    # Valid ranges (checked at load time: out of range, IPOPT ran 1000 iterations before failing).
+    # Neptune et al. (2000) and the paper use a2 = 2.2, a4 = 0.8, a5 = 1.5.  a2 >= 1: the elastic
+    # force must not stiffen without bound at first contact (v^a2 with a2 < 1 has an infinite
+    # slope at v = 0; Hertz contact is 1.5).  0 < a4 < 3: damping must vanish at zero depth (a4 > 0,
+    # so the force is continuous at touch-down) and the C1 regularisation of v^a4 in slipocp.contact
+    # holds for 0 < a4 < 3.  0 < a5 <= 3: damping grows with speed.  a3 <= 0: damping dissipates
+    # (a3 > 0 would add energy while compressing).  a0, a6 > 0: no scale, no friction otherwise.
+    a0: Float = Field(0.0684, gt=0)          # [-] scale (paper)
+    a1: Float = Field(gt=0)                  # [N/m^a2 / a0] stiffness, subject-specific (paper 1.44e6 / 1.45e6)
+    a2: Float = Field(2.2, ge=1, le=4)       # [-] stiffness exponent (paper)
+    a3: Float = Field(-16000.0, le=0)        # damping coefficient (paper); < 0 dissipates with y up
+    a4: Float = Field(0.8, gt=0, lt=3)       # [-] depth exponent of damping (paper)
+    a5: Float = Field(1.5, gt=0, le=3)       # [-] velocity exponent of damping (paper)
+    a6: Float = Field(3000.0, gt=0)          # [N s/m / a0] viscous friction for slow sliding (paper)
     #: exact number of elements per foot (the paper: 89 / 72 at 2 cm, 15 / 16 at 4 cm) ...
-    elements_per_foot: Optional[int] = Field(None, ge=1, le=2000)
+    elements_per_foot: Optional[Int] = Field(None, ge=1, le=2000)
     #: ... or a grid spacing; with both, the spacing sets the rows along the length and the count
     #: is enforced exactly by distributing elements over the rows (largest remainder)
-    spacing_m: float = Field(0.02, gt=0.002, lt=0.2)
+    spacing_m: Float = Field(0.02, gt=0.002, lt=0.2)
     #: floor height in the (overground) lab frame [m]
-    floor_height_m: float = 0.0
+    floor_height_m: Float = Field(0.0, ge=-5, le=5)
 
 
 class Passive(_Strict):
     """Passive joint elements, the same in the dry solve and in slip trials."""
 
     #: MTP joints are unactuated spring-dampers (paper: revolute MTP, no moment listed)
-    mtp_stiffness_Nm_per_rad: float = Field(100.0, gt=0)
-    mtp_damping_Nms_per_rad: float = Field(1.0, ge=0)
-    mtp_rest_angle_deg: float = 0.0
-    #: soft joint limits (exponential springs beyond the range, after Anderson & Pandy 2001)
-    knee_range_deg: tuple[float, float] = (-120.0, 10.0)
-    limit_stiffness_Nm_per_rad: float = Field(1000.0, ge=0)
-    limit_damping_Nms_per_rad: float = Field(1.0, ge=0)
+    mtp_stiffness_Nm_per_rad: Float = Field(100.0, gt=0)
+    mtp_damping_Nms_per_rad: Float = Field(1.0, ge=0)
+    mtp_rest_angle_deg: Float = Field(0.0, ge=-90, le=90)
+    #: soft joint limits (exponential springs beyond the range, after Anderson & Pandy 2001):
+    #: (min, max) with min < max
+    knee_range_deg: tuple[Float, Float] = (-120.0, 10.0)
+    limit_stiffness_Nm_per_rad: Float = Field(1000.0, ge=0)
+    limit_damping_Nms_per_rad: Float = Field(1.0, ge=0)
+
+    @field_validator("knee_range_deg")
+    @classmethod
+    def _ordered(cls, value):
+        # reversed, the two one-sided limits overlap and push the knee from both sides at once
+        lo, hi = value
+        if not lo < hi:
+            raise ValueError(f"expected (min, max) with min < max in degrees, e.g. (-120, 10), got ({lo:g}, {hi:g})")
+        return value
 
 
 class GrfColumns(_Strict):
@@ -152,24 +207,24 @@ class Trial(_Strict):
     external_loads_file: Optional[Path] = None
     grf_columns: Optional[dict[Side, GrfColumns]] = None
     #: heel contact of the leading leg [s] in file time, or 'auto' (vertical GRF threshold)
-    heel_contact_s: Union[float, Literal["auto"]] = "auto"
-    contact_threshold_N: float = Field(20.0, gt=0)
+    heel_contact_s: Union[Float, Literal["auto"]] = "auto"
+    contact_threshold_N: Float = Field(20.0, gt=0)
     #: simulated window 0-190 ms; data truncated at 200 ms and resampled at 100 Hz (paper §2)
-    window_s: float = Field(0.19, gt=0.02, le=1.0)
-    truncate_s: float = Field(0.20, gt=0.02, le=1.0)
-    resample_hz: float = Field(100.0, gt=10, le=2000)
+    window_s: Float = Field(0.19, gt=0.02, le=1.0)
+    truncate_s: Float = Field(0.20, gt=0.02, le=1.0)
+    resample_hz: Float = Field(100.0, gt=10, le=2000)
     #: treadmill belt speed [m/s] ('auto' estimates it from the stance foot; 0 = overground)
-    belt_speed_m_s: Union[float, Literal["auto"]] = 0.0
+    belt_speed_m_s: Union[Annotated[Float, Field(ge=-10, le=10)], Literal["auto"]] = 0.0
     #: smoothing splines' effective cutoff [Hz] (gain 1/2), or 'gcv' for generalised cross-validation;
     #: GCV picked ~9 Hz (IK) and ~19 Hz (GRF) on the real trial but can collapse to a straight line
     #: on a sharp heel-strike ramp, hence fixed defaults
-    kinematics_cutoff_hz: Union[float, Literal["gcv"]] = 10.0
-    grf_cutoff_hz: Union[float, Literal["gcv"]] = 20.0
+    kinematics_cutoff_hz: CutoffHz = 10.0
+    grf_cutoff_hz: CutoffHz = 20.0
     #: normal force above which RCOF is evaluated (CONVENTIONS: 50 N)
-    rcof_threshold_N: float = Field(50.0, gt=0)
+    rcof_threshold_N: Float = Field(50.0, gt=0)
     #: optional experimental slip trial (IK) for the paper's Fig. 6
     slip_ik_file: Optional[Path] = None
-    slip_heel_contact_s: Optional[float] = None
+    slip_heel_contact_s: Optional[Float] = None
     #: free text shown in reports (e.g. that the trial is synthetic)
     note: str = ""
 
@@ -185,12 +240,12 @@ class Trial(_Strict):
 
 
 class Subject(_Strict):
-    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    name: SafeName
     description: str = ""
     sex: Optional[Literal["male", "female"]] = None
-    age_yr: Optional[float] = Field(None, gt=0, lt=120)
-    mass_kg: float = Field(gt=10, lt=250)
-    height_m: float = Field(gt=0.8, lt=2.5)
+    age_yr: Optional[Float] = Field(None, gt=0, lt=120)
+    mass_kg: Float = Field(gt=10, lt=250)
+    height_m: Float = Field(gt=0.8, lt=2.5)
     leading_leg: Side
     model: ModelSource = ModelSource()
     shoe: Shoe
@@ -214,29 +269,89 @@ class TrackingWeights(_Strict):
     against newtons without the paper's hand-tuned 1e5 / 0.08-5.12 weights."""
 
     rotations: tuple[str, ...] = TRACKED_ROTATIONS
-    rotation_weight: dict[str, float] = Field(default_factory=dict)
-    rotation_scale_deg: float = Field(2.0, gt=0)
-    grf_weight: dict[str, float] = Field(default_factory=dict)  # keys: shear_l normal_l shear_r normal_r
-    shear_scale_N: float = Field(15.0, gt=0)
-    normal_scale_N: float = Field(25.0, gt=0)
+    #: per-rotation weight (default 1); keys must be among ``rotations``
+    rotation_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=dict)
+    rotation_scale_deg: Float = Field(2.0, gt=0)
+    #: per-channel GRF weight (default 1); keys among shear_l normal_l shear_r normal_r
+    grf_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=dict)
+    shear_scale_N: Float = Field(15.0, gt=0)
+    normal_scale_N: Float = Field(25.0, gt=0)
     #: optional weak tracking of pelvis translations (m); 0 = off (the initial state is pinned instead)
-    pelvis_translation_weight: float = Field(0.0, ge=0)
-    pelvis_translation_scale_m: float = Field(0.01, gt=0)
+    pelvis_translation_weight: Float = Field(0.0, ge=0)
+    pelvis_translation_scale_m: Float = Field(0.01, gt=0)
     #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
-    moment_rate_weight: float = Field(1e-4, ge=0)
-    moment_rate_scale_Nm_per_s: float = Field(1000.0, gt=0)
+    moment_rate_weight: Float = Field(1e-4, ge=0)
+    moment_rate_scale_Nm_per_s: Float = Field(1000.0, gt=0)
+
+    @field_validator("rotations")
+    @classmethod
+    def _rotations(cls, value):
+        return _known_names(value, _model_rotations(), "rotational coordinate")
+
+    # a misspelt key (sheer_l) used to be ignored silently: that channel kept weight 1
+    @field_validator("rotation_weight")
+    @classmethod
+    def _rotation_keys(cls, value, info: ValidationInfo):
+        if "rotations" in info.data:  # else rotations itself failed and is reported
+            _known_keys(value, info.data["rotations"], "tracking.rotations")
+        return value
+
+    @field_validator("grf_weight")
+    @classmethod
+    def _grf_keys(cls, value):
+        _known_keys(value, GRF_CHANNELS, "the GRF channels")
+        return value
+
+
+def _model_coordinates() -> tuple[str, ...]:
+    """The model's coordinate names (slipocp.model builds every model with these; imported lazily
+    so loading a configuration does not import pinocchio)."""
+    from .model import COORDINATES
+    return COORDINATES
+
+
+def _model_rotations() -> tuple[str, ...]:
+    return tuple(c for c in _model_coordinates() if c not in ("pelvis_tx", "pelvis_ty"))
+
+
+def _known_names(names: tuple[str, ...], valid: tuple[str, ...], what: str) -> tuple[str, ...]:
+    """Every name must be one of ``valid`` and appear once (an unknown joint used to surface as a
+    ValueError when the plant was built, or not at all)."""
+    unknown = [n for n in names if n not in valid]
+    if unknown:
+        raise ValueError(f"unknown {what} {_short(unknown)}; valid: {' '.join(valid)}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"{_short(dup)} listed twice")
+    return names
+
+
+def _known_keys(weights: dict, valid, among: str) -> None:
+    unknown = [k for k in weights if k not in valid]
+    if unknown:
+        raise ValueError(f"unknown key{'s' if len(unknown) > 1 else ''} {_short(unknown)}; "
+                         f"valid keys ({among}): {' '.join(valid)}")
 
 
 class Controls(_Strict):
     joints: tuple[str, ...] = ACTUATED_JOINTS
     #: 20 nodes evenly spaced over 0-0.19 s, linear interpolation (paper §2: 140 parameters)
-    nodes: int = Field(20, ge=2, le=400)
+    nodes: Int = Field(20, ge=2, le=400)
     interpolation: Literal["linear"] = "linear"
-    bound_Nm: float = Field(400.0, gt=0)
+    bound_Nm: Float = Field(400.0, gt=0)
+
+    @field_validator("joints")
+    @classmethod
+    def _joints(cls, value):
+        if not value:
+            raise ValueError("at least one actuated joint is needed")
+        # the pelvis coordinates are the floating base: never actuated (slipocp.plant refuses them)
+        return _known_names(value, tuple(c for c in _model_coordinates() if not c.startswith("pelvis")),
+                            "actuated joint")
 
 
 class Mesh(_Strict):
-    intervals: int = Field(50, ge=2, le=2000)
+    intervals: Int = Field(50, ge=2, le=2000)
     scheme: Literal["trapezoidal", "hermite_simpson", "radau"] = "radau"
 
 
@@ -252,12 +367,12 @@ class Smoothing(_Strict):
     * ``friction_width_N``: the clip of the viscous law to +-mu F_V uses relu_w(z) = (z + sqrt(z^2+w^2))/2.
     """
 
-    force_width_N: float = Field(0.05, gt=0)
-    depth_width_m: float = Field(5e-4, gt=0)
-    friction_width_N: float = Field(0.5, gt=0)
-    velocity_width_m_s: float = Field(1e-3, gt=0)
+    force_width_N: Float = Field(0.05, gt=0)
+    depth_width_m: Float = Field(5e-4, gt=0)
+    friction_width_N: Float = Field(0.5, gt=0)
+    velocity_width_m_s: Float = Field(1e-3, gt=0)
     #: continuation: solve first with these factors times the widths, then 1.0
-    continuation: tuple[float, ...] = (1.0,)
+    continuation: tuple[Annotated[Float, Field(gt=0)], ...] = (1.0,)
 
     def scaled(self, factor: float) -> "Smoothing":
         """The same smoothing with every width multiplied by ``factor`` (one continuation stage)."""
@@ -274,42 +389,69 @@ class Homotopy(_Strict):
     """Pelvis residual forces as a first stage (they must be absent from the final solution)."""
 
     pelvis_residuals: bool = True
-    residual_weight: float = Field(1.0, gt=0)
-    residual_scale_N: float = Field(10.0, gt=0)
+    residual_weight: Float = Field(1.0, gt=0)
+    residual_scale_N: Float = Field(10.0, gt=0)
     #: the residual stage (and a first residual-free solve) run on this coarser mesh; the result is
     #: interpolated onto mesh.intervals as the final stage's warm start (0 = same mesh throughout)
-    coarse_intervals: int = Field(20, ge=0, le=2000)
+    coarse_intervals: Int = Field(20, ge=0, le=2000)
 
 
 class IpoptOptions(_Strict):
-    max_iter: int = Field(1000, ge=1)
-    tol: float = Field(1e-6, gt=0)
-    constr_viol_tol: float = Field(1e-6, gt=0)
-    acceptable_tol: float = Field(1e-4, gt=0)
-    acceptable_iter: int = Field(15, ge=0)
-    linear_solver: str = "mumps"
+    max_iter: Int = Field(1000, ge=1)
+    tol: Float = Field(1e-6, gt=0)
+    constr_viol_tol: Float = Field(1e-6, gt=0)
+    acceptable_tol: Float = Field(1e-4, gt=0)
+    acceptable_iter: Int = Field(15, ge=0)
+    #: IPOPT's linear solver; all but mumps and spral need a library (HSL, Pardiso) that the
+    #: casadi wheel does not ship, so availability is probed once at load time (unavailable, IPOPT
+    #: reported "failed" with a garbage iteration count only after the model was built)
+    linear_solver: Literal["mumps", "spral", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso"] = "mumps"
     hessian: Literal["exact", "limited-memory"] = "exact"
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
-    print_level: int = Field(0, ge=0, le=12)
+    print_level: Int = Field(0, ge=0, le=12)
     #: barrier parameter to restart from when a stage is warm-started from a good guess on a new
     #: mesh (IPOPT restarts at 0.1 by default and wanders: 184 iterations; 1e-4 took 36, benchmarks/solve.py)
-    refine_mu_init: float = Field(1e-4, gt=0)
+    refine_mu_init: Float = Field(1e-4, gt=0)
     nlp_scaling_method: Literal["gradient-based", "none"] = "gradient-based"
+
+    @field_validator("linear_solver")
+    @classmethod
+    def _available(cls, value):
+        if not linear_solver_available(value):
+            raise ValueError(f"IPOPT linear solver '{value}' is not available with this casadi (its library "
+                             "is not installed); 'mumps' always is")
+        return value
+
+
+@functools.lru_cache(maxsize=None)
+def linear_solver_available(name: str) -> bool:
+    """Whether IPOPT can use ``name``: solve a 1-variable NLP once per process (a few ms)."""
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+    try:
+        solver = ca.nlpsol("linear_solver_probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
+                           {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                            "ipopt.linear_solver": name})
+        solver(x0=0)
+    except RuntimeError:
+        return False
+    return bool(solver.stats()["success"])
 
 
 class SlipSweep(_Strict):
-    mu_start: float = Field(1.0, gt=0, le=2)
-    mu_step: float = Field(0.01, gt=0, le=1)
-    mu_floor: float = Field(0.05, gt=0, le=2)
+    mu_start: Float = Field(1.0, gt=0, le=2)
+    mu_step: Float = Field(0.01, gt=0, le=1)
+    mu_floor: Float = Field(0.05, gt=0, le=2)
     #: a trial deviates "substantially" when the leading knee's RMSE vs dry over the window exceeds
     #: this (paper Table 1: 2.8 / 3.1 deg above the critical mu, 7.4 / 7.3 deg below it)
-    critical_knee_rmse_deg: float = Field(5.0, gt=0)
+    critical_knee_rmse_deg: Float = Field(5.0, gt=0)
     #: divergence onset: first time |diff| exceeds this
-    onset_threshold_deg: float = Field(1.0, gt=0)
+    onset_threshold_deg: Float = Field(1.0, gt=0)
     #: CVODES tolerances of the slip trials: halving rtol from 1e-4 changes joint angles by ~0.001 deg
     #: (benchmarks/sweep.py checks it), so 1e-4 is converged for the figures and tables
-    rtol: float = Field(1e-4, gt=0)
-    atol: float = Field(1e-6, gt=0)
+    rtol: Float = Field(1e-4, gt=0)
+    atol: Float = Field(1e-6, gt=0)
     #: JIT-compile the trial ODE with the system C compiler (~3 s once, ~5x faster trials);
     #: 'auto' = when a compiler is on the PATH
     jit: Union[bool, Literal["auto"]] = "auto"
@@ -325,31 +467,31 @@ class Swarm(_Strict):
     """The paper's stochastic optimiser: particle swarm (Kennedy & Eberhart 1995) with the
     constriction coefficients of Clerc & Kennedy (2002), plus Nelder-Mead refinements."""
 
-    particles: int = Field(30, ge=2)                    # paper: 30
-    iterations: int = Field(5000, ge=1)                 # paper: one run = 5000 swarm iterations
-    nelder_mead_every: int = Field(50, ge=1)            # paper: after every 50 swarm iterations
-    nelder_mead_particles: int = Field(5, ge=0)         # paper: global best + 5 random particles
+    particles: Int = Field(30, ge=2)                    # paper: 30
+    iterations: Int = Field(5000, ge=1)                 # paper: one run = 5000 swarm iterations
+    nelder_mead_every: Int = Field(50, ge=1)            # paper: after every 50 swarm iterations
+    nelder_mead_particles: Int = Field(5, ge=0)         # paper: global best + 5 random particles
     #: function evaluations per Nelder-Mead run (the 140-D initial simplex alone needs 141)
-    nelder_mead_evals: int = Field(200, ge=2)
-    nelder_mead_step: float = Field(0.05, gt=0)         # initial simplex edge, fraction of the bound
-    constriction: float = Field(0.7298, gt=0, lt=1)     # Clerc & Kennedy (2002), phi = 4.1
-    c1: float = Field(2.05, gt=0)
-    c2: float = Field(2.05, gt=0)
-    max_velocity: float = Field(0.2, gt=0)              # fraction of the search range
+    nelder_mead_evals: Int = Field(200, ge=2)
+    nelder_mead_step: Float = Field(0.05, gt=0)         # initial simplex edge, fraction of the bound
+    constriction: Float = Field(0.7298, gt=0, lt=1)     # Clerc & Kennedy (2002), phi = 4.1
+    c1: Float = Field(2.05, gt=0)
+    c2: Float = Field(2.05, gt=0)
+    max_velocity: Float = Field(0.2, gt=0)              # fraction of the search range
     #: particles start around the data-based inverse-dynamics moments (the collocation's guess)
     #: with this spread [N m]; particle 0 is the guess itself
-    init_spread_Nm: float = Field(20.0, ge=0)
-    seed: int = 1
-    checkpoint_every: int = Field(25, ge=1)
+    init_spread_Nm: Float = Field(20.0, ge=0)
+    seed: Int = Field(1, ge=0)
+    checkpoint_every: Int = Field(25, ge=1)
     #: moment bounds of the search space [N m]
-    bound_Nm: float = Field(250.0, gt=0)
+    bound_Nm: Float = Field(250.0, gt=0)
     #: integrator tolerance of the swarm's forward simulations (the comparison re-evaluates both
     #: methods with the slip study's tighter one)
     #: (1e-3 keeps joint angles within ~0.6 deg of a 1e-5 integration at half the cost of 1e-4)
-    rtol: float = Field(1e-3, gt=0)
-    atol: float = Field(1e-5, gt=0)
+    rtol: Float = Field(1e-3, gt=0)
+    atol: Float = Field(1e-5, gt=0)
     #: iterations of the swarm whose best moments warm-start IPOPT (`solve --swarm-start`)
-    warm_start_iterations: int = Field(50, ge=1)
+    warm_start_iterations: Int = Field(50, ge=1)
 
 
 class InitialStateFit(_Strict):
@@ -360,7 +502,23 @@ class InitialStateFit(_Strict):
 
     fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "mtp_angle_{trailing}",
                             "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}")
-    regularization: float = Field(0.1, ge=0)
+    regularization: Float = Field(0.1, ge=0)
+
+    @field_validator("fit")
+    @classmethod
+    def _fit(cls, value):
+        coords = _model_coordinates()
+        for leg, other in (("l", "r"), ("r", "l")):
+            try:
+                names = tuple(n.format(leading=leg, trailing=other) for n in value)
+            except (KeyError, IndexError, ValueError, AttributeError):
+                raise ValueError(f"bad placeholder in {_short(list(value))}: only {{leading}} and {{trailing}} "
+                                 "are known") from None
+            unknown = [n for n in names if n.removeprefix("speed:") not in coords]
+            if unknown:
+                raise ValueError(f"unknown coordinate {_short(unknown)} (optionally 'speed:<name>', with "
+                                 f"{{leading}}/{{trailing}} for the legs); coordinates: {' '.join(coords)}")
+        return value
 
 
 class Problem(_Strict):
@@ -379,18 +537,90 @@ class Problem(_Strict):
 
 
 # ----------------------------------------------------------------------------------------- loading
-def _read_yaml(path: Path) -> dict:
-    if not path.exists():
-        raise InputError("file not found", path)
+#: a subject or problem file is a few kB; anything above this is not one (and is refused unread)
+MAX_YAML_BYTES = 1_000_000
+#: nodes of a YAML document after expanding aliases: the shipped files have ~200; a "billion
+#: laughs" file of 9 nested aliases x 9 expands to 387 million
+MAX_YAML_NODES = 100_000
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses documents whose alias expansion is huge or recursive.
+
+    PyYAML shares aliased nodes, so loading a bomb is cheap - but validating or quoting it is not.
+    The node graph is measured (memoised by node) before it is turned into Python objects."""
+
+    def construct_document(self, node):
+        _expanded_size(node, {}, set())
+        return super().construct_document(node)
+
+
+class _YamlTooBig(Exception):
+    pass
+
+
+def _expanded_size(node, memo: dict, active: set) -> int:
+    key = id(node)
+    if key in memo:
+        return memo[key]
+    if key in active:
+        raise _YamlTooBig("a recursive alias (an anchor used inside itself)")
+    active.add(key)
+    size = 1
+    if isinstance(node, yaml.MappingNode):
+        size += sum(_expanded_size(k, memo, active) + _expanded_size(v, memo, active) for k, v in node.value)
+    elif isinstance(node, yaml.SequenceNode):
+        size += sum(_expanded_size(v, memo, active) for v in node.value)
+    active.discard(key)
+    if size > MAX_YAML_NODES:
+        raise _YamlTooBig(f"aliases expand to more than {MAX_YAML_NODES} values")
+    memo[key] = size
+    return size
+
+
+def parse_yaml(text: str, source: Optional[Path] = None, what: str = "") -> Any:
+    """``yaml.safe_load`` with bounded alias expansion and nesting; faults are :class:`InputError`."""
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.load(text, Loader=_BoundedLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise InputError(f"not valid YAML{where}: {getattr(exc, 'problem', exc)}", path) from None
+        raise InputError(f"{what}not valid YAML{where}: {getattr(exc, 'problem', None) or exc}", source) from None
+    except _YamlTooBig as exc:
+        raise InputError(f"{what}refused: {exc}", source) from None
+    except RecursionError:
+        raise InputError(f"{what}refused: nested too deeply", source) from None
+
+
+def read_yaml(path: Path) -> dict:
+    """A YAML file whose top level is a mapping; a missing, oversized, binary or garbled file, or a
+    folder, is an :class:`InputError` naming it (never a traceback)."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError("file not found", path)
+    if path.is_dir():
+        raise InputError("is a folder, expected a YAML file", path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_YAML_BYTES:
+            raise InputError(f"file is {size} bytes, larger than the {MAX_YAML_BYTES} bytes a configuration "
+                             "file may have", path)
+        raw = path.read_bytes()[:MAX_YAML_BYTES + 1]  # a special file may report size 0
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror or exc}", path) from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise InputError(f"larger than the {MAX_YAML_BYTES} bytes a configuration file may have", path)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError("not a text file (cannot decode as UTF-8): expected a YAML file", path) from None
+    data = parse_yaml(text, path)
     if not isinstance(data, dict):
-        raise InputError("expected a mapping of fields at the top level", path)
+        raise InputError(f"expected a mapping of fields at the top level, got {type(data).__name__}", path)
     return data
+
+
+_read_yaml = read_yaml
 
 
 _TYPE_TAGS = {"float", "int", "str", "bool", "list", "dict", "tuple", "none"}
@@ -402,9 +632,10 @@ def _clean_loc(loc) -> str:
     return ".".join(parts) or "(top level)"
 
 
-def _validation_error(exc: ValidationError, path: Path) -> InputError:
-    """The first problem as one line; the alternatives of a union are joined with 'or'."""
-    errs = exc.errors()
+def _validation_error(exc: ValidationError, path: Path, prefix: str = "") -> InputError:
+    """The first problem as one line; the alternatives of a union are joined with 'or'.  The bad
+    value is quoted through a bounded repr (at most ~200 characters)."""
+    errs = exc.errors(include_url=False)
     loc = _clean_loc(errs[0]["loc"])
     same = [e for e in errs if _clean_loc(e["loc"]) == loc]
     msgs = []
@@ -414,14 +645,24 @@ def _validation_error(exc: ValidationError, path: Path) -> InputError:
         elif e["type"] == "missing":
             msgs.append("missing required field")
         else:
-            msgs.append(e["msg"])
+            msgs.append(e["msg"].removeprefix("Value error, "))
     msg = " or ".join(dict.fromkeys(msgs))
     e = same[0]
-    if e["type"] not in ("missing", "extra_forbidden") and "input" in e and not isinstance(e["input"], dict):
-        msg = f"{msg} (got {e['input']!r})"
+    if (e["type"] not in ("missing", "extra_forbidden", "value_error") and "input" in e
+            and not isinstance(e["input"], dict)):
+        msg = f"{msg} (got {_short(e['input'])})"
     rest = len(errs) - len(same)
     more = f" (and {rest} more problem{'s' if rest > 1 else ''})" if rest else ""
+    loc = f"{prefix}.{loc}" if prefix and loc != "(top level)" else (prefix or loc)
     return InputError(msg + more, path, loc)
+
+
+def validate(cls, data: Any, path: Path, prefix: str = ""):
+    """``cls.model_validate(data)`` with any fault as one-line :class:`InputError` naming ``path``."""
+    try:
+        return cls.model_validate(data)
+    except ValidationError as exc:
+        raise _validation_error(exc, path, prefix) from None
 
 
 def _resolve(base: Path, p: Optional[Path]) -> Optional[Path]:
@@ -450,20 +691,26 @@ def _with_paths(model: BaseModel, base: Path, path: Path, prefix: str = "", chec
 
 
 def apply_overrides(data: dict, overrides: list[str], path: Path) -> dict:
-    """Apply ``--set a.b=value`` overrides (value parsed as YAML) to a nested dict."""
+    """Apply ``--set a.b=value`` overrides (value parsed as YAML) to a nested dict.
+
+    A key path must name fields (no empty parts), and it may not reach *through* a value
+    (``--set trial.ik_file.x=1``): that used to replace the value by a section silently."""
     data = dict(data)
     for item in overrides or []:
         if "=" not in item:
-            raise InputError(f"--set expects key.path=value, got {item!r}")
+            raise InputError(f"--set expects key.path=value, got {_short(item)}")
         key, raw = item.split("=", 1)
-        try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError:
-            raise InputError(f"--set {key}: value {raw!r} is not valid YAML") from None
+        key = key.strip()
+        parts = key.split(".")
+        if not all(parts):
+            raise InputError(f"--set {_short(key)}: expected a dotted field path like mesh.intervals")
+        value = parse_yaml(raw, what=f"--set {_short(key)}: value ")
         node = data
-        parts = key.strip().split(".")
-        for part in parts[:-1]:
+        for depth, part in enumerate(parts[:-1]):
             nxt = node.get(part)
+            if nxt is not None and not isinstance(nxt, dict):
+                raise InputError(f"--set {_short(key)}: '{'.'.join(parts[:depth + 1])}' is a value, not a section "
+                                 f"(it is {_short(nxt)})", path)
             nxt = dict(nxt) if isinstance(nxt, dict) else {}
             node[part] = nxt
             node = nxt
@@ -473,13 +720,8 @@ def apply_overrides(data: dict, overrides: list[str], path: Path) -> dict:
 
 def _validated(cls, path: Path, overrides: Optional[list[str]]):
     """Read a YAML file, apply ``--set`` overrides and validate it as ``cls`` (one-line errors)."""
-    data = apply_overrides(_read_yaml(path), overrides or [], path)
-    try:
-        return cls(**data)
-    except ValidationError as exc:
-        raise _validation_error(exc, path) from None
-    except TypeError as exc:  # e.g. a list where a mapping was expected at the top level
-        raise InputError(str(exc), path) from None
+    data = apply_overrides(read_yaml(path), overrides or [], path)
+    return validate(cls, data, path)
 
 
 def load_subject(path: str | Path, overrides: Optional[list[str]] = None, check_files: bool = True) -> Subject:
@@ -505,6 +747,8 @@ def split_overrides(overrides: Optional[list[str]]) -> tuple[list[str], list[str
         key = item.split("=", 1)[0].strip()
         head = key.split(".", 1)[0]
         if head == "subject":
+            if "." not in key:  # --set subject=3 would replace the whole subject file
+                raise InputError(f"--set {_short(key)}: name a field of the subject file, e.g. subject.mass_kg=70")
             subj.append(item.split(".", 1)[1])
         elif head in subject_keys and head not in Problem.model_fields:
             subj.append(item)

@@ -9,6 +9,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
+#: longest message an InputError carries: a message quoting a YAML alias bomb was once 398 MB
+MAX_MESSAGE = 1000
+
+
+def _clip(text: str, limit: int) -> str:
+    """``text`` on one line, at most ``limit`` characters (head and tail kept, the middle elided)."""
+    if len(text) > 4 * limit:  # bound the work of the whitespace normalisation below, too
+        text = text[:2 * limit] + " " + text[-2 * limit:]
+    text = " ".join(text.split())
+    if len(text) <= limit:
+        return text
+    keep = limit - 5
+    return f"{text[:keep * 2 // 3]} ... {text[-(keep - keep * 2 // 3):]}"
+
 
 class InputError(Exception):
     """Bad input: the message is one line naming the file (if any), the field and what was expected."""
@@ -16,11 +30,11 @@ class InputError(Exception):
     def __init__(self, message: str, path: str | Path | None = None, field: str | None = None):
         parts = []
         if path is not None:
-            parts.append(str(path))
+            parts.append(_clip(str(path), 300))
         if field is not None:
-            parts.append(f"field '{field}'")
+            parts.append(f"field '{_clip(str(field), 200)}'")
         prefix = ": ".join(parts)
         text = f"{prefix}: {message}" if prefix else message
-        super().__init__(" ".join(text.split()))  # always one line
+        super().__init__(_clip(text, MAX_MESSAGE))  # always one line, bounded
         self.path = path
         self.field = field

@@ -30,6 +30,7 @@ Gravity is ``(0, -9.80665, 0)`` (y up).  URDF has no gravity element: :func:`loa
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -479,12 +480,19 @@ def to_urdf(pm: PlanarModel) -> str:
 
 def write_urdf(pm: PlanarModel, path: str | Path, overwrite: bool = False) -> Path:
     path = Path(path)
+    if path.is_dir():
+        raise InputError("is a folder, expected a file name for the URDF", path)
     if path.exists() and not overwrite:
         raise InputError("exists; refusing to overwrite (pass --force)", path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(to_urdf(pm))
-    tmp.replace(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(to_urdf(pm))
+        tmp.replace(path)
+    except OSError as exc:  # an unwritable place (/proc, a read-only mount, a file as folder) is bad input
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise InputError(f"cannot write the URDF: {exc.strerror or exc}", path) from None
     return path
 
 

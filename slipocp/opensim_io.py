@@ -113,9 +113,15 @@ def _read_lines(path: Path) -> list[str]:
     if not path.is_file():
         raise InputError("file not found" if not path.exists() else "not a file", path)
     try:
-        return path.read_text(encoding="utf-8").splitlines()
+        text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise InputError("not a text file (cannot decode as UTF-8)", path) from None
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror or exc}", path) from None
+    # Lines end at \n (or \r\n) only: str.splitlines also breaks at \x0b, \x0c, \x1c-\x1e, \x85,
+    # U+2028/9, so header text holding one of them was cut in two (and could fake a header line).
+    lines = text.split("\n")
+    return [line[:-1] if line.endswith("\r") else line for line in lines]
 
 
 def _find_endheader(lines: list[str], path: Path) -> int:
@@ -159,7 +165,7 @@ def _in_degrees_flag(lines: list[str], path: Path) -> Optional[bool]:
 
 def _column_line(lines: list[str], start: int, path: Path) -> tuple[int, list[str]]:
     for i in range(start, len(lines)):
-        if lines[i].strip():
+        if lines[i].strip(" \t"):
             columns = _split(lines[i])
             if columns[0].lower() != "time":
                 raise InputError(f"line {i + 1}: no 'time' column (first column is '{columns[0]}')", path)
@@ -173,30 +179,41 @@ def _column_line(lines: list[str], start: int, path: Path) -> tuple[int, list[st
 
 
 def _split(line: str) -> list[str]:
-    """Fields of a line: tab separated if it has tabs (names may then hold spaces), else whitespace."""
+    """Fields of a line: tab separated if it has tabs (names may then hold spaces), else spaces.
+    Only tabs and spaces separate: other Unicode whitespace (\x0b, \x85, ...) is part of a field."""
     if "\t" in line:
-        fields = [f.strip() for f in line.strip("\r\n").split("\t")]
+        fields = [f.strip(" ") for f in line.split("\t")]
         while fields and not fields[-1]:
             fields.pop()
         while fields and not fields[0]:
             fields.pop(0)
         return fields
-    return line.split()
+    return _fields(line)
+
+
+def _fields(line: str) -> list[str]:
+    """Space/tab separated fields of a data row."""
+    return [f for f in _SEP.split(line) if f]
+
+
+_SEP = re.compile(r"[ \t]+")
+#: a number as OpenSim writes it (nan/inf are parsed so that the finiteness check can name them);
+#: float() alone would also take "1_000", non-ASCII digits and surrounding Unicode whitespace
+_NUMBER = re.compile(r"[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|nan|inf|infinity)", re.IGNORECASE)
 
 
 def _parse_rows(lines: list[str], start: int, columns: list[str], path: Path) -> tuple[np.ndarray, np.ndarray]:
     rows, line_no = [], []
     for i in range(start, len(lines)):
-        if not lines[i].strip():
+        if not lines[i].strip(" \t"):
             continue
-        fields = lines[i].split()
+        fields = _fields(lines[i])
         if len(fields) != len(columns):
             raise InputError(f"line {i + 1}: ragged row, {len(fields)} values for {len(columns)} columns", path)
-        try:
-            rows.append([float(f) for f in fields])
-        except ValueError:
-            j = next(k for k, f in enumerate(fields) if not _is_float(f))
-            raise InputError(f"line {i + 1}, column '{columns[j]}': not a number ({fields[j]!r})", path) from None
+        bad = next((k for k, f in enumerate(fields) if not _is_float(f)), None)
+        if bad is not None:
+            raise InputError(f"line {i + 1}, column '{columns[bad]}': not a number ({fields[bad][:40]!r})", path)
+        rows.append([float(f) for f in fields])
         line_no.append(i + 1)
     if not rows:
         raise InputError("no data rows after the column-name line", path)
@@ -207,11 +224,7 @@ def _parse_rows(lines: list[str], start: int, columns: list[str], path: Path) ->
 
 
 def _is_float(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+    return _NUMBER.fullmatch(text) is not None
 
 
 def _check_finite(data: np.ndarray, columns: list[str], line_no: list[int], path: Path) -> None:
@@ -248,8 +261,8 @@ def kinematics_to_si(table: Table, coordinate_names: Sequence[str]) -> dict[str,
     """Coordinates of an IK table in SI: name -> (n,) [rad for angles, m for pelvis_tx/ty/tz].
 
     The ``inDegrees`` flag decides; without it angles cannot be told from radians, so it must be
-    present.  A table flagged ``inDegrees=no`` whose angles exceed 2*pi is contradictory (a joint
-    angle above 360 deg is not a walking pose; it looks like degrees) and is rejected.
+    present.  A wrong flag would silently scale every angle by 57, so both directions are checked
+    (:func:`check_angle_units`).
     """
     names = list(coordinate_names)
     for name in names:
@@ -258,15 +271,41 @@ def kinematics_to_si(table: Table, coordinate_names: Sequence[str]) -> dict[str,
     if angles and table.in_degrees is None:
         raise InputError("inDegrees missing: cannot tell degrees from radians (add inDegrees=yes or no)",
                          table.source)
+    check_angle_units(table, angles)
     if table.in_degrees:
         table = table.to_radians(angles)
-    else:
-        for name in angles:
-            peak = float(np.max(np.abs(table.column(name))))
-            if peak > 2 * math.pi:
-                raise InputError(f"inDegrees=no but column '{name}' reaches {peak:.4g} (> 2*pi rad): "
-                                 "values look like degrees", table.source)
     return {name: np.array(table.column(name), dtype=float) for name in names}
+
+
+#: joints that move tens of degrees in any walking trial (hip ~40 deg, knee ~60 deg range)
+_GAIT_JOINTS = ("hip_flexion_", "knee_angle_")
+
+
+def check_angle_units(table: Table, angles: Sequence[str]) -> None:
+    """Refuse an ``inDegrees`` flag contradicted by the angles themselves.
+
+    * ``inDegrees=no`` with an angle beyond 2 pi: no joint angle exceeds 360 deg; degrees.
+    * ``inDegrees=yes`` with every angle within +-pi "degrees" while hip or knee columns are among
+      them: a gait trial's hip and knee move tens of degrees, while any joint angle in radians
+      stays within +-pi; radians.  (Only with hip/knee columns: a table of, say, pelvis tilt alone
+      may legitimately stay within 3 deg.)
+    """
+    if not angles or table.in_degrees is None:
+        return
+    peaks = {n: float(np.max(np.abs(table.column(n)))) for n in angles}
+    if table.in_degrees is False:
+        over = [n for n, p in peaks.items() if p > 2 * math.pi]
+        if over:
+            worst = max(over, key=peaks.get)
+            raise InputError(f"inDegrees=no but {len(over)} angle column{'s' if len(over) > 1 else ''} "
+                             f"({', '.join(over)}) exceed 2*pi rad ('{worst}' reaches {peaks[worst]:.4g}): "
+                             "the values look like degrees; set inDegrees=yes in the header", table.source)
+    elif any(n.startswith(_GAIT_JOINTS) for n in angles) and max(peaks.values()) <= math.pi:
+        worst = max(peaks, key=peaks.get)
+        raise InputError(f"inDegrees=yes but all {len(peaks)} angle columns ({', '.join(peaks)}) stay within "
+                         f"+-{peaks[worst]:.3g} (largest in '{worst}'): a walking trial's hip and knee move tens "
+                         "of degrees, so the values look like radians; set inDegrees=no in the header",
+                         table.source)
 
 
 # ----------------------------------------------------------------------------------------- writing
@@ -280,12 +319,20 @@ def write_sto(path: str | Path, time: np.ndarray, columns: Mapping[str, np.ndarr
     written as given.  ``%.17g`` makes write -> read lossless.  Comment lines go between the size
     lines and ``endheader``; a comment of the form ``key=value`` is read back as a header entry.
 
+    Header text (``name``, ``comments``) is free text - notes from a subject file among it - so it is
+    made to survive the round trip: every run of whitespace, line breaks included (also \x0b, \x85,
+    U+2028, which other readers treat as newlines), becomes one space, ends are stripped and empty
+    comments dropped (:func:`header_line`).  Text that would change the table when read back is an
+    :class:`InputError`: ``endheader``, a comment setting a size or unit key (``nRows=7``,
+    ``inDegrees=no``), a key given twice, a name of the form ``key=value``, text not encodable as UTF-8.
+
     The file is written to a temporary file and moved into place, so a reader never sees half a
     file; an existing file is never replaced unless ``overwrite=True`` (results are never silently
     overwritten).  Returns the path written.
     """
-    path, angles, comments = Path(path), frozenset(angle_columns), tuple(comments)
-    time, data = _check_write_args(time, columns, angles, name, comments)
+    path, angles = Path(path), frozenset(angle_columns)
+    name, comments = _header_text(name, comments, path)
+    time, data = _check_write_args(time, columns, angles)
     if in_degrees:
         data = {k: (np.rad2deg(v) if k in angles else v) for k, v in data.items()}
     text = _format_table(time, data, name=name, in_degrees=in_degrees, comments=comments)
@@ -297,7 +344,47 @@ def write_sto(path: str | Path, time: np.ndarray, columns: Mapping[str, np.ndarr
     return path
 
 
-def _check_write_args(time, columns, angle_columns, name, comments) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def header_line(text: str) -> str:
+    """Header text as the reader will return it: one line, single spaces, no leading/trailing blanks."""
+    return " ".join(str(text).split())
+
+
+#: keys the writer sets itself (and the reader checks): a comment may not set them again
+_RESERVED_KEYS = frozenset({"version", "nrows", "ncolumns", "indegrees", "datarows", "datacolumns"})
+
+
+def _header_text(name: str, comments: Iterable[str], path: Path) -> tuple[str, tuple[str, ...]]:
+    name = header_line(name)
+    lines = tuple(c for c in map(header_line, comments) if c)
+    seen: set[str] = set()
+    for line in (name, *lines):
+        try:
+            line.encode("utf-8")
+        except UnicodeEncodeError:
+            raise InputError(f"header text {line[:60]!r} cannot be written as UTF-8", path) from None
+        if line.lower() == "endheader":
+            raise InputError("header text 'endheader' would end the header early", path)
+    if _as_key(name) is not None:
+        raise InputError(f"table name {name[:60]!r} would be read back as a header key=value line", path)
+    for line in lines:
+        key = _as_key(line)
+        if key is None:
+            continue
+        if key.lower() in _RESERVED_KEYS:
+            raise InputError(f"comment {line[:60]!r} would override the header's own '{key}' line", path)
+        if key in seen:
+            raise InputError(f"comment key '{key[:60]}' given twice; only one would be read back", path)
+        seen.add(key)
+    return name, lines
+
+
+def _as_key(line: str) -> Optional[str]:
+    """The key if the reader takes ``line`` as a ``key=value`` header entry, else None."""
+    key, sep, _ = line.partition("=")
+    return key.strip() if sep and _KEY.match(key.strip()) else None
+
+
+def _check_write_args(time, columns, angle_columns) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Programming errors (not user input) raise ValueError: the file would not read back."""
     time = np.asarray(time, dtype=float)
     if time.ndim != 1 or time.size == 0 or not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0):
@@ -309,15 +396,13 @@ def _check_write_args(time, columns, angle_columns, name, comments) -> tuple[np.
             raise ValueError(f"column '{key}' has shape {values.shape}, time has {time.shape}")
         if not np.all(np.isfinite(values)):
             raise ValueError(f"column '{key}' holds NaN/inf; the file would not read back")
-        if not key or key.lower() == "time" or any(ch.isspace() for ch in key):
+        if (not isinstance(key, str) or not key or key.lower() == "time" or any(ch.isspace() for ch in key)
+                or not key.isprintable() or key.encode("utf-8", "replace").decode() != key):
             raise ValueError(f"bad column name {key!r}")
         data[key] = values
     missing = set(angle_columns) - set(data)
     if missing:
         raise ValueError(f"angle_columns not among the columns: {sorted(missing)}")
-    for line in (name, *comments):
-        if "\n" in line or "\r" in line or line.strip().lower() == "endheader":
-            raise ValueError(f"header line {line!r} must be one line and not 'endheader'")
     return time, data
 
 

@@ -47,6 +47,13 @@ _REPR.maxlevel, _REPR.maxstring, _REPR.maxother = 3, 80, 80
 _REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = 6
 
 
+def _names(values) -> str:
+    """A few names for a message: 'a', 'b' (and N more)."""
+    values = list(values)
+    text = ", ".join(_short(v) for v in values[:6])
+    return text + (f" (and {len(values) - 6} more)" if len(values) > 6 else "")
+
+
 def _short(value) -> str:
     """``repr(value)`` cut to at most ~200 characters, without building the full repr first."""
     text = _REPR.repr(value)
@@ -319,17 +326,17 @@ def _known_names(names: tuple[str, ...], valid: tuple[str, ...], what: str) -> t
     ValueError when the plant was built, or not at all)."""
     unknown = [n for n in names if n not in valid]
     if unknown:
-        raise ValueError(f"unknown {what} {_short(unknown)}; valid: {' '.join(valid)}")
+        raise ValueError(f"unknown {what} {_names(unknown)}; valid: {' '.join(valid)}")
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        raise ValueError(f"{_short(dup)} listed twice")
+        raise ValueError(f"{_names(dup)} listed twice")
     return names
 
 
 def _known_keys(weights: dict, valid, among: str) -> None:
     unknown = [k for k in weights if k not in valid]
     if unknown:
-        raise ValueError(f"unknown key{'s' if len(unknown) > 1 else ''} {_short(unknown)}; "
+        raise ValueError(f"unknown key{'s' if len(unknown) > 1 else ''} {_names(unknown)}; "
                          f"valid keys ({among}): {' '.join(valid)}")
 
 
@@ -516,7 +523,7 @@ class InitialStateFit(_Strict):
                                  "are known") from None
             unknown = [n for n in names if n.removeprefix("speed:") not in coords]
             if unknown:
-                raise ValueError(f"unknown coordinate {_short(unknown)} (optionally 'speed:<name>', with "
+                raise ValueError(f"unknown coordinate {_names(unknown)} (optionally 'speed:<name>', with "
                                  f"{{leading}}/{{trailing}} for the legs); coordinates: {' '.join(coords)}")
         return value
 
@@ -590,6 +597,8 @@ def parse_yaml(text: str, source: Optional[Path] = None, what: str = "") -> Any:
         raise InputError(f"{what}refused: {exc}", source) from None
     except RecursionError:
         raise InputError(f"{what}refused: nested too deeply", source) from None
+    except (ValueError, OverflowError) as exc:  # e.g. an integer of more than 4300 digits
+        raise InputError(f"{what}not valid YAML: {exc}", source) from None
 
 
 def read_yaml(path: Path) -> dict:
@@ -684,6 +693,8 @@ def _with_paths(model: BaseModel, base: Path, path: Path, prefix: str = "", chec
             resolved = _resolve(base, value)
             if check and not resolved.exists():
                 raise InputError(f"file not found: {resolved}", path, field)
+            if check and resolved.is_dir():  # every path field names a file (data, model, problem)
+                raise InputError(f"is a folder, expected a file: {resolved}", path, field)
             out[name] = resolved
         else:
             out[name] = value

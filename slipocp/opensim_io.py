@@ -302,7 +302,8 @@ def check_angle_units(table: Table, angles: Sequence[str]) -> None:
                              "the values look like degrees; set inDegrees=yes in the header", table.source)
     elif any(n.startswith(_GAIT_JOINTS) for n in angles) and max(peaks.values()) <= math.pi:
         worst = max(peaks, key=peaks.get)
-        raise InputError(f"inDegrees=yes but all {len(peaks)} angle columns ({', '.join(peaks)}) stay within "
+        raise InputError(f"inDegrees=yes but {'all ' if len(peaks) > 1 else ''}{len(peaks)} angle "
+                         f"column{'s' if len(peaks) > 1 else ''} ({', '.join(peaks)}) stay within "
                          f"+-{peaks[worst]:.3g} (largest in '{worst}'): a walking trial's hip and knee move tens "
                          "of degrees, so the values look like radians; set inDegrees=no in the header",
                          table.source)

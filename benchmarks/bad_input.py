@@ -15,7 +15,8 @@ Every case is bad input, so the expected outcome is exit code 2 with one short l
 Only cheap commands are used (``model``, ``inspect``, argument validation, ``sweep`` on fake run
 folders that fail while loading); the ``solve`` cases must be refused before any optimisation.
 The cases marked ``api`` (.sto round trips, part 9) call the library through ``python -c``: there
-the expected outcome is exit 0 with ``ok`` printed, which the script maps to ``clean``.
+the expected outcome is exit 0 with ``ok`` printed (the comment read back as written, up to the
+writer's documented whitespace normalisation) or a one-line InputError, both ``clean``.
 """
 from __future__ import annotations
 
@@ -193,6 +194,8 @@ def cases(tmp: Path) -> list[tuple[str, str, list[str]]]:
     sweep_case("summary.json garbled", lambda f: (f / "summary.json").write_text("{not json"))
     sweep_case("summary.json a list", lambda f: (f / "summary.json").write_text("[1, 2]"))
     sweep_case("summary.json missing", lambda f: (f / "summary.json").unlink())
+    sweep_case("summary.json binary", lambda f: (f / "summary.json").write_bytes(b"\xff\xfe\x00{"))
+    sweep_case("summary.json peak_rcof a list", lambda f: (f / "summary.json").write_text('{"peak_rcof": [1]}'))
     out.append(("5", "sweep: run is a file", ["sweep", str(afile / "f"), "--quiet", "--mu", "0.5"]))
 
     # --- part 6: paths
@@ -229,6 +232,7 @@ def cases(tmp: Path) -> list[tuple[str, str, list[str]]]:
                 "except InputError as e:\n"
                 "    print('error:', e, file=sys.stderr); sys.exit(2)\n"
                 f"r = read_sto({str(f)!r})\n"
+                "c = ' '.join(c.split())  # the writer's documented normalisation of header text\n"
                 "ok = r.comments == (c,) or r.header.get(c.partition('=')[0]) == c.partition('=')[2]\n"
                 "ok = ok and np.array_equal(r.column('x'), x) and r.in_degrees is False\n"
                 "print('ok' if ok else f'lost: {r.comments} {r.header}')\n"

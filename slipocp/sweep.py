@@ -22,7 +22,7 @@ from . import analysis, plots
 from .config import Problem, SlipSweep, Subject
 from .errors import InputError
 from .plant import FEET, Plant
-from .results import open_run, read_summary
+from .results import open_run
 from .simulate import Simulator, Trajectory
 
 
@@ -61,9 +61,13 @@ def load_run(run_dir: Path) -> tuple[Subject, Problem, dict, dict]:
     subject = validate(Subject, cfg["subject"], path, "subject")
     problem = validate(Problem, cfg["problem"], path, "problem")
     sol = _load_solution(run_dir / "solution.npz")
-    summary = read_summary(run_dir)
-    if not isinstance(summary, dict):
-        raise InputError("expected a JSON object", run_dir / "summary.json")
+    path = run_dir / "summary.json"
+    try:  # read_summary lets a non-UTF-8 file through as UnicodeDecodeError
+        summary = json.loads(path.read_bytes())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read summary: {exc}", path) from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("peak_rcof", {}), dict):
+        raise InputError("expected a JSON object (with 'peak_rcof' an object, if present)", path)
     return subject, problem, sol, summary
 
 

@@ -375,6 +375,8 @@ DAMAGE = {
     "summary garbled": ("summary.json", lambda f: (f / "summary.json").write_text("{not json")),
     "summary a list": ("summary.json", lambda f: (f / "summary.json").write_text("[1]")),
     "summary missing": ("summary.json", lambda f: (f / "summary.json").unlink()),
+    "summary binary": ("summary.json", lambda f: (f / "summary.json").write_bytes(b"\xff\xfe\x00{")),
+    "summary peak_rcof list": ("summary.json", lambda f: (f / "summary.json").write_text('{"peak_rcof": [1]}')),
 }
 
 

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 import reprlib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
 
 import yaml
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, ValidationInfo, field_validator,
+from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, ValidationInfo, field_validator,
                       model_validator)
 
 from .errors import InputError
@@ -39,7 +40,17 @@ Int = Annotated[int, BeforeValidator(_not_bool)]
 CutoffHz = Union[Annotated[Float, Field(gt=0, le=1000)], Literal["gcv"]]
 #: a subject name becomes the folder ``results/<name>/``: one safe path component - no '/', not
 #: '.' or '..', no leading dot (hidden folders), at most 64 characters
-SafeName = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$")]
+_SAFE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,63}")
+
+
+def _safe_name(value: str) -> str:
+    if not _SAFE_NAME.fullmatch(value):
+        raise ValueError("the name becomes the folder results/<name>/: use 1-64 letters, digits, '_', '-' or '.', "
+                         f"not starting with '.' (got {_short(value)})")
+    return value
+
+
+SafeName = Annotated[str, AfterValidator(_safe_name)]
 
 #: bounded repr of a user's value in a message: a YAML alias bomb once printed a 398 MB line
 _REPR = reprlib.Repr()

@@ -287,7 +287,8 @@ def main() -> int:
             counts[verdict] += 1
             err = proc.stderr.strip()
             lines = err.splitlines()
-            first = (lines[-1] if verdict == "traceback" else (lines[0] if lines else proc.stdout.strip()[:80]))
+            first = (lines[-1] if verdict == "traceback" else
+                     (lines[0] if lines else proc.stdout.strip()[:80].replace("\n", " | ")))
             print(f"{part:4s} {name[:44]:44s} {proc.returncode:4d} {'yes' if len(lines) == 1 else 'no':>6s} "
                   f"{'yes' if 'Traceback' in err else 'no':>3s} {len(err):9d}  {verdict:8s} "
                   f"{first[:150]}  [{time.perf_counter() - t0:.1f} s]", flush=True)

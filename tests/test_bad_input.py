@@ -421,6 +421,19 @@ def test_unwritable_urdf(root, tmp_path):
         _one_line(exc, str(bad))
 
 
+@pytest.mark.parametrize("case", ["folder", "set subject", "urdf", "sweep"])
+def test_cli_exit_2_one_line(tmp_path, root, fake_run, case):
+    """End to end through ``python -m slipocp``: exit 2 and one line, for cases that used to print
+    a traceback (cheap ones: they fail before any model or solve)."""
+    subject = root / "subjects" / "subject1.yaml"
+    (fake_run / "solution.npz").write_text("hello")
+    args = {"folder": ("model", tmp_path), "set subject": ("inspect", subject, "--set", "subject=3"),
+            "urdf": ("model", subject, "--urdf", "/proc/x.urdf"), "sweep": ("sweep", fake_run, "--mu", "0.5")}[case]
+    words = {"folder": [str(tmp_path)], "set subject": ["subject.mass_kg"], "urdf": ["/proc/x.urdf"],
+             "sweep": ["solution.npz"]}[case]
+    _clean_exit_2(_cli(*args), *words)
+
+
 # ----------------------------------------------------------------------------------------- part 6
 @pytest.mark.parametrize("name", ["..", ".", ".hidden", "a/b", "a\\b", "x" * 65, "", "a b", "../x"])
 def test_unsafe_subject_names(subject_data, name):

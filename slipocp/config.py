@@ -107,6 +107,10 @@ class ModelSource(_Strict):
         return self
 
 
+#: an offset of the shoe on the foot [m]: within 20 cm (the foot itself is ~25 cm long)
+_Offset = Annotated[Float, Field(ge=-0.2, le=0.2)]
+
+
 class Shoe(_Strict):
     """Parametric hard-sole shoe: outline and sole contour (paper §2, the 'scanned shoe', Fig. 2).
 
@@ -141,7 +145,7 @@ class Shoe(_Strict):
     #: its ankle joint centre is 9.0-9.5 cm above the floor, and ours puts the sole 8.7 cm x scale
     #: below the ankle (8.2 cm at 1.70 m); x - at 9 deg foot pitch (264 N) its CoP is 4.0 cm behind
     #: the ankle, ours 3.9 cm (the heel 7.9 cm x scale behind the ankle; -0.020 gave 2.6 cm).
-    heel_in_calcn_m: tuple[Float, Float] = (-0.030, -0.045)
+    heel_in_calcn_m: tuple[_Offset, _Offset] = (-0.030, -0.045)
 
     @model_validator(mode="after")
     def _ball_after_heel(self):

@@ -95,8 +95,9 @@ def _load_solution(path: Path) -> dict:
     for key, shape in shapes.items():
         if sol[key].shape != shape:
             raise InputError(f"array '{key}' has shape {sol[key].shape}, expected {shape}", path)
-    if sol["actuated"].dtype.kind != "U" or not set(sol["actuated"].tolist()) <= set(COORDINATES[2:]):
-        raise InputError(f"array 'actuated' must name joints among {' '.join(COORDINATES[2:])}", path)
+    joints = [c for c in COORDINATES if not c.startswith("pelvis")]
+    if sol["actuated"].dtype.kind != "U" or not set(sol["actuated"].tolist()) <= set(joints):
+        raise InputError(f"array 'actuated' must name joints among {' '.join(joints)}", path)
     for key in need[1:]:
         if sol[key].dtype.kind not in "fi" or not np.all(np.isfinite(sol[key])):
             raise InputError(f"array '{key}' is not all finite numbers", path)

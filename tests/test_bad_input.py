@@ -372,6 +372,7 @@ DAMAGE = {
     "solution nan": ("solution.npz", _npz(u=np.full((7, 20), np.nan))),
     "solution time back": ("solution.npz", _npz(t_nodes=np.linspace(0.19, 0, 20))),
     "solution bad joint": ("solution.npz", _npz(actuated=np.array(["knee_l"] * 7))),
+    "solution pelvis joint": ("solution.npz", _npz(actuated=np.array(["pelvis_tilt"] * 7))),
     "summary garbled": ("summary.json", lambda f: (f / "summary.json").write_text("{not json")),
     "summary a list": ("summary.json", lambda f: (f / "summary.json").write_text("[1]")),
     "summary missing": ("summary.json", lambda f: (f / "summary.json").unlink()),

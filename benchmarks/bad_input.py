@@ -228,13 +228,13 @@ def cases(tmp: Path) -> list[tuple[str, str, list[str]]]:
                 f"c = {comment!r}\n"
                 "t = np.array([0.0, 0.01]); x = np.array([1.0, 2.0])\n"
                 "try:\n"
-                f"    write_sto({str(f)!r}, t, {{'x': x}}, name='T', in_degrees=False, comments=[c])\n"
+                f"    write_sto({str(f)!r}, t, {{'x': x}}, name='T', in_degrees=True, comments=[c])\n"
                 "except InputError as e:\n"
                 "    print('error:', e, file=sys.stderr); sys.exit(2)\n"
                 f"r = read_sto({str(f)!r})\n"
                 "c = ' '.join(c.split())  # the writer's documented normalisation of header text\n"
                 "ok = r.comments == (c,) or r.header.get(c.partition('=')[0]) == c.partition('=')[2]\n"
-                "ok = ok and np.array_equal(r.column('x'), x) and r.in_degrees is False\n"
+                "ok = ok and np.array_equal(r.column('x'), x) and r.in_degrees is True\n"
                 "print('ok' if ok else f'lost: {r.comments} {r.header}')\n"
                 "sys.exit(0 if ok else 3)\n")
         out.append(("9", f"api: write/read comment {label}", ["-c", code]))

@@ -156,6 +156,16 @@ class Shoe(_Strict):
         return self
 
 
+def _range(ok, span: str, typical: float) -> AfterValidator:
+    """A contact parameter's valid range (``ok(x)``, described by ``span``); the message quotes the
+    value Neptune et al. (2000) and the paper use."""
+    def check(x: float) -> float:
+        if not ok(x):
+            raise ValueError(f"must be {span} (Neptune et al. 2000 and the paper: {typical:g}), got {x:g}")
+        return x
+    return AfterValidator(check)
+
+
 class ContactParams(_Strict):
     """Neptune et al. (2000) spring elements, paper eqs. 1-2 (``slipocp.contact``).
 
@@ -174,13 +184,13 @@ class ContactParams(_Strict):
     # so the force is continuous at touch-down) and the C1 regularisation of v^a4 in slipocp.contact
     # holds for 0 < a4 < 3.  0 < a5 <= 3: damping grows with speed.  a3 <= 0: damping dissipates
     # (a3 > 0 would add energy while compressing).  a0, a6 > 0: no scale, no friction otherwise.
-    a0: Float = Field(0.0684, gt=0)          # [-] scale (paper)
-    a1: Float = Field(gt=0)                  # [N/m^a2 / a0] stiffness, subject-specific (paper 1.44e6 / 1.45e6)
-    a2: Float = Field(2.2, ge=1, le=4)       # [-] stiffness exponent (paper)
-    a3: Float = Field(-16000.0, le=0)        # damping coefficient (paper); < 0 dissipates with y up
-    a4: Float = Field(0.8, gt=0, lt=3)       # [-] depth exponent of damping (paper)
-    a5: Float = Field(1.5, gt=0, le=3)       # [-] velocity exponent of damping (paper)
-    a6: Float = Field(3000.0, gt=0)          # [N s/m / a0] viscous friction for slow sliding (paper)
+    a0: Annotated[Float, _range(lambda x: x > 0, "> 0", 0.0684)] = 0.0684            # [-] scale
+    a1: Float = Field(gt=0)      # [N/m^a2 / a0] stiffness, subject-specific (paper 1.44e6 / 1.45e6)
+    a2: Annotated[Float, _range(lambda x: 1 <= x <= 4, "in [1, 4]", 2.2)] = 2.2       # [-] stiffness exponent
+    a3: Annotated[Float, _range(lambda x: x <= 0, "<= 0", -16000)] = -16000.0         # damping coefficient
+    a4: Annotated[Float, _range(lambda x: 0 < x < 3, "in (0, 3)", 0.8)] = 0.8         # [-] depth exponent of damping
+    a5: Annotated[Float, _range(lambda x: 0 < x <= 3, "in (0, 3]", 1.5)] = 1.5        # [-] velocity exponent
+    a6: Annotated[Float, _range(lambda x: x > 0, "> 0", 3000)] = 3000.0               # [N s/m / a0] viscous friction
     #: exact number of elements per foot (the paper: 89 / 72 at 2 cm, 15 / 16 at 4 cm) ...
     elements_per_foot: Optional[Int] = Field(None, ge=1, le=2000)
     #: ... or a grid spacing; with both, the spacing sets the rows along the length and the count

@@ -309,10 +309,10 @@ def test_unavailable_linear_solver(problem_data):
 
 
 @pytest.mark.parametrize("setting, words", [
-    ("contact.a2=-1", ["contact.a2", "greater than or equal to 1"]),
-    ("contact.a4=-0.8", ["contact.a4", "greater than 0"]),
-    ("contact.a5=0", ["contact.a5", "greater than 0"]),
-    ("contact.a3=16000", ["contact.a3", "less than or equal to 0"]),
+    ("contact.a2=-1", ["contact.a2", "[1, 4]", "2.2"]),
+    ("contact.a4=-0.8", ["contact.a4", "(0, 3)", "0.8"]),
+    ("contact.a5=0", ["contact.a5", "(0, 3]", "1.5"]),
+    ("contact.a3=16000", ["contact.a3", "<= 0"]),
     ("contact.a0=0", ["contact.a0"]),
     ("contact.a6=0", ["contact.a6"]),
     ("passive.knee_range_deg=[10, -120]", ["passive.knee_range_deg", "min < max"]),

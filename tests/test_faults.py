@@ -245,7 +245,8 @@ SWARM_SCRIPT = textwrap.dedent("""
     from pathlib import Path
     sys.path.insert(0, sys.argv[3])   # this worktree's slipocp, not an installed one
     from slipocp import interrupt
-    from slipocp.problem import TrackingProblem, data_guess
+    from slipocp.guess import data_guess
+    from slipocp.problem import TrackingProblem
     from slipocp.swarm import run_swarm
     from slipocp.workflow import prepare
 

@@ -421,9 +421,13 @@ def _check_results_root(root: Optional[Path]) -> None:
         return
     if root.exists() and not root.is_dir():
         raise InputError("is a file, expected a results folder", root, "--results")
+    probe = root  # nothing is created here: the nearest existing folder must be writable
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
     try:
-        root.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=root):
+        if not probe.is_dir():
+            raise NotADirectoryError(f"{probe} is not a folder")
+        with tempfile.TemporaryFile(dir=probe):
             pass
     except OSError as exc:
         raise InputError(f"cannot write a results folder here: {exc.strerror or exc}", root, "--results") from None

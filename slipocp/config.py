@@ -366,6 +366,13 @@ class TrackingWeights(_Strict):
         _known_keys(value, GRF_CHANNELS, "the GRF channels")
         return value
 
+    def grf_scales(self, body_weight_N: float) -> tuple[float, float, float, float]:
+        """Error scales [N] of (shear_l, normal_l, shear_r, normal_r) for a subject of this weight."""
+        shear = self.shear_scale_N if self.shear_scale_fraction_bw is None else self.shear_scale_fraction_bw * body_weight_N
+        normal = (self.normal_scale_N if self.normal_scale_fraction_bw is None
+                  else self.normal_scale_fraction_bw * body_weight_N)
+        return (shear, normal, shear, normal)
+
 
 def _model_coordinates() -> tuple[str, ...]:
     """The model's coordinate names (slipocp.model builds every model with these; imported lazily
@@ -396,12 +403,6 @@ def _known_keys(weights: dict, valid, among: str) -> None:
         raise ValueError(f"unknown key{'s' if len(unknown) > 1 else ''} {_names(unknown)}; "
                          f"valid keys ({among}): {' '.join(valid)}")
 
-    def grf_scales(self, body_weight_N: float) -> tuple[float, float, float, float]:
-        """Error scales [N] of (shear_l, normal_l, shear_r, normal_r) for a subject of this weight."""
-        shear = self.shear_scale_N if self.shear_scale_fraction_bw is None else self.shear_scale_fraction_bw * body_weight_N
-        normal = (self.normal_scale_N if self.normal_scale_fraction_bw is None
-                  else self.normal_scale_fraction_bw * body_weight_N)
-        return (shear, normal, shear, normal)
 
 
 class Controls(_Strict):

@@ -10,6 +10,7 @@ max |difference|, divergence onset per joint, heel slip.  The critical mu and Ta
 from __future__ import annotations
 
 import csv
+import json
 import math
 import time
 from pathlib import Path

@@ -240,12 +240,15 @@ def test_table_round_trip_is_lossless(table, name, comments, in_degrees):
 @SETTINGS
 @given(table=tables())
 def test_angles_written_in_degrees_read_back_as_radians(table):
-    from slipocp.opensim_io import kinematics_to_si
+    from slipocp.opensim_io import TRANSLATIONS, kinematics_to_si
 
     time, columns = table
-    # (hip/knee names are left out: tiny angles in them are refused as radians-flagged-degrees)
+    # hip/knee names are left out (tiny angles in them are refused as radians flagged degrees), and
+    # so are the pelvis translations (never angles).  Hypothesis also draws names from the string
+    # constants of the loaded modules, so "pelvis_tx" does come up.
     columns = {c: np.clip(v, -3.0, 3.0) for c, v in columns.items()
-               if c.isidentifier() and c.lower() != "time" and not c.startswith(("hip_flexion_", "knee_angle_"))}
+               if c.isidentifier() and c.lower() != "time" and c not in TRANSLATIONS
+               and not c.startswith(("hip_flexion_", "knee_angle_"))}
     assume(columns)
     path = TMP / "deg.mot"
     write_sto(path, time, columns, name="Coordinates", in_degrees=True, angle_columns=list(columns), overwrite=True)

@@ -7,8 +7,10 @@ counts keep the file well under 30 s.
 """
 from __future__ import annotations
 
+import atexit
 import copy
 import math
+import shutil
 import tempfile
 import typing
 from pathlib import Path
@@ -27,7 +29,8 @@ from slipocp.opensim_io import header_line, read_sto, write_sto
 ROOT = Path(__file__).resolve().parents[1]
 SUBJECT = yaml.safe_load((ROOT / "subjects" / "subject1.yaml").read_text())
 PROBLEM = yaml.safe_load((ROOT / "problems" / "paper_tracking.yaml").read_text())
-TMP = Path(tempfile.mkdtemp(prefix="slipocp-props-"))
+TMP = Path(tempfile.mkdtemp(prefix="slipocp-props-"))  # one folder for all examples, removed at exit
+atexit.register(shutil.rmtree, TMP, True)
 
 SETTINGS = settings(derandomize=True, max_examples=150, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

@@ -7,8 +7,10 @@ counts keep the file well under 30 s.
 """
 from __future__ import annotations
 
+import atexit
 import copy
 import math
+import shutil
 import tempfile
 import typing
 from pathlib import Path
@@ -27,7 +29,8 @@ from slipocp.opensim_io import header_line, read_sto, write_sto
 ROOT = Path(__file__).resolve().parents[1]
 SUBJECT = yaml.safe_load((ROOT / "subjects" / "subject1.yaml").read_text())
 PROBLEM = yaml.safe_load((ROOT / "problems" / "paper_tracking.yaml").read_text())
-TMP = Path(tempfile.mkdtemp(prefix="slipocp-props-"))
+TMP = Path(tempfile.mkdtemp(prefix="slipocp-props-"))  # one folder for all examples, removed at exit
+atexit.register(shutil.rmtree, TMP, True)
 
 SETTINGS = settings(derandomize=True, max_examples=150, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -240,12 +243,15 @@ def test_table_round_trip_is_lossless(table, name, comments, in_degrees):
 @SETTINGS
 @given(table=tables())
 def test_angles_written_in_degrees_read_back_as_radians(table):
-    from slipocp.opensim_io import kinematics_to_si
+    from slipocp.opensim_io import TRANSLATIONS, kinematics_to_si
 
     time, columns = table
-    # (hip/knee names are left out: tiny angles in them are refused as radians-flagged-degrees)
+    # hip/knee names are left out (tiny angles in them are refused as radians flagged degrees), and
+    # so are the pelvis translations (never angles).  Hypothesis also draws names from the string
+    # constants of the loaded modules, so "pelvis_tx" does come up.
     columns = {c: np.clip(v, -3.0, 3.0) for c, v in columns.items()
-               if c.isidentifier() and c.lower() != "time" and not c.startswith(("hip_flexion_", "knee_angle_"))}
+               if c.isidentifier() and c.lower() != "time" and c not in TRANSLATIONS
+               and not c.startswith(("hip_flexion_", "knee_angle_"))}
     assume(columns)
     path = TMP / "deg.mot"
     write_sto(path, time, columns, name="Coordinates", in_degrees=True, angle_columns=list(columns), overwrite=True)

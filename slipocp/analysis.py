@@ -221,3 +221,58 @@ def spearman(x: Sequence[float], y: Sequence[float]) -> float:
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
     return float(spearmanr(x[ok], y[ok]).statistic)
+
+
+# ------------------------------------------------------------------------------------ centre of pressure
+def cop_errors(cop_sim: np.ndarray, cop_exp: np.ndarray, normal_exp: np.ndarray, threshold_N: float) -> dict:
+    """Each foot's centre-of-pressure error at the data samples (issue 12 item 2).
+
+    cop_sim, cop_exp (2, n) [m] lab-frame x (l, r; cop_exp NaN where unloaded), normal_exp (2, n) [N]
+    the measured normal force.  Only samples where that foot's measured normal force exceeds
+    ``threshold_N`` (10 % of body weight by default) count: at lower loads the plate's CoP is noise
+    and the model's a ratio of small numbers.  Returns side -> {rmse_m, max_abs_m, mean_m (sim - exp,
+    + = model anterior), samples}; None values where no sample qualifies."""
+    out = {}
+    for k, side in enumerate(FEET):
+        ok = (np.nan_to_num(np.asarray(normal_exp[k], float), nan=-np.inf) > threshold_N) & np.isfinite(cop_exp[k])
+        e = np.asarray(cop_sim[k], float)[ok] - np.asarray(cop_exp[k], float)[ok]
+        out[side] = ({"rmse_m": float(np.sqrt(np.mean(e ** 2))), "max_abs_m": float(np.max(np.abs(e))),
+                      "mean_m": float(np.mean(e)), "samples": int(ok.sum())} if ok.any()
+                     else {"rmse_m": None, "max_abs_m": None, "mean_m": None, "samples": 0})
+    return out
+
+
+# ------------------------------------------------------------------------------------ moments vs ID
+#: the joints compared with inverse dynamics, by role ({lead} / {trail} = the legs)
+ID_JOINTS = (("leading_hip", "hip_flexion_{lead}"), ("leading_knee", "knee_angle_{lead}"),
+             ("leading_ankle", "ankle_angle_{lead}"), ("trailing_hip", "hip_flexion_{trail}"),
+             ("trailing_knee", "knee_angle_{trail}"), ("trailing_ankle", "ankle_angle_{trail}"),
+             ("lumbar", "lumbar_extension"))
+
+
+def moments_vs_id(t: np.ndarray, sim: Mapping[str, np.ndarray], id_moments: Mapping[str, np.ndarray],
+                  lead: str, skipped: Mapping[str, str] = None) -> dict:
+    """Solved joint moments against inverse dynamics at the same times (issue 12 item 3).
+
+    t (n,) [s]; sim, id_moments: coordinate -> (n,) [N m] (positive drives the coordinate positive,
+    CONVENTIONS; OpenSim's ID uses the same sign).  A joint missing from either set is listed under
+    ``skipped`` with the reason.  Per joint: rmse_Nm, the signed peak (largest |M|) of each set,
+    min / max of each, and Pearson's r (the shape, independent of an offset)."""
+    trail = "r" if lead == "l" else "l"
+    out: dict = {"joints": {}, "skipped": dict(skipped or {})}
+    for role, pattern in ID_JOINTS:
+        name = pattern.format(lead=lead, trail=trail)
+        if name not in sim:
+            continue   # not actuated in this model: nothing to compare
+        if name not in id_moments:
+            out["skipped"].setdefault(role, f"no {name}_moment column in the inverse-dynamics file")
+            continue
+        a, b = np.asarray(sim[name], float), np.asarray(id_moments[name], float)
+        d = a - b
+        r = float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else None
+        out["joints"][role] = {
+            "coordinate": name, "rmse_Nm": float(np.sqrt(np.mean(d ** 2))),
+            "peak_sim_Nm": float(a[np.argmax(np.abs(a))]), "peak_id_Nm": float(b[np.argmax(np.abs(b))]),
+            "min_sim_Nm": float(a.min()), "max_sim_Nm": float(a.max()),
+            "min_id_Nm": float(b.min()), "max_id_Nm": float(b.max()), "r": r}
+    return out

@@ -199,6 +199,9 @@ class Trial(_Strict):
     #: optional experimental slip trial (IK) for the paper's Fig. 6
     slip_ik_file: Optional[Path] = None
     slip_heel_contact_s: Optional[float] = None
+    #: optional OpenSim inverse-dynamics generalised forces of the same trial (``*_moment`` columns,
+    #: file time); when given, summary.json compares the solved moments with it (``moments_vs_id``)
+    id_file: Optional[Path] = None
     #: free text shown in reports (e.g. that the trial is synthetic)
     note: str = ""
 
@@ -258,6 +261,12 @@ class TrackingWeights(_Strict):
     #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
     moment_rate_weight: float = Field(1e-4, ge=0)
     moment_rate_scale_Nm_per_s: float = Field(1000.0, gt=0)
+    #: centre-of-pressure goal (issue 12 item 2): each foot's CoP moment error
+    #: (F_y,sim / BW) (x_cop,sim - x_cop,exp) / cop_scale_m, gated to the points where the measured
+    #: normal force exceeds cop_threshold_fraction_bw of body weight; 0 = off
+    cop_weight: float = Field(0.0, ge=0)
+    cop_scale_m: float = Field(0.01, gt=0)
+    cop_threshold_fraction_bw: float = Field(0.10, gt=0, lt=2)
 
     def grf_scales(self, body_weight_N: float) -> tuple[float, float, float, float]:
         """Error scales [N] of (shear_l, normal_l, shear_r, normal_r) for a subject of this weight."""

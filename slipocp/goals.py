@@ -11,6 +11,8 @@ indexing, so the same code evaluates
 
 which is how the collocation NLP (:mod:`slipocp.problem`), its reported objective terms, the
 swarm's single-shooting cost (:class:`SampleCost`) and the reports all use one definition.
+Goals that need the centre of pressure (:class:`TrackCoP`) take it as the optional ``cop``
+argument: cop_x (2,) [m] per point, or (2, n) for samples, ordered (l, r).
 Quadratic goals on decision variables (moment rate, pelvis residuals) give their exact Hessian
 for the NLP and their value for reports.
 
@@ -41,23 +43,31 @@ class TrackingGoal:
     weights: np.ndarray
     scales: np.ndarray
 
-    def select(self, q, grf) -> list:
+    #: whether the goal needs the contact model's centre of pressure (``cop`` argument)
+    needs_cop = False
+
+    @property
+    def n_targets(self) -> int:
+        """Rows of target data per point (theta entries in the NLP)."""
+        return len(self.channels)
+
+    def select(self, q, grf, cop=None) -> list:
         """The tracked quantities, one row per channel (SX scalars or numpy rows)."""
         raise NotImplementedError
 
-    def integrand(self, q, grf, targets) -> object:
+    def integrand(self, q, grf, targets, cop=None) -> object:
         """Weighted squared scaled error summed over channels: SX scalar for one point
         (targets indexable per channel), numpy (n,) for samples (targets (nc, n))."""
-        x = self.select(q, grf)
+        x = self.select(q, grf, cop)
         if isinstance(q, ca.SX):  # one point: a weighted dot product (the compact SX graph IPOPT differentiates)
             e = (ca.vertcat(*x) - targets) / ca.DM(self.scales)
             return ca.dot(ca.DM(self.weights), e ** 2)
         return sum(float(w) * ((x[k] - targets[k]) / float(s)) ** 2
                    for k, (w, s) in enumerate(zip(self.weights, self.scales)))
 
-    def per_channel(self, q, grf, targets) -> dict:
+    def per_channel(self, q, grf, targets, cop=None) -> dict:
         """Numeric only: each channel's weighted squared scaled error (n,) (for weight tuning)."""
-        x = self.select(q, grf)
+        x = self.select(q, grf, cop)
         return {c: float(w) * ((np.asarray(x[k]) - targets[k]) / float(s)) ** 2
                 for k, (c, w, s) in enumerate(zip(self.channels, self.weights, self.scales))}
 
@@ -68,7 +78,7 @@ class TrackRotations(TrackingGoal):
 
     index: tuple[int, ...] = ()
 
-    def select(self, q, grf) -> list:
+    def select(self, q, grf, cop=None) -> list:
         return [q[i] for i in self.index]
 
 
@@ -76,7 +86,7 @@ class TrackRotations(TrackingGoal):
 class TrackGRF(TrackingGoal):
     """Shear and normal GRF of both feet [N], in :data:`GRF_CHANNELS` order."""
 
-    def select(self, q, grf) -> list:
+    def select(self, q, grf, cop=None) -> list:
         return [grf[k] for k in range(len(GRF_CHANNELS))]
 
 
@@ -86,8 +96,68 @@ class TrackPelvisTranslation(TrackingGoal):
 
     index: tuple[int, ...] = ()
 
-    def select(self, q, grf) -> list:
+    def select(self, q, grf, cop=None) -> list:
         return [q[i] for i in self.index]
+
+
+@dataclass(frozen=True)
+class TrackCoP(TrackingGoal):
+    """Each foot's centre of pressure where the force plate says the foot is loaded (issue 12 item 2).
+
+    Tracking x_cop itself is ill-conditioned: x_cop = moment / F_y, and as F_y -> 0 the ratio's
+    derivatives blow up (and the contact model reports a guarded mean x there).  The goal therefore
+    tracks the *moment* error of the normal force about the measured CoP,
+
+        e_k = (F_y,k / BW) (x_cop,k - x_cop,exp,k) / scale      [BW m / m]
+
+    which is smooth (F_y x_cop is the contact moment) and vanishes with the load, so an unloaded
+    model foot is not pulled anywhere.  ``scale`` [m] is the CoP offset at one body weight that costs
+    as much as one scale of any other channel.  The measured CoP exists only where the plate is
+    loaded, so the goal is *gated*: its targets carry, per point and foot, a gate g_k in {0, 1}
+    (1 where the measured normal force exceeds the threshold, :func:`cop_gate`), and the integrand
+    is sum_k w_k g_k e_k^2.  Targets (4, n): rows (x_exp_l, x_exp_r, g_l, g_r), x_exp [m] finite
+    (0 where the gate is 0)."""
+
+    body_weight_N: float = 1.0
+
+    needs_cop = True
+
+    @property
+    def n_targets(self) -> int:
+        return 2 * len(self.channels)
+
+    def _errors(self, grf, targets, cop) -> list:
+        if cop is None:
+            raise ValueError("the CoP goal needs the contact model's centre of pressure (cop)")
+        return [grf[2 * k + 1] / self.body_weight_N * (cop[k] - targets[k]) for k in range(2)]
+
+    def select(self, q, grf, cop=None) -> list:
+        raise TypeError("TrackCoP tracks gated moments; use integrand / per_channel")
+
+    def integrand(self, q, grf, targets, cop=None) -> object:
+        e = self._errors(grf, targets, cop)
+        return sum(float(w) * targets[2 + k] * (e[k] / float(s)) ** 2
+                   for k, (w, s) in enumerate(zip(self.weights, self.scales)))
+
+    def per_channel(self, q, grf, targets, cop=None) -> dict:
+        e = self._errors(grf, targets, cop)
+        return {c: float(w) * np.asarray(targets[2 + k]) * (np.asarray(e[k]) / float(s)) ** 2
+                for k, (c, w, s) in enumerate(zip(self.channels, self.weights, self.scales))}
+
+
+def cop_gate(normal_exp: np.ndarray, threshold_N: float) -> np.ndarray:
+    """1.0 where the measured normal force (.., n) [N] exceeds ``threshold_N``, else 0.0 (the
+    per-point weight of :class:`TrackCoP`; NaN forces count as unloaded)."""
+    normal_exp = np.asarray(normal_exp, float)
+    return np.where(np.nan_to_num(normal_exp, nan=-np.inf) > threshold_N, 1.0, 0.0)
+
+
+def cop_targets(cop_exp: np.ndarray, normal_exp: np.ndarray, threshold_N: float) -> np.ndarray:
+    """TrackCoP's target rows (4, n) from the measured CoP x (2, n) [m] (NaN where unloaded) and
+    normal force (2, n) [N]: (x_l, x_r, gate_l, gate_r), x set to 0 where gated off."""
+    gate = cop_gate(normal_exp, threshold_N)
+    x = np.where(gate > 0, np.nan_to_num(np.asarray(cop_exp, float), nan=0.0), 0.0)
+    return np.vstack([x, gate])
 
 
 @dataclass(frozen=True)
@@ -139,15 +209,19 @@ def tracking_goals(tracking, coordinate_index: dict, body_weight_N: float) -> tu
             "pelvis_translation", ("pelvis_tx", "pelvis_ty"), np.full(2, tracking.pelvis_translation_weight),
             np.full(2, tracking.pelvis_translation_scale_m),
             index=(coordinate_index["pelvis_tx"], coordinate_index["pelvis_ty"])))
+    if tracking.cop_weight > 0:
+        goals.append(TrackCoP("cop", ("cop_l", "cop_r"), np.full(2, tracking.cop_weight),
+                              np.full(2, tracking.cop_scale_m), body_weight_N=float(body_weight_N)))
     return tuple(goals)
 
 
-def goal_targets(goal: TrackingGoal, rotations: np.ndarray, grf: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
-    """The target rows (nc, n) a goal tracks, from the data's rotations (8, n), GRF (4, n) and pelvis
-    translations (2, n)."""
-    return {"rotations": rotations, "grf": grf, "pelvis_translation": pelvis}[goal.name]
+def goal_targets(goal: TrackingGoal, rotations: np.ndarray, grf: np.ndarray, pelvis: np.ndarray,
+                 cop: np.ndarray | None = None) -> np.ndarray:
+    """The target rows (n_targets, n) a goal tracks, from the data's rotations (8, n), GRF (4, n),
+    pelvis translations (2, n) and the CoP goal's rows (4, n) (:func:`cop_targets`)."""
+    return {"rotations": rotations, "grf": grf, "pelvis_translation": pelvis, "cop": cop}[goal.name]
 
 
-def total(goals: Sequence[TrackingGoal], q, grf, targets: Sequence) -> object:
-    """Sum of the goals' integrands (targets: one array per goal)."""
-    return reduce(operator.add, (g.integrand(q, grf, t) for g, t in zip(goals, targets)))
+def total(goals: Sequence[TrackingGoal], q, grf, targets: Sequence, cop=None) -> object:
+    """Sum of the goals' integrands (targets: one array per goal; cop for goals that need it)."""
+    return reduce(operator.add, (g.integrand(q, grf, t, cop) for g, t in zip(goals, targets)))

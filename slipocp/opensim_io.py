@@ -269,6 +269,33 @@ def kinematics_to_si(table: Table, coordinate_names: Sequence[str]) -> dict[str,
     return {name: np.array(table.column(name), dtype=float) for name in names}
 
 
+def read_inverse_dynamics(path: str | Path, coordinates: Sequence[str], field: str = "trial.id_file",
+                          window: Optional[tuple[float, float]] = None
+                          ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, str]]:
+    """Joint moments of an OpenSim inverse-dynamics ``.sto`` (``<coordinate>_moment`` columns, N m,
+    file time): (time (n,) [s], coordinate -> (n,) [N m], coordinate -> why it is missing).
+
+    A joint without a column is reported as missing rather than raised: the comparison with ID is
+    a report, and an ID file of another model (no lumbar, say) should still compare the rest.  A file
+    that is not a readable table, or that does not cover ``window`` (file time [s]), is an
+    :class:`InputError` naming the file and ``field``."""
+    try:
+        table = read_sto(path)
+    except InputError as exc:
+        raise InputError(str(exc), None, field) from None
+    if window is not None and (table.time[0] > window[0] + 1e-9 or table.time[-1] < window[1] - 1e-9):
+        raise InputError(f"{path}: covers {table.time[0]:g}-{table.time[-1]:g} s, not the window "
+                         f"{window[0]:g}-{window[1]:g} s (file time)", None, field)
+    moments, missing = {}, {}
+    for name in coordinates:
+        col = f"{name}_moment"
+        if col in table:
+            moments[name] = np.array(table.column(col), dtype=float)
+        else:
+            missing[name] = f"no column '{col}' in {Path(path).name}"
+    return np.array(table.time), moments, missing
+
+
 # ----------------------------------------------------------------------------------------- writing
 def write_sto(path: str | Path, time: np.ndarray, columns: Mapping[str, np.ndarray], *, name: str,
               in_degrees: bool, angle_columns: Iterable[str] = (), comments: Iterable[str] = (),

@@ -173,3 +173,60 @@ def cost_history_figure(path: Path, histories: Mapping[str, tuple[np.ndarray, np
     if title:
         ax.set_title(title, fontsize=10)
     return _finish(fig, path)
+
+
+def cop_figure(path: Path, t: np.ndarray, cop_sim: np.ndarray, normal_sim: np.ndarray, cop_exp: np.ndarray,
+               normal_exp: np.ndarray, threshold_N: float, leg: str, errors: Mapping[str, Mapping] = None,
+               title: str = "") -> Path:
+    """Centre of pressure x (cm, lab frame) of both feet, model vs force plate, leading foot on top,
+    each drawn only where that foot carries more than ``threshold_N`` (the CoP error's gate).
+    cop_* (2, n) [m], normal_* (2, n) [N], ordered (l, r)."""
+    side = {"l": "left", "r": "right"}
+    order = [leg, "r" if leg == "l" else "l"]
+    fig, axes = plt.subplots(2, 1, figsize=(4.8, 5.5), sharex=True)
+    panels = []
+    for ax, s in zip(axes, order):
+        k = ("l", "r").index(s)
+        ms = np.asarray(t) * 1e3
+        exp = np.where(np.nan_to_num(normal_exp[k], nan=-1) > threshold_N, cop_exp[k], np.nan)
+        sim = np.where(normal_sim[k] > threshold_N, cop_sim[k], np.nan)
+        ax.plot(ms, exp * 100, "k-", lw=1.5, label="force plate")
+        ax.plot(ms, sim * 100, color="tab:red", lw=1.2, label="model")
+        e = (errors or {}).get(s) or {}
+        note = (f"RMS {e['rmse_m'] * 100:.1f} cm, max {e['max_abs_m'] * 100:.1f} cm"
+                if e.get("rmse_m") is not None else "")
+        role = "leading" if s == leg else "trailing"
+        panels.append((ax, s, f"{side[s]} ({role}) CoP x (cm)"))
+        if note:
+            ax.text(0.02, 0.04, note, transform=ax.transAxes, fontsize=8)
+    return _finish_panels(fig, panels, path, title + f" (normal > {threshold_N:.0f} N)")
+
+
+def moments_vs_id_figure(path: Path, t: np.ndarray, sim: Mapping[str, np.ndarray], ref: Mapping[str, np.ndarray],
+                         leg: str, stats: Mapping[str, Mapping] = None, title: str = "") -> Path:
+    """Leading / trailing hip, knee and ankle moments (N m, positive drives the coordinate positive:
+    hip flexion, knee extension, ankle dorsiflexion), solved vs inverse dynamics; a joint missing from
+    the ID set is drawn without its reference."""
+    trail = "r" if leg == "l" else "l"
+    fig, axes = plt.subplots(3, 2, figsize=(8.0, 7.0), sharex=True)
+    labels = {"hip_flexion": "hip (N m, + flexion)", "knee_angle": "knee (N m, + extension)",
+              "ankle_angle": "ankle (N m, + dorsiflexion)"}
+    by_coord = {v["coordinate"]: v for v in (stats or {}).values()}
+    ms = np.asarray(t) * 1e3
+    for col, (s, role) in enumerate(((leg, "leading"), (trail, "trailing"))):
+        for row, joint in enumerate(labels):
+            ax, name = axes[row, col], f"{joint}_{s}"
+            if name in ref:
+                ax.plot(ms, ref[name], "k-", lw=1.5, label="OpenSim ID")
+            if name in sim:
+                ax.plot(ms, sim[name], color="tab:red", lw=1.2, label="solved (dry)")
+            st = by_coord.get(name)
+            if st:
+                ax.text(0.02, 0.04, f"RMSE {st['rmse_Nm']:.1f} N m", transform=ax.transAxes, fontsize=8)
+            ax.set_ylabel(f"{role} {labels[joint]}", fontsize=8)
+            ax.grid(alpha=0.3)
+        axes[-1, col].set_xlabel("time after heel contact (ms)")
+    axes[0, 0].legend(fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    return _finish(fig, path)

@@ -98,18 +98,19 @@ class TrackingProblem:
         self.goals = G.tracking_goals(cfg.tracking, plant.pm.idx_q, plant.total_weight())
         self.moment_rate = G.MomentRate(cfg.tracking.moment_rate_weight, cfg.tracking.moment_rate_scale_Nm_per_s)
         self.residual_goal = G.PelvisResidual(cfg.homotopy.residual_weight, cfg.homotopy.residual_scale_N)
-        self.goal_targets = goal_targets_at(self.goals, window, self.t_points, init.offsets.get("pelvis_ty", 0.0))
+        self.goal_targets = goal_targets_at(self.goals, window, self.t_points, init.offsets.get("pelvis_ty", 0.0),
+                                            cop_threshold_N(cfg, plant.total_weight()))
 
     # ------------------------------------------------------------------------------------- per point
     def _point_functions(self, smoothing: Smoothing):
         """point(z, w, theta) -> (dynamics residual / SCALE_RES (nv,), cost (1,)) and
-        outputs(z, w, theta) -> (residual [N, N m] (nv,), grf (4,)).
+        outputs(z, w, theta) -> (residual [N, N m] (nv,), grf (4,), cop_x (2,) [m]).
 
         z = scaled (q, v, a) (3 nv,), w = scaled (interpolated moments (nu,), pelvis residuals (3,)),
         theta = (each goal's targets stacked, quadrature weight / T)."""
         pl = self.plant
         nq, nu = pl.nq, pl.nu
-        sizes = [len(g.channels) for g in self.goals]
+        sizes = [g.n_targets for g in self.goals]
         z = ca.SX.sym("z", 3 * nq)
         w = ca.SX.sym("w", nu + 3)
         th = ca.SX.sym("theta", sum(sizes) + 1)
@@ -118,10 +119,10 @@ class TrackingProblem:
         out = pl.residual_expr(q, v, a, u, ca.DM.ones(2), smoothing, r)
         offsets = np.concatenate([[0], np.cumsum(sizes)])
         targets = [th[int(o):int(o) + n] for o, n in zip(offsets[:-1], sizes)]
-        cost = th[-1] * G.total(self.goals, q, out["grf"], targets)
+        cost = th[-1] * G.total(self.goals, q, out["grf"], targets, out["cop_x"])
         point = ca.Function("point", [z, w, th], [out["residual"] / SCALE_RES, cost], ["z", "w", "theta"], ["g", "phi"])
-        outputs = ca.Function("point_out", [z, w, th], [out["residual"], out["grf"]], ["z", "w", "theta"],
-                              ["residual", "grf"])
+        outputs = ca.Function("point_out", [z, w, th], [out["residual"], out["grf"], out["cop_x"]], ["z", "w", "theta"],
+                              ["residual", "grf", "cop_x"])
         return point, outputs
 
     def _layout(self, with_residuals: bool) -> dict:
@@ -222,8 +223,8 @@ class TrackingProblem:
         x = nlp_dict["x"]
         Z = ca.reshape(x[zidx.ravel(order="F").tolist()], 3 * nq, Pd)
         Wx = ca.reshape(ca.mtimes(_dm(W), x), self.plant.nu + 3, Pd)
-        res_o, grf_o = outputs.map(Pd, "serial")(Z, Wx, ca.DM(theta))
-        out_fn = ca.Function("outputs", [x], [grf_o, res_o], ["x"], ["grf", "residual"])
+        res_o, grf_o, cop_o = outputs.map(Pd, "serial")(Z, Wx, ca.DM(theta))
+        out_fn = ca.Function("outputs", [x], [grf_o, res_o, cop_o], ["x"], ["grf", "residual", "cop_x"])
 
         lbx, ubx = self._bounds(blocks, n_x)
         n_g = nlp_dict["g"].shape[0]
@@ -250,11 +251,12 @@ class TrackingProblem:
     def cost_terms(self, nlp: NLP, x: np.ndarray) -> dict:
         """The objective's goals at x, evaluated numerically by the same goal objects (sums to the objective)."""
         vals = nlp.unpack(x)
-        grf = np.asarray(nlp.outputs(x)[0])
+        out = nlp.outputs(x)
+        grf, cop = np.asarray(out[0]), np.asarray(out[2])
         di = self.dyn_idx
         w = self.w_quad[di] / self.T
         q = vals["q"][:, di]
-        terms = {g.name: float(w @ g.integrand(q, grf, t[:, di])) for g, t in zip(self.goals, self.goal_targets)}
+        terms = {g.name: float(w @ g.integrand(q, grf, t[:, di], cop)) for g, t in zip(self.goals, self.goal_targets)}
         terms["moment_rate"] = self.moment_rate.value(vals["u"], self.dt_nodes, self.T)
         if "r" in vals:
             terms["residuals"] = self.residual_goal.value(vals["r"], self.w_quad[di], self.T)
@@ -272,14 +274,26 @@ class TrackingProblem:
         return Guess(self.t_points, vals["q"], vals["v"], a, vals["u"], r, source)
 
 
-def goal_targets_at(goals, window: Window, t: np.ndarray, pelvis_ty_offset: float = 0.0) -> list[np.ndarray]:
+def goal_targets_at(goals, window: Window, t: np.ndarray, pelvis_ty_offset: float = 0.0,
+                    cop_threshold_N: Optional[float] = None) -> list[np.ndarray]:
     """Each goal's target rows at times t, from the data splines (pelvis height shifted by the
-    initial fit's offset, so a pelvis goal tracks the same sole penetration as t = 0)."""
+    initial fit's offset, so a pelvis goal tracks the same sole penetration as t = 0; the CoP goal
+    gated where the measured normal force exceeds ``cop_threshold_N``)."""
     rotations = next((g.channels for g in goals if g.name == "rotations"), ())
     tg = targets_at(window, tuple(rotations), t)
     coords = window.coordinates_at(t)
     pelvis = np.vstack([coords["pelvis_tx"], coords["pelvis_ty"] + pelvis_ty_offset])
-    return [G.goal_targets(g, tg.rotations, tg.grf, pelvis) for g in goals]
+    cop = None
+    if any(g.name == "cop" for g in goals):
+        if cop_threshold_N is None:
+            raise ValueError("the CoP goal needs cop_threshold_N")
+        cop = G.cop_targets(tg.cop_x, tg.grf[[1, 3]], cop_threshold_N)
+    return [G.goal_targets(g, tg.rotations, tg.grf, pelvis, cop) for g in goals]
+
+
+def cop_threshold_N(cfg: Problem, body_weight_N: float) -> float:
+    """The CoP goal's gate [N]: ``tracking.cop_threshold_fraction_bw`` of body weight."""
+    return cfg.tracking.cop_threshold_fraction_bw * body_weight_N
 
 
 def _sx_to_sparse(J: ca.SX):
@@ -296,22 +310,25 @@ class SampleCost:
     errors at the 20 resampled points over 0-0.19 s) with this problem's goals, as a mean over the
     samples so its size matches the collocation objective's tracking terms.
 
-    Used by the swarm (single shooting) and to judge IPOPT and swarm solutions by one yardstick."""
+    Used by the swarm (single shooting) and to judge IPOPT and swarm solutions by one yardstick.
+    The CoP goal (``tracking.cop_weight`` > 0) counts only when the caller passes the trajectory's
+    CoP (``cop``); callers that pass q and GRF alone (the swarm) get the other goals."""
 
     def __init__(self, plant: Plant, window: Window, cfg: Problem, init: Optional[InitialState] = None):
         self.plant = plant
         self.t = window.times
         self.goals = G.tracking_goals(cfg.tracking, plant.pm.idx_q, plant.total_weight())
         dy = init.offsets.get("pelvis_ty", 0.0) if init is not None else 0.0
-        self.targets = goal_targets_at(self.goals, window, self.t, dy)
+        self.targets = goal_targets_at(self.goals, window, self.t, dy, cop_threshold_N(cfg, plant.total_weight()))
         self.rot_idx = list(next(g for g in self.goals if g.name == "rotations").index)
         self.rot_target, self.grf_target = self.targets[0], self.targets[1]
 
-    def __call__(self, q: np.ndarray, grf: np.ndarray) -> tuple[float, dict]:
-        """q (nq, 20) [rad], grf (4, 20) [N] at the samples -> (cost, max |error| per group)."""
+    def __call__(self, q: np.ndarray, grf: np.ndarray, cop: Optional[np.ndarray] = None) -> tuple[float, dict]:
+        """q (nq, 20) [rad], grf (4, 20) [N] (cop (2, 20) [m]) at the samples -> (cost, max |error| per group)."""
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(grf))):
             return float("inf"), {"rotation_deg": float("inf"), "shear_N": float("inf"), "normal_N": float("inf")}
-        cost = float(np.mean(G.total(self.goals, q, grf, self.targets)))
+        used = [(g, t) for g, t in zip(self.goals, self.targets) if cop is not None or not g.needs_cop]
+        cost = float(np.mean(G.total([g for g, _ in used], q, grf, [t for _, t in used], cop)))
         e_rot = q[self.rot_idx] - self.rot_target
         e_grf = grf - self.grf_target
         worst = {"rotation_deg": float(np.degrees(np.abs(e_rot).max())),

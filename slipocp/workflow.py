@@ -123,6 +123,8 @@ def evaluate_dry(prep: Prepared, sol: DrySolution, check: Optional[dict] = None)
     check = check if check is not None else consistency_check(pl, cfg, sol)
     return {
         "errors": errors,
+        "cop_error": cop_evaluation(prep, sol)["errors"],
+        "moments_vs_id": moments_vs_id(prep, sol),
         "peak_rcof": {"experimental": peak_exp, "experimental_time_s": t_exp,
                       "simulated": peak_sim, "simulated_time_s": t_sim,
                       "experimental_braking": analysis.optional(brake_exp),
@@ -180,6 +182,60 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
                       analysis.rcof_series(exp_grf, lead, s.trial.rcof_threshold_N), t_fine,
                       analysis.rcof_series(g_fine, lead, s.trial.rcof_threshold_N),
                       pr["experimental"], pr["simulated"], title=f"{s.name}: RCOF, {SIDE_NAME[lead]} foot")
+    ce = cop_evaluation(prep, sol, t_fine)
+    plots.cop_figure(run.file("figures/cop.png"), ce["t"], ce["cop_sim"], ce["normal_sim"], ce["cop_exp"],
+                     ce["normal_exp"], ce["errors"]["threshold_N"], lead, ev["cop_error"],
+                     title=f"{s.name}: centre of pressure")
+    mid = ev.get("moments_vs_id")
+    if mid:
+        plots.moments_vs_id_figure(run.file("figures/moments_vs_id.png"), np.asarray(mid["t"]), mid["sim_Nm"],
+                                   mid["id_Nm"], lead, mid["joints"], title=f"{s.name}: dry moments vs OpenSim ID")
+
+
+def cop_evaluation(prep: Prepared, sol: DrySolution, t: Optional[np.ndarray] = None) -> dict:
+    """The model's CoP (the solver's smoothed contact, on the solution interpolated to the data's
+    samples, or to ``t``) against the force plate's, and the error metric of
+    :func:`slipocp.analysis.cop_errors` (feet loaded > ``tracking.cop_threshold_fraction_bw`` BW)."""
+    w, pl = prep.window, prep.plant
+    thr = prep.problem.tracking.cop_threshold_fraction_bw * pl.total_weight()
+    ts = w.times if t is None else np.asarray(t, float)
+    q, v = analysis.interpolate(sol.t, sol.q, ts), analysis.interpolate(sol.t, sol.v, ts)
+    f = pl.contact(prep.problem.smoothing).forces.map(len(ts))
+    _, grf, cop = (np.asarray(a) for a in f(q, v, np.ones((2, len(ts)))))
+    exp = [w.grf_at(side, ts) for side in FEET]
+    cop_exp, normal_exp = np.vstack([g.cop_x for g in exp]), np.vstack([g.fy for g in exp])
+    errors = analysis.cop_errors(cop, cop_exp, normal_exp, thr)
+    errors["threshold_N"] = thr
+    return {"t": ts, "cop_sim": cop, "normal_sim": grf[[1, 3]], "cop_exp": cop_exp, "normal_exp": normal_exp,
+            "errors": errors}
+
+
+def moments_vs_id(prep: Prepared, sol: DrySolution) -> Optional[dict]:
+    """Solved moments (linear between the nodes) against the subject's inverse-dynamics file at the
+    data's samples (t = 0 at heel contact = ``window.heel_contact_s`` in file time; the treadmill ->
+    overground shift leaves forces and moments unchanged); None when the subject names no ID file."""
+    from .opensim_io import read_inverse_dynamics
+    from .transcription import interpolate_moments
+
+    id_file = prep.subject.trial.id_file
+    if id_file is None:
+        return None
+    w = prep.window
+    t_file = w.heel_contact_s + w.times
+    t_id, moments, missing = read_inverse_dynamics(id_file, sol.actuated, window=(t_file[0], t_file[-1]))
+    u = interpolate_moments(sol.t_nodes, sol.u, w.times)
+    sim = {name: u[k] for k, name in enumerate(sol.actuated)}
+    ref = {name: np.interp(t_file, t_id, m) for name, m in moments.items()}
+    trail = prep.subject.trailing_leg
+    roles = {p.format(lead=prep.subject.leading_leg, trail=trail): r for r, p in analysis.ID_JOINTS}
+    out = analysis.moments_vs_id(w.times, sim, ref, prep.subject.leading_leg,
+                                 {roles.get(n, n): why for n, why in missing.items()})
+    out.update({"id_file": str(id_file), "samples": len(w.times),
+                "note": "ID resampled (linear) at the data samples, t = 0 at heel contact; "
+                        "solved moments linear between the nodes",
+                "t": w.times.tolist(), "sim_Nm": {n: v.tolist() for n, v in sim.items()},
+                "id_Nm": {n: v.tolist() for n, v in ref.items()}})
+    return out
 
 
 def _cop(plant: Plant, smoothing, q, v) -> np.ndarray:
@@ -257,6 +313,9 @@ def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str, tracked
                               "grf_sim_N": dict(zip(GRF_CHANNELS, prep.init.grf_sim.tolist())),
                               "grf_exp_N": dict(zip(GRF_CHANNELS, prep.init.grf_exp.tolist()))},
         "errors": ev["errors"],
+        "cop_error": ev["cop_error"],
+        "moments_vs_id": ({k: v for k, v in ev["moments_vs_id"].items() if k not in ("t", "sim_Nm", "id_Nm")}
+                          if ev.get("moments_vs_id") else None),
         "peak_rcof": ev["peak_rcof"],
         "dynamic_consistency": ev["dynamic_consistency"],
         "synthetic_trial": "SYNTHETIC" in s.trial.note.upper(),
@@ -315,6 +374,14 @@ def error_table(summary: dict) -> str:
                      f"at {pr['experimental_braking_time_s'] * 1e3:.0f} ms")
     if dc.get("max_rms_deg") is not None:
         lines.append(f"forward simulation vs collocation: worst {dc['worst']}")
+    ce = summary.get("cop_error") or {}
+    lead = ce.get(summary.get("leading_leg"), {})
+    if lead.get("rmse_m") is not None:
+        lines.append(f"leading-foot CoP error (normal > {ce['threshold_N']:.0f} N): RMS {lead['rmse_m'] * 100:.1f} cm, "
+                     f"max {lead['max_abs_m'] * 100:.1f} cm, mean {lead['mean_m'] * 100:+.1f} cm (+ = model anterior)")
+    mid = summary.get("moments_vs_id")
+    if mid:
+        lines.append("moments vs ID, RMSE (N m): " + ", ".join(f"{r} {j['rmse_Nm']:.1f}" for r, j in mid["joints"].items()))
     acc = summary["errors"]["paper_acceptance"]["all"]
     lines.append(f"paper acceptance (max errors < 10 deg / 25 N / 100 N): {'yes' if acc else 'no'}")
     return "\n".join(lines)

@@ -55,6 +55,7 @@ trial:
   ik_file: ../../shared/data/opensim_subject01/subject01_walk_IK.mot
   grf_file: ../../shared/data/opensim_subject01/subject01_walk_grf.mot
   external_loads_file: ../../shared/data/opensim_subject01/subject01_walk_grf.xml
+  id_file: ../../shared/data/opensim_subject01/subject01_walk_ID.sto   # [data] OpenSim ID, compared in summary.json
   heel_contact_s: auto
   contact_threshold_N: 20.0
   window_s: 0.19

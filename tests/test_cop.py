@@ -1,0 +1,157 @@
+"""Centre of pressure (goal and error metric) and the solved moments against inverse dynamics
+(issue 12 items 2 and 3).  Fast unless marked slow (the slow ones need the real trial)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from slipocp import analysis
+from slipocp import goals as G
+from slipocp.errors import InputError
+from slipocp.opensim_io import read_inverse_dynamics, write_sto
+
+BW = 712.0
+
+
+def _cop_goal(weight=1.5, scale=0.01):
+    return G.TrackCoP("cop", ("cop_l", "cop_r"), np.array([weight, 2 * weight]), np.full(2, scale), body_weight_N=BW)
+
+
+def test_cop_goal_symbolic_equals_numeric():
+    """One definition, two evaluations: the SX integrand on one point = the numpy one on samples (1e-12)."""
+    goal = _cop_goal()
+    rng = np.random.default_rng(3)
+    n = 25
+    q = rng.normal(size=(12, n))
+    grf = np.vstack([rng.normal(0, 50, n), rng.uniform(0, 900, n), rng.normal(0, 50, n), rng.uniform(0, 900, n)])
+    cop = rng.normal(0.5, 0.1, (2, n))
+    targets = G.cop_targets(rng.normal(0.5, 0.1, (2, n)), rng.uniform(0, 300, (2, n)), 0.1 * BW)
+    assert 0 < targets[2:].sum() < 2 * n          # both gated and ungated points are exercised
+    qs, gs, cs, ts = ca.SX.sym("q", 12), ca.SX.sym("g", 4), ca.SX.sym("c", 2), ca.SX.sym("t", 4)
+    f = ca.Function("f", [qs, gs, cs, ts], [goal.integrand(qs, gs, ts, cs)])
+    sym = np.array([float(f(q[:, i], grf[:, i], cop[:, i], targets[:, i])) for i in range(n)])
+    num = goal.integrand(q, grf, targets, cop)
+    np.testing.assert_allclose(sym, num, rtol=1e-12, atol=1e-12)
+    # and it is the documented formula: sum_k w_k g_k ((F_k / BW)(x_k - x_exp_k) / s)^2
+    manual = sum(goal.weights[k] * targets[2 + k] * ((grf[2 * k + 1] / BW) * (cop[k] - targets[k]) / 0.01) ** 2
+                 for k in range(2))
+    np.testing.assert_allclose(num, manual, rtol=1e-12)
+    parts = goal.per_channel(q, grf, targets, cop)
+    np.testing.assert_allclose(parts["cop_l"] + parts["cop_r"], num, rtol=1e-12)
+
+
+def test_cop_goal_gated_off_below_threshold():
+    """Where the plate's normal force is below the threshold the goal is exactly zero, whatever the
+    model does; above it a 5 cm offset at 1 BW costs w (5 / 1)^2 with a 1 cm scale."""
+    goal = _cop_goal(weight=1.0)
+    thr = 0.1 * BW
+    normal_exp = np.array([[0.5 * thr, thr, 1.01 * thr, 3 * thr], [np.nan, 0.0, 2 * thr, 2 * thr]])
+    cop_exp = np.array([[np.nan, 0.2, 0.3, 0.3], [np.nan, np.nan, 1.0, 1.0]])
+    t = G.cop_targets(cop_exp, normal_exp, thr)
+    np.testing.assert_array_equal(t[2:], [[0, 0, 1, 1], [0, 0, 1, 1]])
+    assert np.all(np.isfinite(t))
+    grf = np.array([[0.0] * 4, [BW] * 4, [0.0] * 4, [0.0] * 4])        # left foot at 1 BW, right unloaded
+    cop = np.vstack([cop_exp[0] + 0.05, np.full(4, 7.0)])
+    cop[0, :2] = 9.0                                                    # far off where gated: no cost
+    val = goal.integrand(np.zeros((12, 4)), grf, t, cop)
+    np.testing.assert_allclose(val, [0.0, 0.0, 25.0, 25.0], rtol=1e-12)
+
+
+def test_cop_goal_is_smooth_at_zero_force():
+    """The moment form has finite derivatives at F_y = 0 (a ratio form would not) and no pull there."""
+    goal = _cop_goal()
+    gs, cs, ts = ca.SX.sym("g", 4), ca.SX.sym("c", 2), ca.SX.sym("t", 4)
+    J = ca.Function("J", [gs, cs, ts], [ca.gradient(goal.integrand(ca.SX.sym("q", 12), gs, ts, cs), cs)])
+    grad = np.asarray(J([0, 0, 0, 500], [0.4, 0.9], [0.3, 0.8, 1, 1])).ravel()
+    assert grad[0] == 0.0 and np.isfinite(grad).all() and grad[1] > 0
+
+
+def test_cop_errors_analytic():
+    """RMS / max / mean of a known offset, counted only where the plate is above the threshold."""
+    thr = 71.2
+    normal = np.array([[10.0, 100, 200, 300, 400], [500, 500, 50, 0, 0]])
+    exp = np.array([[np.nan, 0.10, 0.12, 0.14, 0.16], [1.0, 1.01, 1.02, np.nan, np.nan]])
+    sim = exp + np.array([[0.5, 0.03, -0.04, 0.03, 0.04], [0.01, 0.01, 0.3, 0.0, 0.0]])
+    sim[0, 0] = 0.9
+    sim[1, 3:] = 2.0
+    e = analysis.cop_errors(sim, exp, normal, thr)
+    assert e["l"]["samples"] == 4 and e["r"]["samples"] == 2
+    assert e["l"]["rmse_m"] == pytest.approx(np.sqrt((0.03 ** 2 * 2 + 0.04 ** 2 * 2) / 4))
+    assert e["l"]["max_abs_m"] == pytest.approx(0.04)
+    assert e["l"]["mean_m"] == pytest.approx(0.015)
+    assert e["r"]["rmse_m"] == pytest.approx(0.01) and e["r"]["max_abs_m"] == pytest.approx(0.01)
+    none = analysis.cop_errors(sim, exp, np.zeros_like(normal), thr)
+    assert none["l"] == {"rmse_m": None, "max_abs_m": None, "mean_m": None, "samples": 0}
+
+
+def _moment_set(t):
+    return {"hip_flexion_l": -40 * np.sin(np.pi * t / 0.19), "knee_angle_l": 30 * np.sin(2 * np.pi * t / 0.19),
+            "ankle_angle_l": 10 + 5 * t, "hip_flexion_r": 15 + 0 * t, "knee_angle_r": -50 * t,
+            "ankle_angle_r": -100 - 10 * t, "lumbar_extension": 30 + t}
+
+
+def test_moments_vs_id_known_answers():
+    t = np.linspace(0, 0.19, 20)
+    m = _moment_set(t)
+    same = analysis.moments_vs_id(t, m, m, "l")
+    assert set(same["joints"]) == {r for r, _ in analysis.ID_JOINTS} and not same["skipped"]
+    for j in same["joints"].values():
+        assert j["rmse_Nm"] == 0.0 and j["peak_sim_Nm"] == j["peak_id_Nm"]
+    assert same["joints"]["leading_knee"]["r"] == pytest.approx(1.0)
+    shifted = {k: v + 7.0 for k, v in m.items()}
+    d = analysis.moments_vs_id(t, shifted, m, "l")
+    assert d["joints"]["leading_hip"]["rmse_Nm"] == pytest.approx(7.0)
+    assert d["joints"]["leading_hip"]["r"] == pytest.approx(1.0)           # same shape
+    hip = m["hip_flexion_l"]
+    assert d["joints"]["leading_hip"]["peak_id_Nm"] == pytest.approx(hip.min())          # extensor peak
+    assert d["joints"]["leading_hip"]["peak_sim_Nm"] == pytest.approx(hip.min() + 7.0)
+    # roles follow the leading leg: with the right leg leading, the left hip is the trailing hip
+    r = analysis.moments_vs_id(t, shifted, {k: v for k, v in m.items() if k != "hip_flexion_l"}, "r")
+    assert r["joints"]["leading_hip"]["coordinate"] == "hip_flexion_r"
+    assert "trailing_hip" in r["skipped"] and "trailing_hip" not in r["joints"]
+
+
+def _write_id(path: Path, columns: dict, t):
+    write_sto(path, t, {f"{k}_moment": v for k, v in columns.items()}, name="Inverse Dynamics Generalized Forces",
+              in_degrees=False)
+
+
+def test_read_inverse_dynamics_missing_column_is_skipped(tmp_path):
+    t = np.linspace(0.0, 2.5, 151)
+    cols = {k: v for k, v in _moment_set(t).items() if k != "lumbar_extension"}
+    path = tmp_path / "id.sto"
+    _write_id(path, cols, t)
+    time, moments, missing = read_inverse_dynamics(path, list(_moment_set(t)), window=(1.2, 1.4))
+    np.testing.assert_allclose(time, t)
+    assert set(moments) == set(cols) and list(missing) == ["lumbar_extension"]
+    np.testing.assert_allclose(moments["knee_angle_l"], cols["knee_angle_l"], rtol=1e-6, atol=1e-6)
+    skipped = {"lumbar": missing["lumbar_extension"]}
+    res = analysis.moments_vs_id(t, _moment_set(t), moments, "l", skipped)
+    assert "lumbar" not in res["joints"] and "lumbar_extension_moment" in res["skipped"]["lumbar"]
+
+
+def test_read_inverse_dynamics_bad_file(tmp_path):
+    bad = tmp_path / "bad.sto"
+    bad.write_text("not a table\n1 2 3\n")
+    with pytest.raises(InputError) as exc:
+        read_inverse_dynamics(bad, ["hip_flexion_l"])
+    msg = str(exc.value)
+    assert "bad.sto" in msg and "trial.id_file" in msg and "\n" not in msg
+    t = np.linspace(0.0, 1.0, 11)
+    short = tmp_path / "short.sto"
+    _write_id(short, {"hip_flexion_l": t}, t)
+    with pytest.raises(InputError, match="not the window"):
+        read_inverse_dynamics(short, ["hip_flexion_l"], window=(1.2, 1.4))
+
+
+def test_real_id_file_configured(shared_data, root):
+    from slipocp.config import load_subject
+
+    s = load_subject(root / "subjects" / "opensim_subject01.yaml")
+    assert s.trial.id_file is not None and s.trial.id_file.name == "subject01_walk_ID.sto" and s.trial.id_file.exists()
+    _, moments, missing = read_inverse_dynamics(s.trial.id_file, ["hip_flexion_l", "knee_angle_l", "mtp_angle_l"])
+    assert set(moments) == {"hip_flexion_l", "knee_angle_l"} and "mtp_angle_l" in missing

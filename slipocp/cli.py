@@ -65,6 +65,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print as JSON")
     p.set_defaults(func=cmd_inspect)
 
+    p = sub.add_parser("fit-shoe", help="fit the shoe's fore-aft placement (shoe.heel_in_calcn_m x) to the measured CoP",
+                       description="Choose the shoe's fore-aft placement on the rear-foot (shoe.heel_in_calcn_m x) "
+                                   "that best puts the contact model's centre of pressure where the force plate "
+                                   "measured it, in the data's pose and motion, each loaded sample's foot lowered "
+                                   "until it carries the measured normal force (slipocp/shoefit.py). No tracking "
+                                   "solve; prints the error curve and the value to put in the subject file (the "
+                                   "file is not changed). The toe tip stays put (length grows as the heel moves "
+                                   "back). Feet: the leading one by default.")
+    _add_common(p)
+    p.add_argument("--feet", choices=("leading", "both"), default="leading",
+                   help="whose CoP errors are pooled (default: the leading foot)")
+    p.add_argument("--json", action="store_true", help="print as JSON")
+    p.set_defaults(func=cmd_fit_shoe)
+
     p = sub.add_parser("solve", help="dry tracking by direct collocation + IPOPT (paper eq. 3)",
                        description="Track the dry trial's 8 joint rotations and both feet's GRF over 0-190 ms after "
                                    "heel contact with 7 joint moments x 20 nodes (paper eq. 3), by direct collocation "
@@ -195,6 +209,27 @@ def cmd_model(args) -> int:
             print(f"  {name:22s} {val:.4f} m")
         if args.urdf:
             print(f"  URDF written to {summary['urdf']}")
+    return 0
+
+
+def cmd_fit_shoe(args) -> int:
+    from .workflow import fit_shoe
+
+    res = fit_shoe(args.subject, args.overrides, args.feet)
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    cur, best = res["current"], res["best"]
+    print(f"CoP error in the data pose ({', '.join(res['feet'])} foot, normal > {res['threshold_N']:.0f} N), "
+          f"RMS / mean (+ = model anterior) [cm]:")
+    for row in res["curve"]:
+        mark = " <- best" if row is best else (" <- current" if row is cur else "")
+        feet = "  ".join(f"{s}: {row[s]['rmse_m'] * 100:5.2f} / {row[s]['mean_m'] * 100:+5.2f}"
+                         for s in ("l", "r") if row.get(s))
+        print(f"  heel_in_calcn x {row['heel_in_calcn_x_m']:+.4f} m, length {row['length_m']:.4f} m   {feet}{mark}")
+    print(f"best: shoe.heel_in_calcn_m: [{best['heel_in_calcn_x_m']:.4f}, {res['best_heel_in_calcn_m'][1]}], "
+          f"shoe.length_m: {res['best_length_m']:.4f}  (now {res['current_heel_in_calcn_m']}, {res['current_length_m']})"
+          + ("  WARNING: at the edge of the grid" if res["at_grid_edge"] else ""))
     return 0
 
 

@@ -8,16 +8,22 @@ extensor moment and a doubled hip extensor moment against OpenSim's inverse dyna
 
 What the fit does, without solving any tracking problem: at every data sample (100 Hz, the window)
 where a foot's measured normal force exceeds the threshold (10 % BW), put the model in the *data*
-pose (IK), take that foot's contact elements for a candidate shoe x offset, and lower the foot
-rigidly until the elements' elastic forces (paper eq. 1, spring term: a0 a1 depth^a2 per element,
-times the row multiplicity) carry exactly the measured normal force; the model's CoP is then the
-force-weighted mean x of the elements.  Lowering the foot rigidly removes the one thing IK does not
-give (the exact sole penetration) and keeps what it does give (the foot's pitch and position), so
-the predicted CoP is a property of the sole geometry and its placement alone.  Damping and friction
-are left out: they shift the CoP by the moment of the shear about the floor, a few mm at most.
+pose and velocity (IK), take that foot's contact elements for a candidate shoe x offset, and lower
+the foot rigidly until the elements' normal forces (paper eq. 1 with each element's IK vertical
+velocity, times the row multiplicity) carry exactly the measured normal force; the model's CoP is
+then the force-weighted mean x of the elements.  Lowering the foot rigidly removes the one thing IK
+does not give (the exact sole penetration) and keeps what it does give (the foot's pitch, position
+and motion), so the predicted CoP is a property of the sole geometry and its placement.  The damping
+term matters: while the forefoot slaps down after heel strike its elements compress fast and carry
+more than their elastic share, which moves the CoP forward (``damping=False`` gives the elastic-only
+answer).  Friction is left out: its moment about the floor shifts the CoP by a few mm at most.
 The offset minimising the pooled RMS CoP error of the chosen feet over a grid is the answer; the
 whole error curve is returned, so a flat or a boundary minimum is visible.  Only the x of
-``heel_in_calcn_m`` is fitted (y was set from the ankle height at foot-flat and is left alone).
+``heel_in_calcn_m`` is fitted (y was set from the ankle height at foot-flat and is left alone), and
+by default the toe tip stays where it is (``keep_toe``: length_m - shift): in the window the
+trailing foot is in push-off on its toes, and a shoe moved back as a whole shortens the forefoot
+under it (measured on the real trial: heel x -0.0625 m at the old length gave 3.8 deg rotation and
+52 N normal-force RMSE, the trailing CoP off by up to 12 cm).
 """
 from __future__ import annotations
 
@@ -34,36 +40,43 @@ from .conventions import FEET
 DEFAULT_SHIFTS = tuple(np.round(np.arange(-0.08, 0.0301, 0.0025), 4))
 
 
-def loaded_cop(x: np.ndarray, y: np.ndarray, mult: np.ndarray, a0a1: float, a2: float, normal_N: float) -> float:
+def loaded_cop(x: np.ndarray, y: np.ndarray, mult: np.ndarray, params, normal_N: float,
+               ydot: Optional[np.ndarray] = None) -> float:
     """CoP x [m] of rigidly connected elements at world (x, y) (K,) [m] with multiplicities (K,),
-    lowered together until their elastic forces sum to ``normal_N`` [N]."""
+    lowered together until their normal forces (paper eq. 1; elastic only when ``ydot`` (K,) [m/s],
+    the elements' vertical velocities, is None) sum to ``normal_N`` [N]."""
+    p = params
     h = y - y.min()
+    spow = 0.0 if ydot is None else np.sign(ydot) * np.abs(ydot) ** p.a5
 
-    def gap(d):
+    def forces(d):
         depth = np.clip(d - h, 0.0, None)
-        return float((a0a1 * mult * depth ** a2).sum()) - normal_N
+        return mult * np.clip(p.a0 * (p.a1 * depth ** p.a2 + p.a3 * depth ** p.a4 * spow), 0.0, None)
 
-    d = brentq(gap, 0.0, 0.5, xtol=1e-9)
-    f = a0a1 * mult * np.clip(d - h, 0.0, None) ** a2
+    d = brentq(lambda d: float(forces(d).sum()) - normal_N, 0.0, 0.5, xtol=1e-9)
+    f = forces(d)
     return float((f * x).sum() / f.sum())
 
 
-def _world_points(pm, feet: dict, q_cols: np.ndarray) -> dict:
-    """side -> (x (n, K), y (n, K)) world positions of that foot's planar elements at poses q (nq, n)."""
+def _world_points(pm, feet: dict, q_cols: np.ndarray, v_cols: np.ndarray) -> dict:
+    """side -> (x, y, ydot) (n, K) world positions [m] and vertical velocities [m/s] of that foot's
+    planar elements at states q, v (nq, n)."""
     model, data = pm.model, pm.model.createData()
-    xs = {s: np.empty((q_cols.shape[1], len(feet[s].joint_ids))) for s in feet}
-    ys = {s: np.empty_like(xs[s]) for s in feet}
+    out = {s: np.empty((3, q_cols.shape[1], len(feet[s].joint_ids))) for s in feet}
     for i in range(q_cols.shape[1]):
-        pin.forwardKinematics(model, data, q_cols[:, i])
+        pin.forwardKinematics(model, data, q_cols[:, i], v_cols[:, i])
         for s, foot in feet.items():
             for k, (jid, p) in enumerate(zip(foot.joint_ids, foot.local_points.T)):
-                w = data.oMi[int(jid)].act(np.asarray(p, float))
-                xs[s][i, k], ys[s][i, k] = w[0], w[1]
-    return {s: (xs[s], ys[s]) for s in feet}
+                M, vel = data.oMi[int(jid)], data.v[int(jid)]
+                p = np.asarray(p, float)
+                w = M.act(p)
+                wd = M.rotation @ (vel.linear + np.cross(vel.angular, p))
+                out[s][:, i, k] = w[0], w[1], wd[1]
+    return out
 
 
 def fit_shoe_offset(plant, window, threshold_N: float, shifts: Sequence[float] = DEFAULT_SHIFTS,
-                    feet: Optional[Sequence[str]] = None) -> dict:
+                    feet: Optional[Sequence[str]] = None, damping: bool = True, keep_toe: bool = True) -> dict:
     """The heel_in_calcn_m x that best puts the data-pose CoP on the force plate's (module docstring).
 
     plant: the subject's :class:`slipocp.plant.Plant`; window: its :class:`slipocp.data.Window`;
@@ -76,26 +89,26 @@ def fit_shoe_offset(plant, window, threshold_N: float, shifts: Sequence[float] =
 
     pm, shoe, params = plant.pm, plant.subject.shoe, plant.contact_params
     feet = tuple(feet or (window.leading_leg,))
-    q = data_state(plant, window, window.times)[0]
+    q, v, _ = data_state(plant, window, window.times)
     exp = {s: window.grf_at(s, window.times) for s in FEET}
     loaded = {s: (exp[s].fy > threshold_N) & np.isfinite(exp[s].cop_x) for s in FEET}
     hx0, hy = shoe.heel_in_calcn_m
-    a0a1 = params.a0 * params.a1
     curve = []
     for dx in shifts:
-        cand = shoe.model_copy(update={"heel_in_calcn_m": (hx0 + float(dx), hy)})
+        length = shoe.length_m - float(dx) if keep_toe else shoe.length_m
+        cand = shoe.model_copy(update={"heel_in_calcn_m": (hx0 + float(dx), hy), "length_m": length})
         fc = foot_contacts(pm, cand, params)
-        pts = _world_points(pm, fc, q)
-        row = {"shift_m": float(dx), "heel_in_calcn_x_m": hx0 + float(dx)}
+        pts = _world_points(pm, fc, q, v)
+        row = {"shift_m": float(dx), "heel_in_calcn_x_m": hx0 + float(dx), "length_m": length}
         pooled = []
         for s in FEET:
             idx = np.flatnonzero(loaded[s])
             if idx.size == 0:
                 row[s] = None
                 continue
-            x, y = pts[s]
-            e = np.array([loaded_cop(x[i], y[i], fc[s].multiplicity.astype(float), a0a1, params.a2, exp[s].fy[i])
-                          for i in idx]) - exp[s].cop_x[idx]
+            x, y, yd = pts[s]
+            e = np.array([loaded_cop(x[i], y[i], fc[s].multiplicity.astype(float), params, exp[s].fy[i],
+                                     yd[i] if damping else None) for i in idx]) - exp[s].cop_x[idx]
             row[s] = {"rmse_m": float(np.sqrt(np.mean(e ** 2))), "mean_m": float(np.mean(e)),
                       "max_abs_m": float(np.max(np.abs(e))), "samples": int(idx.size)}
             if s in feet:
@@ -105,6 +118,8 @@ def fit_shoe_offset(plant, window, threshold_N: float, shifts: Sequence[float] =
     valid = [r for r in curve if r["objective_rmse_m"] is not None]
     best = min(valid, key=lambda r: r["objective_rmse_m"])
     at_edge = best is valid[0] or best is valid[-1]
-    return {"feet": list(feet), "threshold_N": threshold_N, "current_heel_in_calcn_m": [hx0, hy],
-            "best_heel_in_calcn_m": [round(best["heel_in_calcn_x_m"], 4), hy], "best": best,
+    return {"feet": list(feet), "damping": damping, "keep_toe": keep_toe, "threshold_N": threshold_N,
+            "current_heel_in_calcn_m": [hx0, hy], "current_length_m": shoe.length_m,
+            "best_heel_in_calcn_m": [round(best["heel_in_calcn_x_m"], 4), hy],
+            "best_length_m": round(best["length_m"], 4), "best": best,
             "current": min(curve, key=lambda r: abs(r["shift_m"])), "at_grid_edge": at_edge, "curve": curve}

@@ -94,6 +94,17 @@ def inspect(subject_file, overrides=None) -> dict:
     }
 
 
+def fit_shoe(subject_file, overrides=None, feet: str = "leading") -> dict:
+    """The `fit-shoe` job: :func:`slipocp.shoefit.fit_shoe_offset` on the subject's window, gated at
+    the CoP goal's threshold (``tracking.cop_threshold_fraction_bw`` of body weight)."""
+    from .shoefit import fit_shoe_offset
+
+    prep = prepare(subject_file, overrides)
+    thr = prep.problem.tracking.cop_threshold_fraction_bw * prep.plant.total_weight()
+    sides = (prep.subject.leading_leg,) if feet == "leading" else FEET
+    return fit_shoe_offset(prep.plant, prep.window, thr, feet=sides)
+
+
 # ------------------------------------------------------------------------------------ solve
 def channel_series(plant: Plant, leg: str, q: np.ndarray, grf: np.ndarray) -> dict:
     """Leading-leg channels of the paper's figures in display units (deg, N)."""

@@ -445,6 +445,11 @@ class InitialStateFit(_Strict):
     fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "mtp_angle_{trailing}",
                             "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}")
     regularization: float = Field(0.1, ge=0)
+    #: keep the leading rear-foot's x where IK puts it, within this scale [m] (a residual of the fit;
+    #: None = free).  Without it the pelvis-tilt offset that matches the trailing foot's GRF swings the
+    #: landing foot forward (real trial: +1.5 deg, +2.3 cm, the foot then loads 2.3 cm anterior all
+    #: stance); with it, add pelvis_tx to ``fit`` so the body can move back as a whole
+    leading_foot_x_scale_m: Optional[float] = Field(None, gt=0)
 
 
 class Problem(_Strict):

@@ -81,13 +81,15 @@ class InitialState:
 def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothing],
                       fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "mtp_angle_{trailing}",
                                               "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}"),
-                      regularization: float = 0.1) -> InitialState:
+                      regularization: float = 0.1, leading_foot_x_scale_m: Optional[float] = None) -> InitialState:
     """Paper §2's preliminary optimisation: the state at t = 0 - offsets of the ``fit`` coordinates
     (``speed:<name>`` for a velocity) from the data - whose contact forces match the measured GRF at
     heel contact; everything else stays the data's.  The viscous friction of the elements
     (a0 a6 = 205 N s/m each) turns a 1 cm/s error of a planted foot's IK velocity into ~100 N of
     shear, so the pelvis speeds are worth fitting too.  Pelvis height is bracketed first (total
-    normal force = measured), then a bounded, regularised least-squares fit of the four GRF components."""
+    normal force = measured), then a bounded, regularised least-squares fit of the four GRF components
+    (plus, with ``leading_foot_x_scale_m``, the leading rear-foot's x against IK's: the CoP of the
+    landing foot is only as right as where it lands, issue 12 item 2)."""
     lead = window.leading_leg
     trail = "r" if lead == "l" else "l"
     names = tuple(n.format(leading=lead, trailing=trail) for n in fit)
@@ -126,8 +128,24 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
     # taller than the one the IK was computed with needs a large, legitimate offset)
     centre = np.array([dy0 if n == "pelvis_ty" else 0.0 for n in names])
 
+    foot_terms = []
+    if leading_foot_x_scale_m is not None:
+        import pinocchio as pin
+
+        model, pdata = plant.pm.model, plant.pm.model.createData()
+        jid, origin = plant.pm.joint_of[f"calcn_{lead}"], np.asarray(plant.pm.calcn_origin[lead], float)
+
+        def foot_x(q):
+            pin.forwardKinematics(model, pdata, q)
+            return float(pdata.oMi[jid].act(origin)[0])
+
+        x_ik = foot_x(q_data)
+        foot_terms.append(lambda q: (foot_x(q) - x_ik) / leading_foot_x_scale_m)
+
     def resid(p):
-        return np.concatenate([(grf(*state(p)) - exp) / scale, regularization * (p - centre) / reg_scale])
+        q, v = state(p)
+        return np.concatenate([(grf(q, v) - exp) / scale, [f(q) for f in foot_terms],
+                               regularization * (p - centre) / reg_scale])
 
     bounds = np.array([FIT_BOUNDS.get(n, FIT_BOUNDS.get(_base(n), (-2.0, 2.0) if n.startswith("speed:")
                                                          else (-0.2, 0.2))) for n in names]).T + centre

@@ -57,7 +57,7 @@ def prepare(subject_file, overrides=None, log=None) -> Prepared:
     log(f"{subject.name}: heel contact of the {SIDE_NAME[subject.leading_leg]} leg at {window.heel_contact_s:.3f} s, "
         f"belt {window.belt_speed_m_s:.3f} m/s, {plant.elements_per_foot()[subject.leading_leg]} elements per foot")
     init = fit_initial_state(plant, window, problem.smoothing, problem.initial_state.fit,
-                             problem.initial_state.regularization)
+                             problem.initial_state.regularization, problem.initial_state.leading_foot_x_scale_m)
     return Prepared(subject, problem, plant, window, init, time.perf_counter() - t0)
 
 

@@ -189,3 +189,18 @@ def test_fit_shoe_recovers_the_synthetic_subjects_shoe(root):
     obj = {r["shift_m"]: r["objective_rmse_m"] for r in res["curve"]}
     assert obj[-0.015] > obj[0.0] + 0.002 and obj[0.015] > obj[0.0] + 0.002
     assert res["best"]["length_m"] == pytest.approx(prep.subject.shoe.length_m - res["best"]["shift_m"])
+
+
+@pytest.mark.slow
+def test_real_run_reports_cop_and_moments_vs_id(real_runs):
+    """A real-trial run folder carries both new reports and their figures, with sane numbers."""
+    r = real_runs(89)
+    s = json.loads((r["run"] / "summary.json").read_text())
+    lead = s["leading_leg"]
+    assert s["cop_error"][lead]["samples"] >= 15 and 0 <= s["cop_error"][lead]["rmse_m"] < 0.1
+    mid = s["moments_vs_id"]
+    assert mid["id_file"].endswith("subject01_walk_ID.sto") and mid["samples"] == 20
+    assert {"leading_hip", "leading_knee", "leading_ankle", "trailing_hip", "lumbar"} <= set(mid["joints"])
+    assert all(0 <= j["rmse_Nm"] < 200 for j in mid["joints"].values())
+    assert (r["run"] / "figures" / "cop.png").stat().st_size > 0
+    assert (r["run"] / "figures" / "moments_vs_id.png").stat().st_size > 0

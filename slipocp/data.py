@@ -541,12 +541,16 @@ def _smooth(t: np.ndarray, y: np.ndarray, name: str, source: Path, cutoff_hz="gc
 
 def _grf_splines(t: np.ndarray, g: FootGRF, threshold: float, source: Path,
                  cutoff_hz="gcv") -> dict[str, Optional[BSpline]]:
-    """Splines of fx, fy and - fit to loaded samples only, where it is defined - the CoP."""
+    """Splines of fx, fy and - fit to loaded samples only, where it is defined - the CoP, all with the
+    same cutoff.  (The CoP once used GCV, which on the real trial's left stance collapsed to a straight
+    line: 1.7 cm behind the plate at 15 ms, where the CoP runs forward fastest - the CoP goal and error
+    need its shape.)"""
     out: dict[str, Optional[BSpline]] = {"fx": _smooth(t, g.fx, "fx", source, cutoff_hz),
                                          "fy": _smooth(t, g.fy, "fy", source, cutoff_hz)}
     loaded = g.fy > threshold
     for key in ("cop_x", "cop_y"):
-        out[key] = make_smoothing_spline(t[loaded], getattr(g, key)[loaded]) if loaded.sum() >= 5 else None
+        out[key] = (_smooth(t[loaded], getattr(g, key)[loaded], key, source, cutoff_hz) if loaded.sum() >= 5
+                    else None)
     return out
 
 

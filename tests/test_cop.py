@@ -204,3 +204,28 @@ def test_real_run_reports_cop_and_moments_vs_id(real_runs):
     assert all(0 <= j["rmse_Nm"] < 200 for j in mid["joints"].values())
     assert (r["run"] / "figures" / "cop.png").stat().st_size > 0
     assert (r["run"] / "figures" / "moments_vs_id.png").stat().st_size > 0
+
+
+def test_initial_fit_holds_the_leading_foot(root):
+    """initial_state.leading_foot_x_scale_m keeps the landing rear-foot at its IK x (within a few mm),
+    pelvis_tx taking up the shift, while the fit still matches the measured normal forces."""
+    import pinocchio as pin
+
+    from slipocp.guess import data_state
+    from slipocp.workflow import prepare
+
+    fit = ('initial_state.fit=[pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", '
+           '"speed:pelvis_ty", "speed:ankle_angle_{trailing}"]')
+    prep = prepare(root / "subjects" / "subject2.yaml", [fit, "initial_state.leading_foot_x_scale_m=0.001"])
+    pl, lead = prep.plant, prep.subject.leading_leg
+    model, data = pl.pm.model, pl.pm.model.createData()
+    jid, origin = pl.pm.joint_of[f"calcn_{lead}"], pl.pm.calcn_origin[lead]
+
+    def foot_x(q):
+        pin.forwardKinematics(model, data, q)
+        return data.oMi[jid].act(np.asarray(origin, float))[0]
+
+    q_ik = data_state(pl, prep.window, [0.0])[0][:, 0]
+    assert abs(foot_x(prep.init.q) - foot_x(q_ik)) < 0.003
+    assert "pelvis_tx" in prep.init.offsets
+    np.testing.assert_allclose(prep.init.grf_sim[[1, 3]], prep.init.grf_exp[[1, 3]], atol=15.0)

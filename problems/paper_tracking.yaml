@@ -17,6 +17,13 @@ tracking:
   grf_weight: {shear_l: 4.0, shear_r: 4.0}    # [ours] the paper hand-tuned its weights too
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead
   moment_rate_weight: 1.0e-2   # [ours] small regularisation of dM/dt (scale 1000 N m/s)
+  # [ours] optional CoP goal (slipocp/goals.py TrackCoP): (F_y,sim / BW)(x_cop,sim - x_cop,exp) / cop_scale_m per
+  # foot, only where the plate carries > cop_threshold_fraction_bw. Off by default: on the real left window it
+  # halves the CoP error (5.0 -> 2.9 cm at weight 1) but pushes an ankle past the 2 deg rotation RMSE limit
+  # (2.2 deg); the right window is within 1.5 cm without it (issue 12 item 2, measurements in the commit log).
+  cop_weight: 0.0
+  cop_scale_m: 0.01            # [ours] 1 cm CoP offset at 1 BW costs one unit, like 2 deg or 25 N
+  cop_threshold_fraction_bw: 0.10   # [ours] also the gate of summary.json's cop_error
 
 controls:
   joints: [hip_flexion_l, hip_flexion_r, knee_angle_l, knee_angle_r,
@@ -42,6 +49,14 @@ homotopy:
   residual_scale_N: 10.0
   coarse_intervals: 20
   rescue_swarm_iterations: 40  # [ours] swarm rescue when the first solve is not converged (0 = off)
+
+initial_state:                 # [paper §2] preliminary fit of the t = 0 state to the measured GRF
+  fit: [pelvis_ty, pelvis_tilt, "mtp_angle_{trailing}", "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}"]
+  regularization: 0.1
+  # [ours] hold the landing foot at its IK x (add pelvis_tx to fit): the pelvis-tilt offset otherwise moves it
+  # 2.3 cm forward on the left window (1.2 cm right); off by default because the trailing ankle then misses
+  # the 2 deg limit on the left window (2.2 deg)
+  leading_foot_x_scale_m: null
 
 acceptance:                    # [ours] a dry run is 'converged' only if IPOPT succeeded AND the forward
   consistency_rotation_rms_deg: 1.0       # simulation (exact contact, solved moments) reproduces the

@@ -51,12 +51,13 @@ homotopy:
   rescue_swarm_iterations: 40  # [ours] swarm rescue when the first solve is not converged (0 = off)
 
 initial_state:                 # [paper §2] preliminary fit of the t = 0 state to the measured GRF
-  fit: [pelvis_ty, pelvis_tilt, "mtp_angle_{trailing}", "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}"]
+  fit: [pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", "speed:pelvis_ty",
+        "speed:ankle_angle_{trailing}"]
   regularization: 0.1
-  # [ours] hold the landing foot at its IK x (add pelvis_tx to fit): the pelvis-tilt offset otherwise moves it
-  # 2.3 cm forward on the left window (1.2 cm right); off by default because the trailing ankle then misses
-  # the 2 deg limit on the left window (2.2 deg)
-  leading_foot_x_scale_m: null
+  # [ours] hold the landing foot at its IK x (pelvis_tx takes up the shift): without it the pelvis-tilt offset
+  # that matches the trailing foot's GRF swings the landing foot 2.3 cm forward (left window; 1.2 cm right),
+  # and the foot then loads that much anterior of the plate all window (issue 12 item 2)
+  leading_foot_x_scale_m: 0.002
 
 acceptance:                    # [ours] a dry run is 'converged' only if IPOPT succeeded AND the forward
   consistency_rotation_rms_deg: 1.0       # simulation (exact contact, solved moments) reproduces the

@@ -65,8 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print as JSON")
     p.set_defaults(func=cmd_inspect)
 
-    p = sub.add_parser("fit-shoe", help="fit the shoe's fore-aft placement (shoe.heel_in_calcn_m x) to the measured CoP",
-                       description="Choose the shoe's fore-aft placement on the rear-foot (shoe.heel_in_calcn_m x) "
+    p = sub.add_parser("fit-shoe", help="fit the shoe's fore-aft placement (shoe.heel_shift_m) to the measured CoP",
+                       description="Choose the shoe's fore-aft placement on the leading rear-foot (shoe.heel_shift_m) "
                                    "that best puts the contact model's centre of pressure where the force plate "
                                    "measured it, in the data's pose and motion, each loaded sample's foot lowered "
                                    "until it carries the measured normal force (slipocp/shoefit.py). No tracking "
@@ -226,10 +226,10 @@ def cmd_fit_shoe(args) -> int:
         mark = " <- best" if row is best else (" <- current" if row is cur else "")
         feet = "  ".join(f"{s}: {row[s]['rmse_m'] * 100:5.2f} / {row[s]['mean_m'] * 100:+5.2f}"
                          for s in ("l", "r") if row.get(s))
-        print(f"  heel_in_calcn x {row['heel_in_calcn_x_m']:+.4f} m, length {row['length_m']:.4f} m   {feet}{mark}")
-    print(f"best: shoe.heel_in_calcn_m: [{best['heel_in_calcn_x_m']:.4f}, {res['best_heel_in_calcn_m'][1]}], "
-          f"shoe.length_m: {res['best_length_m']:.4f}  (now {res['current_heel_in_calcn_m']}, {res['current_length_m']})"
-          + ("  WARNING: at the edge of the grid" if res["at_grid_edge"] else ""))
+        print(f"  heel shift {row['heel_shift_m']:+.4f} m (sole {row['length_m']:.4f} m)   {feet}{mark}")
+    side = res["feet"][0]
+    print(f"best: shoe.heel_shift_m: {{{side}: {res['best_heel_shift_m']:.4f}}}  (sole {res['best_length_m']:.4f} m; "
+          f"now {res['current_heel_shift_m'] or 'none'})" + ("  WARNING: at the edge of the grid" if res["at_grid_edge"] else ""))
     return 0
 
 

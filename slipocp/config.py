@@ -86,6 +86,18 @@ class Shoe(_Strict):
     #: below the ankle (8.2 cm at 1.70 m); x - at 9 deg foot pitch (264 N) its CoP is 4.0 cm behind
     #: the ankle, ours 3.9 cm (the heel 7.9 cm x scale behind the ankle; -0.020 gave 2.6 cm).
     heel_in_calcn_m: tuple[float, float] = (-0.030, -0.045)
+    #: per-foot shift [m, not scaled] of the shoe origin along the rear-foot x axis, the toe tip kept in
+    #: place (that foot's length_m - shift), as fitted by `slipocp fit-shoe` per leading foot.  Why per foot: on the real
+    #: trial the two feet disagree - the left foot's IK frame needs its heel 3.5-4 cm further back than
+    #: the right's to put the CoP on its plate (a foot-frame or plate registration offset, not a
+    #: different shoe), and one shared value fails one window or the other (issue 12 item 2)
+    heel_shift_m: dict[Side, float] = Field(default_factory=dict)
+
+    def for_side(self, side: str) -> "Shoe":
+        """The sole worn on one foot: length_m - :attr:`heel_shift_m` (the origin shift itself is
+        applied by :func:`slipocp.contact.foot_contacts`)."""
+        dx = float(self.heel_shift_m.get(side, 0.0))
+        return self if dx == 0.0 else self.model_copy(update={"length_m": self.length_m - dx, "heel_shift_m": {}})
 
     @model_validator(mode="after")
     def _ball_after_heel(self):

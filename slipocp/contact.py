@@ -209,14 +209,16 @@ def foot_contacts(pm, shoe: Shoe, params: ContactParams,
 
     Shoe origin in the rear-foot joint frame: ``calcn_origin[side] + length_scale * heel_in_calcn_m``
     (x, y; z = the calcaneus origin's z plus the element's z, lateral = +z on the right, -z on the
-    left).  Elements with x < ``mtp_location[side]`` x go to ``joint_of['calcn_<side>']``, the rest to
-    ``joint_of['toes_<side>']`` with the MTP location subtracted."""
-    pts, rows = sole_elements(shoe, params)
-    hx, hy = shoe.heel_in_calcn_m
+    left), plus the foot's unscaled ``shoe.heel_shift_m`` along x with the sole lengthened by as much
+    (``shoe.for_side``: toe tip fixed).  Elements with x < ``mtp_location[side]`` x go to
+    ``joint_of['calcn_<side>']``, the rest to ``joint_of['toes_<side>']`` with the MTP location subtracted."""
     out = {}
     for side in sides:
+        shoe_s = shoe.for_side(side)          # per-foot heel placement (Shoe.heel_shift_m)
+        pts, rows = sole_elements(shoe_s, params)
+        hx, hy = shoe_s.heel_in_calcn_m
         c = np.asarray(pm.calcn_origin[side], float)
-        origin = c + pm.skeleton.length_scale * np.array([hx, hy, 0.0])
+        origin = c + pm.skeleton.length_scale * np.array([hx, hy, 0.0]) + np.array([shoe.heel_shift_m.get(side, 0.0), 0, 0])
         lateral = 1.0 if side == "r" else -1.0
         mtp = np.asarray(pm.mtp_location[side], float)
         jids, local, mult, names, sx = [], [], [], [], []

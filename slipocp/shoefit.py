@@ -18,9 +18,10 @@ term matters: while the forefoot slaps down after heel strike its elements compr
 more than their elastic share, which moves the CoP forward (``damping=False`` gives the elastic-only
 answer).  Friction is left out: its moment about the floor shifts the CoP by a few mm at most.
 The offset minimising the pooled RMS CoP error of the chosen feet over a grid is the answer; the
-whole error curve is returned, so a flat or a boundary minimum is visible.  Only the x of
-``heel_in_calcn_m`` is fitted (y was set from the ankle height at foot-flat and is left alone), and
-by default the toe tip stays where it is (``keep_toe``: length_m - shift): in the window the
+whole error curve is returned, so a flat or a boundary minimum is visible.  The answer is the
+foot's :attr:`slipocp.config.Shoe.heel_shift_m` (an x shift of the shoe origin on that rear-foot,
+metres; y was set from the ankle height at foot-flat and is left alone), and the toe tip stays
+where it is (``keep_toe``: length_m - shift; ``keep_toe=False`` moves heel_in_calcn_m instead): in the window the
 trailing foot is in push-off on its toes, and a shoe moved back as a whole shortens the forefoot
 under it (measured on the real trial: heel x -0.0625 m at the old length gave 3.8 deg rotation and
 52 N normal-force RMSE, the trailing CoP off by up to 12 cm).
@@ -36,7 +37,7 @@ from scipy.optimize import brentq
 from .contact import foot_contacts
 from .conventions import FEET
 
-#: candidate shifts of heel_in_calcn_m x from the subject's value [m]
+#: candidate changes of the heel shift from the subject's value [m]
 DEFAULT_SHIFTS = tuple(np.round(np.arange(-0.08, 0.0301, 0.0025), 4))
 
 
@@ -77,11 +78,11 @@ def _world_points(pm, feet: dict, q_cols: np.ndarray, v_cols: np.ndarray) -> dic
 
 def fit_shoe_offset(plant, window, threshold_N: float, shifts: Sequence[float] = DEFAULT_SHIFTS,
                     feet: Optional[Sequence[str]] = None, damping: bool = True, keep_toe: bool = True) -> dict:
-    """The heel_in_calcn_m x that best puts the data-pose CoP on the force plate's (module docstring).
+    """The heel shift that best puts the data-pose CoP on the force plate's (module docstring).
 
     plant: the subject's :class:`slipocp.plant.Plant`; window: its :class:`slipocp.data.Window`;
     threshold_N: samples count where the measured normal force exceeds it; shifts [m]: candidate
-    changes of heel_in_calcn_m x; feet: whose errors are pooled (default: the leading foot - the
+    changes of the heel shift (of every foot alike; the answer is for ``feet``); feet: whose errors are pooled (default: the leading foot - the
     one the slip study loads; the trailing foot is in push-off, where the toe's shape rather than
     the shoe's placement sets the CoP).  Returns the curve (shift, per-foot RMS / mean error) and the
     best value."""
@@ -95,11 +96,13 @@ def fit_shoe_offset(plant, window, threshold_N: float, shifts: Sequence[float] =
     hx0, hy = shoe.heel_in_calcn_m
     curve = []
     for dx in shifts:
-        length = shoe.length_m - float(dx) if keep_toe else shoe.length_m
-        cand = shoe.model_copy(update={"heel_in_calcn_m": (hx0 + float(dx), hy), "length_m": length})
+        shift = {s: float(shoe.heel_shift_m.get(s, 0.0)) + float(dx) for s in FEET}
+        cand = shoe.model_copy(update={"heel_shift_m": shift} if keep_toe else
+                               {"heel_in_calcn_m": (hx0 + float(dx) / pm.skeleton.length_scale, hy)})
+        length = cand.for_side(feet[0]).length_m
         fc = foot_contacts(pm, cand, params)
         pts = _world_points(pm, fc, q, v)
-        row = {"shift_m": float(dx), "heel_in_calcn_x_m": hx0 + float(dx), "length_m": length}
+        row = {"shift_m": float(dx), "heel_shift_m": shift[feet[0]], "length_m": length}
         pooled = []
         for s in FEET:
             idx = np.flatnonzero(loaded[s])
@@ -119,7 +122,6 @@ def fit_shoe_offset(plant, window, threshold_N: float, shifts: Sequence[float] =
     best = min(valid, key=lambda r: r["objective_rmse_m"])
     at_edge = best is valid[0] or best is valid[-1]
     return {"feet": list(feet), "damping": damping, "keep_toe": keep_toe, "threshold_N": threshold_N,
-            "current_heel_in_calcn_m": [hx0, hy], "current_length_m": shoe.length_m,
-            "best_heel_in_calcn_m": [round(best["heel_in_calcn_x_m"], 4), hy],
+            "current_heel_shift_m": dict(shoe.heel_shift_m), "best_heel_shift_m": round(best["heel_shift_m"], 4),
             "best_length_m": round(best["length_m"], 4), "best": best,
             "current": min(curve, key=lambda r: abs(r["shift_m"])), "at_grid_edge": at_edge, "curve": curve}

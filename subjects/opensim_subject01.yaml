@@ -15,6 +15,11 @@ shoe:                    # [ours] shoe of a 1.80 m adult
   length_m: 0.29
   ball_width_m: 0.100
   heel_width_m: 0.070
+  # [data] per-foot heel placement, toe tip fixed (slipocp fit-shoe, issue 12 item 2): in the IK pose the left
+  # foot loads 3-4 cm anterior of its plate's CoP, the right foot within 0.4 cm. fit-shoe finds l -0.040 m
+  # (data-pose CoP RMS 3.5 -> 1.5 cm; flat to 1.7 cm at -0.030) and r -0.0025 m (= no change); -0.030 is the
+  # value verified by solves (with initial_state.leading_foot_x_scale_m): left window CoP 5.0 -> 1.2 cm RMS
+  heel_shift_m: {l: -0.030}
 
 contact:
   a0: 0.0684

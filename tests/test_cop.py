@@ -229,3 +229,23 @@ def test_initial_fit_holds_the_leading_foot(root):
     assert abs(foot_x(prep.init.q) - foot_x(q_ik)) < 0.003
     assert "pelvis_tx" in prep.init.offsets
     np.testing.assert_allclose(prep.init.grf_sim[[1, 3]], prep.init.grf_exp[[1, 3]], atol=15.0)
+
+
+def test_heel_shift_moves_one_heel_and_keeps_the_toe(root):
+    """shoe.heel_shift_m {l: dx}: the left sole starts dx further along the rear-foot x axis and is
+    dx longer (toe tip fixed, same element count); the right foot is untouched."""
+    from slipocp.config import load_subject
+    from slipocp.contact import foot_contacts
+    from slipocp.model import build_model
+
+    s = load_subject(root / "subjects" / "subject2.yaml")
+    pm = build_model(s)
+    base = foot_contacts(pm, s.shoe, s.contact)
+    shifted = foot_contacts(pm, s.shoe.model_copy(update={"heel_shift_m": {"l": -0.03}}), s.contact)
+    assert shifted["l"].shoe_origin[0] == pytest.approx(base["l"].shoe_origin[0] - 0.03)
+    assert shifted["l"].shoe_points[0].max() == pytest.approx(base["l"].shoe_points[0].max() + 0.03, abs=0.011)
+    assert shifted["l"].n_elements == base["l"].n_elements
+    np.testing.assert_array_equal(shifted["r"].local_points, base["r"].local_points)
+    # toe-tip x in the rear-foot frame: origin + sole length, the same before and after
+    toe = lambda f, L: f.shoe_origin[0] + L
+    assert toe(shifted["l"], s.shoe.length_m + 0.03) == pytest.approx(toe(base["l"], s.shoe.length_m))

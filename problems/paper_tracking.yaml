@@ -18,9 +18,10 @@ tracking:
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead
   moment_rate_weight: 1.0e-2   # [ours] small regularisation of dM/dt (scale 1000 N m/s)
   # [ours] optional CoP goal (slipocp/goals.py TrackCoP): (F_y,sim / BW)(x_cop,sim - x_cop,exp) / cop_scale_m per
-  # foot, only where the plate carries > cop_threshold_fraction_bw. Off by default: on the real left window it
-  # halves the CoP error (5.0 -> 2.9 cm at weight 1) but pushes an ankle past the 2 deg rotation RMSE limit
-  # (2.2 deg); the right window is within 1.5 cm without it (issue 12 item 2, measurements in the commit log).
+  # foot, only where the plate carries > cop_threshold_fraction_bw. Off by default: on the real left window
+  # (old placement) it took the CoP error 5.0 -> 2.9 cm at weight 1 but an ankle past the 2 deg rotation RMSE
+  # limit (2.2 deg); the landing-foot hold + the fitted heel placement reach 1.2 cm (left) / 0.8 cm (right)
+  # without it, within the limits (issue 12 item 2).
   cop_weight: 0.0
   cop_scale_m: 0.01            # [ours] 1 cm CoP offset at 1 BW costs one unit, like 2 deg or 25 N
   cop_threshold_fraction_bw: 0.10   # [ours] also the gate of summary.json's cop_error

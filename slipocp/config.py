@@ -146,6 +146,18 @@ class Shoe(_Strict):
     #: below the ankle (8.2 cm at 1.70 m); x - at 9 deg foot pitch (264 N) its CoP is 4.0 cm behind
     #: the ankle, ours 3.9 cm (the heel 7.9 cm x scale behind the ankle; -0.020 gave 2.6 cm).
     heel_in_calcn_m: tuple[_Offset, _Offset] = (-0.030, -0.045)
+    #: per-foot shift [m, not scaled] of the shoe origin along the rear-foot x axis, the toe tip kept in
+    #: place (that foot's length_m - shift), as fitted by `slipocp fit-shoe` per leading foot.  Why per foot: on the real
+    #: trial the two feet disagree - the left foot's IK frame needs its heel 3.5-4 cm further back than
+    #: the right's to put the CoP on its plate (a foot-frame or plate registration offset, not a
+    #: different shoe), and one shared value fails one window or the other (issue 12 item 2)
+    heel_shift_m: dict[Side, Float] = Field(default_factory=dict)
+
+    def for_side(self, side: str) -> "Shoe":
+        """The sole worn on one foot: length_m - :attr:`heel_shift_m` (the origin shift itself is
+        applied by :func:`slipocp.contact.foot_contacts`)."""
+        dx = float(self.heel_shift_m.get(side, 0.0))
+        return self if dx == 0.0 else self.model_copy(update={"length_m": self.length_m - dx, "heel_shift_m": {}})
 
     @model_validator(mode="after")
     def _ball_after_heel(self):
@@ -285,6 +297,9 @@ class Trial(_Strict):
     #: optional experimental slip trial (IK) for the paper's Fig. 6
     slip_ik_file: Optional[Path] = None
     slip_heel_contact_s: Optional[Float] = None
+    #: optional OpenSim inverse-dynamics generalised forces of the same trial (``*_moment`` columns,
+    #: file time); when given, summary.json compares the solved moments with it (``moments_vs_id``)
+    id_file: Optional[Path] = None
     #: free text shown in reports (e.g. that the trial is synthetic)
     note: str = ""
 
@@ -365,6 +380,12 @@ class TrackingWeights(_Strict):
     def _grf_keys(cls, value):
         _known_keys(value, GRF_CHANNELS, "the GRF channels")
         return value
+    #: centre-of-pressure goal (issue 12 item 2): each foot's CoP moment error
+    #: (F_y,sim / BW) (x_cop,sim - x_cop,exp) / cop_scale_m, gated to the points where the measured
+    #: normal force exceeds cop_threshold_fraction_bw of body weight; 0 = off
+    cop_weight: Float = Field(0.0, ge=0)
+    cop_scale_m: Float = Field(0.01, gt=0)
+    cop_threshold_fraction_bw: Float = Field(0.10, gt=0, lt=2)
 
     def grf_scales(self, body_weight_N: float) -> tuple[float, float, float, float]:
         """Error scales [N] of (shear_l, normal_l, shear_r, normal_r) for a subject of this weight."""
@@ -597,7 +618,7 @@ class Swarm(_Strict):
     #: (1e-3 keeps joint angles within ~0.6 deg of a 1e-5 integration at half the cost of 1e-4)
     rtol: Float = Field(1e-3, gt=0)
     atol: Float = Field(1e-5, gt=0)
-    #: iterations of the swarm whose best moments warm-start IPOPT (`solve --swarm-start`)
+    #: iterations of the swarm whose best moments warm-start IPOPT in `compare`
     warm_start_iterations: Int = Field(50, ge=1)
 
 
@@ -610,6 +631,11 @@ class InitialStateFit(_Strict):
     fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "mtp_angle_{trailing}",
                             "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}")
     regularization: Float = Field(0.1, ge=0)
+    #: keep the leading rear-foot's x where IK puts it, within this scale [m] (a residual of the fit;
+    #: None = free).  Without it the pelvis-tilt offset that matches the trailing foot's GRF swings the
+    #: landing foot forward (real trial: +1.5 deg, +2.3 cm, the foot then loads 2.3 cm anterior all
+    #: stance); with it, add pelvis_tx to ``fit`` so the body can move back as a whole
+    leading_foot_x_scale_m: Optional[Float] = Field(None, gt=0)
 
     @field_validator("fit")
     @classmethod

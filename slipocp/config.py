@@ -256,6 +256,15 @@ class GrfColumns(_Strict):
     point: str
 
 
+class HeelContactPick(_Strict):
+    """Which detected heel contact is t = 0: the ``index``-th (0 = first usable) rising crossing of
+    ``leg``'s vertical GRF.  Why by leg and index: a trial with several strides has several
+    candidates, and naming one survives re-cutting the file, where a time in seconds does not."""
+
+    leg: Side
+    index: Int = Field(0, ge=0, le=1000)
+
+
 class Trial(_Strict):
     """The dry (non-slip) trial to track and, optionally, an experimental slip trial."""
 
@@ -266,6 +275,11 @@ class Trial(_Strict):
     grf_columns: Optional[dict[Side, GrfColumns]] = None
     #: heel contact of the leading leg [s] in file time, or 'auto' (vertical GRF threshold)
     heel_contact_s: Union[Float, Literal["auto"]] = "auto"
+    #: pick a detected contact by leg and index instead (leg must be the leading leg)
+    heel_contact: Optional[HeelContactPick] = None
+    #: our coordinate name -> the IK file's column (plain or OpenSim 4 ``/jointset/<j>/<c>/value``);
+    #: unset names are found by the model's own coordinate names, then by ours
+    coordinate_map: Optional[dict[str, str]] = None
     contact_threshold_N: Float = Field(20.0, gt=0)
     #: simulated window 0-190 ms; data truncated at 200 ms and resampled at 100 Hz (paper §2)
     window_s: Float = Field(0.19, gt=0.02, le=1.0)
@@ -296,6 +310,8 @@ class Trial(_Strict):
             raise ValueError("grf_columns needs both feet, 'l' and 'r'")
         if self.truncate_s < self.window_s:
             raise ValueError("truncate_s must be >= window_s")
+        if self.heel_contact is not None and self.heel_contact_s != "auto":
+            raise ValueError("give heel_contact_s or heel_contact (leg + index), not both")
         return self
 
 
@@ -304,8 +320,13 @@ class Subject(_Strict):
     description: str = ""
     sex: Optional[Literal["male", "female"]] = None
     age_yr: Optional[Float] = Field(None, gt=0, lt=120)
-    mass_kg: Float = Field(gt=10, lt=250)
-    height_m: Float = Field(gt=0.8, lt=2.5)
+    #: body mass [kg]: scales the anthropometric model; with an .osim model optional - when given,
+    #: every segment mass and inertia is scaled by mass_kg / (the model's total mass), as OpenSim's
+    #: scale tool does (slipocp.model.build_model)
+    mass_kg: Optional[Float] = Field(None, gt=10, lt=250)
+    #: height [m]: scales the anthropometric model's lengths; with an .osim model optional and only
+    #: checked (an .osim model's lengths are already the subject's: a disagreeing height is refused)
+    height_m: Optional[Float] = Field(None, gt=0.8, lt=2.5)
     leading_leg: Side
     model: ModelSource = ModelSource()
     shoe: Shoe
@@ -316,6 +337,17 @@ class Subject(_Strict):
 
     # filled by load_subject, not by the user
     source_file: Optional[Path] = Field(None, exclude=True)
+
+    @model_validator(mode="after")
+    def _anthropometry(self):
+        if self.model.source == "anthropometric":
+            for name in ("mass_kg", "height_m"):
+                if getattr(self, name) is None:
+                    raise ValueError(f"'{name}' missing: required with model source 'anthropometric' (it scales the model)")
+        if self.trial.heel_contact is not None and self.trial.heel_contact.leg != self.leading_leg:
+            raise ValueError(f"trial.heel_contact.leg '{self.trial.heel_contact.leg}' is not the leading leg "
+                             f"'{self.leading_leg}' (t = 0 is the leading leg's heel contact)")
+        return self
 
     @property
     def trailing_leg(self) -> Side:

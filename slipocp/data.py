@@ -29,6 +29,8 @@ them, and evaluated only inside [0, truncate_s].  ``pad_s=0`` is the paper's lit
 """
 from __future__ import annotations
 
+import difflib
+
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Mapping, Optional
@@ -39,7 +41,8 @@ from scipy.stats import theilslopes
 
 from .config import GrfColumns, Side, Subject, Trial
 from .errors import InputError
-from .opensim_io import Table, kinematics_to_si, read_external_loads, read_sto, side_of_body
+from .opensim_io import (Table, coordinate_columns, kinematics_to_si, read_external_loads, read_sto, select_columns,
+                         side_of_body)
 
 #: coordinates the planar 12-DOF model needs from the IK file (CONVENTIONS names)
 REQUIRED_COORDINATES = (
@@ -154,10 +157,7 @@ def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
     """
     cfg = subject.trial
     ik = read_sto(cfg.ik_file)
-    missing = [c for c in REQUIRED_COORDINATES if c not in ik]
-    if missing:
-        raise InputError(f"missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
-                         "(coordinates the model needs)", cfg.ik_file)
+    ik = select_columns(ik, coordinate_columns_of(ik, subject))
     coordinates = kinematics_to_si(ik, [c for c in COORDINATES if c in ik])
     zero_filled = tuple(c for c in OPTIONAL_COORDINATES if c not in coordinates)
     coordinates.update({c: np.zeros_like(ik.time) for c in zero_filled})
@@ -170,6 +170,68 @@ def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
                       grf=grf, ik_file=cfg.ik_file, grf_file=cfg.grf_file, grf_columns=mapping,
                       zero_filled=zero_filled)
     return trial if foot_x is None else replace(trial, foot_x=_foot_x(foot_x, trial))
+
+
+def model_coordinate_names(subject: Subject) -> dict[str, str]:
+    """Our coordinate -> the .osim model's own name for it (``lumbar`` for ``lumbar_extension``),
+    read by :func:`slipocp.model.from_osim` from the joint each coordinate moves; {} without a model file."""
+    if subject.model.source != "osim" or subject.model.osim_file is None:
+        return {}
+    from .model import from_osim  # the .osim reader owns that mapping
+
+    return {ours: coord for ours, (_, coord) in from_osim(subject.model.osim_file).osim_coordinates.items()}
+
+
+def coordinate_columns_of(ik: Table, subject: Subject) -> dict[str, str]:
+    """Our coordinate name -> the IK file's column label, for every coordinate the file has.
+
+    Order of precedence: ``trial.coordinate_map`` (explicit wins; a column label or a coordinate
+    name), then the .osim model's own name for the coordinate, then ours; each matched against plain
+    (OpenSim 3) and ``/jointset/<joint>/<coord>/value`` (OpenSim 4) labels.  A required coordinate
+    with no column is an InputError naming the closest columns (difflib), so a renamed coordinate is
+    one edit of ``trial.coordinate_map`` away.
+    """
+    cfg = subject.trial
+    by_coord = coordinate_columns(ik)
+    explicit = dict(cfg.coordinate_map or {})
+    unknown = [k for k in explicit if k not in COORDINATES]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], COORDINATES, n=3)
+        raise InputError(f"unknown coordinate '{unknown[0]}'" + (f" (did you mean {', '.join(close)}?)" if close else "")
+                         + f"; ours are {' '.join(COORDINATES)}", subject.source_file, "trial.coordinate_map")
+    own = model_coordinate_names(subject)
+    out: dict[str, str] = {}
+    for ours in COORDINATES:
+        if ours in explicit:
+            given = explicit[ours]
+            label = given if given in ik.columns else by_coord.get(given)
+            if label is None:
+                raise InputError(f"'{ours}: {given}' names no column of {cfg.ik_file}"
+                                 + _close_columns(given, ik.columns), subject.source_file, "trial.coordinate_map")
+            out[ours] = label
+            continue
+        for candidate in (own.get(ours), ours):
+            if candidate is not None and candidate in by_coord:
+                out[ours] = by_coord[candidate]
+                break
+    missing = [c for c in REQUIRED_COORDINATES if c not in out]
+    if missing:
+        first = missing[0]
+        guess = own.get(first, first)
+        raise InputError(f"no column for coordinate{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
+                         "(needed by the model)" + _close_columns(guess, ik.columns)
+                         + f"; map it in the subject file: trial.coordinate_map: {{{first}: <column>}}", cfg.ik_file)
+    return out
+
+
+def _close_columns(name: str, columns) -> str:
+    """' (closest columns: a, b)' by difflib on the coordinate part of each label, or ''."""
+    short = {}
+    for col in columns:
+        if col != "time":
+            short.setdefault(col.split("/")[-2] if col.startswith("/jointset/") and col.count("/") >= 3 else col, col)
+    close = difflib.get_close_matches(name, list(short), n=3, cutoff=0.5)
+    return f" (closest columns: {', '.join(short[c] for c in close)})" if close else ""
 
 
 def _foot_grf(table: Table, cols: GrfColumns) -> FootGRF:

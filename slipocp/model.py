@@ -33,7 +33,7 @@ from __future__ import annotations
 import contextlib
 import math
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Optional
 
@@ -82,6 +82,9 @@ class Skeleton:
     length_scale: float
     limits: dict[str, tuple[float, float]] = field(default_factory=dict)
     source: str = ""
+    #: our coordinate name -> (OpenSim joint name, the model's coordinate name), for an .osim model:
+    #: how the IK file of this model names its columns (``/jointset/<joint>/<coord>/value`` in OpenSim 4)
+    osim_coordinates: dict[str, tuple[str, str]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -293,6 +296,7 @@ def from_osim(path: str | Path) -> Skeleton:
     if jointset is None:
         raise InputError("no JointSet found", path)
     by_child = {}
+    names_of = {}
     limits = {}
     for j in jointset:
         parent, child = _frames_of(j)
@@ -320,6 +324,7 @@ def from_osim(path: str | Path) -> Skeleton:
             location = location + trans
             coords = [knee_coord]
         by_child[cbody] = (j.tag, pbody, location, coords)
+        names_of[cbody] = (j.get("name"), _axis_coordinates(j, coords))
 
     skel_segments = {"pelvis": bodies["pelvis"], "torso": bodies["torso"]}
     joints = {}
@@ -348,7 +353,72 @@ def from_osim(path: str | Path) -> Skeleton:
     # length scale of the foot relative to the generic model, for placing the shoe
     generic_mtp = np.linalg.norm(np.array(_GENERIC_JOINTS["mtp"])[:2])
     foot_scale = float(np.linalg.norm(loc_of("toes_r", "calcn_r")[:2]) / generic_mtp)
-    return Skeleton(skel_segments, joints, calcn_origin, foot_scale, limits, source=f"osim ({path.name})")
+    return Skeleton(skel_segments, joints, calcn_origin, foot_scale, limits, source=f"osim ({path.name})",
+                    osim_coordinates=_coordinate_names(names_of))
+
+
+#: which OpenSim coordinate of a joint is ours: (child body, TransformAxis kind, axis index)
+_OUR_COORDINATE = {"pelvis_tilt": ("pelvis", "rotation", 2), "pelvis_tx": ("pelvis", "translation", 0),
+                   "pelvis_ty": ("pelvis", "translation", 1), "lumbar_extension": ("torso", "rotation", 2)}
+for _s in SIDES:
+    _OUR_COORDINATE.update({f"hip_flexion_{_s}": (f"femur_{_s}", "rotation", 2),
+                            f"knee_angle_{_s}": (f"tibia_{_s}", "rotation", 2),
+                            f"ankle_angle_{_s}": (f"talus_{_s}", "rotation", 2),
+                            f"mtp_angle_{_s}": (f"toes_{_s}", "rotation", 2)})
+
+
+def _axis_coordinates(joint: ET.Element, coords: list) -> dict[tuple[str, int], str]:
+    """(kind, axis index) -> coordinate name of one joint: from a CustomJoint's TransformAxes
+    (``rotation3`` about z -> ('rotation', 2)), else a single-coordinate joint's coordinate is its
+    z rotation (PinJoint: rotation about the joint frame's z)."""
+    out = {}
+    for ax in joint.iter("TransformAxis"):
+        coord = (ax.findtext("coordinates") or "").strip()
+        kind = "rotation" if (ax.get("name") or "").startswith("rotation") else "translation"
+        try:
+            axis = np.array([float(v) for v in (ax.findtext("axis") or "").split()])
+        except ValueError:
+            continue
+        if coord and axis.shape == (3,) and np.count_nonzero(np.abs(axis) > 1e-9) == 1:
+            out.setdefault((kind, int(np.argmax(np.abs(axis)))), coord.split()[0])
+    if not out and len(coords) == 1 and coords[0]:
+        out[("rotation", 2)] = coords[0]
+    return out
+
+
+def _coordinate_names(names_of: dict) -> dict[str, tuple[str, str]]:
+    """Our coordinate -> (joint, the model's coordinate): the model names its coordinates as it likes
+    (``lumbar`` for ``lumbar_extension``); the joint a coordinate moves says which one is ours."""
+    out = {}
+    for ours, (child, kind, axis) in _OUR_COORDINATE.items():
+        joint, axes = names_of.get(child, (None, {}))
+        if (kind, axis) in axes:
+            out[ours] = (joint, axes[(kind, axis)])
+    return out
+
+
+def scale_mass(skel: Skeleton, mass_kg: float) -> Skeleton:
+    """All segment masses and inertias x mass_kg / (total mass), COMs and lengths unchanged: the
+    mass scaling of OpenSim's scale tool ("preserve mass distribution")."""
+    total = sum(seg.mass for seg in skel.segments.values())
+    k = float(mass_kg) / total
+    segments = {n: Segment(seg.mass * k, seg.com, seg.inertia * k) for n, seg in skel.segments.items()}
+    return replace(skel, segments=segments, source=f"{skel.source}, masses scaled x{k:.4f} to {mass_kg:g} kg")
+
+
+def stature_estimate(skel: Skeleton) -> float:
+    """Standing height [m] implied by the model: the generic 1.80 m scaled by thigh + shank length
+    (the lengths that set standing height; the trunk of a gait model is one rigid HAT)."""
+    def leg(j):
+        return float(np.linalg.norm(np.asarray(j["knee_angle_r"][2])[:2]) + np.linalg.norm(np.asarray(j["ankle_angle_r"][2])[:2]))
+    generic = np.linalg.norm(_GENERIC_JOINTS["knee"][:2]) + np.linalg.norm(_GENERIC_JOINTS["ankle"][:2])
+    return GENERIC_HEIGHT_M * leg(skel.joints) / float(generic)
+
+
+#: relative tolerance of mass_kg against an .osim model's total mass below which nothing is scaled
+#: (the file's own mass, rounded) and of height_m against the model's stature estimate
+MASS_MATCH_RTOL = 2e-3
+HEIGHT_MATCH_RTOL = 0.10
 
 
 # ------------------------------------------------------------------------------------ assembly
@@ -415,9 +485,25 @@ def build_model(subject) -> PlanarModel:
     """The subject's model from its ``model.source`` (anthropometric or osim)."""
     if subject.model.source == "osim":
         skel = from_osim(subject.model.osim_file)
+        check_osim_anthropometry(skel, subject)
+        total = sum(seg.mass for seg in skel.segments.values())
+        if subject.mass_kg is not None and abs(subject.mass_kg - total) > MASS_MATCH_RTOL * total:
+            skel = scale_mass(skel, subject.mass_kg)
     else:
         skel = anthropometric_skeleton(subject.mass_kg, subject.height_m)
     return assemble(skel, name=subject.name)
+
+
+def check_osim_anthropometry(skel: Skeleton, subject) -> None:
+    """An .osim model's lengths are the subject's: a height_m more than 10 % from the stature they
+    imply is a mistake (another subject's file?), refused rather than silently ignored."""
+    if subject.height_m is None:
+        return
+    h = stature_estimate(skel)
+    if abs(subject.height_m - h) > HEIGHT_MATCH_RTOL * h:
+        raise InputError(f"height_m {subject.height_m:g} m disagrees with the .osim model's segment lengths "
+                         f"(stature ~{h:.2f} m from thigh + shank; the model is not rescaled by height): "
+                         "remove height_m or fix it", subject.source_file, "height_m")
 
 
 # ------------------------------------------------------------------------------------ URDF

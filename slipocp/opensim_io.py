@@ -34,6 +34,8 @@ from .errors import InputError
 TRANSLATIONS = frozenset({"pelvis_tx", "pelvis_ty", "pelvis_tz"})
 
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
+#: OpenSim 4 state labels: /jointset/<joint>/<coordinate>/value (also /speed, /acceleration)
+_STATE_LABEL = re.compile(r"^/jointset/([^/]+)/([^/]+)/(value|speed|acceleration)$")
 _YES_NO = {"yes": True, "true": True, "no": False, "false": False}
 #: header keys that state the table size, in OpenSim 4 and in older (version 0) files
 _ROW_KEYS = ("nRows", "datarows")
@@ -92,6 +94,32 @@ class Table:
             j = self.columns.index(name)
             values[:, j] = np.deg2rad(values[:, j])
         return replace(self, values=values, in_degrees=False)
+
+
+def coordinate_columns(table: Table) -> dict[str, str]:
+    """Coordinate name -> column label of a kinematics table's coordinate *values*.
+
+    OpenSim 3 tools label a column with the coordinate's name (``knee_angle_l``); OpenSim 4 tools
+    (IK, Moco, the states of a forward simulation) with its path, ``/jointset/knee_l/knee_angle_l/value``,
+    plus ``.../speed`` columns.  Coordinate names are unique within a model, so the path's coordinate
+    part names the column; speeds and accelerations are ignored (we differentiate the splines).
+    """
+    out: dict[str, str] = {}
+    for col in table.columns:
+        m = _STATE_LABEL.match(col)
+        if m:
+            if m.group(3) == "value":
+                out.setdefault(m.group(2), col)
+        elif not col.startswith("/"):
+            out.setdefault(col, col)
+    return out
+
+
+def select_columns(table: Table, names: Mapping[str, str]) -> Table:
+    """A table of the columns ``names`` (new name -> existing label), renamed: the IK file's own
+    labels become our coordinate names once, here at the boundary."""
+    idx = [table.columns.index(label) for label in names.values()]
+    return replace(table, columns=tuple(names), values=np.asarray(table.values)[:, idx])
 
 
 # ----------------------------------------------------------------------------------------- reading

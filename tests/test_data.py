@@ -239,14 +239,15 @@ def test_spline_derivatives_at_heel_contact(synthetic):
 
 
 def test_auto_belt_speed_numeric_heel_contact_and_overground_frame(tmp_path):
-    subject = _synthetic_subject(tmp_path, belt_speed_m_s="auto", heel_contact_s=0.5)
+    # a given heel contact must be the leading foot's force rise (0.305 s) within 3 samples (30 ms here)
+    subject = _synthetic_subject(tmp_path, belt_speed_m_s="auto", heel_contact_s=0.31)
     trial = load_trial(subject)
     with pytest.raises(InputError, match="needs the feet's positions"):
         extract_window(trial, subject)
     with pytest.raises(ValueError, match="foot_x"):  # a callable given here is used (and checked)
         extract_window(trial, subject, foot_x=lambda side, q, t: np.zeros(3))
     window = extract_window(load_trial(subject, _lab_foot_x), subject)  # feet computed with the trial
-    assert window.heel_contact_s == 0.5
+    assert window.heel_contact_s == 0.31
     assert window.belt_speed_m_s == pytest.approx(BELT, abs=1e-9)
     # overground: raw samples shifted by v (t - t_hc), forces untouched
     raw, hc, lab = window.raw, window.heel_contact_s, trial

@@ -239,8 +239,12 @@ def cmd_inspect(args) -> int:
     el, gr = info["elements_per_foot"], info["planar_element_groups_per_foot"]
     print(f"  contact elements per foot: left {el['l']}, right {el['r']} "
           f"(planar groups: {gr['l']}, {gr['r']})")
+    imp = info["vertical_impulse"]
+    print(f"  model: {info['model_source']}")
     print(f"  body weight {info['body_weight_N']:.1f} N ({info['mass_kg']:.2f} kg), mean vertical GRF in window "
-          f"{info['mean_vertical_grf_N']:.1f} N")
+          f"{info['mean_vertical_grf_N']:.1f} N = {imp['ratio_to_bw']:.2f} BW (loading response: the impulse above BW, "
+          f"{imp['impulse_above_bw_Ns']:+.1f} N s, changes the COM's vertical velocity by "
+          f"{imp['com_dvy_from_grf_m_s']:+.2f} m/s; the pelvis's changes by {imp['pelvis_dvy_from_ik_m_s']:+.2f} m/s in the IK)")
     fit = info["initial_state_fit"]
     offs = ", ".join(f"{k} {v:+.4f}" for k, v in fit["offsets"].items())
     print(f"  initial-state fit: {offs}")
@@ -248,6 +252,8 @@ def cmd_inspect(args) -> int:
         f"{k} {fit['grf_sim_N'][k]:.1f}/{fit['grf_exp_N'][k]:.1f}" for k in fit["grf_sim_N"]))
     if info["note"]:
         print(f"  note: {info['note']}")
+    for w in info["warnings"]:
+        print(f"  warning: {w}")
     return 0
 
 

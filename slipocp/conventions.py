@@ -14,3 +14,6 @@ GRF_CHANNELS = ("shear_l", "normal_l", "shear_r", "normal_r")
 GRAVITY = 9.80665
 #: the paper's acceptance criteria on the maximum instantaneous error (§2)
 ACCEPT_MAX = {"rotation_deg": 10.0, "shear_N": 25.0, "normal_N": 100.0}
+#: friction coefficient of the dry floor: the dry solve and its forward simulation use mu = 1 for
+#: both feet; an experimental RCOF above it cannot be tracked without the foot sliding
+DRY_MU = 1.0

@@ -440,6 +440,8 @@ class Window:
     #: assumptions the pipeline made (a trial starting at contact, an overground belt speed of 0):
     #: printed by inspect and kept in summary.json["warnings"]
     notes: tuple[str, ...] = ()
+    #: (IK, GRF) time ranges [s] of the whole files the window was cut from
+    file_ranges: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
 
     def coordinates_at(self, t, derivative: int = 0) -> dict[str, np.ndarray]:
         """Coordinates (or their ``derivative``-th time derivative, 0-2) at times ``t`` [s] in
@@ -515,7 +517,8 @@ def extract_window(trial: TrialData, subject: Subject, foot_x: Optional[FootX] =
         leading_leg=leg, heel_contact_s=t_hc, heel_contacts=heel, toe_offs=toe, belt_speed_m_s=v,
         window_s=cfg.window_s, truncate_s=cfg.truncate_s, contact_threshold_N=cfg.contact_threshold_N,
         ik_file=trial.ik_file, grf_file=trial.grf_file, raw=raw, coordinate_splines=q_spl, grf_splines=grf_spl,
-        notes=tuple(notes))
+        notes=tuple(notes), file_ranges=((float(trial.time[0]), float(trial.time[-1])),
+                                         (float(trial.grf_time[0]), float(trial.grf_time[-1]))))
 
 
 def _sample_times(cfg: Trial, subject_file) -> np.ndarray:
@@ -764,3 +767,70 @@ def scale_grf(window: Window, factor: float) -> Window:
                for s, d in window.grf_splines.items()}
     grf = {s: replace(g, fx=g.fx * factor, fy=g.fy * factor) for s, g in window.grf.items()}
     return replace(window, grf=grf, grf_splines=splines)
+
+
+# ----------------------------------------------------------------------------------------- plausibility
+#: GRF and IK files should share at least this fraction of the shorter file's time range
+MIN_OVERLAP_FRACTION = 0.8
+#: the COM's vertical velocity change implied by the GRF impulse and the pelvis's from IK may differ
+#: by this much [m/s] before the trial is flagged (the pelvis is not the COM: ~0.1 m/s is normal)
+MAX_VERTICAL_VELOCITY_MISMATCH_M_S = 0.25
+
+
+def vertical_impulse(window: Window, body_weight_N: float, mass_kg: float) -> dict:
+    """Why the mean vertical GRF over the window exceeds body weight, in numbers a reader can check.
+
+    The 0-190 ms window is the loading response: both feet load while the COM's downward velocity is
+    arrested, so the mean vertical force exceeds body weight by the impulse that does that.  Newton:
+    the impulse above BW, J = int (Fy_l + Fy_r - BW) dt, changes the COM's vertical velocity by J / m.
+    The pelvis's vertical velocity change from IK (the pelvis moves with the COM to first order) is
+    the independent check: agreement says forces and body weight belong together; a large mismatch
+    points at a wrong mass, a force-plate scale or a missing foot.
+    """
+    t = np.linspace(0.0, window.window_s, int(round(window.window_s * 1000)) + 1)
+    total = window.grf_at("l", t).fy + window.grf_at("r", t).fy
+    excess = total - body_weight_N
+    impulse = float(np.sum(0.5 * (excess[1:] + excess[:-1]) * np.diff(t)))  # trapezoid rule
+    vy = window.coordinates_at(np.array([0.0, window.window_s]), 1)["pelvis_ty"]
+    return {"mean_vertical_grf_N": float(np.mean(total)), "body_weight_N": float(body_weight_N),
+            "ratio_to_bw": float(np.mean(total) / body_weight_N),
+            "impulse_above_bw_Ns": impulse, "com_dvy_from_grf_m_s": impulse / mass_kg,
+            "pelvis_dvy_from_ik_m_s": float(vy[1] - vy[0])}
+
+
+def trial_warnings(window: Window, body_weight_N: float, mass_kg: float, rcof_threshold_N: float = 50.0,
+                   dry_mu: float = 1.0) -> list[str]:
+    """Plausibility checks a solve cannot fix, one sentence each (inspect prints them, a solve keeps
+    them in summary.json["warnings"]): the pipeline's own assumptions (``window.notes``), an
+    experimental RCOF above the dry floor's mu, an all-zero CoP, files that barely overlap in time,
+    and vertical forces that do not match body weight and the pelvis's motion.  A foot that leaves
+    the floor in a slip is flagged by the sweep (slipocp.sweep, ``leading_foot_lifted``)."""
+    out = list(window.notes)
+    leg = window.leading_leg
+    peak, t_peak = window.peak_rcof(leg, rcof_threshold_N)
+    if np.isfinite(peak) and peak > dry_mu:
+        out.append(f"experimental peak RCOF of the leading foot {peak:.2f} at {t_peak * 1000:.0f} ms exceeds the dry "
+                   f"floor's mu {dry_mu:g}: the dry model cannot hold that shear without sliding (heel-strike "
+                   "transient, a wrong CoP/force column or a wrong t = 0?); the tracking cannot meet it")
+    raw = window.raw
+    for side in SIDES:
+        g = raw.grf[side]
+        loaded = g.fy > window.contact_threshold_N
+        if loaded.sum() >= 3 and np.all(np.abs(g.cop_x[loaded]) < 1e-9) and np.all(np.abs(g.cop_y[loaded]) < 1e-9):
+            out.append(f"{SIDE_NAME[side]} foot's centre of pressure is (0, 0) at every loaded sample in "
+                       f"{window.grf_file.name}: no CoP in the file? (the contact model is then placed without it)")
+    ik_t, grf_t = window.file_ranges
+    lo, hi = max(ik_t[0], grf_t[0]), min(ik_t[1], grf_t[1])
+    shorter = min(ik_t[1] - ik_t[0], grf_t[1] - grf_t[0])
+    if shorter > 0 and (hi - lo) < MIN_OVERLAP_FRACTION * shorter:
+        out.append(f"IK ({ik_t[0]:g}-{ik_t[1]:g} s) and GRF ({grf_t[0]:g}-{grf_t[1]:g} s) overlap only "
+                   f"{max(hi - lo, 0):.3f} s ({100 * max(hi - lo, 0) / shorter:.0f} % of the shorter): different "
+                   "trials or a time offset?")
+    imp = vertical_impulse(window, body_weight_N, mass_kg)
+    if abs(imp["com_dvy_from_grf_m_s"] - imp["pelvis_dvy_from_ik_m_s"]) > MAX_VERTICAL_VELOCITY_MISMATCH_M_S:
+        out.append(f"mean vertical GRF over the window is {imp['ratio_to_bw']:.2f} BW; its impulse above body weight "
+                   f"({imp['impulse_above_bw_Ns']:+.1f} N s) would change the COM's vertical velocity by "
+                   f"{imp['com_dvy_from_grf_m_s']:+.2f} m/s, but the pelvis's changes by "
+                   f"{imp['pelvis_dvy_from_ik_m_s']:+.2f} m/s: mass_kg, force-plate scaling or a missing foot?")
+    return out
+

@@ -16,7 +16,8 @@ import numpy as np
 
 from . import analysis, plots
 from .config import Problem, Subject, load_run_config, resolved_config
-from .data import Window, extract_window, load_trial
+from .conventions import DRY_MU
+from .data import Window, extract_window, load_trial, trial_warnings, vertical_impulse
 from .model import foot_x_function
 from .plant import FEET, GRF_CHANNELS, Plant
 from .opensim_io import TRANSLATIONS
@@ -86,12 +87,21 @@ def inspect(subject_file, overrides=None) -> dict:
         "planar_element_groups_per_foot": {side: int(len(pl.feet[side].joint_ids)) for side in FEET},
         "body_weight_N": pl.total_weight(),
         "mean_vertical_grf_N": float(np.mean(total_fy)),
+        "vertical_impulse": vertical_impulse(w, pl.total_weight(), pl.pm.total_mass),
         "mass_kg": pl.pm.total_mass,
+        "model_source": pl.pm.skeleton.source,
+        "warnings": warnings_of(prep),
         "initial_state_fit": {"offsets": prep.init.offsets,
                               "grf_sim_N": dict(zip(GRF_CHANNELS, prep.init.grf_sim.tolist())),
                               "grf_exp_N": dict(zip(GRF_CHANNELS, prep.init.grf_exp.tolist()))},
         "note": s.trial.note.strip(),
     }
+
+
+def warnings_of(prep: Prepared) -> list[str]:
+    """The trial's plausibility warnings (slipocp.data.trial_warnings) for this model's weight."""
+    pl, s = prep.plant, prep.subject
+    return trial_warnings(prep.window, pl.total_weight(), pl.pm.total_mass, s.trial.rcof_threshold_N, DRY_MU)
 
 
 # ------------------------------------------------------------------------------------ solve
@@ -266,6 +276,7 @@ def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str, tracked
                                              "grf": dict(tracked.problem.tracking.grf_weight)}}
                           if tracked is not None and tracked.tuning else None),
         "acceptance": prep.problem.acceptance.model_dump(),
+        "warnings": warnings_of(prep),
     }
 
 
@@ -317,5 +328,8 @@ def error_table(summary: dict) -> str:
     if dc.get("max_rms_deg") is not None:
         lines.append(f"forward simulation vs collocation: worst {dc['worst']}")
     acc = summary["errors"]["paper_acceptance"]["all"]
-    lines.append(f"paper acceptance (max errors < 10 deg / 25 N / 100 N): {'yes' if acc else 'no'}")
+    warnings = summary.get("warnings") or []
+    lines.append(f"paper acceptance (max errors < 10 deg / 25 N / 100 N): {'yes' if acc else 'no'}"
+                 + (f" - but {len(warnings)} warning{'s' if len(warnings) > 1 else ''} about the trial:" if warnings else ""))
+    lines.extend(f"  warning: {w}" for w in warnings)
     return "\n".join(lines)

@@ -159,6 +159,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print as JSON")
     p.set_defaults(func=cmd_runs)
 
+    p = sub.add_parser("init", help="write a subject YAML for another lab's OpenSim model + IK + GRF files",
+                       description="Read an OpenSim model (.osim), its IK (.mot/.sto, OpenSim 3 or 4 labels) and GRF "
+                                   "files and write a commented subject YAML (relative paths, problem: "
+                                   "problems/paper_tracking.yaml) with the detected coordinate map, which force plate "
+                                   "is which foot (from --external-loads, or from where each plate's CoP lies at its "
+                                   "heel contacts), the leading leg's heel contact, the belt speed and the body mass; "
+                                   "the file is checked by the data pipeline before it is written. What cannot be "
+                                   "decided is exit 2 with one line. Never overwrites without --force.")
+    p.add_argument("--osim", type=Path, required=True, help="OpenSim model file")
+    p.add_argument("--ik", type=Path, required=True, help="IK coordinates (.mot/.sto)")
+    p.add_argument("--grf", type=Path, required=True, help="ground reaction forces (.mot)")
+    p.add_argument("--external-loads", type=Path, default=None, help="OpenSim ExternalLoads .xml (foot mapping)")
+    p.add_argument("--leg", choices=("l", "r"), default="l", help="leading (slipping) leg (default l, the paper's)")
+    p.add_argument("--out", type=Path, default=None, help="subject file to write (default <model name>.yaml)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.set_defaults(func=cmd_init)
+
     p = sub.add_parser("synthesize", help="regenerate a paper subject's SYNTHETIC dry trial from a real trial",
                        description="The paper's trials are not public. This tracks a real trial (default "
                                    "subjects/opensim_subject01.yaml, which needs ../shared) with the subject's model, "
@@ -254,6 +271,20 @@ def cmd_inspect(args) -> int:
         print(f"  note: {info['note']}")
     for w in info["warnings"]:
         print(f"  warning: {w}")
+    return 0
+
+
+def cmd_init(args) -> int:
+    from .subject_init import init_subject
+
+    out, found = init_subject(args.osim, args.ik, args.grf, args.external_loads, args.leg, args.out, args.force)
+    side = {"l": "left", "r": "right"}[found["leading_leg"]]
+    print(f"wrote {out}: {side} heel contact at {found['heel_contact_s']:.4f} s, belt {found['belt_speed_m_s']:.3f} m/s, "
+          f"{found['mass_kg']:.2f} kg, GRF columns {found['grf_columns']}"
+          + (f", coordinate map {found['coordinate_map']}" if found["coordinate_map"] else ""))
+    for note in found["notes"]:
+        print(f"  note: {note}")
+    print(f"next: slipocp inspect {out}")
     return 0
 
 

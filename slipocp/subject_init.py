@@ -1,0 +1,294 @@
+"""``slipocp init``: a subject file from another lab's OpenSim model, IK and GRF files.
+
+Why a generator and not a documented template: every choice it makes (which IK column is which
+coordinate, which force plate is which foot, when the leading heel strikes, how fast the belt runs,
+the body mass) is read from the files with the same code ``inspect`` and ``solve`` use, so a file it
+writes is one those commands accept - it is checked by running the data pipeline on it before it is
+written.  What it cannot decide from the files (two plates under one foot, no heel contact) it
+refuses in one line, never guesses.
+
+The YAML is written by templating text (pyyaml drops comments), in the style of
+``subjects/opensim_subject01.yaml``: ``[data]`` = read from the files, ``[ours]`` = our choice.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from .errors import InputError
+
+#: the repository's paper problem file, which a generated subject points to
+PROBLEM_FILE = Path(__file__).resolve().parents[1] / "problems" / "paper_tracking.yaml"
+#: shoe of the shipped 1.80 m subject, per unit of the generic foot length (ankle-MTP) scale
+_SHOE_PER_FOOT_SCALE = {"length_m": 0.29 / 1.0271, "ball_width_m": 0.100 / 1.0271, "heel_width_m": 0.070 / 1.0271}
+#: the paper's subject-1 contact stiffness a1 and body mass: a1 is scaled by body weight
+_PAPER_A1, _PAPER_MASS_KG = 1.44e6, 69.0
+#: CoP within this distance [m] of one foot's heel, and this much closer to it than to the other,
+#: decides which foot a force plate's contact belongs to
+_FOOT_MARGIN_M = 0.05
+
+
+@dataclass(frozen=True)
+class Plates:
+    """Column prefixes of the two feet's force and point vectors, and how they were decided."""
+
+    force: dict
+    point: dict
+    how: str
+
+
+def _safe_name(stem: str) -> str:
+    name = re.sub(r"[^A-Za-z0-9_.-]", "_", stem).lstrip(".") or "subject"
+    return name[:64]
+
+
+def _rel(path: Path, start: Path) -> str:
+    """A path relative to the subject file's folder, YAML-quoted (a path may hold ': ' or '#')."""
+    return _q(os.path.relpath(Path(path).resolve(), start.resolve()))
+
+
+def _q(text: str) -> str:
+    """A YAML double-quoted scalar (JSON's string syntax is valid YAML)."""
+    return json.dumps(str(text))
+
+
+def _plates_in(grf_table) -> list[tuple[str, str]]:
+    """(force prefix, point prefix) pairs of a GRF table: ``<p>vx/vy/vz`` with ``<q>px/py/pz``, where q is
+    p with its final ``v`` replaced by ``p`` (OpenSim's ``ground_force_v`` / ``ground_force_p``)."""
+    cols = set(grf_table.columns)
+    out = []
+    for c in grf_table.columns:
+        if c.endswith("vy") and c[:-1] + "x" in cols:
+            force = c[:-1]
+            point = force[:-1] + "p" if force.endswith("v") else None
+            if point and point + "x" in cols and point + "y" in cols:
+                out.append((force, point))
+    return out
+
+
+def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: Path) -> Plates:
+    """Which plate is which foot when there is no ExternalLoads file: at each plate's heel contacts,
+    its CoP lies under the foot that strikes - the foot whose heel (calcaneus) is nearest in x."""
+    from .data import detect_heel_contacts
+    from .model import foot_x_function
+
+    plates = _plates_in(grf_table)
+    if len(plates) != 2:
+        raise InputError(f"found {len(plates)} force/CoP column sets (<prefix>vx vy vz + px py pz), need exactly 2 "
+                         "(one per foot): give --external-loads", grf_file)
+    foot_x = foot_x_function(pm)
+    heel_x = {s: foot_x(s, coords, ik_time) for s in ("l", "r")}
+    votes = {}
+    for force, point in plates:
+        fy = np.array(grf_table.column(force + "y"))
+        cop = np.array(grf_table.column(point + "x"))
+        score = {"l": 0, "r": 0}
+        for t in detect_heel_contacts(grf_table.time, fy, threshold):
+            k = int(np.searchsorted(grf_table.time, t + 0.02))  # 20 ms in: the CoP is under the heel
+            if k >= len(fy) or not (ik_time[0] <= t <= ik_time[-1]):
+                continue
+            d = {s: abs(cop[k] - float(np.interp(grf_table.time[k], ik_time, heel_x[s]))) for s in ("l", "r")}
+            near, far = sorted(d, key=d.get)
+            if d[far] - d[near] >= _FOOT_MARGIN_M:
+                score[near] += 1
+        votes[force] = score
+    (fa, pa), (fb, pb) = plates
+    a_left = votes[fa]["l"] - votes[fa]["r"]
+    b_left = votes[fb]["l"] - votes[fb]["r"]
+    if a_left > 0 > b_left:
+        return Plates({"l": fa, "r": fb}, {"l": pa, "r": pb}, f"[data] the CoP of '{fa}' lies under the left heel "
+                      f"at its contacts, '{fb}' under the right")
+    if b_left > 0 > a_left:
+        return Plates({"l": fb, "r": fa}, {"l": pb, "r": pa}, f"[data] the CoP of '{fb}' lies under the left heel "
+                      f"at its contacts, '{fa}' under the right")
+    raise InputError(f"cannot tell which force plate is which foot (CoP at heel contact vs heel position: {votes}); "
+                     "give --external-loads", grf_file)
+
+
+def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
+    """(our name -> IK column, for every column not labelled with our own name; our names found)."""
+    from .data import COORDINATES, REQUIRED_COORDINATES, _close_columns
+    from .opensim_io import coordinate_columns
+
+    by_coord = coordinate_columns(ik_table)
+    own = {ours: coord for ours, (_, coord) in skel.osim_coordinates.items()}
+    found, mapping = [], {}
+    for ours in COORDINATES:
+        for cand in (own.get(ours), ours):
+            if cand is not None and cand in by_coord:
+                found.append(ours)
+                if by_coord[cand] != ours:
+                    mapping[ours] = by_coord[cand]
+                break
+    missing = [c for c in REQUIRED_COORDINATES if c not in found]
+    if missing:
+        raise InputError(f"no column for coordinate {missing[0]}" + _close_columns(own.get(missing[0], missing[0]),
+                                                                                      ik_table.columns)
+                         + "; add it to trial.coordinate_map by hand", ik_file)
+    return mapping, found
+
+
+def render(*, name: str, osim: Path, ik: Path, grf: Path, xml: Optional[Path], plates: Optional[Plates], leg: str,
+           mass_kg: float, stature_m: float, foot_scale: float, coordinate_map: dict, zero_filled: list,
+           heel_note: str, belt_note: str, out_dir: Path) -> str:
+    """The subject YAML text (comments included)."""
+    side = {"l": "left", "r": "right"}[leg]
+    shoe = {k: round(v * foot_scale, 3) for k, v in _SHOE_PER_FOOT_SCALE.items()}
+    a1 = round(_PAPER_A1 * mass_kg / _PAPER_MASS_KG, -3)
+    lines = [
+        f"# Written by `slipocp init` from {osim.name}, {ik.name} and {grf.name}.",
+        "# [data] = read from the trial's files; [ours] = our choice. Check with `slipocp inspect` before `solve`.",
+        f"name: {name}",
+        f"description: {name}, {side} leg leading (generated by slipocp init)",
+        f"mass_kg: {mass_kg:.2f}            # [data] sum of the .osim body masses (another value scales every segment's mass)",
+        f"# height_m: not needed with an .osim model (its lengths are the subject's; thigh + shank imply ~{stature_m:.2f} m)",
+        f"leading_leg: {leg}           # [ours] the slipping leg (the paper's is the left one)",
+        "",
+        "model:",
+        "  source: osim",
+        f"  osim_file: {_rel(osim, out_dir)}",
+        "",
+        f"shoe:                    # [ours] the shipped 1.80 m subject's shoe scaled by foot length (x{foot_scale:.3f})",
+        f"  length_m: {shoe['length_m']}",
+        f"  ball_width_m: {shoe['ball_width_m']}",
+        f"  heel_width_m: {shoe['heel_width_m']}",
+        "",
+        "contact:",
+        "  a0: 0.0684",
+        f"  a1: {a1:.1f}          # [ours] the paper's subject-1 value scaled by body weight ({mass_kg:.1f} / 69)",
+        "  a2: 2.2",
+        "  a3: -16000.0",
+        "  a4: 0.8",
+        "  a5: 1.5",
+        "  a6: 3000.0",
+        "  elements_per_foot: 89  # [ours] as the paper's subject 1 (2 cm)",
+        "  spacing_m: 0.02",
+        "",
+        "passive:",
+        "  model: anderson1999    # [published] Anderson (1999) passive joint moments, defaults of slipocp/passive.py",
+        "",
+        "trial:",
+        f"  ik_file: {_rel(ik, out_dir)}",
+        f"  grf_file: {_rel(grf, out_dir)}",
+    ]
+    if xml is not None:
+        lines.append(f"  external_loads_file: {_rel(xml, out_dir)}   # [data] which GRF columns act on which foot")
+    else:
+        lines += [f"  grf_columns:            # {plates.how}",
+                  f"    l: {{force: {_q(plates.force['l'])}, point: {_q(plates.point['l'])}}}",
+                  f"    r: {{force: {_q(plates.force['r'])}, point: {_q(plates.point['r'])}}}"]
+    if coordinate_map:
+        lines.append("  coordinate_map:         # [data] our coordinate: the IK file's column (from the model's names)")
+        lines += [f"    {k}: {_q(v)}" for k, v in coordinate_map.items()]
+    else:
+        lines.append("  # coordinate_map: not needed, the IK columns carry our coordinate names")
+    if zero_filled:
+        lines.append(f"  # not in the IK file, taken as 0: {' '.join(zero_filled)}")
+    lines += [
+        f"  heel_contact_s: auto    # [data] {heel_note}",
+        "  contact_threshold_N: 20.0",
+        "  window_s: 0.19",
+        "  truncate_s: 0.20",
+        "  resample_hz: 100.0",
+        f"  belt_speed_m_s: auto    # [data] {belt_note}",
+        f"  note: {_q(f'Generated by slipocp init from {ik.name} and {grf.name}.')}",
+        "",
+        f"problem: {_rel(PROBLEM_FILE, out_dir)}",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path] = None, leg: str = "l",
+                 out: Optional[Path] = None, force: bool = False) -> tuple[Path, dict]:
+    """Write a subject YAML for these files and return (path, what was found)."""
+    from .config import load_subject
+    from .data import extract_window, load_trial
+    from .model import assemble, foot_x_function, from_osim, stature_estimate
+    from .opensim_io import kinematics_to_si, read_sto, select_columns
+
+    for what, p in (("--osim", osim), ("--ik", ik), ("--grf", grf), ("--external-loads", external_loads)):
+        if p is not None and not Path(p).is_file():
+            raise InputError("file not found", p, what)
+    if leg not in ("l", "r"):
+        raise InputError(f"must be l or r, got {leg!r}", field="--leg")
+    osim, ik, grf = Path(osim), Path(ik), Path(grf)
+    out = Path(out) if out is not None else Path(f"{_safe_name(osim.stem)}.yaml")
+    if out.exists() and not force:
+        raise InputError("exists: give --force to overwrite", out, "--out")
+    out_dir = out.resolve().parent
+    if not out_dir.is_dir():
+        raise InputError("folder does not exist", out_dir, "--out")
+    skel = from_osim(osim)
+    pm = assemble(skel)
+    ik_table = read_sto(ik)
+    mapping, found = _coordinate_map(ik_table, skel, ik)
+    plates = None
+    if external_loads is None:
+        labels = {ours: mapping.get(ours, ours) for ours in found}
+        coords = kinematics_to_si(select_columns(ik_table, labels), found)
+        coords.update({c: np.zeros_like(ik_table.time) for c in pm.coordinate_names if c not in coords})
+        plates = _plates_by_heel(read_sto(grf), pm, np.array(ik_table.time), coords, 20.0, grf)
+    from .data import COORDINATES
+
+    zero_filled = [c for c in COORDINATES if c not in found]
+    mass = float(sum(seg.mass for seg in skel.segments.values()))
+    text_args = dict(name=_safe_name(out.stem), osim=osim, ik=ik, grf=grf, xml=external_loads, plates=plates,
+                     leg=leg, mass_kg=mass, stature_m=stature_estimate(skel), foot_scale=skel.length_scale,
+                     coordinate_map=mapping, zero_filled=zero_filled, out_dir=out_dir)
+    # first pass with placeholders, run the pipeline on it, then write the file with what it found
+    draft = render(**text_args, heel_note="", belt_note="")
+    subject, window = _check(draft, out_dir, load_subject, load_trial, extract_window, foot_x_function(pm))
+    side = {"l": "left", "r": "right"}[leg]
+    heel_note = f"{side} heel contact at {window.heel_contact_s:.4f} s"
+    if any("already loaded at the first sample" in n for n in window.notes):
+        heel_note += " (the file starts during loading response: t = 0 at its first sample)"
+    others = [f"{x:.3f}" for x in window.heel_contacts[leg] if abs(x - window.heel_contact_s) > 1e-9]
+    if others:
+        heel_note += f"; its other contacts {', '.join(others)} s (pick one with trial.heel_contact: {{leg: {leg}, index: N}})"
+    v = window.belt_speed_m_s
+    belt_note = (f"{v:.3f} m/s estimated from the stance foot (treadmill)" if v != 0.0
+                 else "0: the stance foot stands still in the lab (overground)")
+    text = render(**text_args, heel_note=heel_note, belt_note=belt_note)
+    _write(out, text, force)
+    return out, {"heel_contact_s": window.heel_contact_s, "belt_speed_m_s": v, "leading_leg": leg,
+                 "mass_kg": mass, "coordinate_map": mapping, "grf_columns": plates.force if plates else "external_loads",
+                 "notes": list(window.notes)}
+
+
+def _check(text: str, out_dir: Path, load_subject, load_trial, extract_window, foot_x):
+    """Load the draft as ``inspect`` would (from the output folder, so relative paths resolve)."""
+    fd, tmp = tempfile.mkstemp(suffix=".yaml", prefix=".slipocp-init-", dir=out_dir)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        subject = load_subject(tmp)
+        trial = load_trial(subject, foot_x)
+        return subject, extract_window(trial, subject, foot_x)
+    finally:
+        os.unlink(tmp)
+
+
+def _write(out: Path, text: str, force: bool) -> None:
+    """Write atomically; without ``force`` never replace a file (also one created meanwhile)."""
+    fd, tmp = tempfile.mkstemp(suffix=".yaml", prefix=".slipocp-init-", dir=out.resolve().parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    try:
+        if force:
+            os.replace(tmp, out)
+        else:
+            try:
+                os.link(tmp, out)
+            except FileExistsError:
+                raise InputError("exists: give --force to overwrite", out, "--out") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)

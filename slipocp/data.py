@@ -816,7 +816,8 @@ def trial_warnings(window: Window, body_weight_N: float, mass_kg: float, rcof_th
     for side in SIDES:
         g = raw.grf[side]
         loaded = g.fy > window.contact_threshold_N
-        if loaded.sum() >= 3 and np.all(np.abs(g.cop_x[loaded]) < 1e-9) and np.all(np.abs(g.cop_y[loaded]) < 1e-9):
+        lab_x = g.cop_x - window.belt_speed_m_s * (raw.grf_time - window.heel_contact_s)  # as in the file
+        if loaded.sum() >= 3 and np.all(np.abs(lab_x[loaded]) < 1e-9) and np.all(np.abs(g.cop_y[loaded]) < 1e-9):
             out.append(f"{SIDE_NAME[side]} foot's centre of pressure is (0, 0) at every loaded sample in "
                        f"{window.grf_file.name}: no CoP in the file? (the contact model is then placed without it)")
     ik_t, grf_t = window.file_ranges

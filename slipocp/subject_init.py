@@ -90,9 +90,12 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
         fy = np.array(grf_table.column(force + "y"))
         cop = np.array(grf_table.column(point + "x"))
         score = {"l": 0, "r": 0}
-        for t in detect_heel_contacts(grf_table.time, fy, threshold):
+        contacts = list(detect_heel_contacts(grf_table.time, fy, threshold))
+        if fy[0] > threshold:  # a file that starts in stance: its first sample counts as a contact
+            contacts.insert(0, float(grf_table.time[0]) - 0.02)
+        for t in contacts:
             k = int(np.searchsorted(grf_table.time, t + 0.02))  # 20 ms in: the CoP is under the heel
-            if k >= len(fy) or not (ik_time[0] <= t <= ik_time[-1]):
+            if k >= len(fy) or not (ik_time[0] <= grf_table.time[k] <= ik_time[-1]):
                 continue
             d = {s: abs(cop[k] - float(np.interp(grf_table.time[k], ik_time, heel_x[s]))) for s in ("l", "r")}
             near, far = sorted(d, key=d.get)

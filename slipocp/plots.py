@@ -5,6 +5,7 @@ contact of the leading leg.  matplotlib runs with the non-interactive Agg backen
 """
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Mapping, Optional, Sequence
 
@@ -18,8 +19,35 @@ EXP = dict(color="k", marker="D", ms=4, ls="none", mfc="white", label="experimen
 SIM = dict(color="tab:red", marker="s", ms=3.5, lw=1.2, label="simulation")
 
 
+def _title(ax, text: str, fontsize: float) -> None:
+    """An axes title that :func:`_finish` wraps to the figure's width (a long subject name once ran
+    off the right edge: tight_layout makes room for more lines, never for a longer one)."""
+    ax.set_title(text, fontsize=fontsize)
+    ax.title._slipocp_text = text
+
+
+def _fit_titles(fig) -> bool:
+    """Re-wrap every title made by :func:`_title` until it fits inside the figure; True if any changed."""
+    changed = False
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        text = getattr(ax.title, "_slipocp_text", None)
+        if not text:
+            continue
+        for width in range(len(text), 9, -2):
+            ax.title.set_text(textwrap.fill(text, width))
+            box = ax.title.get_window_extent(renderer)
+            if box.x0 >= 2 and box.x1 <= fig.bbox.width - 2:
+                break
+        changed = changed or ax.title.get_text() != text
+    return changed
+
+
 def _finish(fig, path: Path) -> Path:
     fig.tight_layout()
+    if _fit_titles(fig):
+        fig.tight_layout()
+        _fit_titles(fig)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=150)
@@ -51,7 +79,7 @@ def _finish_panels(fig, panels, path: Path, title: str, legend_size: float = 8, 
     panels[0][0].legend(fontsize=legend_size, frameon=False, ncol=ncol)
     panels[-1][0].set_xlabel("time after heel contact (ms)")
     if title:
-        panels[0][0].set_title(title, fontsize=9)
+        _title(panels[0][0], title, 9)
     return _finish(fig, path)
 
 
@@ -73,23 +101,37 @@ def tracking_figure(path: Path, leg: str, t_exp: np.ndarray, exp: Mapping[str, n
     axes[0].legend(fontsize=8, frameon=False)
     axes[-1].set_xlabel("time after heel contact (ms)")
     if title:
-        axes[0].set_title(title, fontsize=10)
+        _title(axes[0], title, 10)
     return _finish(fig, path)
 
 
 def rcof_figure(path: Path, t_exp, rcof_exp, t_sim, rcof_sim, peak_exp: float, peak_sim: float,
-                title: str = "") -> Path:
-    """Paper Fig. 4: required coefficient of friction, experiment vs simulation, with the peaks."""
+                title: str = "", t_exp_fine=None, rcof_exp_fine=None, peak_exp_time_s: Optional[float] = None,
+                peak_sim_time_s: Optional[float] = None) -> Path:
+    """Paper Fig. 4: required coefficient of friction, experiment vs simulation, with the peaks.
+
+    The peaks are taken from the smoothed curves at 1 kHz, so a peak can fall between the 100 Hz
+    samples: the smoothed experimental curve (``t_exp_fine``, ``rcof_exp_fine``) is drawn under the
+    sample markers and each peak is marked where it is (``*_time_s``), so the legend's numbers are
+    on the figure."""
     fig, ax = plt.subplots(figsize=(5.0, 3.2))
     ax.plot(np.asarray(t_sim) * 1e3, rcof_sim, color=SIM["color"], lw=1.2, label=f"simulation (peak {peak_sim:.3f})")
-    ax.plot(np.asarray(t_exp) * 1e3, rcof_exp, **{**EXP, "label": f"experiment (peak {peak_exp:.3f})"})
+    if t_exp_fine is not None and rcof_exp_fine is not None:
+        ax.plot(np.asarray(t_exp_fine) * 1e3, rcof_exp_fine, color="k", lw=0.8,
+                label=f"experiment, smoothed (peak {peak_exp:.3f})")
+        ax.plot(np.asarray(t_exp) * 1e3, rcof_exp, **{**EXP, "label": "experiment, 100 Hz samples"})
+    else:
+        ax.plot(np.asarray(t_exp) * 1e3, rcof_exp, **{**EXP, "label": f"experiment (peak {peak_exp:.3f})"})
+    for t_pk, pk, color in ((peak_exp_time_s, peak_exp, "k"), (peak_sim_time_s, peak_sim, SIM["color"])):
+        if t_pk is not None and np.isfinite(t_pk) and np.isfinite(pk):
+            ax.plot([t_pk * 1e3], [pk], marker="*", ms=9, color=color, ls="none")
     ax.set_xlabel("time after heel contact (ms)")
     ax.set_ylabel("RCOF = |shear| / normal")
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, frameon=False)
+    ax.legend(fontsize=7, frameon=False)
     if title:
-        ax.set_title(title, fontsize=10)
+        _title(ax, title, 10)
     return _finish(fig, path)
 
 
@@ -105,6 +147,7 @@ def slip_family_figure(path: Path, leg: str, t: np.ndarray, dry: Mapping[str, np
     mus = [mu for mu, _ in trials]
     lo, hi = (min(mus), max(mus)) if mus else (0, 1)
     for ax, key, _ in panels:
+        arrows = []
         for mu, tr in trials:
             c = cmap((mu - lo) / (hi - lo + 1e-12))
             lift = bool(lifted) and mu in lifted
@@ -112,12 +155,24 @@ def slip_family_figure(path: Path, leg: str, t: np.ndarray, dry: Mapping[str, np
                     label=f"mu = {mu:.2f}" + (" (lift)" if lift else ""))
             if onsets and mu in onsets and np.isfinite(onsets[mu].get(key, np.nan)):
                 t_on = onsets[mu][key]
-                y = np.interp(t_on, t, tr[key])
-                ax.annotate("", xy=(t_on * 1e3, y), xytext=(t_on * 1e3, y + 6),
-                            arrowprops=dict(arrowstyle="->", color=c, lw=0.8))
+                arrows.append((t_on, float(np.interp(t_on, t, tr[key])), c))
         ax.plot(np.asarray(t) * 1e3, dry[key], "k-.", lw=1.5, label="dry")
+        _onset_arrows(ax, arrows)
     ttl = title + (f"  (critical mu = {critical_mu:.2f})" if critical_mu is not None else "")
     return _finish_panels(fig, panels, path, ttl.strip(), legend_size=6, ncol=2)
+
+
+def _onset_arrows(ax, arrows) -> None:
+    """Downward arrows onto the curves at the onsets, a fixed fraction of the panel tall: the axes grow
+    to hold them (a fixed +6 deg once pointed from above the axes, through the title)."""
+    if not arrows:
+        return
+    bottom, top = ax.get_ylim()
+    length = 0.12 * (top - bottom)
+    ax.set_ylim(bottom, max(top, max(y for _, y, _ in arrows) + 1.1 * length))
+    for t_on, y, c in arrows:
+        ax.annotate("", xy=(t_on * 1e3, y), xytext=(t_on * 1e3, y + length),
+                    arrowprops=dict(arrowstyle="->", color=c, lw=0.8), annotation_clip=True)
 
 
 def heel_slip_figure(path: Path, t: np.ndarray, trials: Sequence[tuple[float, np.ndarray]], title: str = "") -> Path:
@@ -134,7 +189,7 @@ def heel_slip_figure(path: Path, t: np.ndarray, trials: Sequence[tuple[float, np
     ax.grid(alpha=0.3)
     ax.legend(fontsize=6, frameon=False, ncol=2)
     if title:
-        ax.set_title(title, fontsize=10)
+        _title(ax, title, 10)
     return _finish(fig, path)
 
 
@@ -171,5 +226,5 @@ def cost_history_figure(path: Path, histories: Mapping[str, tuple[np.ndarray, np
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, frameon=False)
     if title:
-        ax.set_title(title, fontsize=10)
+        _title(ax, title, 10)
     return _finish(fig, path)

@@ -17,7 +17,7 @@ import numpy as np
 from . import analysis, plots
 from .config import Problem, Subject, load_run_config, resolved_config
 from .conventions import DRY_MU
-from .data import Window, extract_window, load_trial, trial_warnings, vertical_impulse
+from .data import Window, extract_window, load_trial, rcof, trial_warnings, vertical_impulse
 from .model import foot_x_function
 from .plant import FEET, GRF_CHANNELS, Plant
 from .opensim_io import TRANSLATIONS
@@ -186,10 +186,14 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
                           t_mark=w.times, sim_mark=channel_series(pl, lead, analysis.interpolate(sol.t, sol.q, w.times),
                                                                   analysis.interpolate(sol.t, sol.grf, w.times)))
     pr = ev["peak_rcof"]
+    t_1k = np.linspace(0.0, w.window_s, int(round(w.window_s * 1000)) + 1)  # as Window.peak_rcof
+    g_1k = w.grf_at(lead, t_1k)
     plots.rcof_figure(run.file("figures/fig4_rcof.png"), w.times,
                       analysis.rcof_series(exp_grf, lead, s.trial.rcof_threshold_N), t_fine,
                       analysis.rcof_series(g_fine, lead, s.trial.rcof_threshold_N),
-                      pr["experimental"], pr["simulated"], title=f"{s.name}: RCOF, {SIDE_NAME[lead]} foot")
+                      pr["experimental"], pr["simulated"], title=f"{s.name}: RCOF, {SIDE_NAME[lead]} foot",
+                      t_exp_fine=t_1k, rcof_exp_fine=rcof(g_1k.fx, g_1k.fy, s.trial.rcof_threshold_N),
+                      peak_exp_time_s=pr["experimental_time_s"], peak_sim_time_s=pr["simulated_time_s"])
 
 
 def _cop(plant: Plant, smoothing, q, v) -> np.ndarray:

@@ -320,3 +320,54 @@ def test_other_lab_init_inspect_solve_sweep(shared_data, tmp_path):
     assert any("overground" in w for w in summary["warnings"])
     proc = _run("sweep", run, "--mu-start", "0.5", "--mu-step", "0.1", "--mu-floor", "0.1", "--quiet")
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+# ------------------------------------------------------------------------------------------ 6. figures
+def _keep_figure(monkeypatch):
+    """Capture the figure a plots function draws (and still write the PNG)."""
+    from slipocp import plots
+
+    kept = []
+    real = plots._finish
+
+    def finish(fig, path):
+        kept.append(fig)
+        monkeypatch.setattr(plots.plt, "close", lambda f: None)  # keep it open for the checks
+        return real(fig, path)
+    monkeypatch.setattr(plots, "_finish", finish)
+    return kept, real
+
+
+def _inside_figure(fig, artist) -> bool:
+    fig.canvas.draw()
+    box = artist.get_window_extent(fig.canvas.get_renderer())
+    return box.x0 >= 0 and box.x1 <= fig.bbox.width + 0.5 and box.y1 <= fig.bbox.height + 0.5
+
+
+def test_figures_show_their_peaks_fit_their_titles_and_arrows(monkeypatch, tmp_path):
+    from slipocp import plots
+
+    kept, _ = _keep_figure(monkeypatch)
+    t = np.arange(20) / 100.0
+    t_fine = np.linspace(0, 0.19, 191)
+    curve = 0.2 * np.exp(-((t_fine - 0.015) / 0.01) ** 2) + 0.1   # peak at 15 ms, between samples
+    samples = np.interp(t, t_fine, curve)
+    long = "a_subject_with_a_rather_long_name_from_another_lab: dry tracking (ipopt, 89 elements/foot)"
+    plots.rcof_figure(tmp_path / "rcof.png", t, samples, t_fine, curve, float(curve.max()), float(curve.max()),
+                      title=long, t_exp_fine=t_fine, rcof_exp_fine=curve, peak_exp_time_s=0.015, peak_sim_time_s=0.015)
+    fig = kept[-1]
+    ax = fig.axes[0]
+    ys = np.concatenate([np.asarray(line.get_ydata(), float) for line in ax.get_lines()])
+    assert np.isclose(ys, curve.max()).any() and samples.max() < curve.max() - 0.01  # peak drawn, not in samples
+    assert _inside_figure(fig, ax.title)
+    # Fig. 5: onset arrows stay inside their axes, below the title
+    q = {"hip_flexion_l": 10 + 0 * t_fine, "knee_flexion_l": 20 * t_fine / 0.19}
+    trials = [(mu, {k: v - (1 - mu) * 50 * np.maximum(t_fine - 0.1, 0) for k, v in q.items()}) for mu in (0.1, 0.5)]
+    onsets = {mu: {"hip_flexion_l": 0.12, "knee_flexion_l": 0.17} for mu, _ in trials}
+    plots.slip_family_figure(tmp_path / "fig5.png", "l", t_fine, q, trials, 0.14, onsets, title=long)
+    fig = kept[-1]
+    for ax in fig.axes:
+        top = ax.get_ylim()[1]
+        for child in ax.texts:
+            assert child.xyann[1] <= top + 1e-9  # the arrow's tail is inside the axes
+    assert _inside_figure(fig, fig.axes[0].title)

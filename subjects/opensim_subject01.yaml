@@ -3,8 +3,10 @@
 # [data] = read from the trial's files; [ours] = our choice.
 name: opensim_subject01
 description: OpenSim example subject01, normal treadmill walking, left leg leading
-mass_kg: 72.6            # [data] sum of the .osim body masses
-height_m: 1.80           # [ours] estimate: segment lengths are ~1.0-1.15x the 1.80 m generic model
+mass_kg: 72.6            # [data] sum of the .osim body masses (optional with an .osim; another value
+                         #   scales every segment's mass and inertia, as OpenSim's scale tool)
+height_m: 1.80           # [ours] estimate: segment lengths are ~1.0-1.15x the 1.80 m generic model (optional;
+                         #   only checked: refused if >10 % from the ~1.92 m thigh + shank imply)
 leading_leg: l           # the paper's leading leg; left heel contact at ~1.247 s
 
 model:

@@ -173,6 +173,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print as JSON")
     p.set_defaults(func=cmd_runs)
 
+    p = sub.add_parser("init", help="write a subject YAML for another lab's OpenSim model + IK + GRF files",
+                       description="Read an OpenSim model (.osim), its IK (.mot/.sto, OpenSim 3 or 4 labels) and GRF "
+                                   "files and write a commented subject YAML (relative paths, problem: "
+                                   "problems/paper_tracking.yaml) with the detected coordinate map, which force plate "
+                                   "is which foot (from --external-loads, or from where each plate's CoP lies at its "
+                                   "heel contacts), the leading leg's heel contact, the belt speed and the body mass; "
+                                   "the file is checked by the data pipeline before it is written. What cannot be "
+                                   "decided is exit 2 with one line. Never overwrites without --force.")
+    p.add_argument("--osim", type=Path, required=True, help="OpenSim model file")
+    p.add_argument("--ik", type=Path, required=True, help="IK coordinates (.mot/.sto)")
+    p.add_argument("--grf", type=Path, required=True, help="ground reaction forces (.mot)")
+    p.add_argument("--external-loads", type=Path, default=None, help="OpenSim ExternalLoads .xml (foot mapping)")
+    p.add_argument("--leg", choices=("l", "r"), default="l", help="leading (slipping) leg (default l, the paper's)")
+    p.add_argument("--out", type=Path, default=None, help="subject file to write (default <model name>.yaml)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.set_defaults(func=cmd_init)
+
     p = sub.add_parser("synthesize", help="regenerate a paper subject's SYNTHETIC dry trial from a real trial",
                        description="The paper's trials are not public. This tracks a real trial (default "
                                    "subjects/opensim_subject01.yaml, which needs ../shared) with the subject's model, "
@@ -274,8 +291,12 @@ def cmd_inspect(args) -> int:
     el, gr = info["elements_per_foot"], info["planar_element_groups_per_foot"]
     print(f"  contact elements per foot: left {el['l']}, right {el['r']} "
           f"(planar groups: {gr['l']}, {gr['r']})")
+    imp = info["vertical_impulse"]
+    print(f"  model: {info['model_source']}")
     print(f"  body weight {info['body_weight_N']:.1f} N ({info['mass_kg']:.2f} kg), mean vertical GRF in window "
-          f"{info['mean_vertical_grf_N']:.1f} N")
+          f"{info['mean_vertical_grf_N']:.1f} N = {imp['ratio_to_bw']:.2f} BW (loading response: the impulse above BW, "
+          f"{imp['impulse_above_bw_Ns']:+.1f} N s, changes the COM's vertical velocity by "
+          f"{imp['com_dvy_from_grf_m_s']:+.2f} m/s; the pelvis's changes by {imp['pelvis_dvy_from_ik_m_s']:+.2f} m/s in the IK)")
     fit = info["initial_state_fit"]
     offs = ", ".join(f"{k} {v:+.4f}" for k, v in fit["offsets"].items())
     print(f"  initial-state fit: {offs}")
@@ -283,6 +304,22 @@ def cmd_inspect(args) -> int:
         f"{k} {fit['grf_sim_N'][k]:.1f}/{fit['grf_exp_N'][k]:.1f}" for k in fit["grf_sim_N"]))
     if info["note"]:
         print(f"  note: {info['note']}")
+    for w in info["warnings"]:
+        print(f"  warning: {w}")
+    return 0
+
+
+def cmd_init(args) -> int:
+    from .subject_init import init_subject
+
+    out, found = init_subject(args.osim, args.ik, args.grf, args.external_loads, args.leg, args.out, args.force)
+    side = {"l": "left", "r": "right"}[found["leading_leg"]]
+    print(f"wrote {out}: {side} heel contact at {found['heel_contact_s']:.4f} s, belt {found['belt_speed_m_s']:.3f} m/s, "
+          f"{found['mass_kg']:.2f} kg, GRF columns {found['grf_columns']}"
+          + (f", coordinate map {found['coordinate_map']}" if found["coordinate_map"] else ""))
+    for note in found["notes"]:
+        print(f"  note: {note}")
+    print(f"next: slipocp inspect {out}")
     return 0
 
 

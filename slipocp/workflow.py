@@ -16,7 +16,8 @@ import numpy as np
 
 from . import analysis, plots
 from .config import Problem, Subject, load_run_config, resolved_config
-from .data import Window, extract_window, load_trial
+from .conventions import DRY_MU
+from .data import Window, extract_window, load_trial, rcof, trial_warnings, vertical_impulse
 from .model import foot_x_function
 from .plant import FEET, GRF_CHANNELS, Plant
 from .opensim_io import TRANSLATIONS
@@ -86,7 +87,10 @@ def inspect(subject_file, overrides=None) -> dict:
         "planar_element_groups_per_foot": {side: int(len(pl.feet[side].joint_ids)) for side in FEET},
         "body_weight_N": pl.total_weight(),
         "mean_vertical_grf_N": float(np.mean(total_fy)),
+        "vertical_impulse": vertical_impulse(w, pl.total_weight(), pl.pm.total_mass),
         "mass_kg": pl.pm.total_mass,
+        "model_source": pl.pm.skeleton.source,
+        "warnings": warnings_of(prep),
         "initial_state_fit": {"offsets": prep.init.offsets,
                               "grf_sim_N": dict(zip(GRF_CHANNELS, prep.init.grf_sim.tolist())),
                               "grf_exp_N": dict(zip(GRF_CHANNELS, prep.init.grf_exp.tolist()))},
@@ -103,6 +107,12 @@ def fit_shoe(subject_file, overrides=None, feet: str = "leading") -> dict:
     thr = prep.problem.tracking.cop_threshold_fraction_bw * prep.plant.total_weight()
     sides = (prep.subject.leading_leg,) if feet == "leading" else FEET
     return fit_shoe_offset(prep.plant, prep.window, thr, feet=sides)
+
+
+def warnings_of(prep: Prepared) -> list[str]:
+    """The trial's plausibility warnings (slipocp.data.trial_warnings) for this model's weight."""
+    pl, s = prep.plant, prep.subject
+    return trial_warnings(prep.window, pl.total_weight(), pl.pm.total_mass, s.trial.rcof_threshold_N, DRY_MU)
 
 
 # ------------------------------------------------------------------------------------ solve
@@ -189,10 +199,14 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
                           t_mark=w.times, sim_mark=channel_series(pl, lead, analysis.interpolate(sol.t, sol.q, w.times),
                                                                   analysis.interpolate(sol.t, sol.grf, w.times)))
     pr = ev["peak_rcof"]
+    t_1k = np.linspace(0.0, w.window_s, int(round(w.window_s * 1000)) + 1)  # as Window.peak_rcof
+    g_1k = w.grf_at(lead, t_1k)
     plots.rcof_figure(run.file("figures/fig4_rcof.png"), w.times,
                       analysis.rcof_series(exp_grf, lead, s.trial.rcof_threshold_N), t_fine,
                       analysis.rcof_series(g_fine, lead, s.trial.rcof_threshold_N),
-                      pr["experimental"], pr["simulated"], title=f"{s.name}: RCOF, {SIDE_NAME[lead]} foot")
+                      pr["experimental"], pr["simulated"], title=f"{s.name}: RCOF, {SIDE_NAME[lead]} foot",
+                      t_exp_fine=t_1k, rcof_exp_fine=rcof(g_1k.fx, g_1k.fy, s.trial.rcof_threshold_N),
+                      peak_exp_time_s=pr["experimental_time_s"], peak_sim_time_s=pr["simulated_time_s"])
     ce = cop_evaluation(prep, sol, t_fine)
     plots.cop_figure(run.file("figures/cop.png"), ce["t"], ce["cop_sim"], ce["normal_sim"], ce["cop_exp"],
                      ce["normal_exp"], ce["errors"]["threshold_N"], lead, ev["cop_error"],
@@ -336,6 +350,7 @@ def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str, tracked
                                              "grf": dict(tracked.problem.tracking.grf_weight)}}
                           if tracked is not None and tracked.tuning else None),
         "acceptance": prep.problem.acceptance.model_dump(),
+        "warnings": warnings_of(prep),
     }
 
 
@@ -395,5 +410,8 @@ def error_table(summary: dict) -> str:
     if mid:
         lines.append("moments vs ID, RMSE (N m): " + ", ".join(f"{r} {j['rmse_Nm']:.1f}" for r, j in mid["joints"].items()))
     acc = summary["errors"]["paper_acceptance"]["all"]
-    lines.append(f"paper acceptance (max errors < 10 deg / 25 N / 100 N): {'yes' if acc else 'no'}")
+    warnings = summary.get("warnings") or []
+    lines.append(f"paper acceptance (max errors < 10 deg / 25 N / 100 N): {'yes' if acc else 'no'}"
+                 + (f" - but {len(warnings)} warning{'s' if len(warnings) > 1 else ''} about the trial:" if warnings else ""))
+    lines.extend(f"  warning: {w}" for w in warnings)
     return "\n".join(lines)

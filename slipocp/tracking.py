@@ -47,7 +47,7 @@ def consistency_check(plant, problem: Problem, sol: DrySolution) -> dict:
     if not fwd.success:
         return {**out, "ok": False, "rms_deg": {}, "grf_rms_N": {}, "max_rms_deg": None, "max_grf_rms_N": None,
                 "worst": "forward simulation failed"}
-    joints = [n for n in plant.pm.coordinate_names if not n.startswith("pelvis_t")]
+    joints = [n for n in plant.pm.coordinate_names if n not in ("pelvis_tx", "pelvis_ty")]
     rms = analysis.consistency(fwd.t, fwd.q, sol.t, sol.q, joints, plant.pm.idx_q)
     grf_col = analysis.interpolate(sol.t, sol.grf, fwd.t)
     grf_rms = {c: float(np.sqrt(np.mean((fwd.grf[k] - grf_col[k]) ** 2))) for k, c in enumerate(GRF_CHANNELS)}

@@ -40,8 +40,9 @@ def _subject_file(tmp_path: Path, shared: Path, name="lab", **trial) -> Path:
     data["name"] = name
     data["model"]["osim_file"] = str(shared / "subject01.osim")
     data["problem"] = str(ROOT / "problems" / "paper_tracking.yaml")
-    for key in ("ik_file", "grf_file", "external_loads_file"):
-        data["trial"][key] = str(shared / Path(data["trial"][key]).name)
+    for key in ("ik_file", "grf_file", "external_loads_file", "id_file"):
+        if key in data["trial"]:
+            data["trial"][key] = str(shared / Path(data["trial"][key]).name)
     top = {k: trial.pop(k) for k in list(trial) if k in ("mass_kg", "height_m", "leading_leg", "model")}
     for k, v in top.items():
         if v is None:
@@ -279,7 +280,8 @@ def test_init_reproduces_shipped_subject(shared_data, tmp_path):
     assert abs(w_new.belt_speed_m_s - w_old.belt_speed_m_s) <= 0.02
     assert new.leading_leg == old.leading_leg and new.mass_kg == pytest.approx(old.mass_kg)
     assert {s: c.force for s, c in new.trial.grf_columns.items()} == {"l": "1_ground_force_v", "r": "ground_force_v"}
-    assert new.shoe == old.shoe and new.contact == old.contact
+    # the per-foot heel shift is fitted afterwards by `slipocp fit-shoe` (it needs the contact model), not by init
+    assert new.shoe == old.shoe.model_copy(update={"heel_shift_m": {}}) and new.contact == old.contact
     again = _run("init", "--osim", shared_data / "subject01.osim", "--ik", shared_data / "subject01_walk_IK.mot",
                  "--grf", shared_data / "subject01_walk_grf.mot", "--out", out)
     assert again.returncode == 2 and "--force" in again.stderr and len(again.stderr.strip().splitlines()) == 1

@@ -327,7 +327,8 @@ def test_resume_missing_or_foreign_checkpoint_exits_2(tmp_path):
 COMPARE = ["compare", "subjects/subject2.yaml", "--swarm-iterations", "4", *SHORT, "--set", "ipopt.max_iter=30",
            "--set", "swarm.particles=4", "--set", "swarm.nelder_mead_every=2", "--set", "swarm.nelder_mead_particles=1",
            "--set", "swarm.nelder_mead_evals=150", "--set", "swarm.checkpoint_every=1", "--set", "slip.mu_floor=0.9",
-           "--set", "swarm.warm_start_iterations=1"]
+           "--set", "swarm.warm_start_iterations=1",
+           "--force"]   # ipopt.max_iter=30 cannot converge: the test is about interrupts, not the verdict
 
 
 @pytest.mark.slow

@@ -91,13 +91,9 @@ class TrackGRF(TrackingGoal):
 
 
 @dataclass(frozen=True)
-class TrackPelvisTranslation(TrackingGoal):
-    """Pelvis tx, ty [m] (weight 0 by default: the initial state is pinned to the data instead)."""
-
-    index: tuple[int, ...] = ()
-
-    def select(self, q, grf, cop=None) -> list:
-        return [q[i] for i in self.index]
+class TrackPelvisTranslation(TrackRotations):
+    """Pelvis tx, ty [m] (weight 0 by default: the initial state is pinned to the data instead); the
+    same coordinate selection as :class:`TrackRotations`, in metres."""
 
 
 @dataclass(frozen=True)

@@ -576,3 +576,20 @@ def side_of_body(body: str, source: str | Path | None = None) -> Literal["l", "r
     if body.endswith("_r"):
         return "r"
     raise InputError(f"cannot tell the side of body '{body}' (expected a name ending in _l or _r)", source)
+
+
+def grf_columns(grf: np.ndarray, cop: np.ndarray, floor: float) -> dict:
+    """GRF (4, n) [shear_l, normal_l, shear_r, normal_r] and CoP x (2, n) [l, r] as the columns of an
+    OpenSim GRF .mot (right: ground_force_*, left: 1_ground_force_*), forces on the floor plane."""
+    cols = {}
+    for side, prefix in (("r", ""), ("l", "1_")):
+        k = ("l", "r").index(side)
+        n = grf.shape[1]
+        cols.update({f"{prefix}ground_force_vx": grf[2 * k], f"{prefix}ground_force_vy": grf[2 * k + 1],
+                     f"{prefix}ground_force_vz": np.zeros(n), f"{prefix}ground_force_px": cop[k],
+                     f"{prefix}ground_force_py": np.full(n, floor), f"{prefix}ground_force_pz": np.zeros(n)})
+    for side, prefix in (("r", ""), ("l", "1_")):
+        n = grf.shape[1]
+        cols.update({f"{prefix}ground_torque_x": np.zeros(n), f"{prefix}ground_torque_y": np.zeros(n),
+                     f"{prefix}ground_torque_z": np.zeros(n)})
+    return cols

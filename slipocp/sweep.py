@@ -300,9 +300,38 @@ def _write(out: Path, summary: dict, rows: list, study: SlipStudy, trials, mus, 
         slips = [(float(m), study.heel_xv(tr)[0] - study.heel_xv(study.dry)[0])
                  for m, tr in zip(mus, trials) if tr.success and float(m) in family]
         plots.heel_slip_figure(out / "heel_slip.png", study.dry.t, slips, title=f"{subject.name}: leading heel slip")
+    summary["motions"] = _write_motions(out, plant, subject, trials, mus)
     note = _fig6(out, subject, plant, leg, study, trials, mus, crit)
     summary["fig6"] = note
     (out / "sweep.json").write_text(dumps(summary))  # non-finite floats as "nan"/"inf", see results.py
+
+
+def _write_motions(out: Path, plant: Plant, subject: Subject, trials, mus) -> dict:
+    """Each slip trial's motion as OpenSim files (issue 12 item 6), so a slip can be opened in OpenSim
+    or plotted: ``motions/mu_<mu>_kinematics.mot`` (all coordinates, degrees for angles) and
+    ``motions/mu_<mu>_grf.mot`` (exact-contact GRF and CoP in the layout of the dry run's grf.mot)."""
+    from .opensim_io import TRANSLATIONS, grf_columns, write_sto
+
+    folder = out / "motions"
+    folder.mkdir(exist_ok=True)
+    names = plant.pm.coordinate_names
+    angles = [n for n in names if n not in TRANSLATIONS]
+    forces = plant.contact(None).forces
+    written = []
+    for mu, tr in zip(mus, trials):
+        if not tr.success:
+            continue
+        tag = f"mu_{float(mu):.2f}"
+        note = [f"slipocp passive slip of {subject.name}: dry moments, leading ({subject.leading_leg}) foot mu = "
+                f"{float(mu):.4g}, exact contact; t = 0 at heel contact"]
+        write_sto(folder / f"{tag}_kinematics.mot", tr.t, {n: tr.q[plant.idx(n)] for n in names}, name=tag,
+                  in_degrees=True, angle_columns=angles, comments=note)
+        cop = np.asarray(forces.map(len(tr.t))(tr.q, tr.v, np.repeat(np.asarray(tr.mu, float).reshape(2, 1),
+                                                                       len(tr.t), 1))[2])
+        write_sto(folder / f"{tag}_grf.mot", tr.t, grf_columns(tr.grf, cop, subject.contact.floor_height_m),
+                  name=f"{tag}_grf", in_degrees=False, comments=note)
+        written.append(float(mu))
+    return {"folder": "motions", "mu": written}
 
 
 def _channels(plant: Plant, leg: str, tr: Trajectory) -> dict:

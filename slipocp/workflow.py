@@ -20,7 +20,7 @@ from .conventions import DRY_MU
 from .data import Window, extract_window, load_trial, rcof, trial_warnings, vertical_impulse
 from .model import foot_x_function
 from .plant import FEET, GRF_CHANNELS, Plant
-from .opensim_io import TRANSLATIONS
+from .opensim_io import TRANSLATIONS, grf_columns
 from .guess import InitialState, fit_initial_state
 from .results import RunFolder
 from .solution import DrySolution
@@ -174,7 +174,7 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
     run.write_sto("moments.sto", sol.t_nodes, {f"{j}_moment": sol.u[k] for k, j in enumerate(sol.actuated)},
                   in_degrees=False, comments=comments + ["joint moment nodes, linear interpolation in between"])
     cop = _cop(pl, prep.problem.smoothing, sol.q, sol.v)
-    run.write_sto("grf.mot", sol.t, _grf_columns(sol.grf, cop, s.contact.floor_height_m), in_degrees=False,
+    run.write_sto("grf.mot", sol.t, grf_columns(sol.grf, cop, s.contact.floor_height_m), in_degrees=False,
                   comments=comments + ["ground reaction forces of the contact model (right: ground_force_*, "
                                        "left: 1_ground_force_*)"])
     (run.file("grf.xml")).write_text(_external_loads_xml("grf.mot"))
@@ -266,21 +266,6 @@ def moments_vs_id(prep: Prepared, sol: DrySolution) -> Optional[dict]:
 def _cop(plant: Plant, smoothing, q, v) -> np.ndarray:
     f = plant.contact(smoothing).forces.map(q.shape[1])
     return np.asarray(f(q, v, np.ones((2, q.shape[1])))[2])
-
-
-def _grf_columns(grf: np.ndarray, cop: np.ndarray, floor: float) -> dict:
-    cols = {}
-    for side, prefix in (("r", ""), ("l", "1_")):
-        k = FEET.index(side)
-        n = grf.shape[1]
-        cols.update({f"{prefix}ground_force_vx": grf[2 * k], f"{prefix}ground_force_vy": grf[2 * k + 1],
-                     f"{prefix}ground_force_vz": np.zeros(n), f"{prefix}ground_force_px": cop[k],
-                     f"{prefix}ground_force_py": np.full(n, floor), f"{prefix}ground_force_pz": np.zeros(n)})
-    for side, prefix in (("r", ""), ("l", "1_")):
-        n = grf.shape[1]
-        cols.update({f"{prefix}ground_torque_x": np.zeros(n), f"{prefix}ground_torque_y": np.zeros(n),
-                     f"{prefix}ground_torque_z": np.zeros(n)})
-    return cols
 
 
 def _external_loads_xml(datafile: str) -> str:

@@ -84,6 +84,16 @@ def test_knee_onset_reported_and_outputs_written(sweep):
     for name in ("sweep.csv", "sweep.json", "table1.md", "table1.csv", "fig5_slip_family.png", "heel_slip.png"):
         assert (folder / name).exists(), name
     assert "skipped" in s["fig6"]
+    # every trial's motion is saved and reads back as the simulated trajectory (degrees on disk, radians back)
+    from slipocp.opensim_io import read_sto
+
+    assert len(s["motions"]["mu"]) == 96
+    kin = read_sto(folder / "motions" / "mu_0.05_kinematics.mot")
+    grf = read_sto(folder / "motions" / "mu_0.05_grf.mot")
+    knee_deg = kin.column(f"knee_angle_{s['leading_leg']}")
+    assert kin.in_degrees and len(kin.time) == len(grf.time) > 100
+    assert knee_deg.max() <= 5.0 + 1e-6   # the knee stop holds in the saved motion too (issue 12)
+    assert np.all(np.asarray(grf.column("1_ground_force_vy" if s["leading_leg"] == "l" else "ground_force_vy")) >= 0)
     tab = s["table1"]
     assert tab["n_above"] + tab["n_below"] == 96
     knee = tab["below"][f"knee_angle_{s['leading_leg']}"]

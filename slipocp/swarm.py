@@ -38,6 +38,7 @@ import numpy as np
 
 from . import interrupt
 from .config import Problem
+from .conventions import ACCEPT_MAX
 from .data import Window
 from .errors import InputError
 from .plant import Plant
@@ -88,8 +89,8 @@ class SwarmObjective:
 
 
 def acceptable(w: dict) -> bool:
-    """The paper's stopping rule: max errors below 10 deg, 25 N shear, 100 N normal."""
-    return w["rotation_deg"] < 10.0 and w["shear_N"] < 25.0 and w["normal_N"] < 100.0
+    """The paper's stopping rule: max errors below 10 deg, 25 N shear, 100 N normal (conventions.ACCEPT_MAX)."""
+    return all(w[k] < limit for k, limit in ACCEPT_MAX.items())
 
 
 CHECKPOINT_FILE = "state.npz"

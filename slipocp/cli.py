@@ -23,6 +23,8 @@ typical session:
   slipocp inspect subjects/subject1.yaml      check the trial before a long solve
   slipocp solve subjects/subject1.yaml        dry tracking (collocation + IPOPT)
   slipocp model subjects/subject1.yaml --urdf out.urdf   export the model
+  slipocp model subjects/subject1.yaml --osim subject1.osim   ... as an OpenSim model
+  slipocp animate results/subject1/<run-id> --mu 0.3 --out slip.mp4   watch a slip
 """
 
 
@@ -49,13 +51,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"slipocp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("model", help="build the subject's Pinocchio model; print it, export URDF",
+    p = sub.add_parser("model", help="build the subject's Pinocchio model; print it, export URDF / OpenSim .osim",
                        description="Build the planar 10-segment, 12-DOF model of a subject file and print "
                                    "its segments; optionally write a URDF that pinocchio.buildModelFromUrdf "
-                                   "loads back (set gravity to -y after loading, see README).")
+                                   "loads back (set gravity to -y after loading, see README), and/or an OpenSim 4 "
+                                   ".osim model with the same bodies, joints and coordinate names, into which a "
+                                   "run's kinematics.mot and grf.mot + grf.xml load (README: Open a run in OpenSim).")
     p.add_argument("subject", type=Path, help="subject YAML file")
     p.add_argument("--urdf", type=Path, help="write the model as URDF to this path")
-    p.add_argument("--force", action="store_true", help="overwrite an existing URDF file")
+    p.add_argument("--osim", type=Path, help="write the model as an OpenSim .osim file to this path (needs no opensim)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing URDF / .osim file")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_model)
 
@@ -230,6 +235,12 @@ def cmd_model(args) -> int:
     }
     if args.urdf:
         summary["urdf"] = str(write_urdf(pm, args.urdf, overwrite=args.force))
+    if args.osim:
+        from .contact import foot_contacts
+        from .osim_export import write_osim
+
+        feet = foot_contacts(pm, subject.shoe, subject.contact)
+        summary["osim"] = str(write_osim(pm, args.osim, feet=feet, overwrite=args.force))
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -242,6 +253,8 @@ def cmd_model(args) -> int:
             print(f"  {name:22s} {val:.4f} m")
         if args.urdf:
             print(f"  URDF written to {summary['urdf']}")
+        if args.osim:
+            print(f"  OpenSim model written to {summary['osim']}")
     return 0
 
 

@@ -151,16 +151,20 @@ def write_external_loads(folder: Path, t: np.ndarray, grf: np.ndarray, cop: np.n
 
 
 def compare_inverse_dynamics(plant, osim_file: Path, t, q, v, a, mu=(1.0, 1.0),
-                             coordinates: Optional[Sequence[str]] = None) -> dict:
+                             coordinates: Optional[Sequence[str]] = None, loads_from: Optional[tuple] = None) -> dict:
     """slipocp's RNEA vs OpenSim's InverseDynamicsSolver on ``osim_file`` for one motion (t (n,), q, v,
     a (nv, n) SI), GRF from slipocp's exact contact passed to OpenSim as grf.mot + grf.xml.
 
-    Returns per coordinate: max |difference| and RMS difference [N m or N], the peak |moment|, and
-    for the MTP joints the part explained by the toe elements' forces (grf.xml puts them on calcn)."""
+    ``loads_from=(q_c, v_c)``: compute the contact forces on another motion (e.g. the real one, when q
+    holds the MTP joints at 0 for a model that welds them) and apply them, at the same points in ground,
+    to the motion q.  Returns per coordinate: max |difference| and RMS difference [N m or N], the peak
+    |moment|, and the difference when slipocp too puts the toe elements' forces on calcn (as grf.xml)."""
     pm = plant.pm
-    loads = contact_loads(plant, q, v, mu)
-    ours = pinocchio_id(pm, q, v, a, loads["fext"])
-    on_calcn = pinocchio_id(pm, q, v, a, _fext_on_calcn(plant, q, v, mu))
+    qc, vc = loads_from if loads_from is not None else (q, v)
+    loads = contact_loads(plant, qc, vc, mu)
+    fext = loads["fext"] if loads_from is None else _fext_on_bodies(plant, q, qc, vc, mu, on_calcn=False)
+    ours = pinocchio_id(pm, q, v, a, fext)
+    on_calcn = pinocchio_id(pm, q, v, a, _fext_on_bodies(plant, q, qc, vc, mu, on_calcn=True))
     with tempfile.TemporaryDirectory(prefix="slipocp-id-") as tmp:
         xml = write_external_loads(Path(tmp), t, loads["grf"], loads["cop_x"], plant.subject.contact.floor_height_m)
         names = list(coordinates or pm.coordinate_names)
@@ -183,24 +187,54 @@ def compare_inverse_dynamics(plant, osim_file: Path, t, q, v, a, mu=(1.0, 1.0),
             "missing_in_opensim": [n for n in names if n not in theirs]}
 
 
-def _fext_on_calcn(plant, q, v, mu) -> np.ndarray:
-    """The same contact forces with every toe element's force moved, unchanged and at the same point,
-    onto the rear-foot body - what grf.xml tells OpenSim (the resultant at the CoP on calcn_*)."""
+def _fext_on_bodies(plant, q, qc, vc, mu, on_calcn: bool) -> np.ndarray:
+    """Local-frame external forces for RNEA at poses q of the contact element forces computed at
+    (qc, vc), each applied at its point in ground; ``on_calcn``: every toe element's force moved, unchanged
+    and at the same point, onto the rear-foot body - what grf.xml tells OpenSim (resultant at the CoP on calcn)."""
     pm, c = plant.pm, plant.contact(None)
     n = q.shape[1]
     model, data = pm.model, pm.model.createData()
     out = np.zeros((6, model.njoints - 1, n))
     for k in range(n):
-        pos, _, force, _ = (np.asarray(x) for x in c.elements(q[:, k], v[:, k], np.asarray(mu, float)))
+        pos, _, force, _ = (np.asarray(x) for x in c.elements(qc[:, k], vc[:, k], np.asarray(mu, float)))
         pin.forwardKinematics(model, data, q[:, k])
         for e, side in enumerate(c.side_of):
-            jid = pm.joint_of[f"calcn_{side}"]
+            jid = pm.joint_of[f"calcn_{side}"] if on_calcn else int(c.joint_ids[e])
             oM = data.oMi[jid]
             f_local = oM.rotation.T @ force[:, e]
             p_local = oM.actInv(pos[:, e])
             out[0:3, jid - 1, k] += f_local
             out[3:6, jid - 1, k] += np.cross(p_local, f_local)
     return out
+
+
+def freeze_knee_translations(src: Path, dst: Path) -> Path:
+    """A copy of a gait2392-family ``.osim`` whose knee translation functions are replaced by their
+    value at 0 deg - the simplification :func:`slipocp.model.from_osim` makes - to show that it alone
+    explains the moment differences on the original model."""
+    import xml.etree.ElementTree as ET
+
+    from .model import _function_value
+
+    tree = ET.parse(src)
+    for joint in tree.getroot().iter("CustomJoint"):
+        child = joint.findtext("socket_child_frame") or ""
+        if not child.startswith("tibia"):
+            continue
+        for ax in joint.iter("TransformAxis"):
+            if not (ax.get("name") or "").startswith("translation"):
+                continue
+            fn = next((e for e in ax if e.get("name") == "function"), None)
+            value = _function_value(fn, 0.0, f"joint {joint.get('name')}", Path(src))
+            for e in list(ax):
+                if e.tag == "coordinates":
+                    e.text = ""
+                elif e is fn:
+                    ax.remove(e)
+            const = ET.SubElement(ax, "Constant", name="function")
+            ET.SubElement(const, "value").text = repr(float(value))
+    tree.write(dst, encoding="UTF-8", xml_declaration=True)
+    return Path(dst)
 
 
 def motion_of_window(window, n: int = 39) -> tuple:
@@ -216,4 +250,33 @@ def stack(pm, named: dict, n: int) -> np.ndarray:
     for name, vals in named.items():
         if name in pm.idx_q:
             out[pm.idx_q[name]] = vals
+    return out
+
+
+def motion_of_run(run_dir: Path) -> tuple:
+    """(plant, t, q, v, a) of a dry run folder's solved motion: q, v at the collocation points of
+    ``solution.npz``; a = the derivative of a cubic spline through v (any C1 a will do: both sides of
+    the comparison get the same one)."""
+    from scipy.interpolate import CubicSpline
+
+    from .plant import Plant
+    from .sweep import load_run
+
+    subject, _, sol, _ = load_run(Path(run_dir))
+    plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
+    t, q = sol["t"], sol["q"]
+    v = sol["v"] if "v" in sol else CubicSpline(t, q, axis=1)(t, 1)
+    a = CubicSpline(t, v, axis=1)(t, 1)
+    return plant, t, q, v, a
+
+
+def zero_coordinates(pm, arrays: Sequence[np.ndarray], names: Sequence[str]) -> list[np.ndarray]:
+    """Copies of (nv, n) arrays with the named coordinates held at 0 (e.g. the MTP joints that the
+    shared subject01.osim welds)."""
+    out = []
+    for x in arrays:
+        y = np.array(x, float, copy=True)
+        for n in names:
+            y[pm.idx_q[n]] = 0.0
+        out.append(y)
     return out

@@ -178,6 +178,9 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
                   comments=comments + ["ground reaction forces of the contact model (right: ground_force_*, "
                                        "left: 1_ground_force_*)"])
     (run.file("grf.xml")).write_text(_external_loads_xml("grf.mot"))
+    from .osim_export import write_osim
+
+    write_osim(pl.pm, run.file("model.osim"), feet=pl.feet)  # the run opens in OpenSim on its own (README)
     fwd = ev["forward"]
     if fwd.success:
         run.write_sto("forward_dry.mot", fwd.t, {n: fwd.q[pl.idx(n)] for n in names}, in_degrees=True,

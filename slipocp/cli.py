@@ -167,6 +167,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", type=Path, default=None, help="report path (default: <results>/REPRODUCTION.md)")
     p.set_defaults(func=cmd_reproduce)
 
+    p = sub.add_parser("animate", help="watch a slip: stick-figure animation of a run's dry motion and slip trials",
+                       description="Sagittal stick-figure animation of a dry run folder's solved motion "
+                                   "(kinematics.mot + grf.mot) with slip trials of its sweeps overlaid "
+                                   "(sweep*/motions/mu_<mu>_kinematics.mot + _grf.mot, written by `slipocp sweep`): "
+                                   "segments and contact elements by the model's forward kinematics (filled = below "
+                                   "the floor), GRF arrows at the centre of pressure, time and mu labelled. "
+                                   ".mp4 needs ffmpeg (pip install 'slipocp[video]'), .gif uses Pillow, "
+                                   ".png writes one frame at --time.")
+    p.add_argument("run", type=Path, help="dry run folder, e.g. results/subject1/<run-id>")
+    p.add_argument("--mu", type=float, nargs="+", default=[], metavar="X",
+                   help="slip trials to overlay (mu of the leading foot; must have been swept)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output file .mp4 / .gif / .png (default <run>/animation.mp4, .gif without ffmpeg)")
+    p.add_argument("--frames", type=int, default=96, help="number of frames over the window (default 96: 2 ms)")
+    p.add_argument("--fps", type=int, default=24, help="frames per second of the video (default 24: ~20x slow motion)")
+    p.add_argument("--time", type=float, default=None, help="time [s] of the frame a .png shows (default mid-window)")
+    p.add_argument("--dpi", type=int, default=100, help="resolution: 100 gives 600 x 600 pixels")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_animate)
+
     p = sub.add_parser("runs", help="list run folders (id, kind, status, partial/stale); remove stale ones",
                        description="List the run folders under the results root and the sweep folders inside them: "
                                    "name, kind and status (from summary.json / sweep.json) and state - final, "
@@ -255,6 +275,16 @@ def cmd_model(args) -> int:
             print(f"  URDF written to {summary['urdf']}")
         if args.osim:
             print(f"  OpenSim model written to {summary['osim']}")
+    return 0
+
+
+def cmd_animate(args) -> int:
+    from .animate import animate
+
+    info = animate(args.run, args.mu, args.out, frames=args.frames, fps=args.fps, time_s=args.time, dpi=args.dpi,
+                   progress=not args.quiet)
+    print(f"{info['frames']} frame{'s' if info['frames'] > 1 else ''} {info['size'][0]} x {info['size'][1]}: "
+          f"{'; '.join(info['motions'])} -> {info['out']}")
     return 0
 
 

@@ -280,3 +280,65 @@ def zero_coordinates(pm, arrays: Sequence[np.ndarray], names: Sequence[str]) -> 
             y[pm.idx_q[n]] = 0.0
         out.append(y)
     return out
+
+
+def grf_file_fext(pm, q: np.ndarray, t: np.ndarray, grf_mot: Path) -> np.ndarray:
+    """Local-frame external forces for RNEA from a GRF .mot as grf.xml applies it: each foot's force
+    at its CoP (ground frame) on calcn_*, plus the free torque columns (zero in slipocp's files)."""
+    from .opensim_io import read_sto
+
+    g = read_sto(grf_mot)
+    model, data = pm.model, pm.model.createData()
+    out = np.zeros((6, model.njoints - 1, q.shape[1]))
+    col = {c: np.interp(t, g.time, g.column(c)) for c in g.columns if c != "time"}
+    for k in range(q.shape[1]):
+        pin.forwardKinematics(model, data, q[:, k])
+        for side, prefix in (("r", ""), ("l", "1_")):
+            f = np.array([col[f"{prefix}ground_force_v{a}"][k] for a in "xyz"])
+            p = np.array([col[f"{prefix}ground_force_p{a}"][k] for a in "xyz"])
+            tau = np.array([col[f"{prefix}ground_torque_{a}"][k] for a in "xyz"])
+            jid = pm.joint_of[f"calcn_{side}"]
+            oM = data.oMi[jid]
+            f_local, p_local = oM.rotation.T @ f, oM.actInv(p)
+            out[0:3, jid - 1, k] += f_local
+            out[3:6, jid - 1, k] += np.cross(p_local, f_local) + oM.rotation.T @ tau
+    return out
+
+
+def compare_motion_files(plant, osim_file: Path, kinematics: Path, grf_mot: Path, edge: int = 10) -> dict:
+    """End to end, as in the GUI: OpenSim's InverseDynamicsTool on files - ``osim_file``, a kinematics
+    .mot and a GRF .mot (through a grf.xml as a run folder holds it, whose datafile names it) - against
+    slipocp's RNEA on the same files: q read back from the .mot, v and a by a cubic spline, the GRF of
+    the .mot at its CoP on calcn_*.  The two sides differ only by how they differentiate q (OpenSim: its
+    quintic GCV spline), so use a densely sampled smooth motion (a slip trial's 1 kHz .mot); the first
+    and last ``edge`` samples (spline end conditions) are reported apart."""
+    from scipy.interpolate import CubicSpline
+
+    from .opensim_io import kinematics_to_si, read_sto
+    from .workflow import _external_loads_xml
+
+    pm = plant.pm
+    table = read_sto(kinematics)
+    named = kinematics_to_si(table, list(pm.coordinate_names))
+    t = np.asarray(table.time, float)
+    q = np.vstack([named[c] for c in pm.coordinate_names])
+    spline = CubicSpline(t, q, axis=1)
+    v, a = spline(t, 1), spline(t, 2)
+    ours = pinocchio_id(pm, q, v, a, grf_file_fext(pm, q, t, grf_mot))
+    with tempfile.TemporaryDirectory(prefix="slipocp-idtool-") as tmp:
+        xml = Path(tmp) / "grf.xml"
+        xml.write_text(_external_loads_xml(str(Path(grf_mot).resolve())))
+        res = run_worker({"kind": "id_tool", "osim": str(osim_file), "coordinates": str(kinematics),
+                          "external_loads": str(xml), "t0": float(t[0]), "t1": float(t[-1]), "results_dir": tmp})
+    t_os = np.asarray(res["t"])
+    inner = slice(edge, len(t_os) - edge) if len(t_os) > 4 * edge else slice(None)
+    joints = {}
+    for n in pm.coordinate_names:
+        label = next((c for c in res["columns"] if c in (f"{n}_moment", f"{n}_force")), None)
+        if label is None:
+            continue
+        d = np.asarray(res["columns"][label]) - np.interp(t_os, t, ours[pm.idx_q[n]])
+        joints[n] = {"max_abs_diff": float(np.max(np.abs(d[inner]))), "rms_diff": float(np.sqrt(np.mean(d[inner] ** 2))),
+                     "max_abs_diff_with_ends": float(np.max(np.abs(d))),
+                     "peak_abs": float(np.max(np.abs(np.interp(t_os, t, ours[pm.idx_q[n]])[inner])))}
+    return {"kinematics": str(kinematics), "osim": str(osim_file), "samples": len(t_os), "joints": joints}

@@ -10,6 +10,7 @@ Requests (``kind``):
 
 * ``facts``: total mass, bodies (mass), coordinates (range, default), joints; body origins and
   markers in ground at given poses (``poses``: list of name -> value) - the round-trip check;
+* ``id_tool``: the InverseDynamicsTool on a run folder's files (coordinates .mot, grf.xml);
 * ``inverse_dynamics``: generalised forces from OpenSim's ``InverseDynamicsSolver`` at given
   (t, q, u, udot) samples, with the run's ``grf.xml`` (+ its ``grf.mot``) as ExternalLoads and every
   force of the model's ForceSet (muscles) switched off - net joint moments, as slipocp's RNEA.
@@ -108,6 +109,35 @@ def inverse_dynamics(req: dict) -> dict:
     return {"t": list(req["t"]), "generalized_forces": out}
 
 
+def id_tool(req: dict) -> dict:
+    """OpenSim's InverseDynamicsTool on files, as a user runs it in the GUI: the model, a coordinates
+    .mot (its accelerations from OpenSim's own splines, no low-pass filter) and an ExternalLoads .xml;
+    forces of the model's ForceSet (muscles) excluded."""
+    import os
+
+    import opensim as osim
+
+    tool = osim.InverseDynamicsTool()
+    model = osim.Model(req["osim"])
+    tool.setModel(model)
+    tool.setCoordinatesFileName(req["coordinates"])
+    tool.setExternalLoadsFileName(req["external_loads"])
+    tool.setLowpassCutoffFrequency(-1.0)
+    tool.setStartTime(float(req["t0"]))
+    tool.setEndTime(float(req["t1"]))
+    excluded = osim.ArrayStr()
+    excluded.append("All")
+    tool.setExcludedForces(excluded)
+    tool.setResultsDir(req["results_dir"])
+    tool.setOutputGenForceFileName("inverse_dynamics.sto")
+    if not tool.run():
+        raise RuntimeError("InverseDynamicsTool.run() returned false")
+    table = osim.TimeSeriesTable(os.path.join(req["results_dir"], "inverse_dynamics.sto"))
+    labels = list(table.getColumnLabels())
+    cols = {lab: list(table.getDependentColumn(lab).to_numpy()) for lab in labels}
+    return {"t": list(table.getIndependentColumn()), "columns": cols}
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 2:
@@ -115,7 +145,7 @@ def main(argv=None) -> int:
         return 2
     with open(argv[0]) as fh:
         req = json.load(fh)
-    job = {"facts": facts, "inverse_dynamics": inverse_dynamics}[req["kind"]]
+    job = {"facts": facts, "inverse_dynamics": inverse_dynamics, "id_tool": id_tool}[req["kind"]]
     result = job(req)
     with open(argv[1], "w") as fh:
         json.dump(result, fh)

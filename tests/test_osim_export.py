@@ -159,3 +159,29 @@ def test_opensim_inverse_dynamics_on_shared_subject01(root, shared_data, tmp_pat
           {n: f"{j['max_abs_diff']:.2f}/{j['rms_diff']:.2f}" for n, j in orig["joints"].items()})
     assert orig["joints"]["lumbar_extension"]["max_abs_diff"] < ID_TOLERANCE_NM
     assert max(orig["joints"][f"knee_angle_{s}"]["max_abs_diff"] for s in "lr") > 0.1
+
+
+@needs_opensim
+def test_opensim_inverse_dynamics_tool_on_run_files(subject1, tmp_path):
+    """End to end as in the GUI: the InverseDynamicsTool on model.osim + a 1 kHz kinematics .mot +
+    grf.mot through grf.xml (the files a run folder and a sweep's motions/ hold) gives slipocp's RNEA on
+    the same files within 2 N m (N for the pelvis translations) away from the spline ends: what remains
+    is the difference of the two splines' second derivatives (OpenSim: quintic GCV; slipocp: cubic)."""
+    from slipocp.opensim_io import TRANSLATIONS, grf_columns, write_sto
+    from slipocp.osim_reference import compare_motion_files
+
+    plant, window = subject1
+    t, q, v, _ = _window_motion(plant, window, n=191)
+    names = plant.pm.coordinate_names
+    write_sto(tmp_path / "kinematics.mot", t, {n: q[plant.idx(n)] for n in names}, name="kinematics",
+              in_degrees=True, angle_columns=[n for n in names if n not in TRANSLATIONS])
+    _, grf, cop = (np.asarray(x) for x in plant.contact(None).forces.map(len(t))(q, v, np.ones((2, len(t)))))
+    write_sto(tmp_path / "grf.mot", t, grf_columns(grf, cop, plant.subject.contact.floor_height_m), name="grf",
+              in_degrees=False)
+    osim = write_osim(plant.pm, tmp_path / "model.osim", feet=plant.feet)
+    res = compare_motion_files(plant, osim, tmp_path / "kinematics.mot", tmp_path / "grf.mot")
+    print("\nInverseDynamicsTool on files vs slipocp RNEA, interior max |diff| (N m):",
+          {n: f"{j['max_abs_diff']:.2f}" for n, j in res["joints"].items()})
+    assert set(res["joints"]) == set(names)
+    assert max(j["max_abs_diff"] for j in res["joints"].values()) < 2.0
+    assert res["joints"]["hip_flexion_l"]["peak_abs"] > 50

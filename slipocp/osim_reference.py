@@ -181,7 +181,8 @@ def compare_inverse_dynamics(plant, osim_file: Path, t, q, v, a, mu=(1.0, 1.0),
         d = np.asarray(theirs[n]) - ours[pm.idx_q[n]]
         joints[n] = {"max_abs_diff": float(np.max(np.abs(d))), "rms_diff": float(np.sqrt(np.mean(d ** 2))),
                      "peak_abs": float(np.max(np.abs(ours[pm.idx_q[n]]))),
-                     "max_abs_diff_grf_on_calcn": float(np.max(np.abs(np.asarray(theirs[n]) - on_calcn[pm.idx_q[n]])))}
+                     "max_abs_diff_grf_on_calcn": float(np.max(np.abs(np.asarray(theirs[n]) - on_calcn[pm.idx_q[n]]))),
+                     "rms_diff_grf_on_calcn": float(np.sqrt(np.mean((np.asarray(theirs[n]) - on_calcn[pm.idx_q[n]]) ** 2)))}
     return {"osim": str(osim_file), "samples": len(t), "joints": joints,
             "peak_normal_N": float(np.max(loads["grf"][[1, 3]])),
             "missing_in_opensim": [n for n in names if n not in theirs]}

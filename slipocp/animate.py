@@ -184,7 +184,8 @@ class Scene:
         ax.set_aspect("equal")
         ax.axhline(self.floor, color="0.4", lw=1.5)
         ax.fill_between([x0, x1], [y0, y0], [self.floor, self.floor], color="0.9", zorder=0)
-        ax.set_xlabel("x (m, anterior)")
+        ax.set_xlabel(f"x (m, anterior)\narrows: GRF at the CoP ({ARROW_M_PER_BW:g} m = 1 body weight); "
+                      "filled dots: contact elements below the floor", fontsize=8)
         ax.set_ylabel("y (m, up)")
         self.artists = []
         for m in self.motions:
@@ -200,8 +201,6 @@ class Scene:
                                    width=0.006, alpha=0.9, zorder=5) for s in ("l", "r")}
             self.artists.append((lines, dots, arrows))
         ax.legend(loc="upper right", fontsize=8)
-        ax.text(0.02, 0.985, f"arrows: GRF at the CoP ({ARROW_M_PER_BW:g} m = 1 body weight)\n"
-                "filled dots: contact elements below the floor", transform=ax.transAxes, fontsize=7, color="0.3", va="top")
         self.name = subject.name
         self.title = ax.set_title(f"{self.name}: t = 000.0 ms after heel contact")  # sized for tight_layout
         self.fig.tight_layout()

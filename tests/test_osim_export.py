@@ -185,3 +185,14 @@ def test_opensim_inverse_dynamics_tool_on_run_files(subject1, tmp_path):
     assert set(res["joints"]) == set(names)
     assert max(j["max_abs_diff"] for j in res["joints"].values()) < 2.0
     assert res["joints"]["hip_flexion_l"]["peak_abs"] > 50
+
+
+@pytest.mark.slow
+def test_solved_run_folder_holds_its_model(real_runs):
+    """`solve` writes model.osim into the run folder: the run's own model, so the folder opens in OpenSim."""
+    r = real_runs(89)
+    path = r["run"] / "model.osim"
+    assert path.is_file()
+    _same_pinocchio_model(r["prep"].plant.pm, assemble(from_osim(path)))
+    doc = ET.parse(path).getroot()
+    assert len(list(doc.iter("Marker"))) == sum(len(f.joint_ids) for f in r["prep"].plant.feet.values())

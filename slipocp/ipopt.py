@@ -107,6 +107,8 @@ def ipopt_options(opts: IpoptOptions, verbose: bool) -> dict:
         "ipopt.print_level": max(opts.print_level, 5) if verbose else opts.print_level,
         "ipopt.sb": "yes",
         "print_time": False,
+        # no parameters: skip the multipliers of p, whose AD would run through the compiled point functions
+        "calc_lam_p": False,
     }
 
 

@@ -21,7 +21,7 @@ from typing import Optional, Sequence
 import casadi as ca
 import numpy as np
 
-from . import interrupt
+from . import compiled, interrupt
 from .config import Smoothing
 from .plant import Plant
 from .transcription import interpolate_moments
@@ -42,9 +42,8 @@ class Trajectory:
 
 
 def compiler_available() -> bool:
-    import shutil
-
-    return shutil.which("gcc") is not None or shutil.which("cc") is not None
+    """A C compiler is on the PATH and compilation is not disabled (``SLIPOCP_NO_COMPILE``)."""
+    return compiled.enabled() and compiled.compiler() is not None
 
 
 class Simulator:
@@ -79,11 +78,15 @@ class Simulator:
         # fail_soft: a failing trial returns whatever CVODES reached instead of raising (the swarm
         # evaluates wild moment sets by the thousand; their cost is what matters, not an exception)
         opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "error_on_fail": not fail_soft}
-        if self.jit:
-            opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}})
         p = ca.vertcat(ca.vec(U), mu)
-        self.integrator = ca.integrator("trial_ode", "cvodes", {"x": x, "t": t, "p": p, "ode": ode}, 0.0,
-                                        self.times[1:], opts)
+        dae = {"x": x, "t": t, "p": p, "ode": ode}
+
+        def build(extra: dict) -> ca.Function:
+            return ca.integrator("trial_ode", "cvodes", dae, 0.0, self.times[1:], {**opts, **extra})
+
+        self.integrator = build({})
+        if self.jit:  # compiled once per model/contact/grid/tolerances, then loaded from the user cache
+            self.integrator = compiled.jit_cached(self.integrator, build, "simulator-cvodes-1")
         self.contact_forces = plant.contact(smoothing).forces
         X0 = ca.MX.sym("x0", 2 * nq)
         UM = ca.MX.sym("u", nu, M)

@@ -20,10 +20,38 @@ per-point parameters (targets, quadrature weights).  Custom ``grad_f``, ``jac_g`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
+
+from . import compiled
+
+#: names the recipe of :func:`point_derivatives` in the compile cache key (change with the recipe)
+DERIVATIVES = "pointwise-derivatives-1"
+
+
+def point_derivatives(pt: ca.Function) -> list[ca.Function]:
+    """The point function's derivatives: [point, dg/dz, dphi/dz, Hessian of the point Lagrangian in z
+    (sigma phi + lam' g), dg/dw (constant)], after checking the structure the assembly relies on."""
+    z = ca.SX.sym("z", pt.size1_in(0))
+    w = ca.SX.sym("w", pt.size1_in(1))
+    th = ca.SX.sym("theta", pt.size1_in(2))
+    lam = ca.SX.sym("lam", pt.size1_out(0))
+    sig = ca.SX.sym("sigma")
+    gp, phi = pt(z, w, th)
+    Jw = ca.jacobian(gp, w)
+    if ca.depends_on(Jw, ca.vertcat(z, w, th)):
+        raise ValueError("the point function must be affine in its linear inputs w with constant slope")
+    if ca.depends_on(phi, w):
+        raise ValueError("the point cost must not depend on the linear inputs w (keeps the Hessian in z)")
+    Hfull = ca.hessian(sig * phi + ca.dot(lam, gp), z)[0]
+    return [ca.Function("pt_f", [z, w, th], [gp, phi]),
+            ca.Function("pt_jac", [z, w, th], [ca.jacobian(gp, z)]),
+            ca.Function("pt_grad", [z, w, th], [ca.gradient(phi, z)]),
+            ca.Function("pt_hess", [z, w, th, lam, sig], [Hfull]),
+            ca.Function("pt_jw", [z, w, th], [ca.densify(Jw)])]
 
 
 def _csc_order(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray):
@@ -60,6 +88,8 @@ class PointwiseNLP:
     Q: sp.spmatrix
     c: np.ndarray
     n_x: int
+    #: threads of the mapped point evaluations (None: every core, ``$SLIPOCP_THREADS``)
+    threads: Optional[int] = None
 
     def build(self) -> tuple[dict, dict]:
         """(nlp dict for nlpsol, options with the custom derivative functions)."""
@@ -70,28 +100,14 @@ class PointwiseNLP:
         n_lin = self.D.shape[0]
         n_g = ng * P + n_lin
 
-        # ---- per-point derivatives (small SX graphs)
-        z = ca.SX.sym("z", nz)
-        w = ca.SX.sym("w", nw)
-        th = ca.SX.sym("theta", pt.size1_in(2))
-        lam = ca.SX.sym("lam", ng)
-        sig = ca.SX.sym("sigma")
-        gp, phi = pt(z, w, th)
-        Jz = ca.jacobian(gp, z)
-        Jw = ca.jacobian(gp, w)
-        if ca.depends_on(Jw, ca.vertcat(z, w, th)):
-            raise ValueError("the point function must be affine in its linear inputs w with constant slope")
-        if ca.depends_on(phi, w):
-            raise ValueError("the point cost must not depend on the linear inputs w (keeps the Hessian in z)")
-        Jw_const = np.asarray(ca.evalf(ca.densify(Jw)))
-        gz = ca.gradient(phi, z)
-        Hfull = ca.hessian(sig * phi + ca.dot(lam, gp), z)[0]
-        sp_Jz = Jz.sparsity()
-        sp_H = Hfull.sparsity()
-        f_point = ca.Function("pt_f", [z, w, th], [gp, phi])
-        f_jac = ca.Function("pt_jac", [z, w, th], [Jz])
-        f_grad = ca.Function("pt_grad", [z, w, th], [gz])
-        f_hess = ca.Function("pt_hess", [z, w, th, lam, sig], [Hfull])
+        # ---- per-point derivatives (small SX graphs), compiled to C and cached by the point's graph
+        f_point, f_jac, f_grad, f_hess, f_jw = compiled.cached([pt], lambda: point_derivatives(pt), DERIVATIVES,
+                                                                  with_jacobian=["pt_f"])
+        sp_Jz = f_jac.sparsity_out(0)
+        sp_H = f_hess.sparsity_out(0)
+        Jw_const = np.asarray(f_jw(np.zeros(nz), np.zeros(nw), np.zeros(pt.size1_in(2))))
+        nt = min(self.threads or compiled.threads(), P)
+        par = ("thread", nt) if nt > 1 else ("serial",)
 
         # ---- MX wiring
         x = ca.MX.sym("x", self.n_x)
@@ -101,7 +117,7 @@ class PointwiseNLP:
         Z = ca.reshape(x[self.zidx.ravel(order="F").tolist()], nz, P)
         Wx = ca.reshape(ca.mtimes(_dm(self.W), x), nw, P)
         TH = ca.DM(self.theta)
-        G_pts, PHI = f_point.map(P, "serial")(Z, Wx, TH)
+        G_pts, PHI = f_point.map(P, *par)(Z, Wx, TH)
         Dm = _dm(self.D)
         Qm = _dm(self.Q)
         cm = ca.DM(self.c)
@@ -109,12 +125,12 @@ class PointwiseNLP:
         g_expr = ca.vertcat(ca.vec(G_pts), ca.mtimes(Dm, x))
 
         # gradient: point gradients placed at zidx, plus Q x + c
-        GZ = f_grad.map(P, "serial")(Z, Wx, TH)
+        GZ = f_grad.map(P, *par)(Z, Wx, TH)
         grad = ca.MX.zeros(self.n_x)
         grad = grad + _scatter(self.n_x, self.zidx, GZ) + ca.mtimes(Qm, x) + cm
 
         # Jacobian: per-point nonlinear part, constant linear-input part, linear constraints
-        JZ = f_jac.map(P, "serial")(Z, Wx, TH)
+        JZ = f_jac.map(P, *par)(Z, Wx, TH)
         jr, jc = sp_Jz.get_triplet()
         jr, jc = np.array(jr, int), np.array(jc, int)
         rows_nl = (np.arange(P)[:, None] * ng + jr[None, :]).ravel()
@@ -141,7 +157,7 @@ class PointwiseNLP:
 
         # Hessian of the Lagrangian, upper triangle: per-point blocks + sigma * Q
         LAM = ca.reshape(lam_g[: ng * P], ng, P)
-        HZ = f_hess.map(P, "serial")(Z, Wx, TH, LAM, ca.repmat(lam_f, 1, P))
+        HZ = f_hess.map(P, *par)(Z, Wx, TH, LAM, ca.repmat(lam_f, 1, P))
         hr, hc = sp_H.get_triplet()
         hr, hc = np.array(hr, int), np.array(hc, int)
         grow = self.zidx[hr[None, :].repeat(P, 0), np.arange(P)[:, None]].ravel()

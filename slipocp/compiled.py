@@ -1,0 +1,208 @@
+"""CasADi functions compiled to C once and cached on disk, keyed by what they compute.
+
+Why: the NLP's per-point derivative functions and the slip trials' ODE run ~5x faster as
+compiled C than in CasADi's virtual machine, but compiling the point Hessian takes tens of seconds.
+The code depends only on the problem's *structure* (model, contact layout, smoothing, scheme,
+goals), so we pay the compile once per structure: the cache key is a SHA-256 of CasADi's own
+serialization of the functions (every operation and constant of the expression graph), the CasADi
+version, the compiler and its flags.  A hit is a ``dlopen`` (milliseconds).
+
+Where: ``$SLIPOCP_CACHE`` or ``$XDG_CACHE_HOME/slipocp`` (default ``~/.cache/slipocp``) - never the
+repository or the working directory (CasADi's own ``jit`` option writes ``jit_tmp*.c`` and
+``tmp_casadi_compiler_shell*.o`` into the cwd; we do not use it).
+
+Fallbacks: ``SLIPOCP_NO_COMPILE=1`` (or ``enabled=False``) keeps the CasADi VM; no C compiler on
+the PATH, or a failing compile, keeps it too, with one warning per process.  Results are the same
+either way (checked to 1e-12 in tests/test_compiled.py).
+
+The generated library also exports ``jac_<name>`` for every function given ``with_jacobian``, so
+a caller differentiating the external function (e.g. CVODES's Newton Jacobian) gets compiled
+derivatives instead of finite differences.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+import warnings
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import casadi as ca
+
+#: compiler flags: -O1 compiles the ~1e5-operation point Hessian in a fraction of -O2's time and
+#: runs within ~10 % of it (benchmarks/compile.py)
+FLAGS = ("-O1", "-fPIC", "-shared")
+#: bump when the way libraries are generated changes (invalidates every cached library)
+FORMAT = "1"
+
+_warned: set = set()
+_loaded: dict = {}
+#: wall time of every compile of this process [s] (benchmarks report the first-run cost)
+compile_log: list = []
+
+
+def enabled() -> bool:
+    """Compilation is on unless ``SLIPOCP_NO_COMPILE`` is set to something other than 0/empty."""
+    return os.environ.get("SLIPOCP_NO_COMPILE", "").strip() in ("", "0")
+
+
+def cache_dir() -> Path:
+    """The user cache directory of compiled libraries (created on demand)."""
+    root = os.environ.get("SLIPOCP_CACHE")
+    if root:
+        return Path(root).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg).expanduser() if xdg else Path.home() / ".cache") / "slipocp"
+
+
+def compiler() -> Optional[str]:
+    """The C compiler to use: ``$CC``, else gcc, else cc, if on the PATH."""
+    for name in (os.environ.get("CC"), "gcc", "cc"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def _warn_once(msg: str) -> None:
+    if msg not in _warned:
+        _warned.add(msg)
+        warnings.warn(msg, RuntimeWarning, stacklevel=3)
+
+
+def cache_key(functions: Sequence[ca.Function], extra: Sequence[str] = (), cc: str = "") -> str:
+    """SHA-256 over the functions' serialized graphs, ``extra`` strings, CasADi's version, compiler, flags."""
+    h = hashlib.sha256()
+    for part in (FORMAT, ca.__version__, os.path.basename(cc), " ".join(FLAGS), ",".join(extra)):
+        h.update(part.encode())
+        h.update(b"\0")
+    for f in functions:
+        h.update(f.name().encode())
+        h.update(f.serialize().encode())
+        h.update(b"\0")
+    return h.hexdigest()[:32]
+
+
+def _build(functions, with_jacobian, cc: str, target: Path) -> None:
+    """Generate one C file with every function (and requested Jacobians), compile to ``target``."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="build_", dir=target.parent) as tmp:
+        cg = ca.CodeGenerator("lib.c", {"with_header": False})
+        for f in functions:
+            cg.add(f)
+            if f.name() in with_jacobian:
+                cg.add(f.jacobian())  # named jac_<name>: what casadi.external looks for
+        cg.generate(tmp + os.sep)
+        out = Path(tmp) / "lib.so"
+        proc = subprocess.run([cc, *FLAGS, str(Path(tmp) / "lib.c"), "-o", str(out), "-lm"],
+                              capture_output=True, text=True, cwd=tmp)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{os.path.basename(cc)} failed: {proc.stderr.strip()[-500:]}")
+        os.replace(out, target)  # atomic: a concurrent process sees the whole library or none
+
+
+def threads() -> int:
+    """Worker threads of mapped evaluations: ``$SLIPOCP_THREADS`` or every core."""
+    env = os.environ.get("SLIPOCP_THREADS", "").strip()
+    return max(1, int(env)) if env.isdigit() else (os.cpu_count() or 1)
+
+
+def cached(key_functions: Sequence[ca.Function], build: Callable[[], Sequence[ca.Function]], tag: str,
+           with_jacobian: Sequence[str] = (), use: Optional[bool] = None) -> list[ca.Function]:
+    """The functions ``build()`` returns, compiled and cached under a key of ``key_functions`` (whose
+    graphs determine ``build``'s result) and ``tag`` (names the recipe; change it with the recipe).
+    On a cache hit ``build`` is not called - the symbolic differentiation is skipped too.
+    Disabled (``use=False`` / ``SLIPOCP_NO_COMPILE``) or impossible (one warning): ``build()`` as is."""
+    cc = compiler() if (enabled() if use is None else use) else None
+    if cc is None and (enabled() if use is None else use):
+        _warn_once("slipocp: no C compiler on the PATH (gcc/cc/$CC); using CasADi's virtual machine "
+                   "(same results, ~5x slower derivatives)")
+    key = cache_key(key_functions, (tag, *with_jacobian), cc or "vm")
+    if key in _loaded:
+        return list(_loaded[key])
+    if cc is None:
+        _loaded[key] = list(build())
+        return list(_loaded[key])
+    target = cache_dir() / f"{key}.so"
+    names_file = target.with_suffix(".names")
+    if not (target.exists() and names_file.exists()):
+        functions = list(build())
+        t0 = time.perf_counter()
+        try:
+            _build(functions, with_jacobian, cc, target)
+        except (RuntimeError, OSError) as exc:
+            _warn_once(f"slipocp: compiling CasADi functions failed ({exc}); using the virtual machine")
+            _loaded[key] = functions
+            return list(functions)
+        tmp = names_file.with_suffix(f".names.{os.getpid()}")
+        tmp.write_text("\n".join(f.name() for f in functions))
+        os.replace(tmp, names_file)
+        compile_log.append({"tag": tag, "key": key, "functions": [f.name() for f in functions],
+                            "wall_time_s": time.perf_counter() - t0})
+    _loaded[key] = [ca.external(name, str(target)) for name in names_file.read_text().split("\n")]
+    return list(_loaded[key])
+
+
+def compile_functions(functions: Sequence[ca.Function], with_jacobian: Sequence[str] = (),
+                      use: Optional[bool] = None) -> list[ca.Function]:
+    """``functions`` as compiled externals (cached, keyed by their own graphs)."""
+    functions = list(functions)
+    return cached(functions, lambda: functions, "functions", with_jacobian, use)
+
+
+@contextlib.contextmanager
+def _scratch():
+    """A private working directory for CasADi's JIT: it writes ``jit_tmp*.c`` and
+    ``tmp_casadi_compiler_shell*`` files into the cwd and its ``directory``; both go here and every
+    file the call created is removed afterwards (the compiled code is already loaded)."""
+    d = cache_dir() / "scratch" / f"{os.getpid()}"
+    d.mkdir(parents=True, exist_ok=True)
+    cwd = os.getcwd()
+    os.chdir(d)
+    try:
+        yield str(d) + os.sep
+    finally:
+        os.chdir(cwd)
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def jit_cached(base: ca.Function, build: Callable[[dict], ca.Function], tag: str,
+               use: Optional[bool] = None) -> ca.Function:
+    """``build(options)`` JIT-compiled by CasADi (for functions such as integrators whose internal
+    derivative functions CasADi generates itself), cached on disk as a serialized function with the
+    binary embedded (``jit_serialize: embed``): a hit is a deserialization, no compiler needed.
+    ``base`` = ``build({})``, the uncompiled function: its graph is the key, and it is the fallback."""
+    if not (enabled() if use is None else use):
+        return base
+    cc = compiler()
+    if cc is None:
+        _warn_once("slipocp: no C compiler on the PATH (gcc/cc/$CC); simulations use CasADi's virtual machine "
+                   "(same results, ~5x slower)")
+        return base
+    key = cache_key([base], (tag, "jit-embed"), cc)
+    if key in _loaded:
+        return _loaded[key]
+    target = cache_dir() / f"{key}.casadi"
+    with _scratch() as scratch:
+        if target.exists():
+            fn = ca.Function.load(str(target))
+        else:
+            t0 = time.perf_counter()
+            try:
+                fn = build({"jit": True, "compiler": "shell", "jit_serialize": "embed", "jit_cleanup": True,
+                            "jit_options": {"flags": list(FLAGS[:1]), "verbose": False, "directory": scratch,
+                                            "compiler": cc}})
+            except RuntimeError as exc:
+                _warn_once(f"slipocp: JIT compilation failed ({str(exc)[-300:]}); using the virtual machine")
+                return base
+            tmp = target.with_suffix(f".casadi.{os.getpid()}")
+            fn.save(str(tmp))
+            os.replace(tmp, target)
+            compile_log.append({"tag": tag, "key": key, "functions": [base.name()],
+                                "wall_time_s": time.perf_counter() - t0})
+    _loaded[key] = fn
+    return fn

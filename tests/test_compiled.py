@@ -1,0 +1,168 @@
+"""The compiled path (slipocp/compiled.py): same numbers as CasADi's VM, a cache keyed by what the
+code computes, and clean fallbacks.  Small functions, so each compile takes about a second."""
+from __future__ import annotations
+
+import os
+import warnings
+
+import casadi as ca
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from slipocp import compiled
+from slipocp.structured import PointwiseNLP, point_derivatives
+
+needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler on the PATH")
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    """Every test gets an empty cache directory, an empty in-process memo and compilation on."""
+    monkeypatch.setenv("SLIPOCP_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("SLIPOCP_NO_COMPILE", raising=False)
+    monkeypatch.setattr(compiled, "_loaded", {})
+    monkeypatch.setattr(compiled, "_warned", set())
+    monkeypatch.setattr(compiled, "compile_log", [])
+    monkeypatch.chdir(tmp_path)
+    return tmp_path / "cache"
+
+
+def toy_point(c: float = 1.0) -> ca.Function:
+    """A point function with the structure PointwiseNLP needs: g affine in w with constant slope, phi free of w."""
+    z, w, th = ca.SX.sym("z", 3), ca.SX.sym("w", 2), ca.SX.sym("theta", 2)
+    g = ca.vertcat(z[0] * ca.sin(z[1]) + 2 * w[0] - w[1], c * z[2] ** 3 - ca.exp(0.3 * z[0]) * th[0] + w[1])
+    phi = th[1] * (z[0] ** 2 + ca.cos(z[1] * z[2]) + ca.log(1 + z[2] ** 2))
+    return ca.Function("point", [z, w, th], [g, phi], ["z", "w", "theta"], ["g", "phi"])
+
+
+def _eval_all(fns, rng, n=20):
+    out = []
+    for _ in range(n):
+        z, w, th = rng.normal(size=3), rng.normal(size=2), rng.normal(size=2)
+        lam, sig = rng.normal(size=2), rng.normal()
+        for f in fns:
+            args = [z, w, th] + ([lam, sig] if f.n_in() == 5 else [])
+            out += [np.asarray(ca.densify(v)) for v in (f(*args) if f.n_out() > 1 else [f(*args)])]
+    return out
+
+
+@needs_cc
+def test_compiled_point_derivatives_match_vm():
+    pt = toy_point()
+    vm = point_derivatives(pt)
+    cc = compiled.cached([pt], lambda: point_derivatives(pt), "test", with_jacobian=["pt_f"])
+    assert all(isinstance(f, ca.Function) and f.is_a("External") for f in cc)
+    for f_vm, f_cc in zip(vm, cc):
+        assert f_vm.sparsity_out(0) == f_cc.sparsity_out(0)
+    a = _eval_all(vm, np.random.default_rng(1))
+    b = _eval_all(cc, np.random.default_rng(1))
+    assert max(np.max(np.abs(x - y)) for x, y in zip(a, b)) < 1e-12
+    # the exported jac_pt_f is what AD through the compiled point function uses
+    z = ca.MX.sym("z", 3)
+    grad_cc = ca.Function("g", [z], [ca.gradient(cc[0](z, ca.DM([0.1, 0.2]), ca.DM([1.0, 2.0]))[1], z)])
+    grad_vm = ca.Function("g", [z], [ca.gradient(pt(z, ca.DM([0.1, 0.2]), ca.DM([1.0, 2.0]))[1], z)])
+    zr = np.random.default_rng(2).normal(size=3)
+    assert np.allclose(np.asarray(grad_cc(zr)), np.asarray(grad_vm(zr)), rtol=0, atol=1e-12)
+
+
+def _small_nlp(threads):
+    P, nz = 6, 3
+    rng = np.random.default_rng(0)
+    n_x = nz * P + 4
+    zidx = np.arange(nz * P).reshape(P, nz).T
+    W = sp.hstack([sp.csr_matrix((2 * P, nz * P)),                  # linear inputs act on the last 4 (like u)
+                   sp.random(2 * P, 4, density=0.5, random_state=1)]).tocsr()
+    theta = rng.normal(size=(2, P))
+    D = sp.random(5, n_x, density=0.3, random_state=2, format="csr")
+    Q = sp.diags(np.r_[np.zeros(nz * P), rng.uniform(1, 2, 4)]).tocsr()   # quadratic in "u" only
+    return PointwiseNLP(toy_point(), zidx, W, theta, D, Q, rng.normal(size=n_x), n_x, threads)
+
+
+@needs_cc
+def test_assembled_nlp_derivatives_compiled_vs_vm(monkeypatch):
+    """The whole sparse assembly (gradient, Jacobian, Hessian) agrees compiled/threaded vs VM/serial."""
+    _, d_cc = _small_nlp(2).build()
+    monkeypatch.setenv("SLIPOCP_NO_COMPILE", "1")
+    _, d_vm = _small_nlp(1).build()
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        x, lf, lg = rng.normal(size=22), rng.normal(), rng.normal(size=12 + 5)
+        for name, args in (("grad_f", (x, [])), ("jac_g", (x, [])), ("hess_lag", (x, [], lf, lg))):
+            a = [np.asarray(ca.densify(v)) for v in d_cc[name](*args)] if name != "hess_lag" else \
+                [np.asarray(ca.densify(d_cc[name](*args)))]
+            b = [np.asarray(ca.densify(v)) for v in d_vm[name](*args)] if name != "hess_lag" else \
+                [np.asarray(ca.densify(d_vm[name](*args)))]
+            for u, v in zip(a, b):
+                assert np.max(np.abs(u - v)) <= 1e-12 * max(1.0, np.max(np.abs(v)))
+
+
+@needs_cc
+def test_cache_hit_and_miss_keys(private_cache, monkeypatch):
+    pt = toy_point()
+    compiled.compile_functions([pt])
+    assert len(compiled.compile_log) == 1 and len(list(private_cache.glob("*.so"))) == 1
+    monkeypatch.setattr(compiled, "_loaded", {})          # a new process: the library is on disk
+    calls = []
+    f = compiled.cached([pt], lambda: calls.append(1) or [pt], "functions")
+    assert len(compiled.compile_log) == 1 and not calls   # hit: nothing rebuilt or compiled
+    assert float(f[0](ca.DM([0.1, 0.2, 0.3]), ca.DM([0, 0]), ca.DM([1, 1]))[1]) == \
+        pytest.approx(float(pt([0.1, 0.2, 0.3], [0, 0], [1, 1])[1]), abs=1e-15)
+    k = compiled.cache_key([pt], ("functions",), "gcc")
+    assert compiled.cache_key([toy_point(1.0 + 1e-9)], ("functions",), "gcc") != k   # a constant changed
+    assert compiled.cache_key([pt], ("other recipe",), "gcc") != k
+    assert compiled.cache_key([pt], ("functions",), "clang") != k
+    monkeypatch.setattr(ca, "__version__", "0.0.0")
+    assert compiled.cache_key([pt], ("functions",), "gcc") != k
+    assert not list(private_cache.parent.glob("jit_tmp*")) and not list(private_cache.parent.glob("*.o"))
+
+
+def test_no_compiler_falls_back_with_one_warning(monkeypatch, private_cache):
+    monkeypatch.setattr(compiled, "compiler", lambda: None)
+    pt = toy_point()
+    with pytest.warns(RuntimeWarning, match="no C compiler"):
+        f = compiled.compile_functions([pt])
+    assert f[0] is pt
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                    # the second time: silent
+        compiled.cached([pt], lambda: point_derivatives(pt), "test")
+    assert not private_cache.exists()
+
+
+def test_disabled_by_environment(monkeypatch, private_cache):
+    monkeypatch.setenv("SLIPOCP_NO_COMPILE", "1")
+    pt = toy_point()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert compiled.compile_functions([pt])[0] is pt
+    assert not private_cache.exists()
+
+
+@needs_cc
+def test_failing_compile_falls_back(monkeypatch):
+    monkeypatch.setattr(compiled, "FLAGS", ("-O1", "-fPIC", "-shared", "--no-such-flag"))
+    pt = toy_point()
+    with pytest.warns(RuntimeWarning, match="failed"):
+        assert compiled.compile_functions([pt])[0] is pt
+
+
+def _oscillator(extra: dict) -> ca.Function:
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 2)
+    ode = ca.vertcat(x[1], -p[0] * x[0] - p[1] * x[1] ** 3)
+    return ca.integrator("osc", "cvodes", {"x": x, "p": p, "ode": ode}, 0.0, np.linspace(0.1, 2.0, 20),
+                         {"abstol": 1e-10, "reltol": 1e-8, **extra})
+
+
+@needs_cc
+def test_jit_cached_integrator(private_cache, monkeypatch, tmp_path):
+    base = _oscillator({})
+    fast = compiled.jit_cached(base, _oscillator, "test-osc")
+    assert fast is not base and len(compiled.compile_log) == 1
+    ref = np.asarray(base(x0=[1.0, 0.0], p=[4.0, 0.5])["xf"])
+    assert np.max(np.abs(np.asarray(fast(x0=[1.0, 0.0], p=[4.0, 0.5])["xf"]) - ref)) < 1e-12
+    monkeypatch.setattr(compiled, "_loaded", {})
+    again = compiled.jit_cached(base, _oscillator, "test-osc")       # from disk: no compile
+    assert len(compiled.compile_log) == 1
+    assert np.max(np.abs(np.asarray(again(x0=[1.0, 0.0], p=[4.0, 0.5])["xf"]) - ref)) < 1e-12
+    leftovers = [p for p in tmp_path.iterdir() if p.name.startswith(("jit_tmp", "tmp_casadi"))]
+    assert not leftovers and not list((private_cache / "scratch").glob("*/*"))

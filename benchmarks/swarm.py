@@ -5,6 +5,11 @@ projected time of the paper's 5000 x 30 budget, on the real trial (N = 89).
 """
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's slipocp, not an installed one
+
 import argparse
 import time
 from pathlib import Path

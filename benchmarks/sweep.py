@@ -5,6 +5,11 @@ tolerance check (halving rtol), on a dry run of the real trial at N = 89.
 """
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's slipocp, not an installed one
+
 import math
 import sys
 import time

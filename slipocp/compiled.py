@@ -155,26 +155,25 @@ def compile_functions(functions: Sequence[ca.Function], with_jacobian: Sequence[
 
 
 @contextlib.contextmanager
-def _scratch():
-    """A private working directory for CasADi's JIT: it writes ``jit_tmp*.c`` and
-    ``tmp_casadi_compiler_shell*`` files into the cwd and its ``directory``; both go here and every
-    file the call created is removed afterwards (the compiled code is already loaded)."""
-    d = cache_dir() / "scratch" / f"{os.getpid()}"
+def _cwd(d: Path, remove: bool):
+    """Run in directory ``d``: CasADi's JIT writes ``jit_tmp*.c`` and ``tmp_casadi_compiler_shell*``
+    files into the cwd (never the user's cwd); ``remove``: delete ``d`` afterwards."""
     d.mkdir(parents=True, exist_ok=True)
     cwd = os.getcwd()
     os.chdir(d)
     try:
-        yield str(d) + os.sep
+        yield
     finally:
         os.chdir(cwd)
-        shutil.rmtree(d, ignore_errors=True)
+        if remove:
+            shutil.rmtree(d, ignore_errors=True)
 
 
 def jit_cached(base: ca.Function, build: Callable[[dict], ca.Function], tag: str,
                use: Optional[bool] = None) -> ca.Function:
     """``build(options)`` JIT-compiled by CasADi (for functions such as integrators whose internal
-    derivative functions CasADi generates itself), cached on disk as a serialized function with the
-    binary embedded (``jit_serialize: embed``): a hit is a deserialization, no compiler needed.
+    derivative functions CasADi generates itself), cached on disk as a serialized function linked to
+    its compiled library: a hit is a deserialization and a dlopen, no compiler needed.
     ``base`` = ``build({})``, the uncompiled function: its graph is the key, and it is the fallback."""
     if not (enabled() if use is None else use):
         return base
@@ -183,26 +182,37 @@ def jit_cached(base: ca.Function, build: Callable[[dict], ca.Function], tag: str
         _warn_once("slipocp: no C compiler on the PATH (gcc/cc/$CC); simulations use CasADi's virtual machine "
                    "(same results, ~5x slower)")
         return base
-    key = cache_key([base], (tag, "jit-embed"), cc)
+    key = cache_key([base], (tag, "jit-link"), cc)
     if key in _loaded:
         return _loaded[key]
     target = cache_dir() / f"{key}.casadi"
-    with _scratch() as scratch:
-        if target.exists():
-            fn = ca.Function.load(str(target))
-        else:
-            t0 = time.perf_counter()
-            try:
-                fn = build({"jit": True, "compiler": "shell", "jit_serialize": "embed", "jit_cleanup": True,
-                            "jit_options": {"flags": list(FLAGS[:1]), "verbose": False, "directory": scratch,
+    fn = None
+    if target.exists():
+        try:
+            with _cwd(cache_dir() / "scratch" / str(os.getpid()), remove=True):
+                fn = ca.Function.load(str(target))
+        except RuntimeError:  # its library was removed from the cache: rebuild
+            target.unlink(missing_ok=True)
+    if fn is None:
+        # the library stays in <key>.<pid>.jit/ and the saved function links to it (jit_serialize
+        # 'link': a load is a dlopen, nothing is written, so concurrent loads cannot race)
+        build_dir = cache_dir() / f"{key}.{os.getpid()}.jit"
+        t0 = time.perf_counter()
+        try:
+            with _cwd(build_dir, remove=False):
+                fn = build({"jit": True, "compiler": "shell", "jit_serialize": "link", "jit_cleanup": False,
+                            "jit_options": {"flags": list(FLAGS[:1]), "verbose": False, "cleanup": False,
                                             "compiler": cc}})
-            except RuntimeError as exc:
-                _warn_once(f"slipocp: JIT compilation failed ({str(exc)[-300:]}); using the virtual machine")
-                return base
-            tmp = target.with_suffix(f".casadi.{os.getpid()}")
-            fn.save(str(tmp))
-            os.replace(tmp, target)
-            compile_log.append({"tag": tag, "key": key, "functions": [base.name()],
-                                "wall_time_s": time.perf_counter() - t0})
+        except RuntimeError as exc:
+            shutil.rmtree(build_dir, ignore_errors=True)
+            _warn_once(f"slipocp: JIT compilation failed ({str(exc)[-300:]}); using the virtual machine")
+            return base
+        for junk in list(build_dir.glob("*.c")) + list(build_dir.glob("*.o")):
+            junk.unlink()
+        tmp = target.with_suffix(f".casadi.{os.getpid()}")
+        fn.save(str(tmp))
+        os.replace(tmp, target)
+        compile_log.append({"tag": tag, "key": key, "functions": [base.name()],
+                            "wall_time_s": time.perf_counter() - t0})
     _loaded[key] = fn
     return fn

@@ -268,7 +268,7 @@ def forward_guess(plant: Plant, t_points: np.ndarray, t_nodes: np.ndarray, u: np
     inconsistent) and to warm-start IPOPT from a swarm's best moments."""
     from .simulate import Simulator
 
-    sim = Simulator(plant, t_nodes, smoothing, rtol=1e-7, atol=1e-9, substeps=20)
+    sim = Simulator(plant, t_nodes, smoothing, rtol=1e-7, atol=1e-9, substeps=20, jit="auto")  # cached C (issue 15)
     tr = sim.run(q0, v0, u, (1.0, 1.0))
     if not tr.success:
         raise RuntimeError("forward simulation for the guess failed")

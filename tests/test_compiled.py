@@ -166,3 +166,4 @@ def test_jit_cached_integrator(private_cache, monkeypatch, tmp_path):
     assert np.max(np.abs(np.asarray(again(x0=[1.0, 0.0], p=[4.0, 0.5])["xf"]) - ref)) < 1e-12
     leftovers = [p for p in tmp_path.iterdir() if p.name.startswith(("jit_tmp", "tmp_casadi"))]
     assert not leftovers and not list((private_cache / "scratch").glob("*/*"))
+    assert not list(private_cache.glob("*.jit/*.c")) and len(list(private_cache.glob("*.jit/*.so"))) == 1

@@ -1,19 +1,22 @@
 """Slip trials: wall time of one trial and of the full sweep 1.00 -> 0.05 (96 trials), and the
-tolerance check (halving rtol), on a dry run of the real trial at N = 89.
+tolerance check (halving rtol), on a dry run of the real trial at N = 89; then the end-to-end
+``slipocp sweep`` command (new process: imports, model, JIT load, trials, tables, figures) without
+compilation (SLIPOCP_NO_COMPILE=1, the "before") and with the compile cache (twice: the first may
+compile, the second is warm).
 
     python benchmarks/sweep.py [RUN_DIR]     (default: solve the real trial first)
 """
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's slipocp, not an installed one
-
 import math
+import os
+import shutil
+import subprocess
 import sys
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's slipocp, not an installed one
 
 import numpy as np
 
@@ -54,6 +57,24 @@ def main() -> None:
     for mu in (1.0, 0.1):
         d = np.abs(study.trial(mu).q[2:] - half.trial(mu).q[2:]).max()
         print(f"tolerance check mu={mu}: rtol {cfg.rtol:g} vs {cfg.rtol / 2:g}: max joint-angle change {math.degrees(d):.4f} deg")
+    command(run)
+
+
+def command(run: Path) -> None:
+    """Wall time of the whole ``slipocp sweep RUN`` command, and its critical mu, per mode."""
+    import json
+
+    for label, env in (("no compile", {"SLIPOCP_NO_COMPILE": "1"}), ("compiled, 1st", {}), ("compiled, warm", {})):
+        before = set(run.iterdir())
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "slipocp", "sweep", str(run), "--quiet"], capture_output=True,
+                              text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT), **env})
+        wall = time.perf_counter() - t0
+        new = [p for p in set(run.iterdir()) - before if p.is_dir()]
+        crit = json.loads((new[0] / "sweep.json").read_text()).get("critical_mu") if new else None
+        print(f"`slipocp sweep` end to end ({label}): {wall:.1f} s, exit {proc.returncode}, critical mu {crit}")
+        for p in new:
+            shutil.rmtree(p)
 
 
 if __name__ == "__main__":

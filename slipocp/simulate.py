@@ -10,7 +10,9 @@ library integrator is the right tool; its tolerance is a parameter and
 
 Moments are piecewise linear in time (hat functions of the DAE's ``t`` over the control nodes);
 trials for many mu values are one mapped call, evaluated on all cores ("thread" map).  With a C
-compiler on the PATH the ODE and its Jacobian are JIT-compiled (measured: 58 -> 12 ms per trial).
+compiler on the PATH the integrator's ODE and Jacobian functions are JIT-compiled (measured: 58 ->
+12 ms per trial) once per model/contact/grid/tolerances and cached in the user cache
+(:func:`slipocp.compiled.jit_cached`; ``SLIPOCP_NO_COMPILE=1`` turns it off).
 """
 from __future__ import annotations
 
@@ -52,7 +54,8 @@ class Simulator:
     The moments are the piecewise-linear interpolant of the nodes, written with hat functions
     of t inside the ODE, so one CVODES call covers the window (kinks at the nodes are handled by
     its error control).  ``jit``: compile the ODE and its Jacobian to C with the system compiler
-    (~3 s once; ~5x faster trials); ``"auto"`` uses it when a C compiler is on the PATH."""
+    (once per structure, then loaded from the cache; ~5x faster trials); ``"auto"`` uses it when a
+    C compiler is on the PATH and ``SLIPOCP_NO_COMPILE`` is not set."""
 
     def __init__(self, plant: Plant, t_nodes: np.ndarray, smoothing: Optional[Smoothing] = None,
                  rtol: float = 1e-6, atol: float = 1e-8, substeps: int = 10, threads: Optional[int] = None,

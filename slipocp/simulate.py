@@ -113,8 +113,8 @@ class Simulator:
         t = self.times
         U = self._moments_at(u_nodes)
         nq = self.plant.nq
-        grf = np.asarray(self.contact_forces.map(len(t))(X[:nq], X[nq:],
-                                                         np.repeat(np.asarray(mu, float).reshape(2, 1), len(t), 1))[1])
+        mus = np.repeat(np.asarray(mu, float).reshape(2, 1), len(t), 1)
+        grf = np.asarray(self._grf_map(len(t))(X[:nq], X[nq:], mus)[1])
         return Trajectory(t, X[:nq], X[nq:], grf, U, np.asarray(mu, float), ok)
 
     def run(self, q0, v0, u_nodes, mu=(1.0, 1.0)) -> Trajectory:
@@ -143,9 +143,15 @@ class Simulator:
     def grf_of(self, X: np.ndarray, mu=(1.0, 1.0)) -> np.ndarray:
         """grf (4, n_t) along states X (2 nq, n_t)."""
         nq = self.plant.nq
-        return np.asarray(self.contact_forces.map(X.shape[1])(X[:nq], X[nq:],
-                                                                np.repeat(np.asarray(mu, float).reshape(2, 1),
-                                                                          X.shape[1], 1))[1])
+        return np.asarray(self._grf_map(X.shape[1])(X[:nq], X[nq:],
+                                                    np.repeat(np.asarray(mu, float).reshape(2, 1), X.shape[1], 1))[1])
+
+    def _grf_map(self, n: int) -> ca.Function:
+        """The contact forces mapped over n samples, built once per n (the swarm asks 30x per iteration)."""
+        key = ("grf", n)
+        if key not in self._maps:
+            self._maps[key] = self.contact_forces.map(n)
+        return self._maps[key]
 
     def run_many(self, q0, v0, u_nodes, mus: Sequence) -> list[Trajectory]:
         """Trials for several mu (each (l, r)) in one mapped call over all cores; a trial whose

@@ -1,9 +1,16 @@
 """Shared fixtures: the project root, the real trial in ../shared (skipped when absent)."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+# The suite runs on CasADi's virtual machine: compiling each distinct problem structure's point
+# Hessian takes minutes of gcc the first time (slipocp/compiled.py), and the many small problems
+# of the suite would each pay it.  tests/test_compiled.py turns compilation back on for itself and
+# checks the compiled path against the VM; export SLIPOCP_NO_COMPILE=0 to run everything compiled.
+os.environ.setdefault("SLIPOCP_NO_COMPILE", "1")
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data" / "opensim_subject01"

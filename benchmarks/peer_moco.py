@@ -227,8 +227,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="peer_moco_") as d:
         path = os.path.join(d, "reference.npz")
         np.savez(path, **s["ref"])
-        proc = subprocess.run([sys.executable, __file__, "--moco-worker", path, "--intervals", str(args.intervals)],
-                              capture_output=True, text=True)
+        # cwd = the temporary folder: Moco writes a "delete_this_to_stop_optimization" file into its cwd
+        proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--moco-worker", path, "--intervals",
+                               str(args.intervals)], capture_output=True, text=True, cwd=d)
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
     if proc.returncode != 0 or not lines:
         print(f"Moco failed (exit {proc.returncode}): {proc.stderr.strip()[-800:]}")

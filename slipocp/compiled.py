@@ -46,9 +46,15 @@ _loaded: dict = {}
 compile_log: list = []
 
 
-def enabled() -> bool:
-    """Compilation is on unless ``SLIPOCP_NO_COMPILE`` is set to something other than 0/empty."""
-    return os.environ.get("SLIPOCP_NO_COMPILE", "").strip() in ("", "0")
+def enabled(kind: str = "") -> bool:
+    """Compilation is on unless ``SLIPOCP_NO_COMPILE`` is set: ``1`` turns it off everywhere, a comma
+    list of kinds (``nlp``: the NLP's point derivatives, ``simulator``: CVODES) only for those."""
+    value = os.environ.get("SLIPOCP_NO_COMPILE", "").strip().lower()
+    if value in ("", "0"):
+        return True
+    if value in ("1", "yes", "true", "all"):
+        return False
+    return kind not in [v.strip() for v in value.split(",")]
 
 
 def cache_dir() -> Path:
@@ -112,13 +118,14 @@ def threads() -> int:
 
 
 def cached(key_functions: Sequence[ca.Function], build: Callable[[], Sequence[ca.Function]], tag: str,
-           with_jacobian: Sequence[str] = (), use: Optional[bool] = None) -> list[ca.Function]:
+           with_jacobian: Sequence[str] = (), use: Optional[bool] = None, kind: str = "nlp") -> list[ca.Function]:
     """The functions ``build()`` returns, compiled and cached under a key of ``key_functions`` (whose
     graphs determine ``build``'s result) and ``tag`` (names the recipe; change it with the recipe).
     On a cache hit ``build`` is not called - the symbolic differentiation is skipped too.
     Disabled (``use=False`` / ``SLIPOCP_NO_COMPILE``) or impossible (one warning): ``build()`` as is."""
-    cc = compiler() if (enabled() if use is None else use) else None
-    if cc is None and (enabled() if use is None else use):
+    on = enabled(kind) if use is None else use
+    cc = compiler() if on else None
+    if cc is None and on:
         _warn_once("slipocp: no C compiler on the PATH (gcc/cc/$CC); using CasADi's virtual machine "
                    "(same results, ~5x slower derivatives)")
     key = cache_key(key_functions, (tag, *with_jacobian), cc or "vm")
@@ -170,12 +177,12 @@ def _cwd(d: Path, remove: bool):
 
 
 def jit_cached(base: ca.Function, build: Callable[[dict], ca.Function], tag: str,
-               use: Optional[bool] = None) -> ca.Function:
+               use: Optional[bool] = None, kind: str = "simulator") -> ca.Function:
     """``build(options)`` JIT-compiled by CasADi (for functions such as integrators whose internal
     derivative functions CasADi generates itself), cached on disk as a serialized function linked to
     its compiled library: a hit is a deserialization and a dlopen, no compiler needed.
     ``base`` = ``build({})``, the uncompiled function: its graph is the key, and it is the fallback."""
-    if not (enabled() if use is None else use):
+    if not (enabled(kind) if use is None else use):
         return base
     cc = compiler()
     if cc is None:

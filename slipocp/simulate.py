@@ -45,7 +45,7 @@ class Trajectory:
 
 def compiler_available() -> bool:
     """A C compiler is on the PATH and compilation is not disabled (``SLIPOCP_NO_COMPILE``)."""
-    return compiled.enabled() and compiled.compiler() is not None
+    return compiled.enabled("simulator") and compiled.compiler() is not None
 
 
 class Simulator:

@@ -6,11 +6,12 @@ from pathlib import Path
 
 import pytest
 
-# The suite runs on CasADi's virtual machine: compiling each distinct problem structure's point
-# Hessian takes minutes of gcc the first time (slipocp/compiled.py), and the many small problems
-# of the suite would each pay it.  tests/test_compiled.py turns compilation back on for itself and
-# checks the compiled path against the VM; export SLIPOCP_NO_COMPILE=0 to run everything compiled.
-os.environ.setdefault("SLIPOCP_NO_COMPILE", "1")
+# The suite's NLPs run on CasADi's virtual machine: compiling each distinct problem structure's
+# point Hessian takes minutes of gcc the first time (slipocp/compiled.py), and the many small
+# problems of the suite would each pay it.  Simulators stay JIT-compiled (seconds, cached).
+# tests/test_compiled.py turns compilation back on for itself and checks the compiled path against
+# the VM; export SLIPOCP_NO_COMPILE=0 to run everything compiled.
+os.environ.setdefault("SLIPOCP_NO_COMPILE", "nlp")
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data" / "opensim_subject01"

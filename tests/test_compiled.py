@@ -167,3 +167,15 @@ def test_jit_cached_integrator(private_cache, monkeypatch, tmp_path):
     leftovers = [p for p in tmp_path.iterdir() if p.name.startswith(("jit_tmp", "tmp_casadi"))]
     assert not leftovers and not list((private_cache / "scratch").glob("*/*"))
     assert not list(private_cache.glob("*.jit/*.c")) and len(list(private_cache.glob("*.jit/*.so"))) == 1
+
+
+def test_disable_one_kind(monkeypatch):
+    """SLIPOCP_NO_COMPILE=nlp keeps the NLP on the VM but lets simulators compile (the suite's setting)."""
+    monkeypatch.setenv("SLIPOCP_NO_COMPILE", "nlp")
+    assert not compiled.enabled("nlp") and compiled.enabled("simulator")
+    pt = toy_point()
+    assert compiled.compile_functions([pt])[0] is pt
+    monkeypatch.setenv("SLIPOCP_NO_COMPILE", "1")
+    assert not compiled.enabled("nlp") and not compiled.enabled("simulator")
+    monkeypatch.setenv("SLIPOCP_NO_COMPILE", "0")
+    assert compiled.enabled("nlp") and compiled.enabled("simulator")

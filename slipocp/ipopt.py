@@ -107,7 +107,7 @@ def ipopt_options(opts: IpoptOptions, verbose: bool) -> dict:
         "ipopt.print_level": max(opts.print_level, 5) if verbose else opts.print_level,
         "ipopt.sb": "yes",
         "print_time": False,
-        # no parameters: skip the multipliers of p, whose AD would run through the compiled point functions
+        # the NLPs have no parameters p: skip computing their multipliers (an AD pass at every solve's end)
         "calc_lam_p": False,
     }
 

@@ -10,7 +10,9 @@ library integrator is the right tool; its tolerance is a parameter and
 
 Moments are piecewise linear in time (hat functions of the DAE's ``t`` over the control nodes);
 trials for many mu values are one mapped call, evaluated on all cores ("thread" map).  With a C
-compiler on the PATH the ODE and its Jacobian are JIT-compiled (measured: 58 -> 12 ms per trial).
+compiler on the PATH the integrator's ODE and Jacobian functions are JIT-compiled (measured: 58 ->
+12 ms per trial) once per model/contact/grid/tolerances and cached in the user cache
+(:func:`slipocp.compiled.jit_cached`; ``SLIPOCP_NO_COMPILE=1`` turns it off).
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ from typing import Optional, Sequence
 import casadi as ca
 import numpy as np
 
-from . import interrupt
+from . import compiled, interrupt
 from .config import Smoothing
 from .plant import Plant
 from .transcription import interpolate_moments
@@ -42,9 +44,8 @@ class Trajectory:
 
 
 def compiler_available() -> bool:
-    import shutil
-
-    return shutil.which("gcc") is not None or shutil.which("cc") is not None
+    """A C compiler is on the PATH and compilation is not disabled (``SLIPOCP_NO_COMPILE``)."""
+    return compiled.enabled("simulator") and compiled.compiler() is not None
 
 
 class Simulator:
@@ -53,7 +54,8 @@ class Simulator:
     The moments are the piecewise-linear interpolant of the nodes, written with hat functions
     of t inside the ODE, so one CVODES call covers the window (kinks at the nodes are handled by
     its error control).  ``jit``: compile the ODE and its Jacobian to C with the system compiler
-    (~3 s once; ~5x faster trials); ``"auto"`` uses it when a C compiler is on the PATH."""
+    (once per structure, then loaded from the cache; ~5x faster trials); ``"auto"`` uses it when a
+    C compiler is on the PATH and ``SLIPOCP_NO_COMPILE`` is not set."""
 
     def __init__(self, plant: Plant, t_nodes: np.ndarray, smoothing: Optional[Smoothing] = None,
                  rtol: float = 1e-6, atol: float = 1e-8, substeps: int = 10, threads: Optional[int] = None,
@@ -79,11 +81,15 @@ class Simulator:
         # fail_soft: a failing trial returns whatever CVODES reached instead of raising (the swarm
         # evaluates wild moment sets by the thousand; their cost is what matters, not an exception)
         opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "error_on_fail": not fail_soft}
-        if self.jit:
-            opts.update({"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}})
         p = ca.vertcat(ca.vec(U), mu)
-        self.integrator = ca.integrator("trial_ode", "cvodes", {"x": x, "t": t, "p": p, "ode": ode}, 0.0,
-                                        self.times[1:], opts)
+        dae = {"x": x, "t": t, "p": p, "ode": ode}
+
+        def build(extra: dict) -> ca.Function:
+            return ca.integrator("trial_ode", "cvodes", dae, 0.0, self.times[1:], {**opts, **extra})
+
+        self.integrator = build({})
+        if self.jit:  # compiled once per model/contact/grid/tolerances, then loaded from the user cache
+            self.integrator = compiled.jit_cached(self.integrator, build, "simulator-cvodes-1")
         self.contact_forces = plant.contact(smoothing).forces
         X0 = ca.MX.sym("x0", 2 * nq)
         UM = ca.MX.sym("u", nu, M)
@@ -107,8 +113,8 @@ class Simulator:
         t = self.times
         U = self._moments_at(u_nodes)
         nq = self.plant.nq
-        grf = np.asarray(self.contact_forces.map(len(t))(X[:nq], X[nq:],
-                                                         np.repeat(np.asarray(mu, float).reshape(2, 1), len(t), 1))[1])
+        mus = np.repeat(np.asarray(mu, float).reshape(2, 1), len(t), 1)
+        grf = np.asarray(self._grf_map(len(t))(X[:nq], X[nq:], mus)[1])
         return Trajectory(t, X[:nq], X[nq:], grf, U, np.asarray(mu, float), ok)
 
     def run(self, q0, v0, u_nodes, mu=(1.0, 1.0)) -> Trajectory:
@@ -137,9 +143,15 @@ class Simulator:
     def grf_of(self, X: np.ndarray, mu=(1.0, 1.0)) -> np.ndarray:
         """grf (4, n_t) along states X (2 nq, n_t)."""
         nq = self.plant.nq
-        return np.asarray(self.contact_forces.map(X.shape[1])(X[:nq], X[nq:],
-                                                                np.repeat(np.asarray(mu, float).reshape(2, 1),
-                                                                          X.shape[1], 1))[1])
+        return np.asarray(self._grf_map(X.shape[1])(X[:nq], X[nq:],
+                                                    np.repeat(np.asarray(mu, float).reshape(2, 1), X.shape[1], 1))[1])
+
+    def _grf_map(self, n: int) -> ca.Function:
+        """The contact forces mapped over n samples, built once per n (the swarm asks 30x per iteration)."""
+        key = ("grf", n)
+        if key not in self._maps:
+            self._maps[key] = self.contact_forces.map(n)
+        return self._maps[key]
 
     def run_many(self, q0, v0, u_nodes, mus: Sequence) -> list[Trajectory]:
         """Trials for several mu (each (l, r)) in one mapped call over all cores; a trial whose

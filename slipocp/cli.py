@@ -16,6 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Optional
 
+from .conventions import FEET, SIDE_NAME
 from .errors import InputError
 
 EPILOG = """\
@@ -185,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ik", type=Path, required=True, help="IK coordinates (.mot/.sto)")
     p.add_argument("--grf", type=Path, required=True, help="ground reaction forces (.mot)")
     p.add_argument("--external-loads", type=Path, default=None, help="OpenSim ExternalLoads .xml (foot mapping)")
-    p.add_argument("--leg", choices=("l", "r"), default="l", help="leading (slipping) leg (default l, the paper's)")
+    p.add_argument("--leg", choices=FEET, default="l", help="leading (slipping) leg (default l, the paper's)")
     p.add_argument("--out", type=Path, default=None, help="subject file to write (default <model name>.yaml)")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p.set_defaults(func=cmd_init)
@@ -258,7 +259,7 @@ def cmd_fit_shoe(args) -> int:
     for row in res["curve"]:
         mark = " <- best" if row is best else (" <- current" if row is cur else "")
         feet = "  ".join(f"{s}: {row[s]['rmse_m'] * 100:5.2f} / {row[s]['mean_m'] * 100:+5.2f}"
-                         for s in ("l", "r") if row.get(s))
+                         for s in FEET if row.get(s))
         print(f"  heel shift {row['heel_shift_m']:+.4f} m (sole {row['length_m']:.4f} m)   {feet}{mark}")
     side = res["feet"][0]
     print(f"best: shoe.heel_shift_m: {{{side}: {res['best_heel_shift_m']:.4f}}}  (sole {res['best_length_m']:.4f} m; "
@@ -273,12 +274,12 @@ def cmd_inspect(args) -> int:
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
-    side = {"l": "left", "r": "right"}
+    side = SIDE_NAME
     lead = info["leading_leg"]
     w = info["window"]
     pr = info["peak_rcof_experimental"]
     print(f"{info['subject']}: {info['ik_file']}")
-    for leg in ("l", "r"):
+    for leg in FEET:
         hc = ", ".join(f"{t:.3f}" for t in info["heel_contacts_s"][leg]) or "none"
         to = ", ".join(f"{t:.3f}" for t in info["toe_offs_s"][leg]) or "none"
         print(f"  {side[leg]:5s} heel contacts [s]: {hc:28s} toe-offs [s]: {to}")
@@ -313,7 +314,7 @@ def cmd_init(args) -> int:
     from .subject_init import init_subject
 
     out, found = init_subject(args.osim, args.ik, args.grf, args.external_loads, args.leg, args.out, args.force)
-    side = {"l": "left", "r": "right"}[found["leading_leg"]]
+    side = SIDE_NAME[found["leading_leg"]]
     print(f"wrote {out}: {side} heel contact at {found['heel_contact_s']:.4f} s, belt {found['belt_speed_m_s']:.3f} m/s, "
           f"{found['mass_kg']:.2f} kg, GRF columns {found['grf_columns']}"
           + (f", coordinate map {found['coordinate_map']}" if found["coordinate_map"] else ""))

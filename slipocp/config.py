@@ -20,6 +20,7 @@ import yaml
 from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, ValidationInfo, field_validator,
                       model_validator)
 
+from .conventions import ACTUATED_JOINTS, COORDINATES, GRF_CHANNELS, TRACKED_ROTATIONS  # noqa: F401 (re-exported)
 from .errors import InputError
 
 Side = Literal["l", "r"]
@@ -71,19 +72,6 @@ def _short(value) -> str:
     return text if len(text) <= 200 else text[:197] + "..."
 
 
-#: the four GRF channels of eq. 3, in the order slipocp.plant uses (keys of tracking.grf_weight)
-GRF_CHANNELS = ("shear_l", "normal_l", "shear_r", "normal_r")
-
-#: The eight joint rotations of eq. 3 (paper §2) in CONVENTIONS names.
-TRACKED_ROTATIONS = (
-    "pelvis_tilt", "lumbar_extension",
-    "hip_flexion_l", "hip_flexion_r", "knee_angle_l", "knee_angle_r", "ankle_angle_l", "ankle_angle_r",
-)
-#: The seven actuated joints of the paper (bilateral hip, knee, ankle + lumbar).
-ACTUATED_JOINTS = (
-    "hip_flexion_l", "hip_flexion_r", "knee_angle_l", "knee_angle_r", "ankle_angle_l", "ankle_angle_r",
-    "lumbar_extension",
-)
 
 
 class _Strict(BaseModel):
@@ -427,15 +415,8 @@ class TrackingWeights(_Strict):
         return (shear, normal, shear, normal)
 
 
-def _model_coordinates() -> tuple[str, ...]:
-    """The model's coordinate names (slipocp.model builds every model with these; imported lazily
-    so loading a configuration does not import pinocchio)."""
-    from .model import COORDINATES
-    return COORDINATES
-
-
 def _model_rotations() -> tuple[str, ...]:
-    return tuple(c for c in _model_coordinates() if c not in ("pelvis_tx", "pelvis_ty"))
+    return tuple(c for c in COORDINATES if c not in ("pelvis_tx", "pelvis_ty"))
 
 
 def _known_names(names: tuple[str, ...], valid: tuple[str, ...], what: str) -> tuple[str, ...]:
@@ -471,7 +452,7 @@ class Controls(_Strict):
         if not value:
             raise ValueError("at least one actuated joint is needed")
         # the pelvis coordinates are the floating base: never actuated (slipocp.plant refuses them)
-        return _known_names(value, tuple(c for c in _model_coordinates() if not c.startswith("pelvis")),
+        return _known_names(value, tuple(c for c in COORDINATES if not c.startswith("pelvis")),
                             "actuated joint")
 
 
@@ -672,7 +653,7 @@ class InitialStateFit(_Strict):
     @field_validator("fit")
     @classmethod
     def _fit(cls, value):
-        coords = _model_coordinates()
+        coords = COORDINATES
         for leg, other in (("l", "r"), ("r", "l")):
             try:
                 names = tuple(n.format(leading=leg, trailing=other) for n in value)

@@ -63,9 +63,8 @@ import casadi as ca
 import numpy as np
 
 from .config import ContactParams, Shoe, Smoothing
+from .conventions import FEET  # the order of the ``mu`` input, the ``grf`` and ``cop_x`` outputs
 
-#: feet in the order of the ``mu`` input, the ``grf`` and ``cop_x`` outputs (l, r)
-FEET = ("l", "r")
 #: guard of the CoP denominator [N]: an unloaded foot reports the mean x of its elements
 COP_GUARD_N = 1e-6
 #: floor under powers so that derivatives stay finite where a mask zeroes them

@@ -40,20 +40,13 @@ from scipy.interpolate import BSpline, make_smoothing_spline
 from scipy.stats import theilslopes
 
 from .config import GrfColumns, Side, Subject, Trial
+from .conventions import FEET, OPTIONAL_COORDINATES, REQUIRED_COORDINATES, SIDE_NAME
 from .errors import InputError
 from .opensim_io import (Table, coordinate_columns, kinematics_to_si, read_external_loads, read_sto, select_columns,
                          side_of_body)
 
-#: coordinates the planar 12-DOF model needs from the IK file (CONVENTIONS names)
-REQUIRED_COORDINATES = (
-    "pelvis_tx", "pelvis_ty", "pelvis_tilt", "lumbar_extension",
-    "hip_flexion_r", "hip_flexion_l", "knee_angle_r", "knee_angle_l", "ankle_angle_r", "ankle_angle_l",
-)
-#: coordinates that may be absent (generic gait models have no toe joint): taken as 0 rad
-OPTIONAL_COORDINATES = ("mtp_angle_r", "mtp_angle_l")
+#: the IK coordinates the trial keeps, in this order (CONVENTIONS names; not the model's q order)
 COORDINATES = REQUIRED_COORDINATES + OPTIONAL_COORDINATES
-SIDES: tuple[Side, Side] = ("l", "r")
-SIDE_NAME = {"l": "left", "r": "right"}
 
 #: debounce of gait events: a contact (or a swing) must last at least this long [s]
 MIN_PHASE_S = 0.05
@@ -122,7 +115,7 @@ def grf_mapping(trial_cfg: Trial, subject_file: Optional[Path] = None) -> dict[S
         mapping, source, where = dict(trial_cfg.grf_columns), subject_file, "trial.grf_columns"
     else:
         mapping, source, where = _mapping_from_xml(trial_cfg.external_loads_file), trial_cfg.external_loads_file, None
-    for side in SIDES:
+    for side in FEET:
         if side not in mapping:
             raise InputError(f"no ground reaction force for the {SIDE_NAME[side]} foot", source, where)
     if mapping["l"].force == mapping["r"].force or mapping["l"].point == mapping["r"].point:
@@ -262,7 +255,7 @@ def _check_overlap(ik_time: np.ndarray, grf_time: np.ndarray, cfg: Trial) -> Non
 
 def _foot_x(foot_x: FootX, trial: TrialData) -> dict[Side, np.ndarray]:
     out = {}
-    for side in SIDES:
+    for side in FEET:
         x = np.asarray(foot_x(side, trial.coordinates, trial.time), dtype=float)
         if x.shape != trial.time.shape or not np.all(np.isfinite(x)):
             raise ValueError(f"foot_x('{side}', ...) must return {trial.time.shape} finite values, got {x.shape}")
@@ -498,8 +491,8 @@ def extract_window(trial: TrialData, subject: Subject, foot_x: Optional[FootX] =
     """
     cfg, leg = subject.trial, subject.leading_leg
     times = _sample_times(cfg, subject.source_file)
-    heel = {s: detect_heel_contacts(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in SIDES}
-    toe = {s: detect_toe_offs(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in SIDES}
+    heel = {s: detect_heel_contacts(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in FEET}
+    toe = {s: detect_toe_offs(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in FEET}
     notes: list[str] = []
     t_hc = _heel_contact(trial, cfg, leg, heel[leg], subject.source_file, notes)
     v = _belt_speed(trial, subject, t_hc, heel, toe, foot_x, notes)
@@ -509,11 +502,11 @@ def extract_window(trial: TrialData, subject: Subject, foot_x: Optional[FootX] =
              for name, y in raw.coordinates.items()}
     grf_spl = {s: _grf_splines(raw.grf_time - t_hc, raw.grf[s], cfg.contact_threshold_N, trial.grf_file,
                                cfg.grf_cutoff_hz)
-               for s in SIDES}
+               for s in FEET}
     return Window(
         times=times, coordinates=_eval_coordinates(q_spl, times), velocities=_eval_coordinates(q_spl, times, 1),
         accelerations=_eval_coordinates(q_spl, times, 2),
-        grf={s: _eval_grf(grf_spl[s], times, cfg.contact_threshold_N) for s in SIDES},
+        grf={s: _eval_grf(grf_spl[s], times, cfg.contact_threshold_N) for s in FEET},
         leading_leg=leg, heel_contact_s=t_hc, heel_contacts=heel, toe_offs=toe, belt_speed_m_s=v,
         window_s=cfg.window_s, truncate_s=cfg.truncate_s, contact_threshold_N=cfg.contact_threshold_N,
         ik_file=trial.ik_file, grf_file=trial.grf_file, raw=raw, coordinate_splines=q_spl, grf_splines=grf_spl,
@@ -817,7 +810,7 @@ def trial_warnings(window: Window, body_weight_N: float, mass_kg: float, rcof_th
                    f"floor's mu {dry_mu:g}: the dry model cannot hold that shear without sliding (heel-strike "
                    "transient, a wrong CoP/force column or a wrong t = 0?); the tracking cannot meet it")
     raw = window.raw
-    for side in SIDES:
+    for side in FEET:
         g = raw.grf[side]
         loaded = g.fy > window.contact_threshold_N
         lab_x = g.cop_x - window.belt_speed_m_s * (raw.grf_time - window.heel_contact_s)  # as in the file

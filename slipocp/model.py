@@ -40,15 +40,9 @@ from typing import Optional
 import numpy as np
 import pinocchio as pin
 
-from .conventions import GRAVITY
+from .conventions import COORDINATES, GRAVITY, MODEL_SIDES  # noqa: F401 (COORDINATES re-exported)
 from .errors import InputError
 
-SIDES = ("r", "l")
-COORDINATES = (
-    "pelvis_tx", "pelvis_ty", "pelvis_tilt", "lumbar_extension",
-    "hip_flexion_r", "knee_angle_r", "ankle_angle_r", "mtp_angle_r",
-    "hip_flexion_l", "knee_angle_l", "ankle_angle_l", "mtp_angle_l",
-)
 #: the ten segments with inertia, in OpenSim names, and their role in the paper's Fig. 1
 SEGMENTS = {
     "pelvis": "pelvis", "torso": "HAT (head-arms-trunk)",
@@ -181,7 +175,7 @@ def anthropometric_skeleton(mass_kg: float, height_m: float) -> Skeleton:
     segments = {"pelvis": seg("pelvis"), "torso": seg("torso")}
     joints = {"lumbar_extension": ("pelvis", "torso", np.array(_GENERIC_JOINTS["back"]) * ls)}
     calcn_origin = {}
-    for s in SIDES:
+    for s in MODEL_SIDES:
         subtalar = _mirror(_GENERIC_JOINTS["subtalar"], s) * ls
         segments[f"femur_{s}"] = seg("femur", s)
         segments[f"tibia_{s}"] = seg("tibia", s)
@@ -287,7 +281,7 @@ def from_osim(path: str | Path) -> Skeleton:
         if not (mass >= 0):
             raise InputError(f"body {name}: mass must be >= 0, got {mass}", path)
         bodies[name] = Segment(mass, com, inertia)
-    needed = ["pelvis", "torso"] + [f"{b}_{s}" for s in SIDES for b in ("femur", "tibia", "talus", "calcn", "toes")]
+    needed = ["pelvis", "torso"] + [f"{b}_{s}" for s in MODEL_SIDES for b in ("femur", "tibia", "talus", "calcn", "toes")]
     missing = [b for b in needed if b not in bodies]
     if missing:
         raise InputError(f"not a gait2392-family model: bodies {missing} not found", path)
@@ -339,7 +333,7 @@ def from_osim(path: str | Path) -> Skeleton:
         return location
 
     joints["lumbar_extension"] = ("pelvis", "torso", loc_of("torso", "pelvis"))
-    for s in SIDES:
+    for s in MODEL_SIDES:
         subtalar = loc_of(f"calcn_{s}", f"talus_{s}")
         skel_segments[f"femur_{s}"] = bodies[f"femur_{s}"]
         skel_segments[f"tibia_{s}"] = bodies[f"tibia_{s}"]
@@ -360,7 +354,7 @@ def from_osim(path: str | Path) -> Skeleton:
 #: which OpenSim coordinate of a joint is ours: (child body, TransformAxis kind, axis index)
 _OUR_COORDINATE = {"pelvis_tilt": ("pelvis", "rotation", 2), "pelvis_tx": ("pelvis", "translation", 0),
                    "pelvis_ty": ("pelvis", "translation", 1), "lumbar_extension": ("torso", "rotation", 2)}
-for _s in SIDES:
+for _s in MODEL_SIDES:
     _OUR_COORDINATE.update({f"hip_flexion_{_s}": (f"femur_{_s}", "rotation", 2),
                             f"knee_angle_{_s}": (f"tibia_{_s}", "rotation", 2),
                             f"ankle_angle_{_s}": (f"talus_{_s}", "rotation", 2),
@@ -452,7 +446,7 @@ def assemble(skel: Skeleton, name: str = "slipocp") -> PlanarModel:
     ty = add(tx, pin.JointModelPY(), pin.SE3.Identity(), "pelvis_ty", None)
     add(ty, pin.JointModelRZ(), pin.SE3.Identity(), "pelvis_tilt", "pelvis")
 
-    order = ["lumbar_extension"] + [f"{j}_{s}" for s in SIDES for j in ("hip_flexion", "knee_angle", "ankle_angle", "mtp_angle")]
+    order = ["lumbar_extension"] + [f"{j}_{s}" for s in MODEL_SIDES for j in ("hip_flexion", "knee_angle", "ankle_angle", "mtp_angle")]
     for coord in order:
         parent_seg, child_seg, location = skel.joints[coord]
         placement = pin.SE3(np.eye(3), np.asarray(location, float))
@@ -477,7 +471,7 @@ def assemble(skel: Skeleton, name: str = "slipocp") -> PlanarModel:
     model.effortLimit = np.full(model.nv, 1e4)
 
     idx_q = {model.names[j]: model.joints[j].idx_q for j in range(1, model.njoints)}
-    mtp = {s: np.asarray(skel.joints[f"mtp_angle_{s}"][2], float) for s in SIDES}
+    mtp = {s: np.asarray(skel.joints[f"mtp_angle_{s}"][2], float) for s in MODEL_SIDES}
     return PlanarModel(model, skel, joint_of, idx_q, dict(skel.calcn_origin), mtp)
 
 

@@ -28,10 +28,9 @@ from typing import Iterable, Literal, Mapping, Optional, Sequence
 
 import numpy as np
 
+from .conventions import FEET, TRANSLATIONS  # noqa: F401 (TRANSLATIONS re-exported)
 from .errors import InputError
 
-#: Coordinates that are translations (metres) - every other coordinate is an angle.
-TRANSLATIONS = frozenset({"pelvis_tx", "pelvis_ty", "pelvis_tz"})
 
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
 #: OpenSim 4 state labels: /jointset/<joint>/<coordinate>/value (also /speed, /acceleration)
@@ -583,7 +582,7 @@ def grf_columns(grf: np.ndarray, cop: np.ndarray, floor: float) -> dict:
     OpenSim GRF .mot (right: ground_force_*, left: 1_ground_force_*), forces on the floor plane."""
     cols = {}
     for side, prefix in (("r", ""), ("l", "1_")):
-        k = ("l", "r").index(side)
+        k = FEET.index(side)
         n = grf.shape[1]
         cols.update({f"{prefix}ground_force_vx": grf[2 * k], f"{prefix}ground_force_vy": grf[2 * k + 1],
                      f"{prefix}ground_force_vz": np.zeros(n), f"{prefix}ground_force_px": cop[k],

@@ -67,6 +67,7 @@ import casadi as ca
 import numpy as np
 
 from .config import Passive
+from .conventions import FEET
 
 LIMIT_TRANSITION_RAD = math.radians(2.0)
 
@@ -118,11 +119,11 @@ def passive_torques(pm, cfg: Passive, q, v):
     """Generalised passive forces (nv,) [N m] for SX/MX q, v (nq,)."""
     tau = [ca.SX(0)] * pm.model.nv if isinstance(q, ca.SX) else [0] * pm.model.nv
     q0 = math.radians(cfg.mtp_rest_angle_deg)
-    for side in ("l", "r"):
+    for side in FEET:
         i = pm.idx_q[f"mtp_angle_{side}"]
         tau[i] = -cfg.mtp_stiffness_Nm_per_rad * (q[i] - q0) - cfg.mtp_damping_Nms_per_rad * v[i]
     if cfg.model == "range_limit":
-        for side in ("l", "r"):
+        for side in FEET:
             k = pm.idx_q[f"knee_angle_{side}"]
             lo, hi = (math.radians(x) for x in cfg.knee_range_deg)
             d = LIMIT_TRANSITION_RAD
@@ -133,12 +134,12 @@ def passive_torques(pm, cfg: Passive, q, v):
         return ca.vertcat(*tau)
     params = _params(cfg)
     for key, pattern in DOUBLE_EXP_JOINTS.items():
-        for side in (("l", "r") if "{s}" in pattern else ("",)):
+        for side in (FEET if "{s}" in pattern else ("",)):
             k = pm.idx_q[pattern.format(s=side)]
             tau[k] = tau[k] + double_exponential(q[k], v[k], params[key], cfg.joint_damping_Nms_per_rad,
                                                  cfg.exponent_cap)
     d = math.radians(cfg.knee_stop_transition_deg)
-    for side in ("l", "r"):
+    for side in FEET:
         k = pm.idx_q[f"knee_angle_{side}"]
         over = q[k] - math.radians(cfg.knee_stop_deg)
         tau[k] = (tau[k] - cfg.knee_stop_stiffness_Nm_per_rad * ramp_c2(over, d)

@@ -21,9 +21,9 @@ from typing import Optional, Sequence
 import casadi as ca
 import numpy as np
 
-from .config import ACTUATED_JOINTS, Smoothing, Subject
+from .config import Smoothing, Subject
 from .contact import ContactModel, foot_contacts
-from .conventions import FEET, GRAVITY, GRF_CHANNELS  # noqa: F401  (re-exported for callers)
+from .conventions import ACTUATED_JOINTS, FEET, GRAVITY, GRF_CHANNELS  # noqa: F401  (re-exported for callers)
 from .dynamics import SymbolicDynamics
 from .model import PlanarModel, build_model
 from .passive import passive_torques

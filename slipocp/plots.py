@@ -15,6 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .conventions import FEET, SIDE_NAME  # noqa: E402
+
 EXP = dict(color="k", marker="D", ms=4, ls="none", mfc="white", label="experiment")
 SIM = dict(color="tab:red", marker="s", ms=3.5, lw=1.2, label="simulation")
 
@@ -56,7 +58,7 @@ def _finish(fig, path: Path) -> Path:
 
 
 def _panel_labels(leg: str) -> list[tuple[str, str, float]]:
-    side = {"l": "left", "r": "right"}[leg]
+    side = SIDE_NAME[leg]
     return [
         (f"hip_flexion_{leg}", f"{side} hip flexion (deg)", 1.0),
         (f"knee_flexion_{leg}", f"{side} knee flexion (deg)", 1.0),
@@ -236,12 +238,12 @@ def cop_figure(path: Path, t: np.ndarray, cop_sim: np.ndarray, normal_sim: np.nd
     """Centre of pressure x (cm, lab frame) of both feet, model vs force plate, leading foot on top,
     each drawn only where that foot carries more than ``threshold_N`` (the CoP error's gate).
     cop_* (2, n) [m], normal_* (2, n) [N], ordered (l, r)."""
-    side = {"l": "left", "r": "right"}
+    side = SIDE_NAME
     order = [leg, "r" if leg == "l" else "l"]
     fig, axes = plt.subplots(2, 1, figsize=(4.8, 5.5), sharex=True)
     panels = []
     for ax, s in zip(axes, order):
-        k = ("l", "r").index(s)
+        k = FEET.index(s)
         ms = np.asarray(t) * 1e3
         exp = np.where(np.nan_to_num(normal_exp[k], nan=-1) > threshold_N, cop_exp[k], np.nan)
         sim = np.where(normal_sim[k] > threshold_N, cop_sim[k], np.nan)

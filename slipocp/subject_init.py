@@ -22,6 +22,7 @@ from typing import Optional
 
 import numpy as np
 
+from .conventions import FEET, SIDE_NAME
 from .errors import InputError
 
 #: the repository's paper problem file, which a generated subject points to
@@ -84,7 +85,7 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
         raise InputError(f"found {len(plates)} force/CoP column sets (<prefix>vx vy vz + px py pz), need exactly 2 "
                          "(one per foot): give --external-loads", grf_file)
     foot_x = foot_x_function(pm)
-    heel_x = {s: foot_x(s, coords, ik_time) for s in ("l", "r")}
+    heel_x = {s: foot_x(s, coords, ik_time) for s in FEET}
     votes = {}
     for force, point in plates:
         fy = np.array(grf_table.column(force + "y"))
@@ -97,7 +98,7 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
             k = int(np.searchsorted(grf_table.time, t + 0.02))  # 20 ms in: the CoP is under the heel
             if k >= len(fy) or not (ik_time[0] <= grf_table.time[k] <= ik_time[-1]):
                 continue
-            d = {s: abs(cop[k] - float(np.interp(grf_table.time[k], ik_time, heel_x[s]))) for s in ("l", "r")}
+            d = {s: abs(cop[k] - float(np.interp(grf_table.time[k], ik_time, heel_x[s]))) for s in FEET}
             near, far = sorted(d, key=d.get)
             if d[far] - d[near] >= _FOOT_MARGIN_M:
                 score[near] += 1
@@ -142,7 +143,7 @@ def render(*, name: str, osim: Path, ik: Path, grf: Path, xml: Optional[Path], p
            mass_kg: float, stature_m: float, foot_scale: float, coordinate_map: dict, zero_filled: list,
            heel_note: str, belt_note: str, out_dir: Path) -> str:
     """The subject YAML text (comments included)."""
-    side = {"l": "left", "r": "right"}[leg]
+    side = SIDE_NAME[leg]
     shoe = {k: round(v * foot_scale, 3) for k, v in _SHOE_PER_FOOT_SCALE.items()}
     a1 = round(_PAPER_A1 * mass_kg / _PAPER_MASS_KG, -3)
     lines = [
@@ -220,7 +221,7 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
     for what, p in (("--osim", osim), ("--ik", ik), ("--grf", grf), ("--external-loads", external_loads)):
         if p is not None and not Path(p).is_file():
             raise InputError("file not found", p, what)
-    if leg not in ("l", "r"):
+    if leg not in FEET:
         raise InputError(f"must be l or r, got {leg!r}", field="--leg")
     osim, ik, grf = Path(osim), Path(ik), Path(grf)
     out = Path(out) if out is not None else Path(f"{_safe_name(osim.stem)}.yaml")
@@ -249,7 +250,7 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
     # first pass with placeholders, run the pipeline on it, then write the file with what it found
     draft = render(**text_args, heel_note="", belt_note="")
     subject, window = _check(draft, out_dir, load_subject, load_trial, extract_window, foot_x_function(pm))
-    side = {"l": "left", "r": "right"}[leg]
+    side = SIDE_NAME[leg]
     heel_note = f"{side} heel contact at {window.heel_contact_s:.4f} s"
     if any("already loaded at the first sample" in n for n in window.notes):
         heel_note += " (the file starts during loading response: t = 0 at its first sample)"

@@ -21,7 +21,8 @@ import numpy as np
 from . import analysis, plots
 from .config import Problem, SlipSweep, Subject
 from .errors import InputError
-from .plant import FEET, Plant
+from .conventions import COORDINATES, FEET, TRANSLATIONS
+from .plant import Plant
 from .results import PartialDir, dumps, open_run, read_summary
 from .simulate import Simulator, Trajectory
 
@@ -75,8 +76,6 @@ def _load_solution(path: Path) -> dict:
     """``solution.npz`` as name -> array, with the keys and shapes the sweep uses checked."""
     import zipfile
     import zlib
-
-    from .model import COORDINATES
 
     if not path.is_file():
         raise InputError("file not found" if not path.exists() else "not a file", path)
@@ -310,7 +309,7 @@ def _write_motions(out: Path, plant: Plant, subject: Subject, trials, mus) -> di
     """Each slip trial's motion as OpenSim files (issue 12 item 6), so a slip can be opened in OpenSim
     or plotted: ``motions/mu_<mu>_kinematics.mot`` (all coordinates, degrees for angles) and
     ``motions/mu_<mu>_grf.mot`` (exact-contact GRF and CoP in the layout of the dry run's grf.mot)."""
-    from .opensim_io import TRANSLATIONS, grf_columns, write_sto
+    from .opensim_io import grf_columns, write_sto
 
     folder = out / "motions"
     folder.mkdir(exist_ok=True)
@@ -354,11 +353,11 @@ def _fig6(out, subject, plant, leg, study, trials, mus, crit) -> str:
     """Paper Fig. 6 needs an experimental slip trial; a subject without one is noted, not faked."""
     if subject.trial.slip_ik_file is None:
         return "skipped: the subject file names no experimental slip trial (trial.slip_ik_file)"
-    from .data import COORDINATES
+    from .data import COORDINATES as IK_COORDINATES
     from .opensim_io import kinematics_to_si, read_sto
 
     table = read_sto(subject.trial.slip_ik_file)
-    q = kinematics_to_si(table, [c for c in COORDINATES if c in table])
+    q = kinematics_to_si(table, [c for c in IK_COORDINATES if c in table])
     t0 = subject.trial.slip_heel_contact_s or 0.0
     t = table.time - t0
     keep = (t >= 0) & (t <= study.dry.t[-1])

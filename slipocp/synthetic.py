@@ -24,8 +24,9 @@ from .config import load_problem, load_subject
 from .data import extract_window, load_trial, scale_grf
 from .errors import InputError
 from .model import foot_x_function
-from .opensim_io import TRANSLATIONS, write_sto
-from .plant import FEET, Plant
+from .conventions import FEET, TRANSLATIONS
+from .opensim_io import write_sto
+from .plant import Plant
 from .guess import fit_initial_state
 
 MOTION_HZ = 120.0   # paper: Vicon at 120 Hz

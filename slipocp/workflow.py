@@ -16,16 +16,14 @@ import numpy as np
 
 from . import analysis, plots
 from .config import Problem, Subject, load_run_config, resolved_config
-from .conventions import DRY_MU
+from .conventions import DRY_MU, accept_max_text, FEET, GRF_CHANNELS, SIDE_NAME, TRANSLATIONS
 from .data import Window, extract_window, load_trial, rcof, trial_warnings, vertical_impulse
 from .model import foot_x_function
-from .plant import FEET, GRF_CHANNELS, Plant
-from .opensim_io import TRANSLATIONS, grf_columns
+from .plant import Plant
+from .opensim_io import grf_columns
 from .guess import InitialState, fit_initial_state
 from .results import RunFolder
 from .solution import DrySolution
-
-SIDE_NAME = {"l": "left", "r": "right"}
 
 
 def stderr_log(quiet: bool = False) -> Callable[[str], None]:
@@ -396,7 +394,7 @@ def error_table(summary: dict) -> str:
         lines.append("moments vs ID, RMSE (N m): " + ", ".join(f"{r} {j['rmse_Nm']:.1f}" for r, j in mid["joints"].items()))
     acc = summary["errors"]["paper_acceptance"]["all"]
     warnings = summary.get("warnings") or []
-    lines.append(f"paper acceptance (max errors < 10 deg / 25 N / 100 N): {'yes' if acc else 'no'}"
+    lines.append(f"paper acceptance (max errors < {accept_max_text()}): {'yes' if acc else 'no'}"
                  + (f" - but {len(warnings)} warning{'s' if len(warnings) > 1 else ''} about the trial:" if warnings else ""))
     lines.extend(f"  warning: {w}" for w in warnings)
     return "\n".join(lines)

@@ -223,7 +223,7 @@ def cases(tmp: Path) -> list[tuple[str, str, list[str]]]:
                            ("comment ' endheader '", " EndHeader ")):
         f = rt / f"t{len(out)}.sto"
         code = ("import sys, numpy as np\n"
-                "from slipocp.opensim_io import write_sto, read_sto\n"
+                "from slipocp.formats.sto import write_sto, read_sto\n"
                 "from slipocp.errors import InputError\n"
                 f"c = {comment!r}\n"
                 "t = np.array([0.0, 0.01]); x = np.array([1.0, 2.0])\n"
@@ -240,7 +240,7 @@ def cases(tmp: Path) -> list[tuple[str, str, list[str]]]:
         out.append(("9", f"api: write/read comment {label}", ["-c", code]))
     bad_text = rt / "bad.sto"
     bad_text.write_text("T\nversion=1\nnRows=1\nendheader\ntime\tx\n0\t1\x0b2\n")
-    code = ("import sys\nfrom slipocp.opensim_io import read_sto\nfrom slipocp.errors import InputError\n"
+    code = ("import sys\nfrom slipocp.formats.sto import read_sto\nfrom slipocp.errors import InputError\n"
             f"try:\n    read_sto({str(bad_text)!r})\nexcept InputError as e:\n"
             "    print('error:', e, file=sys.stderr); sys.exit(2)\nprint('accepted'); sys.exit(0)\n")
     out.append(("9", "api: read a row split by \\x0b", ["-c", code]))

@@ -37,7 +37,7 @@ import yaml
 
 from . import interrupt
 from .errors import InputError
-from .opensim_io import write_sto
+from .formats.sto import write_sto
 
 RESULTS_ROOT = Path(__file__).resolve().parents[1] / "results"
 

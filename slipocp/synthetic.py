@@ -25,7 +25,7 @@ from .data import extract_window, load_trial, scale_grf
 from .errors import InputError
 from .model import foot_x_function
 from .conventions import FEET, TRANSLATIONS
-from .opensim_io import write_sto
+from .formats.sto import write_sto
 from .plant import Plant
 from .guess import fit_initial_state
 

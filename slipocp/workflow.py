@@ -20,7 +20,7 @@ from .conventions import DRY_MU, accept_max_text, FEET, GRF_CHANNELS, SIDE_NAME,
 from .data import Window, extract_window, load_trial, rcof, trial_warnings, vertical_impulse
 from .model import foot_x_function
 from .plant import Plant
-from .opensim_io import grf_columns
+from .formats.sto import grf_columns
 from .guess import InitialState, fit_initial_state
 from .results import RunFolder
 from .solution import DrySolution
@@ -237,7 +237,7 @@ def moments_vs_id(prep: Prepared, sol: DrySolution) -> Optional[dict]:
     """Solved moments (linear between the nodes) against the subject's inverse-dynamics file at the
     data's samples (t = 0 at heel contact = ``window.heel_contact_s`` in file time; the treadmill ->
     overground shift leaves forces and moments unchanged); None when the subject names no ID file."""
-    from .opensim_io import read_inverse_dynamics
+    from .formats.sto import read_inverse_dynamics
     from .transcription import interpolate_moments
 
     id_file = prep.subject.trial.id_file

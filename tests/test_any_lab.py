@@ -21,7 +21,7 @@ from slipocp.config import load_subject
 from slipocp.data import extract_window, load_trial, trial_warnings
 from slipocp.errors import InputError
 from slipocp.model import build_model, foot_x_function, from_osim
-from slipocp.opensim_io import read_sto, write_sto
+from slipocp.formats.sto import read_sto, write_sto
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "subjects" / "opensim_subject01.yaml"

@@ -19,7 +19,7 @@ from slipocp import config
 from slipocp.config import (Problem, Subject, apply_overrides, load_problem, load_subject, parse_yaml, read_yaml,
                             split_overrides, validate)
 from slipocp.errors import MAX_MESSAGE, InputError
-from slipocp.opensim_io import header_line, kinematics_to_si, read_sto, write_sto
+from slipocp.formats.sto import header_line, kinematics_to_si, read_sto, write_sto
 
 
 # ----------------------------------------------------------------------------------------- helpers

@@ -12,7 +12,7 @@ import pytest
 from slipocp import analysis
 from slipocp import goals as G
 from slipocp.errors import InputError
-from slipocp.opensim_io import read_inverse_dynamics, write_sto
+from slipocp.formats.sto import read_inverse_dynamics, write_sto
 
 BW = 712.0
 

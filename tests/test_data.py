@@ -12,7 +12,7 @@ from slipocp.data import (REQUIRED_COORDINATES, detect_heel_contacts, detect_toe
                           estimate_belt_speed, extract_window, grf_mapping, load_trial, peak_rcof,
                           rcof, to_overground)
 from slipocp.errors import InputError
-from slipocp.opensim_io import read_sto, write_sto
+from slipocp.formats.sto import read_sto, write_sto
 
 PAPER_TIMES = np.arange(20) / 100.0  # 0, 0.01, ..., 0.19 s
 ANGLES = tuple(n for n in REQUIRED_COORDINATES if n not in ("pelvis_tx", "pelvis_ty"))

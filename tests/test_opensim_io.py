@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from slipocp.errors import InputError
-from slipocp.opensim_io import (kinematics_to_si, read_external_loads, read_sto, side_of_body,
+from slipocp.formats.sto import (kinematics_to_si, read_external_loads, read_sto, side_of_body,
                                 write_sto)
 
 GOOD_HEADER = "Coordinates\nversion=1\nnRows=3\nnColumns=3\ninDegrees=yes\nendheader\n"

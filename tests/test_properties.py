@@ -24,7 +24,7 @@ from pydantic import BaseModel
 from slipocp.config import (Problem, Subject, apply_overrides, load_problem, read_yaml, split_overrides,
                             validate)
 from slipocp.errors import MAX_MESSAGE, InputError
-from slipocp.opensim_io import header_line, read_sto, write_sto
+from slipocp.formats.sto import header_line, read_sto, write_sto
 
 ROOT = Path(__file__).resolve().parents[1]
 SUBJECT = yaml.safe_load((ROOT / "subjects" / "subject1.yaml").read_text())
@@ -243,7 +243,7 @@ def test_table_round_trip_is_lossless(table, name, comments, in_degrees):
 @SETTINGS
 @given(table=tables())
 def test_angles_written_in_degrees_read_back_as_radians(table):
-    from slipocp.opensim_io import TRANSLATIONS, kinematics_to_si
+    from slipocp.formats.sto import TRANSLATIONS, kinematics_to_si
 
     time, columns = table
     # hip/knee names are left out (tiny angles in them are refused as radians flagged degrees), and

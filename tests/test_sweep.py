@@ -85,7 +85,7 @@ def test_knee_onset_reported_and_outputs_written(sweep):
         assert (folder / name).exists(), name
     assert "skipped" in s["fig6"]
     # every trial's motion is saved and reads back as the simulated trajectory (degrees on disk, radians back)
-    from slipocp.opensim_io import read_sto
+    from slipocp.formats.sto import read_sto
 
     assert len(s["motions"]["mu"]) == 96
     kin = read_sto(folder / "motions" / "mu_0.05_kinematics.mot")

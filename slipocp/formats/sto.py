@@ -28,8 +28,8 @@ from typing import Iterable, Literal, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .conventions import FEET, TRANSLATIONS  # noqa: F401 (TRANSLATIONS re-exported)
-from .errors import InputError
+from ..conventions import FEET, TRANSLATIONS  # noqa: F401 (TRANSLATIONS re-exported)
+from ..errors import InputError
 
 
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")

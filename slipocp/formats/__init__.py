@@ -1,0 +1,11 @@
+"""OpenSim and robotics file formats at the edge of the program, one module a format.
+
+* :mod:`.sto` - ``.sto`` / ``.mot`` tables: read (every fault an InputError) and write (no clobber).
+* :mod:`.kinematics` - what the columns of such tables mean: IK coordinate columns (OpenSim 3 and 4
+  labels), degrees -> radians once, inverse-dynamics moments.
+* :mod:`.external_loads` - OpenSim ExternalLoads ``.xml``: read, write, and the GRF ``.mot`` column
+  layout it points at.
+* :mod:`.osim` - the ``.osim`` model reader (segments, joints, coordinate names) -> a
+  :class:`slipocp.skeleton.Skeleton`.
+* :mod:`.urdf` - URDF export of the built model and its loader (gravity restored).
+"""

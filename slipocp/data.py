@@ -42,8 +42,9 @@ from scipy.stats import theilslopes
 from .config import GrfColumns, Side, Subject, Trial
 from .conventions import FEET, OPTIONAL_COORDINATES, REQUIRED_COORDINATES, SIDE_NAME
 from .errors import InputError
-from .formats.sto import (Table, coordinate_columns, kinematics_to_si, read_external_loads, read_sto, select_columns,
-                         side_of_body)
+from .formats.external_loads import read_external_loads, side_of_body
+from .formats.kinematics import coordinate_columns, kinematics_to_si, select_columns
+from .formats.sto import Table, read_sto
 
 #: the IK coordinates the trial keeps, in this order (CONVENTIONS names; not the model's q order)
 COORDINATES = REQUIRED_COORDINATES + OPTIONAL_COORDINATES

@@ -119,7 +119,7 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
 def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
     """(our name -> IK column, for every column not labelled with our own name; our names found)."""
     from .data import COORDINATES, REQUIRED_COORDINATES, _close_columns
-    from .formats.sto import coordinate_columns
+    from .formats.kinematics import coordinate_columns
 
     by_coord = coordinate_columns(ik_table)
     own = {ours: coord for ours, (_, coord) in skel.osim_coordinates.items()}
@@ -216,7 +216,8 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
     from .config import load_subject
     from .data import extract_window, load_trial
     from .model import assemble, foot_x_function, from_osim, stature_estimate
-    from .formats.sto import kinematics_to_si, read_sto, select_columns
+    from .formats.kinematics import kinematics_to_si, select_columns
+    from .formats.sto import read_sto
 
     for what, p in (("--osim", osim), ("--ik", ik), ("--grf", grf), ("--external-loads", external_loads)):
         if p is not None and not Path(p).is_file():

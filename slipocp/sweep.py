@@ -309,7 +309,8 @@ def _write_motions(out: Path, plant: Plant, subject: Subject, trials, mus) -> di
     """Each slip trial's motion as OpenSim files (issue 12 item 6), so a slip can be opened in OpenSim
     or plotted: ``motions/mu_<mu>_kinematics.mot`` (all coordinates, degrees for angles) and
     ``motions/mu_<mu>_grf.mot`` (exact-contact GRF and CoP in the layout of the dry run's grf.mot)."""
-    from .formats.sto import grf_columns, write_sto
+    from .formats.external_loads import grf_columns
+    from .formats.sto import write_sto
 
     folder = out / "motions"
     folder.mkdir(exist_ok=True)
@@ -354,7 +355,8 @@ def _fig6(out, subject, plant, leg, study, trials, mus, crit) -> str:
     if subject.trial.slip_ik_file is None:
         return "skipped: the subject file names no experimental slip trial (trial.slip_ik_file)"
     from .data import COORDINATES as IK_COORDINATES
-    from .formats.sto import kinematics_to_si, read_sto
+    from .formats.kinematics import kinematics_to_si
+    from .formats.sto import read_sto
 
     table = read_sto(subject.trial.slip_ik_file)
     q = kinematics_to_si(table, [c for c in IK_COORDINATES if c in table])

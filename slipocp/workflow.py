@@ -20,7 +20,7 @@ from .conventions import DRY_MU, accept_max_text, FEET, GRF_CHANNELS, SIDE_NAME,
 from .data import Window, extract_window, load_trial, rcof, trial_warnings, vertical_impulse
 from .model import foot_x_function
 from .plant import Plant
-from .formats.sto import grf_columns
+from .formats.external_loads import external_loads_xml, grf_columns
 from .guess import InitialState, fit_initial_state
 from .results import RunFolder
 from .solution import DrySolution
@@ -175,7 +175,7 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
     run.write_sto("grf.mot", sol.t, grf_columns(sol.grf, cop, s.contact.floor_height_m), in_degrees=False,
                   comments=comments + ["ground reaction forces of the contact model (right: ground_force_*, "
                                        "left: 1_ground_force_*)"])
-    (run.file("grf.xml")).write_text(_external_loads_xml("grf.mot"))
+    run.file("grf.xml").write_text(external_loads_xml("grf.mot"))
     fwd = ev["forward"]
     if fwd.success:
         run.write_sto("forward_dry.mot", fwd.t, {n: fwd.q[pl.idx(n)] for n in names}, in_degrees=True,
@@ -237,7 +237,7 @@ def moments_vs_id(prep: Prepared, sol: DrySolution) -> Optional[dict]:
     """Solved moments (linear between the nodes) against the subject's inverse-dynamics file at the
     data's samples (t = 0 at heel contact = ``window.heel_contact_s`` in file time; the treadmill ->
     overground shift leaves forces and moments unchanged); None when the subject names no ID file."""
-    from .formats.sto import read_inverse_dynamics
+    from .formats.kinematics import read_inverse_dynamics
     from .transcription import interpolate_moments
 
     id_file = prep.subject.trial.id_file
@@ -264,30 +264,6 @@ def moments_vs_id(prep: Prepared, sol: DrySolution) -> Optional[dict]:
 def _cop(plant: Plant, smoothing, q, v) -> np.ndarray:
     f = plant.contact(smoothing).forces.map(q.shape[1])
     return np.asarray(f(q, v, np.ones((2, q.shape[1])))[2])
-
-
-def _external_loads_xml(datafile: str) -> str:
-    forces = []
-    for name, body, prefix in (("right", "calcn_r", ""), ("left", "calcn_l", "1_")):
-        forces.append(f"""\t\t\t<ExternalForce name="{name}">
-\t\t\t\t<applied_to_body>{body}</applied_to_body>
-\t\t\t\t<force_expressed_in_body>ground</force_expressed_in_body>
-\t\t\t\t<point_expressed_in_body>ground</point_expressed_in_body>
-\t\t\t\t<force_identifier>{prefix}ground_force_v</force_identifier>
-\t\t\t\t<point_identifier>{prefix}ground_force_p</point_identifier>
-\t\t\t\t<torque_identifier>{prefix}ground_torque_</torque_identifier>
-\t\t\t</ExternalForce>""")
-    body = "\n".join(forces)
-    return f"""<?xml version="1.0" encoding="UTF-8" ?>
-<OpenSimDocument Version="30000">
-\t<ExternalLoads name="slipocp_grf">
-\t\t<objects>
-{body}
-\t\t</objects>
-\t\t<datafile>{datafile}</datafile>
-\t</ExternalLoads>
-</OpenSimDocument>
-"""
 
 
 def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str, tracked=None) -> dict:

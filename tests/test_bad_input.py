@@ -19,7 +19,8 @@ from slipocp import config
 from slipocp.config import (Problem, Subject, apply_overrides, load_problem, load_subject, parse_yaml, read_yaml,
                             split_overrides, validate)
 from slipocp.errors import MAX_MESSAGE, InputError
-from slipocp.formats.sto import header_line, kinematics_to_si, read_sto, write_sto
+from slipocp.formats.kinematics import kinematics_to_si
+from slipocp.formats.sto import header_line, read_sto, write_sto
 
 
 # ----------------------------------------------------------------------------------------- helpers

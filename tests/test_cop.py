@@ -12,7 +12,8 @@ import pytest
 from slipocp import analysis
 from slipocp import goals as G
 from slipocp.errors import InputError
-from slipocp.formats.sto import read_inverse_dynamics, write_sto
+from slipocp.formats.kinematics import read_inverse_dynamics
+from slipocp.formats.sto import write_sto
 
 BW = 712.0
 

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from slipocp.errors import InputError
-from slipocp.formats.sto import (kinematics_to_si, read_external_loads, read_sto, side_of_body,
-                                write_sto)
+from slipocp.formats.external_loads import read_external_loads, side_of_body
+from slipocp.formats.kinematics import kinematics_to_si
+from slipocp.formats.sto import read_sto, write_sto
 
 GOOD_HEADER = "Coordinates\nversion=1\nnRows=3\nnColumns=3\ninDegrees=yes\nendheader\n"
 GOOD_COLUMNS = "time\tpelvis_tx\tknee_angle_l\n"

@@ -243,7 +243,8 @@ def test_table_round_trip_is_lossless(table, name, comments, in_degrees):
 @SETTINGS
 @given(table=tables())
 def test_angles_written_in_degrees_read_back_as_radians(table):
-    from slipocp.formats.sto import TRANSLATIONS, kinematics_to_si
+    from slipocp.conventions import TRANSLATIONS
+    from slipocp.formats.kinematics import kinematics_to_si
 
     time, columns = table
     # hip/knee names are left out (tiny angles in them are refused as radians flagged degrees), and

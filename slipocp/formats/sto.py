@@ -1,4 +1,4 @@
-"""OpenSim file formats at the edge of the program: ``.sto``/``.mot`` tables and ExternalLoads ``.xml``.
+"""OpenSim ``.sto``/``.mot`` tables at the edge of the program: read and write.
 
 Why our own reader and not ``opensim`` or ``pandas``: the OpenSim Python bindings are a heavy optional
 install, and a generic CSV reader silently turns a ragged row, a ``nan`` or a truncated file into a
@@ -17,24 +17,19 @@ Format (OpenSim ``Storage`` version 1)::
 """
 from __future__ import annotations
 
-import math
 import os
 import re
 import tempfile
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Iterable, Literal, Mapping, Optional, Sequence
+from typing import Iterable, Mapping, Optional
 
 import numpy as np
 
-from ..conventions import FEET, TRANSLATIONS  # noqa: F401 (TRANSLATIONS re-exported)
 from ..errors import InputError
 
 
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
-#: OpenSim 4 state labels: /jointset/<joint>/<coordinate>/value (also /speed, /acceleration)
-_STATE_LABEL = re.compile(r"^/jointset/([^/]+)/([^/]+)/(value|speed|acceleration)$")
 _YES_NO = {"yes": True, "true": True, "no": False, "false": False}
 #: header keys that state the table size, in OpenSim 4 and in older (version 0) files
 _ROW_KEYS = ("nRows", "datarows")
@@ -93,32 +88,6 @@ class Table:
             j = self.columns.index(name)
             values[:, j] = np.deg2rad(values[:, j])
         return replace(self, values=values, in_degrees=False)
-
-
-def coordinate_columns(table: Table) -> dict[str, str]:
-    """Coordinate name -> column label of a kinematics table's coordinate *values*.
-
-    OpenSim 3 tools label a column with the coordinate's name (``knee_angle_l``); OpenSim 4 tools
-    (IK, Moco, the states of a forward simulation) with its path, ``/jointset/knee_l/knee_angle_l/value``,
-    plus ``.../speed`` columns.  Coordinate names are unique within a model, so the path's coordinate
-    part names the column; speeds and accelerations are ignored (we differentiate the splines).
-    """
-    out: dict[str, str] = {}
-    for col in table.columns:
-        m = _STATE_LABEL.match(col)
-        if m:
-            if m.group(3) == "value":
-                out.setdefault(m.group(2), col)
-        elif not col.startswith("/"):
-            out.setdefault(col, col)
-    return out
-
-
-def select_columns(table: Table, names: Mapping[str, str]) -> Table:
-    """A table of the columns ``names`` (new name -> existing label), renamed: the IK file's own
-    labels become our coordinate names once, here at the boundary."""
-    idx = [table.columns.index(label) for label in names.values()]
-    return replace(table, columns=tuple(names), values=np.asarray(table.values)[:, idx])
 
 
 # ----------------------------------------------------------------------------------------- reading
@@ -283,86 +252,6 @@ def _check_sizes(header: Mapping[str, str], n_rows: int, n_cols: int, path: Path
                     raise InputError(f"header says {key}={stated} but the file has {actual} {what}", path)
 
 
-# ----------------------------------------------------------------------------------------- to SI
-def kinematics_to_si(table: Table, coordinate_names: Sequence[str]) -> dict[str, np.ndarray]:
-    """Coordinates of an IK table in SI: name -> (n,) [rad for angles, m for pelvis_tx/ty/tz].
-
-    The ``inDegrees`` flag decides; without it angles cannot be told from radians, so it must be
-    present.  A wrong flag would silently scale every angle by 57, so both directions are checked
-    (:func:`check_angle_units`).
-    """
-    names = list(coordinate_names)
-    for name in names:
-        table.column(name)
-    angles = [n for n in names if n not in TRANSLATIONS]
-    if angles and table.in_degrees is None:
-        raise InputError("inDegrees missing: cannot tell degrees from radians (add inDegrees=yes or no)",
-                         table.source)
-    check_angle_units(table, angles)
-    if table.in_degrees:
-        table = table.to_radians(angles)
-    return {name: np.array(table.column(name), dtype=float) for name in names}
-
-
-#: joints that move tens of degrees in any walking trial (hip ~40 deg, knee ~60 deg range)
-_GAIT_JOINTS = ("hip_flexion_", "knee_angle_")
-
-
-def check_angle_units(table: Table, angles: Sequence[str]) -> None:
-    """Refuse an ``inDegrees`` flag contradicted by the angles themselves.
-
-    * ``inDegrees=no`` with an angle beyond 2 pi: no joint angle exceeds 360 deg; degrees.
-    * ``inDegrees=yes`` with every angle within +-pi "degrees" while hip or knee columns are among
-      them: a gait trial's hip and knee move tens of degrees, while any joint angle in radians
-      stays within +-pi; radians.  (Only with hip/knee columns: a table of, say, pelvis tilt alone
-      may legitimately stay within 3 deg.)
-    """
-    if not angles or table.in_degrees is None:
-        return
-    peaks = {n: float(np.max(np.abs(table.column(n)))) for n in angles}
-    if table.in_degrees is False:
-        over = [n for n, p in peaks.items() if p > 2 * math.pi]
-        if over:
-            worst = max(over, key=peaks.get)
-            raise InputError(f"inDegrees=no but {len(over)} angle column{'s' if len(over) > 1 else ''} "
-                             f"({', '.join(over)}) exceed 2*pi rad ('{worst}' reaches {peaks[worst]:.4g}): "
-                             "the values look like degrees; set inDegrees=yes in the header", table.source)
-    elif any(n.startswith(_GAIT_JOINTS) for n in angles) and max(peaks.values()) <= math.pi:
-        worst = max(peaks, key=peaks.get)
-        raise InputError(f"inDegrees=yes but {'all ' if len(peaks) > 1 else ''}{len(peaks)} angle "
-                         f"column{'s' if len(peaks) > 1 else ''} ({', '.join(peaks)}) stay within "
-                         f"+-{peaks[worst]:.3g} (largest in '{worst}'): a walking trial's hip and knee move tens "
-                         "of degrees, so the values look like radians; set inDegrees=no in the header",
-                         table.source)
-
-
-def read_inverse_dynamics(path: str | Path, coordinates: Sequence[str], field: str = "trial.id_file",
-                          window: Optional[tuple[float, float]] = None
-                          ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, str]]:
-    """Joint moments of an OpenSim inverse-dynamics ``.sto`` (``<coordinate>_moment`` columns, N m,
-    file time): (time (n,) [s], coordinate -> (n,) [N m], coordinate -> why it is missing).
-
-    A joint without a column is reported as missing rather than raised: the comparison with ID is
-    a report, and an ID file of another model (no lumbar, say) should still compare the rest.  A file
-    that is not a readable table, or that does not cover ``window`` (file time [s]), is an
-    :class:`InputError` naming the file and ``field``."""
-    try:
-        table = read_sto(path)
-    except InputError as exc:
-        raise InputError(str(exc), None, field) from None
-    if window is not None and (table.time[0] > window[0] + 1e-9 or table.time[-1] < window[1] - 1e-9):
-        raise InputError(f"{path}: covers {table.time[0]:g}-{table.time[-1]:g} s, not the window "
-                         f"{window[0]:g}-{window[1]:g} s (file time)", None, field)
-    moments, missing = {}, {}
-    for name in coordinates:
-        col = f"{name}_moment"
-        if col in table:
-            moments[name] = np.array(table.column(col), dtype=float)
-        else:
-            missing[name] = f"no column '{col}' in {Path(path).name}"
-    return np.array(table.time), moments, missing
-
-
 # ----------------------------------------------------------------------------------------- writing
 def write_sto(path: str | Path, time: np.ndarray, columns: Mapping[str, np.ndarray], *, name: str,
               in_degrees: bool, angle_columns: Iterable[str] = (), comments: Iterable[str] = (),
@@ -497,98 +386,3 @@ def _link_no_clobber(tmp: str, path: Path) -> None:
         if path.exists():
             raise InputError("file exists; refusing to overwrite", path) from None
         os.replace(tmp, path)
-
-
-# ----------------------------------------------------------------------------------------- ExternalLoads
-@dataclass(frozen=True)
-class ExternalForceSpec:
-    """One ``<ExternalForce>`` of an OpenSim ExternalLoads file.
-
-    The identifiers are column prefixes: ``force_identifier`` + ``x``/``y``/``z`` names the force
-    columns [N], ``point_identifier`` + ``x``/``y``/``z`` the point of application (CoP) [m].
-    ``datafile`` is the ExternalLoads-level data file, resolved against the xml's folder (None if
-    the file names none).
-    """
-
-    name: str
-    applied_to_body: str
-    force_identifier: str
-    point_identifier: Optional[str]
-    torque_identifier: Optional[str]
-    force_expressed_in_body: str
-    point_expressed_in_body: str
-    datafile: Optional[Path]
-    disabled: bool = False
-
-
-def read_external_loads(path: str | Path) -> dict[str, ExternalForceSpec]:
-    """Parse an OpenSim ExternalLoads ``.xml``: force name -> :class:`ExternalForceSpec`."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("file not found", path)
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise InputError(f"not valid XML: {exc}", path) from None
-    loads = root if root.tag == "ExternalLoads" else root.find(".//ExternalLoads")
-    if loads is None:
-        raise InputError("no <ExternalLoads> element: not an OpenSim ExternalLoads file", path)
-    datafile = _text(loads, "datafile")
-    datafile_path = (path.parent / datafile).resolve() if datafile else None
-    specs: dict[str, ExternalForceSpec] = {}
-    for elem in loads.iter("ExternalForce"):
-        spec = _force_spec(elem, datafile_path, path)
-        if spec.name in specs:
-            raise InputError(f"duplicate ExternalForce name '{spec.name}'", path)
-        specs[spec.name] = spec
-    if not specs:
-        raise InputError("no <ExternalForce> entries", path)
-    return specs
-
-
-def _force_spec(elem: ET.Element, datafile: Optional[Path], path: Path) -> ExternalForceSpec:
-    name = elem.get("name") or ""
-    body, force = _text(elem, "applied_to_body"), _text(elem, "force_identifier")
-    for tag, value in (("applied_to_body", body), ("force_identifier", force)):
-        if not value:
-            raise InputError(f"ExternalForce '{name}' has no <{tag}>", path)
-    disabled = (_text(elem, "isDisabled") or "false").lower() == "true"
-    return ExternalForceSpec(
-        name=name, applied_to_body=body, force_identifier=force,
-        point_identifier=_text(elem, "point_identifier"), torque_identifier=_text(elem, "torque_identifier"),
-        force_expressed_in_body=_text(elem, "force_expressed_in_body") or "ground",
-        point_expressed_in_body=_text(elem, "point_expressed_in_body") or "ground",
-        datafile=datafile, disabled=disabled)
-
-
-def _text(elem: ET.Element, tag: str) -> Optional[str]:
-    child = elem.find(tag)
-    if child is None or child.text is None or not child.text.strip():
-        return None
-    return child.text.strip()
-
-
-def side_of_body(body: str, source: str | Path | None = None) -> Literal["l", "r"]:
-    """``'l'``/``'r'`` for an OpenSim body named ``..._l``/``..._r`` (e.g. ``calcn_l``)."""
-    if body.endswith("_l"):
-        return "l"
-    if body.endswith("_r"):
-        return "r"
-    raise InputError(f"cannot tell the side of body '{body}' (expected a name ending in _l or _r)", source)
-
-
-def grf_columns(grf: np.ndarray, cop: np.ndarray, floor: float) -> dict:
-    """GRF (4, n) [shear_l, normal_l, shear_r, normal_r] and CoP x (2, n) [l, r] as the columns of an
-    OpenSim GRF .mot (right: ground_force_*, left: 1_ground_force_*), forces on the floor plane."""
-    cols = {}
-    for side, prefix in (("r", ""), ("l", "1_")):
-        k = FEET.index(side)
-        n = grf.shape[1]
-        cols.update({f"{prefix}ground_force_vx": grf[2 * k], f"{prefix}ground_force_vy": grf[2 * k + 1],
-                     f"{prefix}ground_force_vz": np.zeros(n), f"{prefix}ground_force_px": cop[k],
-                     f"{prefix}ground_force_py": np.full(n, floor), f"{prefix}ground_force_pz": np.zeros(n)})
-    for side, prefix in (("r", ""), ("l", "1_")):
-        n = grf.shape[1]
-        cols.update({f"{prefix}ground_torque_x": np.zeros(n), f"{prefix}ground_torque_y": np.zeros(n),
-                     f"{prefix}ground_torque_z": np.zeros(n)})
-    return cols

@@ -16,7 +16,8 @@ import numpy as np
 from slipocp.config import ContactParams, Shoe, Smoothing
 from slipocp.contact import ContactModel
 from slipocp.dynamics import SymbolicDynamics
-from slipocp.model import anthropometric_skeleton, assemble
+from slipocp.model import assemble
+from slipocp.skeleton import anthropometric_skeleton
 
 from common import per_call
 

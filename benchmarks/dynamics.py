@@ -14,7 +14,8 @@ import numpy as np
 import pinocchio as pin
 
 from slipocp.dynamics import SymbolicDynamics
-from slipocp.model import anthropometric_skeleton, assemble
+from slipocp.model import assemble
+from slipocp.skeleton import anthropometric_skeleton
 
 from common import per_call
 

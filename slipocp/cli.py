@@ -208,7 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
 # ------------------------------------------------------------------------------------ commands
 def cmd_model(args) -> int:
     from .config import load_subject
-    from .model import build_model, write_urdf
+    from .formats.urdf import write_urdf
+    from .model import build_model
 
     subject = load_subject(args.subject, check_files=False)
     pm = build_model(subject)

@@ -168,10 +168,10 @@ def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
 
 def model_coordinate_names(subject: Subject) -> dict[str, str]:
     """Our coordinate -> the .osim model's own name for it (``lumbar`` for ``lumbar_extension``),
-    read by :func:`slipocp.model.from_osim` from the joint each coordinate moves; {} without a model file."""
+    read by :func:`slipocp.formats.osim.from_osim` from the joint each coordinate moves; {} without a model file."""
     if subject.model.source != "osim" or subject.model.osim_file is None:
         return {}
-    from .model import from_osim  # the .osim reader owns that mapping
+    from .formats.osim import from_osim  # the .osim reader owns that mapping
 
     return {ours: coord for ours, (_, coord) in from_osim(subject.model.osim_file).osim_coordinates.items()}
 

@@ -215,7 +215,9 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
     """Write a subject YAML for these files and return (path, what was found)."""
     from .config import load_subject
     from .data import extract_window, load_trial
-    from .model import assemble, foot_x_function, from_osim, stature_estimate
+    from .formats.osim import from_osim
+    from .model import assemble, foot_x_function
+    from .skeleton import stature_estimate
     from .formats.kinematics import kinematics_to_si, select_columns
     from .formats.sto import read_sto
 

@@ -23,7 +23,7 @@ from .config import Problem, SlipSweep, Subject
 from .errors import InputError
 from .conventions import COORDINATES, FEET, TRANSLATIONS
 from .plant import Plant
-from .results import PartialDir, dumps, open_run, read_summary
+from .results import PartialDir, dumps, open_run
 from .simulate import Simulator, Trajectory
 
 

@@ -20,7 +20,8 @@ import yaml
 from slipocp.config import load_subject
 from slipocp.data import extract_window, load_trial, trial_warnings
 from slipocp.errors import InputError
-from slipocp.model import build_model, foot_x_function, from_osim
+from slipocp.formats.osim import from_osim
+from slipocp.model import build_model, foot_x_function
 from slipocp.formats.sto import read_sto, write_sto
 
 ROOT = Path(__file__).resolve().parents[1]

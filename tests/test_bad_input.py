@@ -290,7 +290,7 @@ def test_unknown_joint_names(problem_data, setting, words):
 
 
 def test_joint_names_are_the_models(problem_data):
-    from slipocp.model import COORDINATES
+    from slipocp.conventions import COORDINATES
 
     p = _problem(problem_data, "initial_state.fit=['speed:mtp_angle_{leading}', pelvis_tx]")
     assert p.initial_state.fit[0] == "speed:mtp_angle_{leading}"
@@ -412,7 +412,8 @@ def test_results_root_that_is_a_file(tmp_path, root, capsys):
 
 
 def test_unwritable_urdf(root, tmp_path):
-    from slipocp.model import build_model, write_urdf
+    from slipocp.formats.urdf import write_urdf
+    from slipocp.model import build_model
 
     pm = build_model(load_subject(root / "subjects" / "subject1.yaml", check_files=False))
     f = tmp_path / "f"

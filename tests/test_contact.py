@@ -21,7 +21,8 @@ from slipocp.config import ContactParams, Shoe, Smoothing
 from slipocp.contact import (FEET, ContactModel, element_forces, element_law, element_rows, foot_contacts,
                              sole_elements, sole_height)
 from slipocp.dynamics import SymbolicDynamics
-from slipocp.model import GRAVITY, anthropometric_skeleton, assemble
+from slipocp.model import GRAVITY, assemble
+from slipocp.skeleton import anthropometric_skeleton
 
 PAPER = dict(a0=0.0684, a1=1.44e6, a2=2.2, a3=-16000.0, a4=0.8, a5=1.5, a6=3000.0)
 SHOE_1 = Shoe(length_m=0.29, ball_width_m=0.100, heel_width_m=0.070)

@@ -12,7 +12,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from slipocp.dynamics import SymbolicDynamics
-from slipocp.model import anthropometric_skeleton, assemble
+from slipocp.model import assemble
+from slipocp.skeleton import anthropometric_skeleton
 
 N_STATES = 100
 TOL = 1e-9

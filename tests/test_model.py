@@ -7,8 +7,11 @@ import pytest
 
 from slipocp.config import load_subject
 from slipocp.dynamics import SymbolicDynamics
-from slipocp.model import (COORDINATES, GENERIC_MASS_KG, anthropometric_skeleton, assemble, build_model,
-                           from_osim, load_urdf, to_urdf)
+from slipocp.conventions import COORDINATES
+from slipocp.formats.osim import from_osim
+from slipocp.formats.urdf import load_urdf, to_urdf
+from slipocp.model import assemble, build_model
+from slipocp.skeleton import GENERIC_MASS_KG, anthropometric_skeleton
 
 
 def test_coordinates_and_joint_types():

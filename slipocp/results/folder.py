@@ -35,11 +35,11 @@ from typing import Any, Optional
 import numpy as np
 import yaml
 
-from . import interrupt
-from .errors import InputError
-from .formats.sto import write_sto
+from .. import interrupt
+from ..errors import InputError
+from ..formats.sto import write_sto
 
-RESULTS_ROOT = Path(__file__).resolve().parents[1] / "results"
+RESULTS_ROOT = Path(__file__).resolve().parents[2] / "results"
 
 
 def software_versions() -> dict[str, str]:
@@ -47,7 +47,7 @@ def software_versions() -> dict[str, str]:
     import pinocchio
     import scipy
 
-    from . import __version__
+    from .. import __version__
 
     return {
         "slipocp": __version__,

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from slipocp.tracking import track
-from slipocp.workflow import evaluate_dry, prepare
+from slipocp.evaluate import evaluate_dry
+from slipocp.prepare import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT / "subjects" / "opensim_subject01.yaml"

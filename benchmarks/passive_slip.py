@@ -101,7 +101,7 @@ def main() -> None:
     a = ap.parse_args()
     from slipocp import sweep
     from slipocp.results import read_summary
-    from slipocp.workflow import solve
+    from slipocp.jobs.solve import solve
 
     if a.run is None:
         root = a.results or Path(tempfile.mkdtemp(prefix="passive_slip_"))

@@ -13,7 +13,8 @@ import time
 from pathlib import Path
 
 from slipocp.tracking import track
-from slipocp.workflow import evaluate_dry, prepare
+from slipocp.evaluate import evaluate_dry
+from slipocp.prepare import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
 

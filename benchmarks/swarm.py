@@ -14,7 +14,7 @@ import numpy as np
 from slipocp.guess import data_guess
 from slipocp.problem import TrackingProblem
 from slipocp.swarm import run_swarm
-from slipocp.workflow import prepare
+from slipocp.prepare import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -22,7 +22,7 @@ def main() -> None:
     if len(sys.argv) > 1:
         run = Path(sys.argv[1])
     else:
-        from slipocp.workflow import solve
+        from slipocp.jobs.solve import solve
 
         run, _ = solve(ROOT / "subjects" / "opensim_subject01.yaml", quiet=True)
     subject, problem, sol, _ = load_run(run)

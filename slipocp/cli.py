@@ -248,7 +248,7 @@ def cmd_model(args) -> int:
 
 
 def cmd_fit_shoe(args) -> int:
-    from .workflow import fit_shoe
+    from .jobs.fit_shoe import fit_shoe
 
     res = fit_shoe(args.subject, args.overrides, args.feet)
     if args.json:
@@ -269,7 +269,7 @@ def cmd_fit_shoe(args) -> int:
 
 
 def cmd_inspect(args) -> int:
-    from .workflow import inspect
+    from .jobs.inspect import inspect
 
     info = inspect(args.subject, args.overrides)
     if args.json:
@@ -347,7 +347,8 @@ def _status_line(summary: dict, folder) -> str:
 
 
 def cmd_solve(args) -> int:
-    from .workflow import error_table, solve
+    from .jobs.solve import solve
+    from .report import error_table
 
     folder, summary = solve(args.subject, args.overrides + _tuning_overrides(args), quiet=args.quiet,
                             verbose=args.verbose, results_root=args.results)
@@ -410,7 +411,8 @@ def cmd_sweep(args) -> int:
 
 def cmd_paper(args) -> int:
     from .sweep import run
-    from .workflow import error_table, solve
+    from .jobs.solve import solve
+    from .report import error_table
 
     folder, summary = solve(args.subject, args.overrides, quiet=args.quiet, results_root=args.results)
     if not args.quiet:

@@ -36,7 +36,9 @@ from .simulate import Simulator
 from .solution import DrySolution
 from .sweep import SlipStudy, mu_values
 from .swarm import load_checkpoint, run_swarm
-from .workflow import Prepared, prepare, save_solution, stderr_log
+from .prepare import Prepared, prepare
+from .report import stderr_log
+from .results.dry import save_solution
 
 
 def judge(prep: Prepared, sim: Simulator, cost: SampleCost, sol: DrySolution, sample_idx: np.ndarray) -> dict:

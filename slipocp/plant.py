@@ -100,6 +100,16 @@ class Plant:
     def grf_exact(self) -> ca.Function:
         return self.contact(None).forces
 
+    def contact_at(self, q: np.ndarray, v: np.ndarray, mu=None, smoothing: Optional[Smoothing] = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """GRF (4, n) [N] and each foot's centre of pressure x (2, n) [m] at n states q (nq, n),
+        v (nv, n): the contact model (exact, or smoothed as the optimiser sees it) evaluated on a
+        trajectory, for reports and OpenSim files.  ``mu`` (2,) or (2, n), dry (1, 1) by default."""
+        n = q.shape[1]
+        mu = np.ones((2, n)) if mu is None else np.array(np.broadcast_to(np.asarray(mu, float).reshape(2, -1), (2, n)))
+        _, grf, cop = self.contact(smoothing).forces.map(n)(q, v, mu)
+        return np.asarray(grf), np.asarray(cop)
+
     def total_weight(self) -> float:
         return self.pm.total_mass * GRAVITY
 

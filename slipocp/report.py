@@ -1,14 +1,13 @@
-"""Markdown and CSV tables (paper Table 1 and the reproduction report).  Reads summaries; never solves."""
+"""The report layer: every text a job prints or writes as markdown/CSV - Table 1, the comparison,
+the tables after a solve, a sweep, inspect, fit-shoe, model, init, runs.  Reads summaries
+(plain dicts); never solves, never writes files.  (The reproduction report is
+:mod:`slipocp.reproduction_report`.)"""
 from __future__ import annotations
 
-from typing import Optional
+import sys
+from typing import Callable, Optional
 
-PAPER_TABLE1 = {
-    # subject: (critical mu, hip/knee RMSE above, hip/knee RMSE below, hip/knee max abs diff below) [deg]
-    "subject1": (0.18, (0.92, 2.8), (0.5, 7.4), (1.5, 24.0)),
-    "subject2": (0.21, (0.5, 3.1), (2.1, 7.3), (7.4, 23.0)),
-}
-
+from .conventions import FEET, SIDE_NAME, accept_max_text
 
 def _n(x: Optional[float], fmt: str = "{:.2f}") -> str:
     return "n/a" if x is None else fmt.format(x)
@@ -108,3 +107,174 @@ def compare_markdown(summary: dict) -> str:
                       f"{ws['data_start_objective']:.4g})."]
     lines += ["", "Figures: `figures/cost_vs_time.png` (both on one log plot), `figures/fig7_moments.png`."]
     return "\n".join(lines) + "\n"
+
+
+def stderr_log(quiet: bool = False) -> Callable[[str], None]:
+    if quiet:
+        return lambda msg: None
+    return lambda msg: print(msg, file=sys.stderr, flush=True)
+
+
+# ------------------------------------------------------------------------------------ dry run
+def error_table(summary: dict) -> str:
+    """The short table printed after a solve."""
+    ch = summary["errors"]["channels"]
+    lines = [f"{'channel':20s} {'RMSE':>9s} {'max |err|':>10s}"]
+    for name, e in ch.items():
+        unit = "N" if name.startswith(("shear", "normal")) else "deg"
+        lines.append(f"{name:20s} {e['rmse']:8.2f}{unit:>1s} {e['max_abs']:9.2f}{unit}")
+    pr = summary["peak_rcof"]
+    dc = summary["dynamic_consistency"]
+    lines.append(f"peak RCOF (leading): experiment {pr['experimental']:.3f}, simulation {pr['simulated']:.3f}")
+    if pr.get("experimental_braking") is not None:
+        lines.append(f"braking-phase peak RCOF ({pr['braking_rule']}): experiment {pr['experimental_braking']:.3f} "
+                     f"at {pr['experimental_braking_time_s'] * 1e3:.0f} ms")
+    if dc.get("max_rms_deg") is not None:
+        lines.append(f"forward simulation vs collocation: worst {dc['worst']}")
+    ce = summary.get("cop_error") or {}
+    lead = ce.get(summary.get("leading_leg"), {})
+    if lead.get("rmse_m") is not None:
+        lines.append(f"leading-foot CoP error (normal > {ce['threshold_N']:.0f} N): RMS {lead['rmse_m'] * 100:.1f} cm, "
+                     f"max {lead['max_abs_m'] * 100:.1f} cm, mean {lead['mean_m'] * 100:+.1f} cm (+ = model anterior)")
+    mid = summary.get("moments_vs_id")
+    if mid:
+        lines.append("moments vs ID, RMSE (N m): " + ", ".join(f"{r} {j['rmse_Nm']:.1f}" for r, j in mid["joints"].items()))
+    acc = summary["errors"]["paper_acceptance"]["all"]
+    warnings = summary.get("warnings") or []
+    lines.append(f"paper acceptance (max errors < {accept_max_text()}): {'yes' if acc else 'no'}"
+                 + (f" - but {len(warnings)} warning{'s' if len(warnings) > 1 else ''} about the trial:" if warnings else ""))
+    lines.extend(f"  warning: {w}" for w in warnings)
+    return "\n".join(lines)
+
+
+def status_line(summary: dict, folder) -> str:
+    """One line that says whether the run is good, and if not, why."""
+    st = summary["status"]
+    head = f"{st}: {summary['iterations']} IPOPT iterations, {summary['wall_time_s']:.1f} s"
+    if summary.get("rescue", {}).get("needed"):
+        head += f" (swarm rescue: {summary['rescue'].get('status_before')} -> {summary['rescue'].get('status_after')})"
+    if st == "inconsistent":
+        head += f"; NOT A GOOD RUN: IPOPT converged but the forward simulation differs: {summary['dynamic_consistency']['worst']}"
+    elif st == "failed":
+        head += f"; NOT A GOOD RUN: IPOPT {summary['solver_status']}"
+    return f"{head} -> {folder}"
+
+
+# ------------------------------------------------------------------------------------ sweep
+def sweep_text(summary: dict) -> str:
+    """What `slipocp sweep` prints: timing, critical mu vs peak RCOF, Table 1 (or the one trial)."""
+    crit = summary["critical_mu"]
+    t = summary["timing"]
+    lines = [f"{summary['mu']['n_trials']} trials, {t['trials_s']:.1f} s ({t['per_trial_s'] * 1000:.0f} ms per trial, "
+             f"{t['threads']} threads)"]
+    if summary["mu"]["single"] is None:
+        pr_s, pr_e = summary.get("peak_rcof_simulated"), summary.get("peak_rcof_experimental")
+        lines.append(f"critical mu {_n(crit, '{:.3f}')}   peak RCOF simulated {_n(pr_s, '{:.3f}')}, "
+                     f"experimental {_n(pr_e, '{:.3f}')}")
+        rho = summary.get("spearman_mu_vs_knee_rmse")
+        if rho is not None:
+            lines.append(f"Spearman rho (mu vs knee RMSE): {rho:.3f}")
+        kf = summary["knee_diverges_before_hip"]
+        if kf["trials"]:
+            lines.append(f"knee diverges before hip in {kf['knee_first']} of {kf['trials']} trials below the critical mu")
+        lines.append(table1_markdown(summary, summary["subject"]))
+    else:
+        r = summary["trials"][0]
+        if r.get("success"):
+            lines.append(f"mu {r['mu']:.2f}: knee RMSE {r['knee_rmse_deg']:.2f} deg (max {r['knee_max_abs_deg']:.2f}), "
+                         f"hip RMSE {r['hip_rmse_deg']:.2f} deg, heel slip {r['heel_slip_max_m'] * 100:.1f} cm")
+    return "\n".join(lines)
+
+
+def sweep_log_line(summary: dict) -> str:
+    """The sweep's one-line log (stderr)."""
+    return (f"sweep: {summary['mu']['n_trials']} trials in {summary['timing']['trials_s']:.1f} s; critical mu "
+            f"{summary['critical_mu']}; peak RCOF sim {_n(summary.get('peak_rcof_simulated'), '{:.3f}')} exp "
+            f"{_n(summary.get('peak_rcof_experimental'), '{:.3f}')} "
+            f"(braking {_n(summary.get('peak_rcof_experimental_braking'), '{:.3f}')})")
+
+
+# ------------------------------------------------------------------------------------ inspect, fit-shoe
+def inspect_text(info: dict) -> str:
+    """What `slipocp inspect` prints (the dict of :func:`slipocp.jobs.inspect.inspect`)."""
+    side = SIDE_NAME
+    lead, w, pr = info["leading_leg"], info["window"], info["peak_rcof_experimental"]
+    lines = [f"{info['subject']}: {info['ik_file']}"]
+    for leg in FEET:
+        hc = ", ".join(f"{t:.3f}" for t in info["heel_contacts_s"][leg]) or "none"
+        to = ", ".join(f"{t:.3f}" for t in info["toe_offs_s"][leg]) or "none"
+        lines.append(f"  {side[leg]:5s} heel contacts [s]: {hc:28s} toe-offs [s]: {to}")
+    lines.append(f"  window: t = 0 at {w['t0_file_s']:.4f} s ({side[lead]} heel contact), {w['window_s'] * 1000:.0f} ms "
+                 f"simulated, data truncated at {w['truncate_s'] * 1000:.0f} ms, {w['samples']} samples at "
+                 f"{w['resample_hz']:g} Hz")
+    lines.append(f"  belt speed: {info['belt_speed_m_s']:.3f} m/s" + ("  (overground)" if info["belt_speed_m_s"] == 0 else ""))
+    lines.append(f"  peak experimental RCOF: {side[lead]} (leading) {pr['leading']:.3f} at {pr['leading_time_s'] * 1000:.0f} ms;"
+                 f" trailing {pr['trailing']:.3f} at {pr['trailing_time_s'] * 1000:.0f} ms")
+    el, gr = info["elements_per_foot"], info["planar_element_groups_per_foot"]
+    lines.append(f"  contact elements per foot: left {el['l']}, right {el['r']} (planar groups: {gr['l']}, {gr['r']})")
+    imp = info["vertical_impulse"]
+    lines.append(f"  model: {info['model_source']}")
+    lines.append(f"  body weight {info['body_weight_N']:.1f} N ({info['mass_kg']:.2f} kg), mean vertical GRF in window "
+                 f"{info['mean_vertical_grf_N']:.1f} N = {imp['ratio_to_bw']:.2f} BW (loading response: the impulse above BW, "
+                 f"{imp['impulse_above_bw_Ns']:+.1f} N s, changes the COM's vertical velocity by "
+                 f"{imp['com_dvy_from_grf_m_s']:+.2f} m/s; the pelvis's changes by {imp['pelvis_dvy_from_ik_m_s']:+.2f} m/s in the IK)")
+    fit = info["initial_state_fit"]
+    lines.append("  initial-state fit: " + ", ".join(f"{k} {v:+.4f}" for k, v in fit["offsets"].items()))
+    lines.append("    GRF at t=0 sim/exp [N]: " + ", ".join(
+        f"{k} {fit['grf_sim_N'][k]:.1f}/{fit['grf_exp_N'][k]:.1f}" for k in fit["grf_sim_N"]))
+    if info["note"]:
+        lines.append(f"  note: {info['note']}")
+    lines.extend(f"  warning: {x}" for x in info["warnings"])
+    return "\n".join(lines)
+
+
+def fit_shoe_text(res: dict) -> str:
+    """What `slipocp fit-shoe` prints: the error curve and the value to put in the subject file."""
+    cur, best = res["current"], res["best"]
+    lines = [f"CoP error in the data pose ({', '.join(res['feet'])} foot, normal > {res['threshold_N']:.0f} N), "
+             f"RMS / mean (+ = model anterior) [cm]:"]
+    for row in res["curve"]:
+        mark = " <- best" if row is best else (" <- current" if row is cur else "")
+        feet = "  ".join(f"{s}: {row[s]['rmse_m'] * 100:5.2f} / {row[s]['mean_m'] * 100:+5.2f}"
+                         for s in FEET if row.get(s))
+        lines.append(f"  heel shift {row['heel_shift_m']:+.4f} m (sole {row['length_m']:.4f} m)   {feet}{mark}")
+    side = res["feet"][0]
+    lines.append(f"best: shoe.heel_shift_m: {{{side}: {res['best_heel_shift_m']:.4f}}}  (sole {res['best_length_m']:.4f} m; "
+                 f"now {res['current_heel_shift_m'] or 'none'})"
+                 + ("  WARNING: at the edge of the grid" if res["at_grid_edge"] else ""))
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------ model, init
+def model_text(summary: dict) -> str:
+    """What `slipocp model` prints (the dict of :func:`slipocp.jobs.model.model_summary`)."""
+    lines = [f"{summary['subject']}: {summary['source']}",
+             f"  {summary['nq']} DOF: {' '.join(summary['coordinates'])}",
+             f"  total mass {summary['total_mass_kg']:.2f} kg"]
+    for name, s in summary["segments"].items():
+        lines.append(f"  {name:8s} {s['mass_kg']:7.3f} kg  COM ({s['com_m'][0]:+.4f}, {s['com_m'][1]:+.4f}) m")
+    for name, val in summary["lengths_m"].items():
+        lines.append(f"  {name:22s} {val:.4f} m")
+    if summary.get("urdf"):
+        lines.append(f"  URDF written to {summary['urdf']}")
+    return "\n".join(lines)
+
+
+def init_text(out, found: dict) -> str:
+    """What `slipocp init` prints after writing a subject file."""
+    lines = [f"wrote {out}: {SIDE_NAME[found['leading_leg']]} heel contact at {found['heel_contact_s']:.4f} s, "
+             f"belt {found['belt_speed_m_s']:.3f} m/s, {found['mass_kg']:.2f} kg, GRF columns {found['grf_columns']}"
+             + (f", coordinate map {found['coordinate_map']}" if found["coordinate_map"] else "")]
+    lines.extend(f"  note: {note}" for note in found["notes"])
+    lines.append(f"next: slipocp inspect {out}")
+    return "\n".join(lines)
+
+
+def runs_text(rows: list, removed: list) -> str:
+    """What `slipocp runs` prints: one line a run folder, then what was removed."""
+    lines = [] if rows else ["no runs"]
+    for r in rows:
+        state = r["state"] + (f" (pid {r['pid']})" if r.get("pid") and r["state"] != "final" else "")
+        lines.append(f"{r['subject']:20s} {r['name']:44s} {r['kind'] or '-':14s} {r['status'] or '-':22s} {state}")
+    lines.extend(f"removed stale {path}" for path in removed)
+    return "\n".join(lines)

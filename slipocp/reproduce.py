@@ -67,7 +67,7 @@ def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_
     """Run everything, then write the report.  ``only``: case keys to run (a reduced reproduction)."""
     from . import compare as compare_mod
     from . import sweep
-    from .workflow import solve
+    from .jobs.solve import solve
 
     root = Path(results_root) if results_root else RESULTS_ROOT
     include_real = SHARED.exists()

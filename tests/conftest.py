@@ -27,7 +27,9 @@ def real_runs(shared_data, tmp_path_factory):
     prepared problem, the solution, its evaluation and a written run folder."""
     from slipocp.results import RunFolder
     from slipocp.tracking import track
-    from slipocp.workflow import dry_summary, evaluate_dry, prepare, save_solution, write_dry_results
+    from slipocp.evaluate import dry_summary, evaluate_dry
+    from slipocp.prepare import prepare
+    from slipocp.results.dry import save_solution, write_dry_results
     from slipocp.config import resolved_config
 
     cache = {}

@@ -181,7 +181,7 @@ def test_fit_shoe_recovers_the_synthetic_subjects_shoe(root):
     (heel_in_calcn_m x = -0.03), so the fit must find that placement back (within one 2.5 mm step)
     and the error must grow on both sides of it."""
     from slipocp.shoefit import fit_shoe_offset
-    from slipocp.workflow import prepare
+    from slipocp.prepare import prepare
 
     prep = prepare(root / "subjects" / "subject2.yaml")
     shifts = (-0.015, -0.0075, -0.0025, 0.0, 0.0025, 0.0075, 0.015)
@@ -213,7 +213,7 @@ def test_initial_fit_holds_the_leading_foot(root):
     import pinocchio as pin
 
     from slipocp.guess import data_state
-    from slipocp.workflow import prepare
+    from slipocp.prepare import prepare
 
     fit = ('initial_state.fit=[pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", '
            '"speed:pelvis_ty", "speed:ankle_angle_{trailing}"]')

@@ -248,7 +248,7 @@ SWARM_SCRIPT = textwrap.dedent("""
     from slipocp.guess import data_guess
     from slipocp.problem import TrackingProblem
     from slipocp.swarm import run_swarm
-    from slipocp.workflow import prepare
+    from slipocp.prepare import prepare
 
     ckpt, resume = Path(sys.argv[1]), sys.argv[2] == "resume"
     over = ["swarm.particles=4", "swarm.nelder_mead_every=2", "swarm.nelder_mead_particles=1",

@@ -17,7 +17,7 @@ SHORT = ["mesh.intervals=20", "homotopy.coarse_intervals=20"]
 
 @pytest.fixture(scope="module")
 def prepared(root):
-    from slipocp.workflow import prepare
+    from slipocp.prepare import prepare
 
     return {name: prepare(root / "subjects" / "subject2.yaml", SHORT + [f"mesh.scheme={name}",
                                                                        "homotopy.rescue_swarm_iterations=0"])
@@ -34,7 +34,7 @@ def tracked(prepared):
 @pytest.mark.slow
 @pytest.mark.parametrize("scheme", sorted(SCHEMES))
 def test_every_offered_scheme_meets_the_same_acceptance(scheme, prepared, tracked):
-    from slipocp.workflow import evaluate_dry
+    from slipocp.evaluate import evaluate_dry
 
     prep, res = prepared[scheme], tracked[scheme]
     assert res.status == "converged", (res.sol.status, res.check.get("worst"))
@@ -95,7 +95,7 @@ def test_swarm_rescue_runs_when_the_first_solve_fails(root):
     """A solve that IPOPT cannot finish (3 iterations) triggers the swarm rescue; the rescue is
     recorded with the statuses before and after, and nothing is called converged."""
     from slipocp.tracking import track
-    from slipocp.workflow import prepare
+    from slipocp.prepare import prepare
 
     prep = prepare(root / "subjects" / "subject2.yaml",
                    ["mesh.intervals=10", "homotopy.coarse_intervals=10", "ipopt.max_iter=3",

@@ -13,7 +13,7 @@ from slipocp.problem import TrackingProblem
 from slipocp import swarm as swarm_mod
 from slipocp.errors import InputError
 from slipocp.swarm import SwarmState, acceptable, run_swarm
-from slipocp.workflow import prepare
+from slipocp.prepare import prepare
 
 OVERRIDES = ["swarm.particles=6", "swarm.nelder_mead_every=2", "swarm.nelder_mead_particles=1",
              "swarm.nelder_mead_evals=150", "swarm.checkpoint_every=1", "swarm.seed=7"]

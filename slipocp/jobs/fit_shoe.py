@@ -1,0 +1,17 @@
+"""`slipocp fit-shoe`: each foot's shoe placement fitted to the measured CoP in the data pose (no solve)."""
+from __future__ import annotations
+
+import json
+
+from ..conventions import FEET
+from ..prepare import prepare
+from ..shoefit import fit_shoe_offset
+
+
+def fit_shoe(subject_file, overrides=None, feet: str = "leading") -> dict:
+    """The `fit-shoe` job: :func:`slipocp.shoefit.fit_shoe_offset` on the subject's window, gated at
+    the CoP goal's threshold (``tracking.cop_threshold_fraction_bw`` of body weight)."""
+    prep = prepare(subject_file, overrides)
+    thr = prep.problem.tracking.cop_threshold_fraction_bw * prep.plant.total_weight()
+    sides = (prep.subject.leading_leg,) if feet == "leading" else FEET
+    return fit_shoe_offset(prep.plant, prep.window, thr, feet=sides)

@@ -1,0 +1,40 @@
+"""`slipocp solve`: dry tracking by collocation + IPOPT (paper eq. 3), evaluated, written to a new run folder.
+
+From the CLI to the results folder: :func:`slipocp.prepare.prepare` (config, model, plant, trial
+window, initial state) -> :func:`slipocp.tracking.track` (homotopy stages of IPOPT solves, the
+forward-simulation verdict, the swarm rescue, the weight rule) -> :func:`slipocp.evaluate.evaluate_dry`
+and :func:`~slipocp.evaluate.dry_summary` -> :mod:`slipocp.results.dry` writes the files ->
+summary.json -> :meth:`RunFolder.finish` gives the folder its final name.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+from ..config import resolved_config
+from ..errors import InputError
+from ..evaluate import dry_summary, evaluate_dry
+from ..prepare import Prepared, prepare
+from ..report import error_table, status_line, stderr_log
+from ..results import RunFolder
+from ..results.dry import save_solution, write_dry_results
+from ..tracking import track
+
+
+def solve(subject_file, overrides=None, quiet=False, verbose=False, results_root=None,
+          run_id: Optional[str] = None, prep: Optional[Prepared] = None) -> tuple[Path, dict]:
+    """The `solve` job: dry tracking by collocation + IPOPT, evaluated and written to a new run folder."""
+    log = stderr_log(quiet)
+    prep = prep or prepare(subject_file, overrides, log)
+    run = RunFolder(prep.subject.name, "dry", results_root, run_id)
+    with run:
+        run.write_config(resolved_config(prep.subject, prep.problem))
+        tracked = track(prep, progress=not quiet, verbose=verbose, log=log)
+        sol = tracked.sol
+        ev = evaluate_dry(prep, sol, tracked.check)
+        summary = dry_summary(prep, sol, ev, run.run_id, tracked)
+        write_dry_results(run, prep, sol, ev)
+        save_solution(run, sol)
+        run.write_json("summary.json", summary)
+        run.finish(summary["status"])  # only now a final name (<id> or <id>-<status>); any exception: .partial
+    return run.final, summary

@@ -1,0 +1,89 @@
+"""What a dry run folder holds, written and read back: ``kinematics.mot`` (degrees), ``speeds.sto``,
+``moments.sto`` (the nodes), ``grf.mot`` + ``grf.xml`` (contact-model GRF as OpenSim
+ExternalLoads), ``forward_dry.mot``, ``experiment.mot``, Figs. 3-4, the CoP and ID figures, and
+``solution.npz`` (the arrays a sweep or a comparison reuses).  summary.json is written by the job,
+last, before :meth:`~slipocp.results.folder.PartialDir.finish`.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .. import analysis, plots
+from ..conventions import FEET, SIDE_NAME, TRANSLATIONS
+from ..data import rcof
+from ..evaluate import channel_series, cop_evaluation
+from ..formats.external_loads import external_loads_xml, grf_columns
+from ..prepare import Prepared
+from ..solution import DrySolution
+from .folder import RunFolder
+
+
+def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict) -> None:
+    """OpenSim files, figures; summary.json is written by the caller."""
+    pl, w, s = prep.plant, prep.window, prep.subject
+    names = pl.pm.coordinate_names
+    angles = [n for n in names if n not in TRANSLATIONS]
+    comments = [f"slipocp dry tracking ({sol.method}) of {s.name}; t = 0 at {SIDE_NAME[s.leading_leg]} heel contact "
+                f"({w.heel_contact_s:.4f} s in {w.ik_file.name})"]
+    if s.trial.note:
+        comments.append(" ".join(s.trial.note.split()))
+    run.write_sto("kinematics.mot", sol.t, {n: sol.q[pl.idx(n)] for n in names}, in_degrees=True,
+                  angle_columns=angles, comments=comments)
+    run.write_sto("speeds.sto", sol.t, {n: sol.v[pl.idx(n)] for n in names}, in_degrees=False, comments=comments)
+    run.write_sto("moments.sto", sol.t_nodes, {f"{j}_moment": sol.u[k] for k, j in enumerate(sol.actuated)},
+                  in_degrees=False, comments=comments + ["joint moment nodes, linear interpolation in between"])
+    _, cop = pl.contact_at(sol.q, sol.v, smoothing=prep.problem.smoothing)
+    run.write_sto("grf.mot", sol.t, grf_columns(sol.grf, cop, s.contact.floor_height_m), in_degrees=False,
+                  comments=comments + ["ground reaction forces of the contact model (right: ground_force_*, "
+                                       "left: 1_ground_force_*)"])
+    run.file("grf.xml").write_text(external_loads_xml("grf.mot"))
+    fwd = ev["forward"]
+    if fwd.success:
+        run.write_sto("forward_dry.mot", fwd.t, {n: fwd.q[pl.idx(n)] for n in names}, in_degrees=True,
+                      angle_columns=angles, comments=comments + ["forward simulation, exact contact, mu = 1"])
+    data_cols = {n: w.coordinates[n] for n in names if n in w.coordinates}
+    run.write_sto("experiment.mot", w.times, data_cols, in_degrees=True,
+                  angle_columns=[n for n in data_cols if n not in TRANSLATIONS],
+                  comments=["the tracked data: smoothing splines resampled at 100 Hz, overground frame"])
+    # figures (paper Figs. 3 and 4)
+    lead = s.leading_leg
+    exp_grf = np.vstack([x for side in FEET for x in (w.grf[side].fx, w.grf[side].fy)])
+    q_exp = np.vstack([w.coordinates.get(n, np.zeros_like(w.times)) for n in names])
+    t_fine = np.linspace(0, w.window_s, 191)
+    q_fine = analysis.interpolate(sol.t, sol.q, t_fine)
+    g_fine = analysis.interpolate(sol.t, sol.grf, t_fine)
+    plots.tracking_figure(run.file("figures/fig3_tracking.png"), lead, w.times,
+                          channel_series(pl, lead, q_exp, exp_grf), t_fine, channel_series(pl, lead, q_fine, g_fine),
+                          title=f"{s.name}: dry tracking ({sol.method}, {pl.elements_per_foot()[lead]} elements/foot)",
+                          t_mark=w.times, sim_mark=channel_series(pl, lead, analysis.interpolate(sol.t, sol.q, w.times),
+                                                                  analysis.interpolate(sol.t, sol.grf, w.times)))
+    pr = ev["peak_rcof"]
+    t_1k = np.linspace(0.0, w.window_s, int(round(w.window_s * 1000)) + 1)  # as Window.peak_rcof
+    g_1k = w.grf_at(lead, t_1k)
+    plots.rcof_figure(run.file("figures/fig4_rcof.png"), w.times,
+                      analysis.rcof_series(exp_grf, lead, s.trial.rcof_threshold_N), t_fine,
+                      analysis.rcof_series(g_fine, lead, s.trial.rcof_threshold_N),
+                      pr["experimental"], pr["simulated"], title=f"{s.name}: RCOF, {SIDE_NAME[lead]} foot",
+                      t_exp_fine=t_1k, rcof_exp_fine=rcof(g_1k.fx, g_1k.fy, s.trial.rcof_threshold_N),
+                      peak_exp_time_s=pr["experimental_time_s"], peak_sim_time_s=pr["simulated_time_s"])
+    ce = cop_evaluation(prep, sol, t_fine)
+    plots.cop_figure(run.file("figures/cop.png"), ce["t"], ce["cop_sim"], ce["normal_sim"], ce["cop_exp"],
+                     ce["normal_exp"], ce["errors"]["threshold_N"], lead, ev["cop_error"],
+                     title=f"{s.name}: centre of pressure")
+    mid = ev.get("moments_vs_id")
+    if mid:
+        plots.moments_vs_id_figure(run.file("figures/moments_vs_id.png"), np.asarray(mid["t"]), mid["sim_Nm"],
+                                   mid["id_Nm"], lead, mid["joints"], title=f"{s.name}: dry moments vs OpenSim ID")
+
+
+def save_solution(run: RunFolder, sol: DrySolution) -> None:
+    """The solution itself (numpy archive) so sweeps and comparisons can reuse it."""
+    np.savez(run.file("solution.npz"), method=sol.method, actuated=np.array(sol.actuated), t_nodes=sol.t_nodes,
+             u=sol.u, q0=sol.q0, v0=sol.v0, t=sol.t, q=sol.q, v=sol.v, grf=sol.grf)
+
+
+def load_solution(run_dir: Path) -> dict:
+    with np.load(Path(run_dir) / "solution.npz", allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}

@@ -312,7 +312,7 @@ def cmd_inspect(args) -> int:
 
 
 def cmd_init(args) -> int:
-    from .subject_init import init_subject
+    from .jobs.init import init_subject
 
     out, found = init_subject(args.osim, args.ik, args.grf, args.external_loads, args.leg, args.out, args.force)
     side = SIDE_NAME[found["leading_leg"]]
@@ -427,7 +427,7 @@ def cmd_paper(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .compare import run
+    from .jobs.compare import run
 
     if args.swarm_iterations is not None and args.swarm_iterations < 1:
         raise InputError(f"must be >= 1, got {args.swarm_iterations}", field="--swarm-iterations")
@@ -439,7 +439,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .reproduce import cases, run
+    from .jobs.reproduce import cases, run
 
     known = {c.key for c in cases(True)}
     for key in args.only or []:
@@ -482,7 +482,7 @@ def cmd_runs(args) -> int:
 
 
 def cmd_synthesize(args) -> int:
-    from .synthetic import synthesize
+    from .jobs.synthesize import synthesize
 
     synthesize(args.subject, args.source, seed=args.seed, overwrite=args.force,
                log=lambda m: print(m, file=sys.stderr))

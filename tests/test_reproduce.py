@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from slipocp.reproduce import PAPER, run
+from slipocp.jobs.reproduce import PAPER, run
 
 
 def _row(md: str, label: str) -> list[str]:

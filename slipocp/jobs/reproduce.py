@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from .results import RESULTS_ROOT, software_versions
+from ..results import RESULTS_ROOT, software_versions
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "data" / "opensim_subject01" / "subject01_walk_IK.mot"
 
 #: the paper's numbers (Mahboobin, Cham & Piazza 2010, §3, Table 1, Fig. 8 text); "<" = upper bound
@@ -66,8 +66,8 @@ def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_
         report: Optional[Path] = None, log=print) -> Path:
     """Run everything, then write the report.  ``only``: case keys to run (a reduced reproduction)."""
     from . import compare as compare_mod
-    from . import sweep
-    from .jobs.solve import solve
+    from .. import sweep
+    from .solve import solve
 
     root = Path(results_root) if results_root else RESULTS_ROOT
     include_real = SHARED.exists()

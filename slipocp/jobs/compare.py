@@ -25,20 +25,20 @@ from typing import Optional
 
 import numpy as np
 
-from . import analysis, plots
-from .config import resolved_config
-from .errors import InputError
-from .homotopy import solve_tracking
-from .guess import data_guess, forward_guess
-from .problem import SampleCost, TrackingProblem
-from .results import RunFolder
-from .simulate import Simulator
-from .solution import DrySolution
-from .sweep import SlipStudy, mu_values
-from .swarm import load_checkpoint, run_swarm
-from .prepare import Prepared, prepare
-from .report import stderr_log
-from .results.dry import save_solution
+from .. import analysis, plots
+from ..config import resolved_config
+from ..errors import InputError
+from ..homotopy import solve_tracking
+from ..guess import data_guess, forward_guess
+from ..problem import SampleCost, TrackingProblem
+from ..results import RunFolder
+from ..simulate import Simulator
+from ..solution import DrySolution
+from ..sweep import SlipStudy, mu_values
+from ..swarm import load_checkpoint, run_swarm
+from ..prepare import Prepared, prepare
+from ..report import stderr_log
+from ..results.dry import save_solution
 
 
 def judge(prep: Prepared, sim: Simulator, cost: SampleCost, sol: DrySolution, sample_idx: np.ndarray) -> dict:
@@ -68,7 +68,7 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         resume: Optional[Path] = None, force: bool = False) -> tuple[Path, dict]:
     """The comparison job; refuses (InputError) when IPOPT's data-start solve is not `converged`
     unless ``force`` (then the summary carries ``forced_on_ipopt_status``)."""
-    from .tracking import consistency_check, status_of
+    from ..tracking import consistency_check, status_of
 
     log = stderr_log(quiet)
     prep = prepare(subject_file, overrides, log)
@@ -143,7 +143,7 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         save_solution(_Sub(run_dir, "ipopt_"), ip)
         save_solution(_Sub(run_dir, "swarm_"), sw)
         _figures(run_dir, prep, ip, sw, replay)
-        from .report import compare_markdown
+        from ..report import compare_markdown
 
         run_dir.file("compare.md").write_text(compare_markdown(summary))
         run_dir.write_json("summary.json", summary)

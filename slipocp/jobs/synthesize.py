@@ -20,19 +20,19 @@ from typing import Optional
 
 import numpy as np
 
-from .config import load_problem, load_subject
-from .data import extract_window, load_trial, scale_grf
-from .errors import InputError
-from .model import foot_x_function
-from .conventions import FEET, TRANSLATIONS
-from .formats.sto import write_sto
-from .plant import Plant
-from .guess import fit_initial_state
+from ..config import load_problem, load_subject
+from ..data import extract_window, load_trial, scale_grf
+from ..errors import InputError
+from ..model import foot_x_function
+from ..conventions import FEET, TRANSLATIONS
+from ..formats.sto import write_sto
+from ..plant import Plant
+from ..guess import fit_initial_state
 
 MOTION_HZ = 120.0   # paper: Vicon at 120 Hz
 FORCE_HZ = 1080.0   # paper: force plates at 1080 Hz
 NOISE = {"angle_deg": 0.3, "translation_m": 0.001, "force_N": 2.0, "cop_m": 0.002}
-DEFAULT_SOURCE = Path(__file__).resolve().parents[1] / "subjects" / "opensim_subject01.yaml"
+DEFAULT_SOURCE = Path(__file__).resolve().parents[2] / "subjects" / "opensim_subject01.yaml"
 
 
 def synthesize(subject_file, source_file: Optional[Path] = None, seed: int = 1, lead_in_s: float = 0.10,
@@ -46,8 +46,8 @@ def synthesize(subject_file, source_file: Optional[Path] = None, seed: int = 1, 
     simulation runs ``hold_s`` beyond the tracked window with the last moments held, so that at
     least ``truncate_s`` of data follow the simulated 20 N crossing (which comes a few ms after
     t = 0) - the paper's 0-190 ms window stays inside the tracked part."""
-    from .homotopy import solve_tracking
-    from .simulate import Simulator
+    from ..homotopy import solve_tracking
+    from ..simulate import Simulator
 
     subject = load_subject(subject_file, check_files=False)
     source_file = Path(source_file or DEFAULT_SOURCE)

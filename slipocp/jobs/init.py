@@ -22,11 +22,11 @@ from typing import Optional
 
 import numpy as np
 
-from .conventions import FEET, SIDE_NAME
-from .errors import InputError
+from ..conventions import FEET, SIDE_NAME
+from ..errors import InputError
 
 #: the repository's paper problem file, which a generated subject points to
-PROBLEM_FILE = Path(__file__).resolve().parents[1] / "problems" / "paper_tracking.yaml"
+PROBLEM_FILE = Path(__file__).resolve().parents[2] / "problems" / "paper_tracking.yaml"
 #: shoe of the shipped 1.80 m subject, per unit of the generic foot length (ankle-MTP) scale
 _SHOE_PER_FOOT_SCALE = {"length_m": 0.29 / 1.0271, "ball_width_m": 0.100 / 1.0271, "heel_width_m": 0.070 / 1.0271}
 #: the paper's subject-1 contact stiffness a1 and body mass: a1 is scaled by body weight
@@ -77,8 +77,8 @@ def _plates_in(grf_table) -> list[tuple[str, str]]:
 def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: Path) -> Plates:
     """Which plate is which foot when there is no ExternalLoads file: at each plate's heel contacts,
     its CoP lies under the foot that strikes - the foot whose heel (calcaneus) is nearest in x."""
-    from .data import detect_heel_contacts
-    from .model import foot_x_function
+    from ..data import detect_heel_contacts
+    from ..model import foot_x_function
 
     plates = _plates_in(grf_table)
     if len(plates) != 2:
@@ -118,8 +118,8 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
 
 def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
     """(our name -> IK column, for every column not labelled with our own name; our names found)."""
-    from .data import COORDINATES, REQUIRED_COORDINATES, _close_columns
-    from .formats.kinematics import coordinate_columns
+    from ..data import COORDINATES, REQUIRED_COORDINATES, _close_columns
+    from ..formats.kinematics import coordinate_columns
 
     by_coord = coordinate_columns(ik_table)
     own = {ours: coord for ours, (_, coord) in skel.osim_coordinates.items()}
@@ -213,13 +213,13 @@ def render(*, name: str, osim: Path, ik: Path, grf: Path, xml: Optional[Path], p
 def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path] = None, leg: str = "l",
                  out: Optional[Path] = None, force: bool = False) -> tuple[Path, dict]:
     """Write a subject YAML for these files and return (path, what was found)."""
-    from .config import load_subject
-    from .data import extract_window, load_trial
-    from .formats.osim import from_osim
-    from .model import assemble, foot_x_function
-    from .skeleton import stature_estimate
-    from .formats.kinematics import kinematics_to_si, select_columns
-    from .formats.sto import read_sto
+    from ..config import load_subject
+    from ..data import extract_window, load_trial
+    from ..formats.osim import from_osim
+    from ..model import assemble, foot_x_function
+    from ..skeleton import stature_estimate
+    from ..formats.kinematics import kinematics_to_si, select_columns
+    from ..formats.sto import read_sto
 
     for what, p in (("--osim", osim), ("--ik", ik), ("--grf", grf), ("--external-loads", external_loads)):
         if p is not None and not Path(p).is_file():
@@ -243,7 +243,7 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
         coords = kinematics_to_si(select_columns(ik_table, labels), found)
         coords.update({c: np.zeros_like(ik_table.time) for c in pm.coordinate_names if c not in coords})
         plates = _plates_by_heel(read_sto(grf), pm, np.array(ik_table.time), coords, 20.0, grf)
-    from .data import COORDINATES
+    from ..data import COORDINATES
 
     zero_filled = [c for c in COORDINATES if c not in found]
     mass = float(sum(seg.mass for seg in skel.segments.values()))

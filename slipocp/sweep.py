@@ -40,9 +40,11 @@ def mu_values(cfg: SlipSweep, source: Optional[str] = None) -> np.ndarray:
     return np.round(cfg.mu_start - cfg.mu_step * np.arange(n), 10)
 
 
-def check_mu(mu: float) -> float:
-    if not (isinstance(mu, (int, float)) and math.isfinite(mu) and 0 < mu <= 2):
-        raise InputError(f"mu must be a number in (0, 2], got {mu!r}", field="--mu")
+def check_mu(mu: float, field: str = "--mu", upper: float = 2.0) -> float:
+    """A friction coefficient given on the command line: a finite number in (0, upper]; the one
+    check of every mu option (the problem file's slip section is checked by config.SlipSweep)."""
+    if not (isinstance(mu, (int, float)) and not isinstance(mu, bool) and math.isfinite(mu) and 0 < mu <= upper):
+        raise InputError(f"mu must be a number in (0, {upper:g}], got {mu!r}", field=field)
     return float(mu)
 
 

@@ -221,3 +221,13 @@ def _figures(run: RunFolder, prep, ip, sw, replay) -> None:
         sets[name] = {j: sol.u[k] for k, j in enumerate(sol.actuated)}
     plots.moments_figure(run.file("figures/fig7_moments.png"), leg, ip.t_nodes, sets,
                          title=f"{prep.subject.name}: leading-leg moments")
+
+
+def main(args) -> int:
+    if args.swarm_iterations is not None and args.swarm_iterations < 1:
+        raise InputError(f"must be >= 1, got {args.swarm_iterations}", field="--swarm-iterations")
+    folder, summary = run(args.subject, args.overrides, args.swarm_iterations, args.results, args.quiet, args.resume,
+                          force=args.force)
+    print((folder / "compare.md").read_text())
+    print(f"-> {folder}")
+    return 0 if summary["status"] == "complete" else 1

@@ -5,6 +5,7 @@ import json
 
 from ..conventions import FEET
 from ..prepare import prepare
+from ..report import fit_shoe_text
 from ..shoefit import fit_shoe_offset
 
 
@@ -15,3 +16,9 @@ def fit_shoe(subject_file, overrides=None, feet: str = "leading") -> dict:
     thr = prep.problem.tracking.cop_threshold_fraction_bw * prep.plant.total_weight()
     sides = (prep.subject.leading_leg,) if feet == "leading" else FEET
     return fit_shoe_offset(prep.plant, prep.window, thr, feet=sides)
+
+
+def main(args) -> int:
+    res = fit_shoe(args.subject, args.overrides, args.feet)
+    print(json.dumps(res, indent=2) if args.json else fit_shoe_text(res))
+    return 0

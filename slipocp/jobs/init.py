@@ -299,3 +299,11 @@ def _write(out: Path, text: str, force: bool) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def main(args) -> int:
+    from ..report import init_text
+
+    out, found = init_subject(args.osim, args.ik, args.grf, args.external_loads, args.leg, args.out, args.force)
+    print(init_text(out, found))
+    return 0

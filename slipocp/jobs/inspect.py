@@ -8,6 +8,7 @@ import numpy as np
 from ..conventions import FEET, GRF_CHANNELS
 from ..data import vertical_impulse
 from ..prepare import prepare, warnings_of
+from ..report import inspect_text
 
 
 def inspect(subject_file, overrides=None) -> dict:
@@ -43,3 +44,9 @@ def inspect(subject_file, overrides=None) -> dict:
                               "grf_exp_N": dict(zip(GRF_CHANNELS, prep.init.grf_exp.tolist()))},
         "note": s.trial.note.strip(),
     }
+
+
+def main(args) -> int:
+    info = inspect(args.subject, args.overrides)
+    print(json.dumps(info, indent=2) if args.json else inspect_text(info))
+    return 0

@@ -11,12 +11,15 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import shutil
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
+from ..errors import InputError
 from ..results import RESULTS_ROOT, software_versions
+from ..sweep import check_mu
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "data" / "opensim_subject01" / "subject01_walk_IK.mot"
@@ -357,3 +360,19 @@ def _why(key: str, subject: str, runs: dict) -> str:
     return WHY_SYNTHETIC
 
 
+def main(args) -> int:
+    known = {c.key for c in cases(True)}
+    for key in args.only or []:
+        if key not in known:
+            raise InputError(f"unknown case {key!r}; choose from {' '.join(sorted(known))}", field="--only")
+    if args.swarm_iterations < 1:
+        raise InputError(f"must be >= 1, got {args.swarm_iterations}", field="--swarm-iterations")
+    if args.mu_floor is not None:
+        check_mu(args.mu_floor, "--mu-floor", upper=1.0)
+    if args.paper_budget:
+        print("paper budget: 5000 swarm iterations per subject, projected ~20-25 min each on 2 cores "
+              "(benchmarks/swarm.py measures it)", file=sys.stderr)
+    path = run(args.results, args.swarm_iterations, args.paper_budget, args.mu_floor, args.only,
+               not args.no_compare, args.report, log=lambda m: print(m, file=sys.stderr))
+    print(f"-> {path}")
+    return 0

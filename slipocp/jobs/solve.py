@@ -38,3 +38,21 @@ def solve(subject_file, overrides=None, quiet=False, verbose=False, results_root
         run.write_json("summary.json", summary)
         run.finish(summary["status"])  # only now a final name (<id> or <id>-<status>); any exception: .partial
     return run.final, summary
+
+
+def tuning_overrides(rounds: Optional[int]) -> list:
+    """``--tune-weights K`` as a problem-file override."""
+    if rounds is None:
+        return []
+    if rounds < 1:
+        raise InputError(f"must be >= 1, got {rounds}", field="--tune-weights")
+    return [f"weight_tuning.rounds={rounds}"]
+
+
+def main(args) -> int:
+    folder, summary = solve(args.subject, args.overrides + tuning_overrides(args.tune_weights), quiet=args.quiet,
+                            verbose=args.verbose, results_root=args.results)
+    if not args.quiet:
+        print(error_table(summary))
+    print(status_line(summary, folder))
+    return 0 if summary["status"] == "converged" else 1

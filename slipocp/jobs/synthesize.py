@@ -15,6 +15,7 @@ the solvers - while its timing, joint angles and load profile are those of real 
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 from typing import Optional
 
@@ -157,3 +158,9 @@ def synthesize(subject_file, source_file: Optional[Path] = None, seed: int = 1, 
         f"heel contact at {lead_in_s:.3f} s in file time")
     return {"ik_file": str(out_ik), "grf_file": str(out_grf), "iterations": sol.iterations,
             "tracking_objective": sol.objective, "seed": seed, "heel_contact_file_s": lead_in_s}
+
+
+def main(args) -> int:
+    synthesize(args.subject, args.source, seed=args.seed, overwrite=args.force,
+               log=lambda m: print(m, file=sys.stderr))
+    return 0

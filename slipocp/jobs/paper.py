@@ -1,0 +1,21 @@
+"""`slipocp paper`: the paper's result set for one subject - the dry solve, then the mu sweep on it."""
+from __future__ import annotations
+
+import sys
+
+from ..report import error_table, status_line, sweep_text
+from ..sweep import run as sweep
+from .solve import solve
+
+
+def main(args) -> int:
+    folder, summary = solve(args.subject, args.overrides, quiet=args.quiet, results_root=args.results)
+    if not args.quiet:
+        print(error_table(summary))
+    if summary["status"] != "converged":
+        print(status_line(summary, folder) + "; no slip sweep on it")
+        return 1
+    _, swept = sweep(folder, quiet=args.quiet, log=lambda m: print(m, file=sys.stderr))
+    print(sweep_text(swept))
+    print(f"-> {folder}")
+    return 0

@@ -1,0 +1,20 @@
+"""`slipocp runs`: list the run folders (final, running, stale `.partial`); remove stale ones only when asked."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..report import runs_text
+from ..results import list_runs, remove_partial
+
+
+def main(args) -> int:
+    rows = list_runs(args.results)
+    removed = []
+    if args.clean_stale:
+        for r in rows:
+            if r["state"] == "stale":
+                remove_partial(Path(r["path"]))
+                removed.append(r["path"])
+    print(json.dumps({"runs": rows, "removed": removed}, indent=2) if args.json else runs_text(rows, removed))
+    return 0

@@ -70,7 +70,8 @@ def trace(run_dir: Path, mus: list) -> str:
     import numpy as np
 
     from slipocp.plant import Plant
-    from slipocp.sweep import SlipStudy, load_run
+    from slipocp.results.load import load_run
+    from slipocp.sweep import SlipStudy
 
     subject, problem, sol, _ = load_run(run_dir)
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))

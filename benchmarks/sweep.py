@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from slipocp.plant import Plant
-from slipocp.sweep import SlipStudy, load_run, mu_values
+from slipocp.results.load import load_run
+from slipocp.sweep import SlipStudy, mu_values
 
 ROOT = Path(__file__).resolve().parents[1]
 

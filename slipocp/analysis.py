@@ -191,6 +191,13 @@ def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg:
     return max(bad) if bad else None
 
 
+def critical_mu_of(rows: Sequence[dict], threshold_deg: float) -> Optional[float]:
+    """:func:`critical_mu` over a sweep's trial rows (``mu``, ``success``, ``knee_rmse_deg``), failed
+    trials left out: the one place a sweep and a comparison compute the critical mu."""
+    ok = [r for r in rows if r.get("success")]
+    return critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], threshold_deg)
+
+
 def table1(mus: Sequence[float], q_trials: Sequence[np.ndarray], q_dry: np.ndarray, idx_q: Mapping[str, int],
            leg: str, critical: Optional[float]) -> dict:
     """Paper Table 1: leading hip and knee RMSE pooled over the trials with mu above the critical

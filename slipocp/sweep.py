@@ -9,8 +9,6 @@ max |difference|, divergence onset per joint, heel slip.  The critical mu and Ta
 """
 from __future__ import annotations
 
-import csv
-import json
 import math
 import time
 from pathlib import Path
@@ -18,12 +16,15 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from . import analysis, plots
-from .config import Problem, SlipSweep, Subject
+from . import analysis
+from .config import SlipSweep
+from .conventions import FEET
 from .errors import InputError
-from .conventions import COORDINATES, FEET, TRANSLATIONS
 from .plant import Plant
-from .results import PartialDir, dumps, open_run
+from .report import sweep_log_line
+from .results import PartialDir
+from .results.load import load_run
+from .results.sweep_files import write_sweep
 from .simulate import Simulator, Trajectory
 
 
@@ -46,65 +47,6 @@ def check_mu(mu: float, field: str = "--mu", upper: float = 2.0) -> float:
     if not (isinstance(mu, (int, float)) and not isinstance(mu, bool) and math.isfinite(mu) and 0 < mu <= upper):
         raise InputError(f"mu must be a number in (0, {upper:g}], got {mu!r}", field=field)
     return float(mu)
-
-
-def load_run(run_dir: Path) -> tuple[Subject, Problem, dict, dict]:
-    """The resolved subject and problem a run was made with, its solution arrays and summary.
-
-    A damaged run folder (a file missing, garbled or of the wrong shape) is an :class:`InputError`
-    naming the file, before anything is built: the sweep trusts these arrays blindly."""
-    from .config import read_yaml, validate
-
-    run_dir = open_run(run_dir)
-    path = run_dir / "config.yaml"
-    cfg = read_yaml(path)
-    for key in ("subject", "problem"):
-        if not isinstance(cfg.get(key), dict):
-            raise InputError("missing section (expected the resolved configuration of the run)", path, key)
-    subject = validate(Subject, cfg["subject"], path, "subject")
-    problem = validate(Problem, cfg["problem"], path, "problem")
-    sol = _load_solution(run_dir / "solution.npz")
-    path = run_dir / "summary.json"
-    try:  # read_summary lets a non-UTF-8 file through as UnicodeDecodeError
-        summary = json.loads(path.read_bytes())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot read summary: {exc}", path) from None
-    if not isinstance(summary, dict) or not isinstance(summary.get("peak_rcof", {}), dict):
-        raise InputError("expected a JSON object (with 'peak_rcof' an object, if present)", path)
-    return subject, problem, sol, summary
-
-
-def _load_solution(path: Path) -> dict:
-    """``solution.npz`` as name -> array, with the keys and shapes the sweep uses checked."""
-    import zipfile
-    import zlib
-
-    if not path.is_file():
-        raise InputError("file not found" if not path.exists() else "not a file", path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            sol = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError, KeyError, AttributeError, TypeError, zipfile.BadZipFile, zlib.error):
-        # np.load on a non-npz file: ValueError (pickle), BadZipFile, or an ndarray without .files
-        raise InputError("not a readable numpy .npz archive (damaged run folder?)", path) from None
-    need = ("actuated", "t_nodes", "u", "q0", "v0", "t", "q")
-    missing = [k for k in need if k not in sol]
-    if missing:
-        raise InputError(f"missing array{'s' if len(missing) > 1 else ''} {', '.join(missing)}", path)
-    nq, nu, m, n = len(COORDINATES), sol["actuated"].size, sol["t_nodes"].size, sol["t"].size
-    shapes = {"actuated": (nu,), "t_nodes": (m,), "u": (nu, m), "q0": (nq,), "v0": (nq,), "t": (n,), "q": (nq, n)}
-    for key, shape in shapes.items():
-        if sol[key].shape != shape:
-            raise InputError(f"array '{key}' has shape {sol[key].shape}, expected {shape}", path)
-    joints = [c for c in COORDINATES if not c.startswith("pelvis")]
-    if sol["actuated"].dtype.kind != "U" or not set(sol["actuated"].tolist()) <= set(joints):
-        raise InputError(f"array 'actuated' must name joints among {' '.join(joints)}", path)
-    for key in need[1:]:
-        if sol[key].dtype.kind not in "fi" or not np.all(np.isfinite(sol[key])):
-            raise InputError(f"array '{key}' is not all finite numbers", path)
-    if m < 2 or n < 2 or np.any(np.diff(sol["t_nodes"]) <= 0) or np.any(np.diff(sol["t"]) <= 0):
-        raise InputError("times 't_nodes' and 't' must be increasing with at least 2 values", path)
-    return sol
 
 
 class SlipStudy:
@@ -198,8 +140,7 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     for mu, tr in zip(mus, trials):
         rows.append({"mu": float(mu), **study.metrics(tr)})
     ok = [r for r in rows if r.get("success")]
-    crit = analysis.critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], cfg.critical_knee_rmse_deg) \
-        if single_mu is None else None
+    crit = analysis.critical_mu_of(rows, cfg.critical_knee_rmse_deg) if single_mu is None else None
     ok_trials = [tr for tr in trials if tr.success]
     tab = analysis.table1([r["mu"] for r in ok], [tr.q for tr in ok_trials], study.dry.q, plant.pm.idx_q, leg, crit)
     rho = analysis.spearman([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok]) if len(ok) > 2 else None
@@ -237,15 +178,10 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     }
     summary["status"] = "complete" if not summary["failed_trials"] else "trials_failed"
     folder = PartialDir(run_dir, "sweep" if single_mu is None else f"mu-{single_mu:.2f}")
-    _write(folder.path, summary, rows, study, trials, mus, crit, subject, plant, tab)
+    write_sweep(folder.path, summary, rows, study, trials, mus, crit, subject, plant)
     out = folder.finish(summary["status"])   # <run>/sweep[-n] or <run>/sweep[-n]-trials_failed
-    log(f"sweep: {len(mus)} trials in {t_trials:.1f} s; critical mu {crit}; peak RCOF sim "
-        f"{_f(peak.get('simulated'))} exp {_f(peak.get('experimental'))} (braking {_f(peak.get('experimental_braking'))})")
+    log(sweep_log_line(summary))
     return out, summary
-
-
-def _f(x) -> str:
-    return "n/a" if x is None else f"{x:.3f}"
 
 
 def _realism(ok: list, body_weight_N: float) -> dict:
@@ -272,104 +208,3 @@ def _knee_first(rows: list, crit: Optional[float]) -> dict:
     return {"trials": len(both), "knee_first": int(sum(first)),
             "fraction": (sum(first) / len(both)) if both else None,
             "onsets_s": [{"mu": mu, "knee": k, "hip": h} for mu, k, h in pairs]}
-
-
-def _write(out: Path, summary: dict, rows: list, study: SlipStudy, trials, mus, crit, subject, plant, tab) -> None:
-    keys = ["mu", "success", "hip_rmse_deg", "hip_max_abs_deg", "hip_onset_s", "knee_rmse_deg", "knee_max_abs_deg",
-            "knee_onset_s", "heel_slip_max_m", "heel_slip_end_m", "heel_slip_velocity_peak_m_s", "peak_rcof_leading",
-            "hip_diff_end_deg", "knee_diff_end_deg", "knee_max_extension_deg", "min_total_vertical_grf_N",
-            "leading_foot_lifted", "leading_foot_lift_s", "heel_travel"]
-    with open(out / "sweep.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in keys})
-    from .report import table1_csv, table1_markdown
-
-    (out / "table1.md").write_text(table1_markdown(summary, subject.name))
-    (out / "table1.csv").write_text(table1_csv(summary))
-    leg = study.leg
-    dry = _channels(plant, leg, study.dry)
-    family = _family(mus, crit)
-    sel = [(float(m), _channels(plant, leg, tr)) for m, tr in zip(mus, trials) if tr.success and float(m) in family]
-    onsets = {r["mu"]: {f"knee_flexion_{leg}": r["knee_onset_s"], f"hip_flexion_{leg}": r["hip_onset_s"]}
-              for r in rows if r.get("success") and r["mu"] in family}
-    if len(mus) > 1 or mus[0] != 1.0:
-        lifted = {r["mu"] for r in rows if r.get("success") and r.get("leading_foot_lifted")}
-        plots.slip_family_figure(out / "fig5_slip_family.png", leg, study.dry.t, dry, sel, crit, onsets,
-                                 title=f"{subject.name}: passive slips", lifted=lifted)
-        slips = [(float(m), study.heel_xv(tr)[0] - study.heel_xv(study.dry)[0])
-                 for m, tr in zip(mus, trials) if tr.success and float(m) in family]
-        plots.heel_slip_figure(out / "heel_slip.png", study.dry.t, slips, title=f"{subject.name}: leading heel slip")
-    summary["motions"] = _write_motions(out, plant, subject, trials, mus)
-    note = _fig6(out, subject, plant, leg, study, trials, mus, crit)
-    summary["fig6"] = note
-    (out / "sweep.json").write_text(dumps(summary))  # non-finite floats as "nan"/"inf", see results.py
-
-
-def _write_motions(out: Path, plant: Plant, subject: Subject, trials, mus) -> dict:
-    """Each slip trial's motion as OpenSim files (issue 12 item 6), so a slip can be opened in OpenSim
-    or plotted: ``motions/mu_<mu>_kinematics.mot`` (all coordinates, degrees for angles) and
-    ``motions/mu_<mu>_grf.mot`` (exact-contact GRF and CoP in the layout of the dry run's grf.mot)."""
-    from .formats.external_loads import grf_columns
-    from .formats.sto import write_sto
-
-    folder = out / "motions"
-    folder.mkdir(exist_ok=True)
-    names = plant.pm.coordinate_names
-    angles = [n for n in names if n not in TRANSLATIONS]
-    forces = plant.contact(None).forces
-    written = []
-    for mu, tr in zip(mus, trials):
-        if not tr.success:
-            continue
-        tag = f"mu_{float(mu):.2f}"
-        note = [f"slipocp passive slip of {subject.name}: dry moments, leading ({subject.leading_leg}) foot mu = "
-                f"{float(mu):.4g}, exact contact; t = 0 at heel contact"]
-        write_sto(folder / f"{tag}_kinematics.mot", tr.t, {n: tr.q[plant.idx(n)] for n in names}, name=tag,
-                  in_degrees=True, angle_columns=angles, comments=note)
-        cop = np.asarray(forces.map(len(tr.t))(tr.q, tr.v, np.repeat(np.asarray(tr.mu, float).reshape(2, 1),
-                                                                       len(tr.t), 1))[2])
-        write_sto(folder / f"{tag}_grf.mot", tr.t, grf_columns(tr.grf, cop, subject.contact.floor_height_m),
-                  name=f"{tag}_grf", in_degrees=False, comments=note)
-        written.append(float(mu))
-    return {"folder": "motions", "mu": written}
-
-
-def _channels(plant: Plant, leg: str, tr: Trajectory) -> dict:
-    return {f"hip_flexion_{leg}": np.degrees(tr.q[plant.idx(f"hip_flexion_{leg}")]),
-            f"knee_flexion_{leg}": -np.degrees(tr.q[plant.idx(f"knee_angle_{leg}")])}
-
-
-def _family(mus: np.ndarray, crit: Optional[float]) -> set:
-    """The mu values drawn in Fig. 5: 1.0, a few intermediate, around the critical value, the floor."""
-    picks = {float(mus[0]), float(mus[-1])}
-    for target in (0.5, 0.3, 0.25):
-        picks.add(float(mus[np.argmin(np.abs(mus - target))]))
-    if crit is not None:
-        for d in (-0.02, 0.0, 0.01, 0.03):
-            picks.add(float(mus[np.argmin(np.abs(mus - (crit + d)))]))
-    return picks
-
-
-def _fig6(out, subject, plant, leg, study, trials, mus, crit) -> str:
-    """Paper Fig. 6 needs an experimental slip trial; a subject without one is noted, not faked."""
-    if subject.trial.slip_ik_file is None:
-        return "skipped: the subject file names no experimental slip trial (trial.slip_ik_file)"
-    from .data import COORDINATES as IK_COORDINATES
-    from .formats.kinematics import kinematics_to_si
-    from .formats.sto import read_sto
-
-    table = read_sto(subject.trial.slip_ik_file)
-    q = kinematics_to_si(table, [c for c in IK_COORDINATES if c in table])
-    t0 = subject.trial.slip_heel_contact_s or 0.0
-    t = table.time - t0
-    keep = (t >= 0) & (t <= study.dry.t[-1])
-    mu = crit - 0.01 if crit is not None else float(mus[-1])
-    tr = trials[int(np.argmin(np.abs(mus - mu)))]
-    exp = {f"hip_flexion_{leg}": np.degrees(q[f"hip_flexion_{leg}"][keep]),
-           f"knee_flexion_{leg}": -np.degrees(q[f"knee_angle_{leg}"][keep])}
-    plots.experimental_slip_figure(out / "fig6_experimental_slip.png", leg, t[keep], exp, tr.t,
-                                   _channels(plant, leg, tr), float(mus[np.argmin(np.abs(mus - mu))]),
-                                   title=f"{subject.name}: experimental vs simulated slip")
-    return "written"

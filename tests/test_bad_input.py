@@ -383,7 +383,7 @@ DAMAGE = {
 
 
 def test_fake_run_loads(fake_run):
-    from slipocp.sweep import load_run
+    from slipocp.results.load import load_run
 
     subject, problem, sol, summary = load_run(fake_run)
     assert subject.name == "subject1" and sol["u"].shape == (7, 20) and summary["status"] == "converged"
@@ -391,7 +391,7 @@ def test_fake_run_loads(fake_run):
 
 @pytest.mark.parametrize("case", list(DAMAGE))
 def test_damaged_run_folder(fake_run, case):
-    from slipocp.sweep import load_run
+    from slipocp.results.load import load_run
 
     name, damage = DAMAGE[case]
     damage(fake_run)

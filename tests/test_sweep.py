@@ -11,7 +11,8 @@ import pytest
 from slipocp import analysis
 from slipocp.config import SlipSweep
 from slipocp.errors import InputError
-from slipocp.sweep import SlipStudy, check_mu, load_run, mu_values
+from slipocp.results.load import load_run
+from slipocp.sweep import SlipStudy, check_mu, mu_values
 
 
 def test_mu_values_default_sweep():

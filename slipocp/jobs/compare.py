@@ -19,11 +19,11 @@ checkpoint, so a resumed comparison keeps the warm-start block.  The folder is f
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
+from tqdm import tqdm
 
 from .. import analysis, plots
 from ..config import resolved_config
@@ -59,9 +59,8 @@ def critical_of(prep: Prepared, sol: DrySolution) -> Optional[float]:
     study = SlipStudy(prep.plant, {"q0": prep.init.q, "v0": prep.init.v, "u": sol.u, "t_nodes": sol.t_nodes},
                       prep.subject.leading_leg, cfg)
     mus = list(mu_values(cfg))
-    rows = [study.metrics(tr) for tr in study.trials(mus)]
-    ok = [(m, r) for m, r in zip(mus, rows) if r.get("success")]
-    return analysis.critical_mu([m for m, _ in ok], [r["knee_rmse_deg"] for _, r in ok], cfg.critical_knee_rmse_deg)
+    rows = [{"mu": m, **study.metrics(tr)} for m, tr in zip(mus, study.trials(mus))]
+    return analysis.critical_mu_of(rows, cfg.critical_knee_rmse_deg)
 
 
 def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, results_root=None, quiet=False,
@@ -95,26 +94,21 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         log(f"swarm: {cfg.swarm.particles} particles, {iters} iterations (Nelder-Mead every "
             f"{cfg.swarm.nelder_mead_every})")
         at_K: dict = {}
-        t_last = [time.perf_counter()]
+        bar = tqdm(total=iters, desc="swarm", unit="iter", disable=quiet, leave=False)
 
         def progress(st):
             if str(K) in st.kept and "u" not in at_K:   # kept in the checkpoint: survives a resume
                 at_K["u"] = st.kept[str(K)]["gbest"].copy()
                 at_K["wall"] = st.kept[str(K)]["elapsed_s"]
-            err = __import__("sys").stderr
-            tty = err.isatty()
-            due = (time.perf_counter() - t_last[0] > 2) if tty else (st.iteration <= 5 or st.iteration % 25 == 0)
-            if not quiet and (due or st.iteration == iters):
-                t_last[0] = time.perf_counter()
-                print(("\r" if tty else "") + f"swarm: iter {st.iteration}/{iters}  best eq.3 cost {st.gbest_f:.4g}  "
-                      f"{st.evaluations} evaluations  {st.elapsed_s:.0f} s", end="" if tty else "\n", flush=True,
-                      file=err)
+            bar.n = st.iteration
+            bar.set_postfix_str(f"best eq.3 cost {st.gbest_f:.4g}, {st.evaluations} evaluations")
 
-        sw = run_swarm(prep.plant, prep.window, cfg, prep.init, guess.u, iterations=iters,
-                       checkpoint_dir=run_dir.file("swarm_checkpoint"), resume_from=resume,
-                       progress=progress, stop_when_acceptable=False, keep_at=(K,), context=context)
-        if not quiet and __import__("sys").stderr.isatty():
-            print(file=__import__("sys").stderr)
+        try:
+            swarm_sol = run_swarm(prep.plant, prep.window, cfg, prep.init, guess.u, iterations=iters,
+                              checkpoint_dir=run_dir.file("swarm_checkpoint"), resume_from=resume,
+                              progress=progress, stop_when_acceptable=False, keep_at=(K,), context=context)
+        finally:
+            bar.close()
         # 3. IPOPT warm-started from the swarm after K iterations
         warm = None
         if "u" in at_K:
@@ -130,35 +124,25 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         sim = Simulator(prep.plant, ip.t_nodes, None, rtol=cfg.slip.rtol, atol=cfg.slip.atol, jit=cfg.slip.jit)
         cost = SampleCost(prep.plant, prep.window, cfg)
         idx = np.array([int(np.argmin(np.abs(sim.times - t))) for t in prep.window.times])
-        judged = {"ipopt": judge(prep, sim, cost, ip, idx), "swarm": judge(prep, sim, cost, sw, idx)}
-        crit = {"ipopt": critical_of(prep, ip), "swarm": critical_of(prep, sw)}
+        judged = {"ipopt": judge(prep, sim, cost, ip, idx), "swarm": judge(prep, sim, cost, swarm_sol, idx)}
+        crit = {"ipopt": critical_of(prep, ip), "swarm": critical_of(prep, swarm_sol)}
         replay = _replay_ipopt(prep, sim, cost, idx, ip)
-        summary = _summary(prep, ip, sw, warm, judged, crit, K, at_K, iters)
+        summary = _summary(prep, ip, swarm_sol, warm, judged, crit, K, at_K, iters)
         summary["ipopt"]["verdict"] = ip_status
         summary["forced_on_ipopt_status"] = None if ip_status == "converged" else ip_status
         if warm is not None:
             summary["warm_start"]["verdict"] = status_of(warm, consistency_check(prep.plant, cfg, warm))
         summary["run_id"] = run_dir.run_id
         summary["resumed_from"] = str(resume) if resume is not None else None
-        save_solution(_Sub(run_dir, "ipopt_"), ip)
-        save_solution(_Sub(run_dir, "swarm_"), sw)
-        _figures(run_dir, prep, ip, sw, replay)
+        save_solution(run_dir, ip, prefix="ipopt_")
+        save_solution(run_dir, swarm_sol, prefix="swarm_")
+        _figures(run_dir, prep, ip, swarm_sol, replay)
         from ..report import compare_markdown
 
         run_dir.file("compare.md").write_text(compare_markdown(summary))
         run_dir.write_json("summary.json", summary)
         run_dir.finish(summary["status"])
     return run_dir.final, summary
-
-
-class _Sub:
-    """Write a solution under a file-name prefix inside a run folder."""
-
-    def __init__(self, run: RunFolder, prefix: str):
-        self.run, self.prefix = run, prefix
-
-    def file(self, name: str) -> Path:
-        return self.run.file(self.prefix + name)
 
 
 def _replay_ipopt(prep, sim, cost, idx, ip: DrySolution) -> list:
@@ -177,7 +161,7 @@ def _replay_ipopt(prep, sim, cost, idx, ip: DrySolution) -> list:
     return out
 
 
-def _summary(prep, ip, sw, warm, judged, crit, K, at_K, iters) -> dict:
+def _summary(prep, ip, swarm_sol, warm, judged, crit, K, at_K, iters) -> dict:
     def block(name, sol):
         j = judged[name]
         return {"eq3_cost_forward": j["eq3_cost"], "max_errors": j["worst"], "errors": j["errors"],
@@ -186,7 +170,7 @@ def _summary(prep, ip, sw, warm, judged, crit, K, at_K, iters) -> dict:
                 "own_objective": sol.objective, "critical_mu": crit[name]}
 
     out = {"kind": "compare", "subject": prep.subject.name, "swarm_budget_iterations": iters,
-           "ipopt": block("ipopt", ip), "swarm": block("swarm", sw)}
+           "ipopt": block("ipopt", ip), "swarm": block("swarm", swarm_sol)}
     a, b = out["ipopt"]["eq3_cost_forward"], out["swarm"]["eq3_cost_forward"]
     # complete: both moment sets were judged (finite costs); their own solver statuses are reported above
     out["status"] = "complete" if np.isfinite(a) and np.isfinite(b) else "failed"
@@ -203,21 +187,21 @@ def _summary(prep, ip, sw, warm, judged, crit, K, at_K, iters) -> dict:
     return out
 
 
-def _figures(run: RunFolder, prep, ip, sw, replay) -> None:
+def _figures(run: RunFolder, prep, ip, swarm_sol, replay) -> None:
     hist = {}
     if replay:
         t, c = zip(*[(t, c) for t, c in replay if np.isfinite(c)]) if any(np.isfinite(c) for _, c in replay) else ([], [])
         if t:
             hist["IPOPT (iterates replayed: forward sim + eq. 3)"] = (np.array(t), np.array(c))
-    if sw.history:
-        t, c = zip(*sw.history)
+    if swarm_sol.history:
+        t, c = zip(*swarm_sol.history)
         hist["PSO + Nelder-Mead (eq. 3, forward sim)"] = (np.array(t), np.array(c))
     if hist:
         plots.cost_history_figure(run.file("figures/cost_vs_time.png"), hist,
                                   title=f"{prep.subject.name}: deterministic vs stochastic")
     leg = prep.subject.leading_leg
     sets = {}
-    for name, sol in (("IPOPT", ip), ("PSO + Nelder-Mead", sw)):
+    for name, sol in (("IPOPT", ip), ("PSO + Nelder-Mead", swarm_sol)):
         sets[name] = {j: sol.u[k] for k, j in enumerate(sol.actuated)}
     plots.moments_figure(run.file("figures/fig7_moments.png"), leg, ip.t_nodes, sets,
                          title=f"{prep.subject.name}: leading-leg moments")

@@ -17,7 +17,7 @@ def inspect(subject_file, overrides=None) -> dict:
     s, w, pl = prep.subject, prep.window, prep.plant
     lead = s.leading_leg
     peak, t_peak = w.peak_rcof(lead, s.trial.rcof_threshold_N)
-    peak_tr, t_peak_tr = w.peak_rcof(s.trailing_leg, s.trial.rcof_threshold_N)
+    peak_trail, t_peak_trail = w.peak_rcof(s.trailing_leg, s.trial.rcof_threshold_N)
     total_fy = w.grf["l"].fy + w.grf["r"].fy
     return {
         "subject": s.name,
@@ -30,7 +30,7 @@ def inspect(subject_file, overrides=None) -> dict:
                    "samples": len(w.times), "resample_hz": s.trial.resample_hz},
         "belt_speed_m_s": w.belt_speed_m_s,
         "peak_rcof_experimental": {"leading": peak, "leading_time_s": t_peak,
-                                   "trailing": peak_tr, "trailing_time_s": t_peak_tr},
+                                   "trailing": peak_trail, "trailing_time_s": t_peak_trail},
         "elements_per_foot": pl.elements_per_foot(),
         "planar_element_groups_per_foot": {side: int(len(pl.feet[side].joint_ids)) for side in FEET},
         "body_weight_N": pl.total_weight(),

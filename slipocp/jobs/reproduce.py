@@ -86,8 +86,8 @@ def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_
         if summary["status"] == "converged":
             log(f"[{time.perf_counter() - t0:6.0f} s] {c.label}: slip sweep")
             over = {"mu_floor": mu_floor} if mu_floor else {}
-            sdir, sw = sweep.run(folder, over, quiet=True)
-            entry["sweep"] = sw
+            sdir, swept = sweep.run(folder, over, quiet=True)
+            entry["sweep"] = swept
             entry["figures"] = {"fig3": folder / "figures" / "fig3_tracking.png",
                                 "fig4": folder / "figures" / "fig4_rcof.png",
                                 "fig5": sdir / "fig5_slip_family.png"}
@@ -129,9 +129,9 @@ def _dry_numbers(summary: dict, leg: str) -> dict:
             "consistency": summary["dynamic_consistency"]["max_rms_deg"]}
 
 
-def _table1_numbers(sw: dict) -> dict:
-    leg = sw["leading_leg"]
-    t = sw["table1"]
+def _table1_numbers(swept: dict) -> dict:
+    leg = swept["leading_leg"]
+    t = swept["table1"]
     hip, knee = f"hip_flexion_{leg}", f"knee_angle_{leg}"
     return {"hip_above": t["above"][hip]["rmse_deg"], "knee_above": t["above"][knee]["rmse_deg"],
             "hip_below": t["below"][hip]["rmse_deg"], "knee_below": t["below"][knee]["rmse_deg"],
@@ -202,33 +202,33 @@ def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s:
     lines += ["## Passive slips: critical μ and Table 1 (paper §3, Fig. 5, Table 1)", "",
               "| | " + " | ".join(f"{k} paper | {k} ours" for k in subjects) + "".join(" | real trial ours" for _ in extra)
               + " |", "|---|" + "---|---|" * len(subjects) + "---|" * len(extra)]
-    sw = {k: runs[k].get("sweep") for k in subjects + extra}
+    sweeps = {k: runs[k].get("sweep") for k in subjects + extra}
     row = []
     for k in subjects:
-        o = sw[k]["critical_mu"] if sw[k] else None
+        o = sweeps[k]["critical_mu"] if sweeps[k] else None
         row += [f"{PAPER[k]['critical_mu']:.2f}", _v(o)]
         if o is not None and abs(o - PAPER[k]["critical_mu"]) > 0.02:
             notes.append(f"{k}, critical μ: ours {o:.2f} vs paper {PAPER[k]['critical_mu']:.2f} — it follows this "
                          f"trial's own friction demand (simulated peak RCOF "
-                         f"{_v(sw[k]['peak_rcof_simulated'], '{:.3f}')}, experimental "
-                         f"{_v(sw[k]['peak_rcof_experimental'], '{:.3f}')}); " + WHY_SYNTHETIC)
-    row += [_v(sw[k]["critical_mu"]) if sw[k] else "—" for k in extra]
+                         f"{_v(sweeps[k]['peak_rcof_simulated'], '{:.3f}')}, experimental "
+                         f"{_v(sweeps[k]['peak_rcof_experimental'], '{:.3f}')}); " + WHY_SYNTHETIC)
+    row += [_v(sweeps[k]["critical_mu"]) if sweeps[k] else "—" for k in extra]
     lines.append("| critical μ | " + " | ".join(row) + " |")
     row = []
     for k in subjects:
-        gap = sw[k]["critical_minus_peak_rcof_sim"] if sw[k] else None
+        gap = sweeps[k]["critical_minus_peak_rcof_sim"] if sweeps[k] else None
         row += [f"{PAPER[k]['critical_mu'] - PAPER[k]['peak_rcof_sim']:+.2f}", _v(gap, "{:+.3f}")]
-    row += [_v(sw[k]["critical_minus_peak_rcof_sim"], "{:+.3f}") if sw[k] else "—" for k in extra]
+    row += [_v(sweeps[k]["critical_minus_peak_rcof_sim"], "{:+.3f}") if sweeps[k] else "—" for k in extra]
     lines.append("| critical μ − simulated peak RCOF | " + " | ".join(row) + " |")
     row = []
     for k in subjects:
-        row += ["knee first", _knee_first(sw[k])]
-    row += [_knee_first(sw[k]) for k in extra]
+        row += ["knee first", _knee_first(sweeps[k])]
+    row += [_knee_first(sweeps[k]) for k in extra]
     lines.append("| divergence onset, knee before hip (trials below critical μ) | " + " | ".join(row) + " |")
     t1_rows = [("hip RMSE, μ above critical (deg)", "hip_above"), ("knee RMSE, μ above critical (deg)", "knee_above"),
                ("hip RMSE, μ at/below critical (deg)", "hip_below"), ("knee RMSE, μ at/below critical (deg)", "knee_below"),
                ("hip max abs diff, at/below (deg)", "hip_max"), ("knee max abs diff, at/below (deg)", "knee_max")]
-    t1 = {k: _table1_numbers(sw[k]) if sw[k] else {} for k in subjects + extra}
+    t1 = {k: _table1_numbers(sweeps[k]) if sweeps[k] else {} for k in subjects + extra}
     for label, key in t1_rows:
         row = []
         for k in subjects:
@@ -236,11 +236,11 @@ def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s:
             row += [f"{p:.2f}", _v(o)]
             if o is not None and abs(o - p) > max(1.0, 0.5 * p):
                 if key.endswith("above"):
-                    why = (f"pooled over all {sw[k]['table1']['n_above']} trials from mu = {sw[k]['mu']['start']:.2f} "
+                    why = (f"pooled over all {sweeps[k]['table1']['n_above']} trials from mu = {sweeps[k]['mu']['start']:.2f} "
                            f"down, most of which do not slip (the paper does not say which trials it pooled)")
                 else:
-                    last = min((r for r in sw[k]["trials"] if r.get("success")), key=lambda r: r["mu"])
-                    why = (f"our sweep runs {sw[k]['table1']['n_below']} trials down to mu = {last['mu']:.2f}, where "
+                    last = min((r for r in sweeps[k]["trials"] if r.get("success")), key=lambda r: r["mu"])
+                    why = (f"our sweep runs {sweeps[k]['table1']['n_below']} trials down to mu = {last['mu']:.2f}, where "
                            f"the heel slides {last['heel_slip_max_m'] * 100:.0f} cm within 190 ms; the paper decreased "
                            f"mu only 'until deviation from the dry pattern emerged'")
                 notes.append(f"{k}, Table 1 {label}: ours {o:.2f} vs paper {p:.2f} — {why}")
@@ -347,10 +347,10 @@ def _inside(folder, base) -> bool:
         return False
 
 
-def _knee_first(sw: Optional[dict]) -> str:
-    if not sw:
+def _knee_first(swept: Optional[dict]) -> str:
+    if not swept:
         return "—"
-    kf = sw["knee_diverges_before_hip"]
+    kf = swept["knee_diverges_before_hip"]
     return f"{kf['knee_first']} of {kf['trials']}" if kf["trials"] else "no trial below"
 
 

@@ -78,9 +78,10 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
                                    mid["id_Nm"], lead, mid["joints"], title=f"{s.name}: dry moments vs OpenSim ID")
 
 
-def save_solution(run: RunFolder, sol: DrySolution) -> None:
-    """The solution itself (numpy archive) so sweeps and comparisons can reuse it."""
-    np.savez(run.file("solution.npz"), method=sol.method, actuated=np.array(sol.actuated), t_nodes=sol.t_nodes,
+def save_solution(run: RunFolder, sol: DrySolution, prefix: str = "") -> None:
+    """The solution itself (numpy archive, ``<prefix>solution.npz``) so sweeps and comparisons can
+    reuse it; a comparison keeps two (``ipopt_``, ``swarm_``)."""
+    np.savez(run.file(prefix + "solution.npz"), method=sol.method, actuated=np.array(sol.actuated), t_nodes=sol.t_nodes,
              u=sol.u, q0=sol.q0, v0=sol.v0, t=sol.t, q=sol.q, v=sol.v, grf=sol.grf)
 
 

@@ -36,8 +36,9 @@ from ..simulate import Simulator
 from ..solution import DrySolution
 from ..sweep import SlipStudy, mu_values
 from ..swarm import load_checkpoint, run_swarm
+from ..tracking import consistency_check, status_of
 from ..prepare import Prepared, prepare
-from ..report import stderr_log
+from ..report import compare_markdown, stderr_log
 from ..results.dry import save_solution
 
 
@@ -67,8 +68,6 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         resume: Optional[Path] = None, force: bool = False) -> tuple[Path, dict]:
     """The comparison job; refuses (InputError) when IPOPT's data-start solve is not `converged`
     unless ``force`` (then the summary carries ``forced_on_ipopt_status``)."""
-    from ..tracking import consistency_check, status_of
-
     log = stderr_log(quiet)
     prep = prepare(subject_file, overrides, log)
     cfg = prep.problem
@@ -93,33 +92,9 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         # 2. the paper's swarm; remember the best moments after K iterations for the warm start
         log(f"swarm: {cfg.swarm.particles} particles, {iters} iterations (Nelder-Mead every "
             f"{cfg.swarm.nelder_mead_every})")
-        at_K: dict = {}
-        bar = tqdm(total=iters, desc="swarm", unit="iter", disable=quiet, leave=False)
-
-        def progress(st):
-            if str(K) in st.kept and "u" not in at_K:   # kept in the checkpoint: survives a resume
-                at_K["u"] = st.kept[str(K)]["gbest"].copy()
-                at_K["wall"] = st.kept[str(K)]["elapsed_s"]
-            bar.n = st.iteration
-            bar.set_postfix_str(f"best eq.3 cost {st.gbest_f:.4g}, {st.evaluations} evaluations")
-
-        try:
-            swarm_sol = run_swarm(prep.plant, prep.window, cfg, prep.init, guess.u, iterations=iters,
-                              checkpoint_dir=run_dir.file("swarm_checkpoint"), resume_from=resume,
-                              progress=progress, stop_when_acceptable=False, keep_at=(K,), context=context)
-        finally:
-            bar.close()
+        swarm_sol, at_K = _swarm(prep, guess.u, iters, run_dir, resume, context, quiet)
         # 3. IPOPT warm-started from the swarm after K iterations
-        warm = None
-        if "u" in at_K:
-            log(f"IPOPT (warm start from the swarm after {K} iterations)")
-            u_K = np.asarray(at_K["u"]).reshape(prep.plant.nu, -1)
-            try:
-                g = forward_guess(prep.plant, tp_coarse.t_points, tp_coarse.t_nodes, u_K, prep.init.q, prep.init.v,
-                                  cfg.smoothing, f"swarm after {K} iterations")
-                warm = solve_tracking(prep.plant, prep.window, cfg, prep.init, progress=not quiet, guess=g)
-            except RuntimeError as exc:
-                log(f"  warm start skipped: {exc}")
+        warm = _warm_start(prep, tp_coarse, at_K, quiet, log)
         # 4. one yardstick
         sim = Simulator(prep.plant, ip.t_nodes, None, rtol=cfg.slip.rtol, atol=cfg.slip.atol, jit=cfg.slip.jit)
         cost = SampleCost(prep.plant, prep.window, cfg)
@@ -137,12 +112,51 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
         save_solution(run_dir, ip, prefix="ipopt_")
         save_solution(run_dir, swarm_sol, prefix="swarm_")
         _figures(run_dir, prep, ip, swarm_sol, replay)
-        from ..report import compare_markdown
-
         run_dir.file("compare.md").write_text(compare_markdown(summary))
         run_dir.write_json("summary.json", summary)
         run_dir.finish(summary["status"])
     return run_dir.final, summary
+
+
+def _swarm(prep: Prepared, u_guess, iters: int, run_dir: RunFolder, resume, context: str, quiet: bool):
+    """The paper's swarm from the data-based moments, checkpointed in the run folder; the best
+    moments after ``swarm.warm_start_iterations`` are kept (in the checkpoint too, so a resumed run
+    still has them) for the warm start: (solution, {"u", "wall"} or {})."""
+    K = prep.problem.swarm.warm_start_iterations
+    at_K: dict = {}
+    bar = tqdm(total=iters, desc="swarm", unit="iter", disable=quiet, leave=False)
+
+    def progress(st):
+        if str(K) in st.kept and "u" not in at_K:
+            at_K["u"] = st.kept[str(K)]["gbest"].copy()
+            at_K["wall"] = st.kept[str(K)]["elapsed_s"]
+        bar.n = st.iteration
+        bar.set_postfix_str(f"best eq.3 cost {st.gbest_f:.4g}, {st.evaluations} evaluations")
+
+    try:
+        sol = run_swarm(prep.plant, prep.window, prep.problem, prep.init, u_guess, iterations=iters,
+                        checkpoint_dir=run_dir.file("swarm_checkpoint"), resume_from=resume,
+                        progress=progress, stop_when_acceptable=False, keep_at=(K,), context=context)
+    finally:
+        bar.close()
+    return sol, at_K
+
+
+def _warm_start(prep: Prepared, tp_coarse: TrackingProblem, at_K: dict, quiet: bool, log) -> Optional[DrySolution]:
+    """IPOPT started from the forward simulation of the swarm's best after K iterations (None when
+    the swarm never got there or that start cannot be simulated)."""
+    if "u" not in at_K:
+        return None
+    K, cfg = prep.problem.swarm.warm_start_iterations, prep.problem
+    log(f"IPOPT (warm start from the swarm after {K} iterations)")
+    u_K = np.asarray(at_K["u"]).reshape(prep.plant.nu, -1)
+    try:
+        g = forward_guess(prep.plant, tp_coarse.t_points, tp_coarse.t_nodes, u_K, prep.init.q, prep.init.v,
+                          cfg.smoothing, f"swarm after {K} iterations")
+        return solve_tracking(prep.plant, prep.window, cfg, prep.init, progress=not quiet, guess=g)
+    except RuntimeError as exc:
+        log(f"  warm start skipped: {exc}")
+        return None
 
 
 def _replay_ipopt(prep, sim, cost, idx, ip: DrySolution) -> list:

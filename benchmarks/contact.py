@@ -21,6 +21,10 @@ from slipocp.skeleton import anthropometric_skeleton
 
 from common import per_call
 
+#: the smoothing widths these checks were written for (the code defaults before they were made equal to
+#: problems/paper_tracking.yaml's 0.5 N / 5 N): kept, so the numbers stay the same
+OLD_DEFAULT_WIDTHS = {"force_width_N": 0.05, "friction_width_N": 0.5}
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -45,7 +49,7 @@ def main() -> None:
           f"{'jac instr':>9s} {'jac one':>10s} {'jac mapped':>10s}")
     for count, spacing in ((15, 0.04), (89, 0.02)):
         params = ContactParams(a1=1.44e6, elements_per_foot=count, spacing_m=spacing)
-        for label, smoothing in (("exact", None), ("smooth", Smoothing())):
+        for label, smoothing in (("exact", None), ("smooth", Smoothing(**OLD_DEFAULT_WIDTHS))):
             t0 = time.perf_counter()
             cm = ContactModel(pm, dyn, shoe, params, smoothing)
             fext, grf, _ = cm.forces(q, v, mu)

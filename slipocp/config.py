@@ -365,21 +365,22 @@ class TrackingWeights(_Strict):
 
     rotations: tuple[str, ...] = TRACKED_ROTATIONS
     #: per-rotation weight (default 1); keys must be among ``rotations``
-    rotation_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=dict)
+    rotation_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(
+        default_factory=lambda: {"pelvis_tilt": 2.0, "lumbar_extension": 2.0, "ankle_angle_r": 2.0, "ankle_angle_l": 2.0})
     rotation_scale_deg: Float = Field(2.0, gt=0)
     #: per-channel GRF weight (default 1); keys among shear_l normal_l shear_r normal_r
-    grf_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=dict)
+    grf_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=lambda: {"shear_l": 4.0, "shear_r": 4.0})
     shear_scale_N: Float = Field(15.0, gt=0)
     normal_scale_N: Float = Field(25.0, gt=0)
     #: GRF scales as fractions of body weight (override the newton scales when given), so one set of
     #: weights travels across subjects (problems/paper_tracking.yaml: 15 / 712 and 25 / 712)
-    shear_scale_fraction_bw: Optional[Float] = Field(None, gt=0, lt=1)
-    normal_scale_fraction_bw: Optional[Float] = Field(None, gt=0, lt=1)
+    shear_scale_fraction_bw: Optional[Float] = Field(0.0210674, gt=0, lt=1)
+    normal_scale_fraction_bw: Optional[Float] = Field(0.0351124, gt=0, lt=1)
     #: optional weak tracking of pelvis translations (m); 0 = off (the initial state is pinned instead)
     pelvis_translation_weight: Float = Field(0.0, ge=0)
     pelvis_translation_scale_m: Float = Field(0.01, gt=0)
     #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
-    moment_rate_weight: Float = Field(1e-4, ge=0)
+    moment_rate_weight: Float = Field(1e-2, ge=0)
     moment_rate_scale_Nm_per_s: Float = Field(1000.0, gt=0)
 
     @field_validator("rotations")
@@ -483,9 +484,9 @@ class Smoothing(_Strict):
     * ``friction_width_N``: the clip of the viscous law to +-mu F_V uses relu_w(z) = (z + sqrt(z^2+w^2))/2.
     """
 
-    force_width_N: Float = Field(0.05, gt=0)
+    force_width_N: Float = Field(0.5, gt=0)
     depth_width_m: Float = Field(5e-4, gt=0)
-    friction_width_N: Float = Field(0.5, gt=0)
+    friction_width_N: Float = Field(5.0, gt=0)
     velocity_width_m_s: Float = Field(1e-3, gt=0)
     #: continuation: solve first with these factors times the widths, then 1.0
     continuation: tuple[Annotated[Float, Field(gt=0)], ...] = (1.0,)
@@ -641,14 +642,14 @@ class InitialStateFit(_Strict):
     trailing MTP angle is needed because IK models with a welded MTP (like gait10dof18musc) cannot
     put the toes flat on the floor during heel-off."""
 
-    fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "mtp_angle_{trailing}",
+    fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "pelvis_tx", "mtp_angle_{trailing}",
                             "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}")
     regularization: Float = Field(0.1, ge=0)
     #: keep the leading rear-foot's x where IK puts it, within this scale [m] (a residual of the fit;
     #: None = free).  Without it the pelvis-tilt offset that matches the trailing foot's GRF swings the
     #: landing foot forward (real trial: +1.5 deg, +2.3 cm, the foot then loads 2.3 cm anterior all
     #: stance); with it, add pelvis_tx to ``fit`` so the body can move back as a whole
-    leading_foot_x_scale_m: Optional[Float] = Field(None, gt=0)
+    leading_foot_x_scale_m: Optional[Float] = Field(0.002, gt=0)
 
     @field_validator("fit")
     @classmethod
@@ -668,7 +669,7 @@ class InitialStateFit(_Strict):
 
 
 class Problem(_Strict):
-    name: str = "dry_tracking"
+    name: str = "paper_tracking"
     description: str = ""
     tracking: TrackingWeights = TrackingWeights()
     controls: Controls = Controls()

@@ -24,6 +24,10 @@ from slipocp.dynamics import SymbolicDynamics
 from slipocp.model import GRAVITY, assemble
 from slipocp.skeleton import anthropometric_skeleton
 
+#: the smoothing widths these checks were written for (the code defaults before they were made equal to
+#: problems/paper_tracking.yaml's 0.5 N / 5 N): kept, so the numbers stay the same
+OLD_DEFAULT_WIDTHS = {"force_width_N": 0.05, "friction_width_N": 0.5}
+
 PAPER = dict(a0=0.0684, a1=1.44e6, a2=2.2, a3=-16000.0, a4=0.8, a5=1.5, a6=3000.0)
 SHOE_1 = Shoe(length_m=0.29, ball_width_m=0.100, heel_width_m=0.070)
 SHOE_2 = Shoe(length_m=0.26, ball_width_m=0.092, heel_width_m=0.064)
@@ -61,7 +65,7 @@ def test_single_element_matches_hand_computation():
         0.0684 * (1.44e6 * 0.01**2.2 - 16000 * 0.01**0.8 * 0.05**1.5), rel=1e-12)
 
 
-@pytest.mark.parametrize("smooth", [None, Smoothing()], ids=["exact", "smooth"])
+@pytest.mark.parametrize("smooth", [None, Smoothing(**OLD_DEFAULT_WIDTHS)], ids=["exact", "smooth"])
 def test_friction_opposes_sliding_and_saturates_at_mu_fv(smooth):
     law = element_law(_params(), smooth)
     for xdot in (0.002, 0.05, 0.5, -0.002, -0.05, -0.5):
@@ -75,7 +79,7 @@ def test_friction_opposes_sliding_and_saturates_at_mu_fv(smooth):
     assert float(law(0.01, 0.0, 0.3, 0.0)[1]) == 0.0
 
 
-@pytest.mark.parametrize("smooth", [None, Smoothing(), Smoothing().scaled(10.0)], ids=["exact", "smooth", "wide"])
+@pytest.mark.parametrize("smooth", [None, Smoothing(**OLD_DEFAULT_WIDTHS), Smoothing(**OLD_DEFAULT_WIDTHS).scaled(10.0)], ids=["exact", "smooth", "wide"])
 def test_exactly_zero_out_of_contact(smooth):
     law = element_law(_params(), smooth).map(2000)
     rng = np.random.default_rng(1)
@@ -94,7 +98,7 @@ def test_smoothed_converges_to_exact_as_widths_shrink():
     fv0, fh0 = (_num(x) for x in exact.map(n)(*grid))
     errors = []
     for factor in (3.0, 1.0, 0.3, 0.1, 0.03, 0.01):
-        fv, fh = (_num(x) for x in element_law(p, Smoothing().scaled(factor)).map(n)(*grid))
+        fv, fh = (_num(x) for x in element_law(p, Smoothing(**OLD_DEFAULT_WIDTHS).scaled(factor)).map(n)(*grid))
         errors.append(max(np.abs(fv - fv0).max(), np.abs(fh - fh0).max()))
     print("max |smooth - exact| per element [N] for width factors 3..0.01:", np.round(errors, 5))
     assert all(b < a for a, b in zip(errors, errors[1:])), errors
@@ -104,7 +108,7 @@ def test_smoothed_converges_to_exact_as_widths_shrink():
 def test_smoothed_is_c1_where_exact_is_not():
     """Gradients of the smoothed law are finite and continuous across v = 0, ydot = 0, F_V = 0 and
     the friction kink; the exact one has an unbounded depth slope at v -> 0+ (v^0.8)."""
-    p, sm = _params(), Smoothing()
+    p, sm = _params(), Smoothing(**OLD_DEFAULT_WIDTHS)
     d, yd, xd, mu = (ca.SX.sym(s) for s in ("d", "yd", "xd", "mu"))
     fv, fh = element_forces(d, yd, xd, mu, p, sm)
     grad = ca.Function("g", [d, yd, xd, mu], [ca.gradient(fv, ca.vertcat(d, yd)), ca.gradient(fh, ca.vertcat(d, xd))])
@@ -186,7 +190,7 @@ def test_quiet_standing_penetration_and_smoothing_error(model, n, spacing):
     pm, dyn = model
     params = _params(n, spacing)
     exact = ContactModel(pm, dyn, SHOE_1, params)
-    smooth = ContactModel(pm, dyn, SHOE_1, params, Smoothing())
+    smooth = ContactModel(pm, dyn, SHOE_1, params, Smoothing(**OLD_DEFAULT_WIDTHS))
     q, v, sink = _standing(pm, exact)
     depth = _num(exact.elements(q, v, [1, 1])[3])
     print(f"\nN = {n}: quiet standing, max penetration {depth.max() * 1000:.1f} mm "
@@ -209,7 +213,7 @@ def test_quiet_standing_penetration_and_smoothing_error(model, n, spacing):
         assert fv3d.sum() == pytest.approx(ge[2 * k + 1], rel=1e-9)
 
 
-@pytest.mark.parametrize("smooth", [None, Smoothing()], ids=["exact", "smooth"])
+@pytest.mark.parametrize("smooth", [None, Smoothing(**OLD_DEFAULT_WIDTHS)], ids=["exact", "smooth"])
 def test_lifted_foot_carries_exactly_nothing(model, smooth):
     """89 elements per foot, standing on the right foot with the left one lifted 0.5-46 mm and moving
     fast: every left element <= 1e-6 N (a spike once lost 44 N per foot to smoothing residue)."""
@@ -235,7 +239,7 @@ def test_forces_match_pinocchio_and_jacobian_transpose(model):
     """fext drives pinocchio.rnea like the point forces J^T F (J from point velocities), and the
     GRF/CoP outputs are the sums / moment balance of the element forces."""
     pm, dyn = model
-    ce = ContactModel(pm, dyn, SHOE_1, _params(15, 0.04), Smoothing())
+    ce = ContactModel(pm, dyn, SHOE_1, _params(15, 0.04), Smoothing(**OLD_DEFAULT_WIDTHS))
     q0, _, _ = _standing(pm, ce)
     rng = np.random.default_rng(3)
     qs, vs = ca.SX.sym("q", dyn.nq), ca.SX.sym("v", dyn.nv)
@@ -295,7 +299,7 @@ def _foot_alone(pm, foot: "object"):
     return model, replace(foot, joint_ids=np.full(len(foot.joint_ids), j), local_points=local)
 
 
-@pytest.mark.parametrize("smooth", [None, Smoothing()], ids=["exact", "smooth"])
+@pytest.mark.parametrize("smooth", [None, Smoothing(**OLD_DEFAULT_WIDTHS)], ids=["exact", "smooth"])
 def test_dropped_foot_dissipates_energy(model, smooth):
     pm, _ = model
     params = _params(15, 0.04)

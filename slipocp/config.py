@@ -771,9 +771,6 @@ def read_yaml(path: Path) -> dict:
     return data
 
 
-_read_yaml = read_yaml
-
-
 _TYPE_TAGS = {"float", "int", "str", "bool", "list", "dict", "tuple", "none"}
 
 

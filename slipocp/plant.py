@@ -15,7 +15,6 @@ compiled functions.
 """
 from __future__ import annotations
 
-from functools import cached_property
 from typing import Optional, Sequence
 
 import casadi as ca
@@ -95,10 +94,6 @@ class Plant:
             self._contacts[key] = ca.Function("ode", [x, u, mu], [ca.vertcat(x[self.nq:], out["a"]), out["grf"]],
                                               ["x", "u", "mu"], ["xdot", "grf"])
         return self._contacts[key]
-
-    @cached_property
-    def grf_exact(self) -> ca.Function:
-        return self.contact(None).forces
 
     def contact_at(self, q: np.ndarray, v: np.ndarray, mu=None, smoothing: Optional[Smoothing] = None
                    ) -> tuple[np.ndarray, np.ndarray]:

@@ -13,14 +13,6 @@ import numpy as np
 
 from .conventions import MODEL_SIDES
 
-#: the ten segments with inertia, in OpenSim names, and their role in the paper's Fig. 1
-SEGMENTS = {
-    "pelvis": "pelvis", "torso": "HAT (head-arms-trunk)",
-    "femur_r": "right thigh", "tibia_r": "right shank", "calcn_r": "right rear-foot", "toes_r": "right toes",
-    "femur_l": "left thigh", "tibia_l": "left shank", "calcn_l": "left rear-foot", "toes_l": "left toes",
-}
-
-
 @dataclass(frozen=True)
 class Segment:
     """Inertial parameters in the segment's own frame. mass [kg], com [m] (3,), inertia [kg m^2]

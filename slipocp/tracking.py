@@ -29,8 +29,6 @@ from .conventions import GRF_CHANNELS
 from .homotopy import solve_tracking
 from .solution import DrySolution
 
-STATUSES = ("converged", "inconsistent", "failed")
-
 
 def consistency_check(plant, problem: Problem, sol: DrySolution) -> dict:
     """Forward simulation (exact contact, mu = 1) of a solution's moments from its initial state,

@@ -79,10 +79,6 @@ class Scheme(ABC):
         P = self.n_points(N)
         return np.arange(P) if self.dynamics_at_start else np.arange(1, P)
 
-    def node_index(self, N: int) -> np.ndarray:
-        """Indices of the mesh nodes among the points."""
-        return np.arange(N + 1) * self.per_interval
-
 
 class RadauIIA(Scheme):
     """Radau IIA collocation with s stages per interval (order 2s - 1, L-stable, stiffly accurate).
@@ -180,14 +176,6 @@ def get_scheme(name: str) -> Scheme:
         return SCHEMES[name]
     except KeyError:
         raise ValueError(f"unknown collocation scheme {name!r}; choose from {sorted(SCHEMES)}") from None
-
-
-def interpolate_solution(t_points: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray, t: np.ndarray):
-    """A collocation solution at times t (e.g. the data's samples): cubic Hermite on (q, v) and on
-    (v, a) between consecutive points; a (n, P) at all points.  Returns q(t), v(t)."""
-    from scipy.interpolate import CubicHermiteSpline
-
-    return CubicHermiteSpline(t_points, q, v, axis=1)(t), CubicHermiteSpline(t_points, v, a, axis=1)(t)
 
 
 def linear_interpolation_matrix(t_nodes: np.ndarray, t: np.ndarray) -> np.ndarray:

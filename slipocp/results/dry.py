@@ -6,8 +6,6 @@ last, before :meth:`~slipocp.results.folder.PartialDir.finish`.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from .. import analysis, plots
@@ -83,8 +81,3 @@ def save_solution(run: RunFolder, sol: DrySolution, prefix: str = "") -> None:
     reuse it; a comparison keeps two (``ipopt_``, ``swarm_``)."""
     np.savez(run.file(prefix + "solution.npz"), method=sol.method, actuated=np.array(sol.actuated), t_nodes=sol.t_nodes,
              u=sol.u, q0=sol.q0, v0=sol.v0, t=sol.t, q=sol.q, v=sol.v, grf=sol.grf)
-
-
-def load_solution(run_dir: Path) -> dict:
-    with np.load(Path(run_dir) / "solution.npz", allow_pickle=False) as z:
-        return {k: z[k] for k in z.files}

@@ -1,0 +1,257 @@
+"""Reading YAML (bounded size and alias expansion), one-line validation errors, --set overrides, loading
+subject and problem files with their paths resolved."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Optional
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from ..errors import InputError
+from .base import _short
+from .problem import Problem
+from .subject import Subject
+
+
+# ----------------------------------------------------------------------------------------- loading
+#: a subject or problem file is a few kB; anything above this is not one (and is refused unread)
+MAX_YAML_BYTES = 1_000_000
+#: nodes of a YAML document after expanding aliases: the shipped files have ~200; a "billion
+#: laughs" file of 9 nested aliases x 9 expands to 387 million
+MAX_YAML_NODES = 100_000
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses documents whose alias expansion is huge or recursive.
+
+    PyYAML shares aliased nodes, so loading a bomb is cheap - but validating or quoting it is not.
+    The node graph is measured (memoised by node) before it is turned into Python objects."""
+
+    def construct_document(self, node):
+        _expanded_size(node, {}, set())
+        return super().construct_document(node)
+
+
+class _YamlTooBig(Exception):
+    pass
+
+
+def _expanded_size(node, memo: dict, active: set) -> int:
+    key = id(node)
+    if key in memo:
+        return memo[key]
+    if key in active:
+        raise _YamlTooBig("a recursive alias (an anchor used inside itself)")
+    active.add(key)
+    size = 1
+    if isinstance(node, yaml.MappingNode):
+        size += sum(_expanded_size(k, memo, active) + _expanded_size(v, memo, active) for k, v in node.value)
+    elif isinstance(node, yaml.SequenceNode):
+        size += sum(_expanded_size(v, memo, active) for v in node.value)
+    active.discard(key)
+    if size > MAX_YAML_NODES:
+        raise _YamlTooBig(f"aliases expand to more than {MAX_YAML_NODES} values")
+    memo[key] = size
+    return size
+
+
+def parse_yaml(text: str, source: Optional[Path] = None, what: str = "") -> Any:
+    """``yaml.safe_load`` with bounded alias expansion and nesting; faults are :class:`InputError`."""
+    try:
+        return yaml.load(text, Loader=_BoundedLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise InputError(f"{what}not valid YAML{where}: {getattr(exc, 'problem', None) or exc}", source) from None
+    except _YamlTooBig as exc:
+        raise InputError(f"{what}refused: {exc}", source) from None
+    except RecursionError:
+        raise InputError(f"{what}refused: nested too deeply", source) from None
+    except (ValueError, OverflowError) as exc:  # e.g. an integer of more than 4300 digits
+        raise InputError(f"{what}not valid YAML: {exc}", source) from None
+
+
+def read_yaml(path: Path) -> dict:
+    """A YAML file whose top level is a mapping; a missing, oversized, binary or garbled file, or a
+    folder, is an :class:`InputError` naming it (never a traceback)."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError("file not found", path)
+    if path.is_dir():
+        raise InputError("is a folder, expected a YAML file", path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_YAML_BYTES:
+            raise InputError(f"file is {size} bytes, larger than the {MAX_YAML_BYTES} bytes a configuration "
+                             "file may have", path)
+        raw = path.read_bytes()[:MAX_YAML_BYTES + 1]  # a special file may report size 0
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror or exc}", path) from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise InputError(f"larger than the {MAX_YAML_BYTES} bytes a configuration file may have", path)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError("not a text file (cannot decode as UTF-8): expected a YAML file", path) from None
+    data = parse_yaml(text, path)
+    if not isinstance(data, dict):
+        raise InputError(f"expected a mapping of fields at the top level, got {type(data).__name__}", path)
+    return data
+
+
+_TYPE_TAGS = {"float", "int", "str", "bool", "list", "dict", "tuple", "none"}
+
+
+def _clean_loc(loc) -> str:
+    """Field path without pydantic's union-member tags (``float``, ``literal['auto']``...)."""
+    parts = [str(p) for p in loc if not (isinstance(p, str) and (p in _TYPE_TAGS or "[" in p or "-" in p))]
+    return ".".join(parts) or "(top level)"
+
+
+def _validation_error(exc: ValidationError, path: Path, prefix: str = "") -> InputError:
+    """The first problem as one line; the alternatives of a union are joined with 'or'.  The bad
+    value is quoted through a bounded repr (at most ~200 characters)."""
+    errs = exc.errors(include_url=False)
+    loc = _clean_loc(errs[0]["loc"])
+    same = [e for e in errs if _clean_loc(e["loc"]) == loc]
+    msgs = []
+    for e in same:
+        if e["type"] == "extra_forbidden":
+            msgs.append("unknown key (not a field of this section)")
+        elif e["type"] == "missing":
+            msgs.append("missing required field")
+        else:
+            msgs.append(e["msg"].removeprefix("Value error, "))
+    msg = " or ".join(dict.fromkeys(msgs))
+    e = same[0]
+    if (e["type"] not in ("missing", "extra_forbidden", "value_error") and "input" in e
+            and not isinstance(e["input"], dict)):
+        msg = f"{msg} (got {_short(e['input'])})"
+    rest = len(errs) - len(same)
+    more = f" (and {rest} more problem{'s' if rest > 1 else ''})" if rest else ""
+    loc = f"{prefix}.{loc}" if prefix and loc != "(top level)" else (prefix or loc)
+    return InputError(msg + more, path, loc)
+
+
+def validate(cls, data: Any, path: Path, prefix: str = ""):
+    """``cls.model_validate(data)`` with any fault as one-line :class:`InputError` naming ``path``."""
+    try:
+        return cls.model_validate(data)
+    except ValidationError as exc:
+        raise _validation_error(exc, path, prefix) from None
+
+
+def _resolve(base: Path, p: Optional[Path]) -> Optional[Path]:
+    if p is None:
+        return None
+    p = Path(p).expanduser()
+    return p if p.is_absolute() else (base / p).resolve()
+
+
+def _with_paths(model: BaseModel, base: Path, path: Path, prefix: str = "", check: bool = True) -> dict:
+    """Rebuild the model's data with every Path field resolved against ``base`` (and checked)."""
+    out: dict[str, Any] = {}
+    for name in type(model).model_fields:
+        value = getattr(model, name)
+        field = f"{prefix}{name}"
+        if isinstance(value, BaseModel):
+            out[name] = type(value)(**_with_paths(value, base, path, field + ".", check))
+        elif isinstance(value, Path) and name != "source_file":
+            resolved = _resolve(base, value)
+            if check and not resolved.exists():
+                raise InputError(f"file not found: {resolved}", path, field)
+            if check and resolved.is_dir():  # every path field names a file (data, model, problem)
+                raise InputError(f"is a folder, expected a file: {resolved}", path, field)
+            out[name] = resolved
+        else:
+            out[name] = value
+    return out
+
+
+def apply_overrides(data: dict, overrides: list[str], path: Path) -> dict:
+    """Apply ``--set a.b=value`` overrides (value parsed as YAML) to a nested dict.
+
+    A key path must name fields (no empty parts), and it may not reach *through* a value
+    (``--set trial.ik_file.x=1``): that used to replace the value by a section silently."""
+    data = dict(data)
+    for item in overrides or []:
+        if "=" not in item:
+            raise InputError(f"--set expects key.path=value, got {_short(item)}")
+        key, raw = item.split("=", 1)
+        key = key.strip()
+        parts = key.split(".")
+        if not all(parts):
+            raise InputError(f"--set {_short(key)}: expected a dotted field path like mesh.intervals")
+        value = parse_yaml(raw, what=f"--set {_short(key)}: value ")
+        node = data
+        for depth, part in enumerate(parts[:-1]):
+            nxt = node.get(part)
+            if nxt is not None and not isinstance(nxt, dict):
+                raise InputError(f"--set {_short(key)}: '{'.'.join(parts[:depth + 1])}' is a value, not a section "
+                                 f"(it is {_short(nxt)})", path)
+            nxt = dict(nxt) if isinstance(nxt, dict) else {}
+            node[part] = nxt
+            node = nxt
+        node[parts[-1]] = value
+    return data
+
+
+def _validated(cls, path: Path, overrides: Optional[list[str]]):
+    """Read a YAML file, apply ``--set`` overrides and validate it as ``cls`` (one-line errors)."""
+    data = apply_overrides(read_yaml(path), overrides or [], path)
+    return validate(cls, data, path)
+
+
+def load_subject(path: str | Path, overrides: Optional[list[str]] = None, check_files: bool = True) -> Subject:
+    """Read a subject YAML file; raise :class:`InputError` (one line) on any problem."""
+    path = Path(path)
+    subject = _validated(Subject, path, overrides)
+    resolved = _with_paths(subject, path.resolve().parent, path, check=check_files)
+    resolved["source_file"] = path.resolve()
+    return Subject(**resolved)
+
+
+def load_problem(path: str | Path, overrides: Optional[list[str]] = None) -> Problem:
+    path = Path(path)
+    problem = _validated(Problem, path, overrides)
+    return Problem(**{**problem.model_dump(), "source_file": path.resolve()})
+
+
+def split_overrides(overrides: Optional[list[str]]) -> tuple[list[str], list[str]]:
+    """Route ``--set`` items: ``subject.x=..`` (or a subject field) to the subject, the rest to the problem."""
+    subj, prob = [], []
+    subject_keys = set(Subject.model_fields)
+    for item in overrides or []:
+        key = item.split("=", 1)[0].strip()
+        head = key.split(".", 1)[0]
+        if head == "subject":
+            if "." not in key:  # --set subject=3 would replace the whole subject file
+                raise InputError(f"--set {_short(key)}: name a field of the subject file, e.g. subject.mass_kg=70")
+            subj.append(item.split(".", 1)[1])
+        elif head in subject_keys and head not in Problem.model_fields:
+            subj.append(item)
+        else:
+            prob.append(item)
+    return subj, prob
+
+
+def load_run_config(subject_file: str | Path, overrides: Optional[list[str]] = None) -> tuple[Subject, Problem]:
+    """The subject and the problem file it names, with ``--set`` overrides applied to either."""
+    subj_over, prob_over = split_overrides(overrides)
+    subject = load_subject(subject_file, subj_over)
+    problem = load_problem(subject.problem, prob_over)
+    return subject, problem
+
+
+def resolved_config(subject: Subject, problem: Problem) -> dict:
+    """Everything needed to rerun: both configurations, fully resolved, as plain data."""
+    return {
+        "subject": subject.model_dump(mode="json"),
+        "problem": problem.model_dump(mode="json"),
+    }
+
+
+def finite(x: float) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)

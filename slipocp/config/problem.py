@@ -1,0 +1,342 @@
+"""The problem file's sections: tracking weights, controls, mesh, smoothing, homotopy, acceptance, weight rule,
+IPOPT, slip sweep, swarm, initial-state fit, the problem."""
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+from typing import Annotated, Literal, Optional, Union
+
+from pydantic import Field, ValidationInfo, field_validator, model_validator
+
+from ..conventions import ACTUATED_JOINTS, COORDINATES, GRF_CHANNELS, TRACKED_ROTATIONS
+from .base import Float, Int, _Strict, _names, _short
+
+
+# ----------------------------------------------------------------------------------------- problem
+class TrackingWeights(_Strict):
+    """Eq. 3 of the paper as a sum of goals: each channel's error is divided by its scale,
+    squared and weighted.  Scales default to the acceptance RMSE targets, which balances radians
+    against newtons without the paper's hand-tuned 1e5 / 0.08-5.12 weights."""
+
+    rotations: tuple[str, ...] = TRACKED_ROTATIONS
+    #: per-rotation weight (default 1); keys must be among ``rotations``
+    rotation_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(
+        default_factory=lambda: {"pelvis_tilt": 2.0, "lumbar_extension": 2.0, "ankle_angle_r": 2.0, "ankle_angle_l": 2.0})
+    rotation_scale_deg: Float = Field(2.0, gt=0)
+    #: per-channel GRF weight (default 1); keys among shear_l normal_l shear_r normal_r
+    grf_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=lambda: {"shear_l": 4.0, "shear_r": 4.0})
+    shear_scale_N: Float = Field(15.0, gt=0)
+    normal_scale_N: Float = Field(25.0, gt=0)
+    #: GRF scales as fractions of body weight (override the newton scales when given), so one set of
+    #: weights travels across subjects (problems/paper_tracking.yaml: 15 / 712 and 25 / 712)
+    shear_scale_fraction_bw: Optional[Float] = Field(0.0210674, gt=0, lt=1)
+    normal_scale_fraction_bw: Optional[Float] = Field(0.0351124, gt=0, lt=1)
+    #: optional weak tracking of pelvis translations (m); 0 = off (the initial state is pinned instead)
+    pelvis_translation_weight: Float = Field(0.0, ge=0)
+    pelvis_translation_scale_m: Float = Field(0.01, gt=0)
+    #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
+    moment_rate_weight: Float = Field(1e-2, ge=0)
+    moment_rate_scale_Nm_per_s: Float = Field(1000.0, gt=0)
+
+    @field_validator("rotations")
+    @classmethod
+    def _rotations(cls, value):
+        return _known_names(value, _model_rotations(), "rotational coordinate")
+
+    # a misspelt key (sheer_l) used to be ignored silently: that channel kept weight 1
+    @field_validator("rotation_weight")
+    @classmethod
+    def _rotation_keys(cls, value, info: ValidationInfo):
+        if "rotations" in info.data:  # else rotations itself failed and is reported
+            _known_keys(value, info.data["rotations"], "tracking.rotations")
+        return value
+
+    @field_validator("grf_weight")
+    @classmethod
+    def _grf_keys(cls, value):
+        _known_keys(value, GRF_CHANNELS, "the GRF channels")
+        return value
+    #: centre-of-pressure goal (issue 12 item 2): each foot's CoP moment error
+    #: (F_y,sim / BW) (x_cop,sim - x_cop,exp) / cop_scale_m, gated to the points where the measured
+    #: normal force exceeds cop_threshold_fraction_bw of body weight; 0 = off
+    cop_weight: Float = Field(0.0, ge=0)
+    cop_scale_m: Float = Field(0.01, gt=0)
+    cop_threshold_fraction_bw: Float = Field(0.10, gt=0, lt=2)
+
+    def grf_scales(self, body_weight_N: float) -> tuple[float, float, float, float]:
+        """Error scales [N] of (shear_l, normal_l, shear_r, normal_r) for a subject of this weight."""
+        shear = self.shear_scale_N if self.shear_scale_fraction_bw is None else self.shear_scale_fraction_bw * body_weight_N
+        normal = (self.normal_scale_N if self.normal_scale_fraction_bw is None
+                  else self.normal_scale_fraction_bw * body_weight_N)
+        return (shear, normal, shear, normal)
+
+
+def _model_rotations() -> tuple[str, ...]:
+    return tuple(c for c in COORDINATES if c not in ("pelvis_tx", "pelvis_ty"))
+
+
+def _known_names(names: tuple[str, ...], valid: tuple[str, ...], what: str) -> tuple[str, ...]:
+    """Every name must be one of ``valid`` and appear once (an unknown joint used to surface as a
+    ValueError when the plant was built, or not at all)."""
+    unknown = [n for n in names if n not in valid]
+    if unknown:
+        raise ValueError(f"unknown {what} {_names(unknown)}; valid: {' '.join(valid)}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"{_names(dup)} listed twice")
+    return names
+
+
+def _known_keys(weights: dict, valid, among: str) -> None:
+    unknown = [k for k in weights if k not in valid]
+    if unknown:
+        raise ValueError(f"unknown key{'s' if len(unknown) > 1 else ''} {_names(unknown)}; "
+                         f"valid keys ({among}): {' '.join(valid)}")
+
+
+
+class Controls(_Strict):
+    joints: tuple[str, ...] = ACTUATED_JOINTS
+    #: 20 nodes evenly spaced over 0-0.19 s, linear interpolation (paper §2: 140 parameters)
+    nodes: Int = Field(20, ge=2, le=400)
+    interpolation: Literal["linear"] = "linear"
+    bound_Nm: Float = Field(400.0, gt=0)
+
+    @field_validator("joints")
+    @classmethod
+    def _joints(cls, value):
+        if not value:
+            raise ValueError("at least one actuated joint is needed")
+        # the pelvis coordinates are the floating base: never actuated (slipocp.plant refuses them)
+        return _known_names(value, tuple(c for c in COORDINATES if not c.startswith("pelvis")),
+                            "actuated joint")
+
+
+class Mesh(_Strict):
+    intervals: Int = Field(50, ge=2, le=2000)
+    #: collocation scheme, see slipocp.transcription (Radau IIA, 2 or 3 stages; both L-stable)
+    scheme: Literal["radau", "radau3"] = "radau"
+
+    @field_validator("scheme", mode="before")
+    @classmethod
+    def _withdrawn(cls, v):
+        from ..transcription import WITHDRAWN
+
+        if isinstance(v, str) and v in WITHDRAWN:
+            raise ValueError(WITHDRAWN[v])
+        return v
+
+
+class Smoothing(_Strict):
+    """Widths of the smoothed contact model used by the optimiser (forward sims use exact contact).
+
+    ``slipocp.contact`` uses them per element (all exactly zero out of contact):
+
+    * ``force_width_N``: the F_V >= 0 clamp is a C2 quintic on [0, w] (0 below, F above);
+    * ``depth_width_m``: v^a4 of the damping term is a C1 cubic on [0, w] (exact beyond);
+    * ``velocity_width_m_s``: sign(x)|x|^a5 -> x (x^2 + w^2)^((a5-1)/2) (C-infinity; the exact one
+      has an infinite second derivative at rest, which gives NaN Hessians);
+    * ``friction_width_N``: the clip of the viscous law to +-mu F_V uses relu_w(z) = (z + sqrt(z^2+w^2))/2.
+    """
+
+    force_width_N: Float = Field(0.5, gt=0)
+    depth_width_m: Float = Field(5e-4, gt=0)
+    friction_width_N: Float = Field(5.0, gt=0)
+    velocity_width_m_s: Float = Field(1e-3, gt=0)
+    #: continuation: solve first with these factors times the widths, then 1.0
+    continuation: tuple[Annotated[Float, Field(gt=0)], ...] = (1.0,)
+
+    def scaled(self, factor: float) -> "Smoothing":
+        """The same smoothing with every width multiplied by ``factor`` (one continuation stage)."""
+        if not factor > 0:
+            raise ValueError(f"width factor must be > 0, got {factor}")
+        return self.model_copy(update={
+            "force_width_N": self.force_width_N * factor, "depth_width_m": self.depth_width_m * factor,
+            "friction_width_N": self.friction_width_N * factor,
+            "velocity_width_m_s": self.velocity_width_m_s * factor,
+        })
+
+
+class Homotopy(_Strict):
+    """Pelvis residual forces as a first stage (they must be absent from the final solution)."""
+
+    pelvis_residuals: bool = True
+    residual_weight: Float = Field(1.0, gt=0)
+    residual_scale_N: Float = Field(10.0, gt=0)
+    #: the residual stage (and a first residual-free solve) run on this coarser mesh; the result is
+    #: interpolated onto mesh.intervals as the final stage's warm start (0 = same mesh throughout)
+    coarse_intervals: Int = Field(20, ge=0, le=2000)
+    #: when the data-guess solve is not `converged` (IPOPT failed, or the forward simulation does not
+    #: reproduce it), run this many particle-swarm iterations from the data's moments and solve again
+    #: from the swarm's best moment set (0 = no rescue)
+    rescue_swarm_iterations: Int = Field(40, ge=0)
+
+
+class Acceptance(_Strict):
+    """When a dry solution counts as `converged`: IPOPT succeeded *and* the forward simulation with
+    exact contact, driven by the solved moments from the solved initial state, reproduces the
+    collocation trajectory within these limits (RMS over the window, every tracked rotation and
+    every GRF channel)."""
+
+    consistency_rotation_rms_deg: Float = Field(1.0, gt=0)
+    consistency_grf_rms_fraction_bw: Float = Field(0.10, gt=0)
+
+
+class WeightTuning(_Strict):
+    """The paper's weight rule (§2: weights "adjusted by trial and error, between parameter
+    optimization runs, depending on which simulated joint rotation or ground reaction force
+    component differed most"), automated: after a solve, the channel whose RMSE exceeds its target
+    (the channel's scale) by the largest factor gets its weight multiplied by ``factor``; repeat
+    until every channel meets its target or after ``rounds`` re-solves (0 = off; ``--tune-weights``)."""
+
+    rounds: Int = Field(0, ge=0, le=50)
+    factor: Float = Field(2.0, gt=1)
+
+
+class IpoptOptions(_Strict):
+    max_iter: Int = Field(1000, ge=1)
+    tol: Float = Field(1e-6, gt=0)
+    constr_viol_tol: Float = Field(1e-6, gt=0)
+    acceptable_tol: Float = Field(1e-4, gt=0)
+    acceptable_iter: Int = Field(15, ge=0)
+    #: IPOPT's linear solver; all but mumps and spral need a library (HSL, Pardiso) that the
+    #: casadi wheel does not ship, so availability is probed once at load time (unavailable, IPOPT
+    #: reported "failed" with a garbage iteration count only after the model was built)
+    linear_solver: Literal["mumps", "spral", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso"] = "mumps"
+    hessian: Literal["exact", "limited-memory"] = "exact"
+    mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
+    print_level: Int = Field(0, ge=0, le=12)
+    #: barrier parameter to restart from when a stage is warm-started from a good guess on a new
+    #: mesh (IPOPT restarts at 0.1 by default and wanders: 184 iterations; 1e-4 took 36, benchmarks/solve.py)
+    refine_mu_init: Float = Field(1e-4, gt=0)
+    nlp_scaling_method: Literal["gradient-based", "none"] = "gradient-based"
+
+    @field_validator("linear_solver")
+    @classmethod
+    def _available(cls, value):
+        if not linear_solver_available(value):
+            raise ValueError(f"IPOPT linear solver '{value}' is not available with this casadi (its library "
+                             "is not installed); 'mumps' always is")
+        return value
+
+
+@functools.lru_cache(maxsize=None)
+def linear_solver_available(name: str) -> bool:
+    """Whether IPOPT can use ``name``: solve a 1-variable NLP once per process (a few ms)."""
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+    try:
+        solver = ca.nlpsol("linear_solver_probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
+                           {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                            "ipopt.linear_solver": name})
+        solver(x0=0)
+    except RuntimeError:
+        return False
+    return bool(solver.stats()["success"])
+
+
+class SlipSweep(_Strict):
+    mu_start: Float = Field(1.0, gt=0, le=2)
+    mu_step: Float = Field(0.01, gt=0, le=1)
+    mu_floor: Float = Field(0.05, gt=0, le=2)
+    #: a trial deviates "substantially" when the leading knee's RMSE vs dry over the window exceeds
+    #: this (paper Table 1: 2.8 / 3.1 deg above the critical mu, 7.4 / 7.3 deg below it)
+    critical_knee_rmse_deg: Float = Field(5.0, gt=0)
+    #: divergence onset: first time |diff| exceeds this
+    onset_threshold_deg: Float = Field(1.0, gt=0)
+    #: CVODES tolerances of the slip trials: halving rtol from 1e-4 changes joint angles by ~0.001 deg
+    #: (benchmarks/sweep.py checks it), so 1e-4 is converged for the figures and tables
+    rtol: Float = Field(1e-4, gt=0)
+    atol: Float = Field(1e-6, gt=0)
+    #: JIT-compile the trial ODE with the system C compiler (~3 s once, ~5x faster trials);
+    #: 'auto' = when a compiler is on the PATH
+    jit: Union[bool, Literal["auto"]] = "auto"
+
+    @model_validator(mode="after")
+    def _range(self):
+        if self.mu_floor > self.mu_start:
+            raise ValueError(f"mu_floor ({self.mu_floor}) is above mu_start ({self.mu_start})")
+        return self
+
+
+class Swarm(_Strict):
+    """The paper's stochastic optimiser: particle swarm (Kennedy & Eberhart 1995) with the
+    constriction coefficients of Clerc & Kennedy (2002), plus Nelder-Mead refinements."""
+
+    particles: Int = Field(30, ge=2)                    # paper: 30
+    iterations: Int = Field(5000, ge=1)                 # paper: one run = 5000 swarm iterations
+    nelder_mead_every: Int = Field(50, ge=1)            # paper: after every 50 swarm iterations
+    nelder_mead_particles: Int = Field(5, ge=0)         # paper: global best + 5 random particles
+    #: function evaluations per Nelder-Mead run (the 140-D initial simplex alone needs 141)
+    nelder_mead_evals: Int = Field(200, ge=2)
+    nelder_mead_step: Float = Field(0.05, gt=0)         # initial simplex edge, fraction of the bound
+    constriction: Float = Field(0.7298, gt=0, lt=1)     # Clerc & Kennedy (2002), phi = 4.1
+    c1: Float = Field(2.05, gt=0)
+    c2: Float = Field(2.05, gt=0)
+    max_velocity: Float = Field(0.2, gt=0)              # fraction of the search range
+    #: particles start around the data-based inverse-dynamics moments (the collocation's guess)
+    #: with this spread [N m]; particle 0 is the guess itself
+    init_spread_Nm: Float = Field(20.0, ge=0)
+    seed: Int = Field(1, ge=0)
+    checkpoint_every: Int = Field(25, ge=1)
+    #: moment bounds of the search space [N m]
+    bound_Nm: Float = Field(250.0, gt=0)
+    #: integrator tolerance of the swarm's forward simulations (the comparison re-evaluates both
+    #: methods with the slip study's tighter one)
+    #: (1e-3 keeps joint angles within ~0.6 deg of a 1e-5 integration at half the cost of 1e-4)
+    rtol: Float = Field(1e-3, gt=0)
+    atol: Float = Field(1e-5, gt=0)
+    #: iterations of the swarm whose best moments warm-start IPOPT in `compare`
+    warm_start_iterations: Int = Field(50, ge=1)
+
+
+class InitialStateFit(_Strict):
+    """Paper §2's preliminary optimisation: which coordinates of the data pose at t = 0 are adjusted
+    so the contact forces match the measured GRF ({leading}/{trailing} stand for the legs).  The
+    trailing MTP angle is needed because IK models with a welded MTP (like gait10dof18musc) cannot
+    put the toes flat on the floor during heel-off."""
+
+    fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "pelvis_tx", "mtp_angle_{trailing}",
+                            "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}")
+    regularization: Float = Field(0.1, ge=0)
+    #: keep the leading rear-foot's x where IK puts it, within this scale [m] (a residual of the fit;
+    #: None = free).  Without it the pelvis-tilt offset that matches the trailing foot's GRF swings the
+    #: landing foot forward (real trial: +1.5 deg, +2.3 cm, the foot then loads 2.3 cm anterior all
+    #: stance); with it, add pelvis_tx to ``fit`` so the body can move back as a whole
+    leading_foot_x_scale_m: Optional[Float] = Field(0.002, gt=0)
+
+    @field_validator("fit")
+    @classmethod
+    def _fit(cls, value):
+        coords = COORDINATES
+        for leg, other in (("l", "r"), ("r", "l")):
+            try:
+                names = tuple(n.format(leading=leg, trailing=other) for n in value)
+            except (KeyError, IndexError, ValueError, AttributeError):
+                raise ValueError(f"bad placeholder in {_short(list(value))}: only {{leading}} and {{trailing}} "
+                                 "are known") from None
+            unknown = [n for n in names if n.removeprefix("speed:") not in coords]
+            if unknown:
+                raise ValueError(f"unknown coordinate {_names(unknown)} (optionally 'speed:<name>', with "
+                                 f"{{leading}}/{{trailing}} for the legs); coordinates: {' '.join(coords)}")
+        return value
+
+
+class Problem(_Strict):
+    name: str = "paper_tracking"
+    description: str = ""
+    tracking: TrackingWeights = TrackingWeights()
+    controls: Controls = Controls()
+    mesh: Mesh = Mesh()
+    smoothing: Smoothing = Smoothing()
+    homotopy: Homotopy = Homotopy()
+    acceptance: Acceptance = Acceptance()
+    weight_tuning: WeightTuning = WeightTuning()
+    initial_state: InitialStateFit = InitialStateFit()
+    ipopt: IpoptOptions = IpoptOptions()
+    slip: SlipSweep = SlipSweep()
+    swarm: Swarm = Swarm()
+    source_file: Optional[Path] = Field(None, exclude=True)
+
+

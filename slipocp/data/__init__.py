@@ -29,6 +29,8 @@ them, and evaluated only inside [0, truncate_s].  ``pad_s=0`` is the paper's lit
 """
 from __future__ import annotations
 
+from ..conventions import FEET, OPTIONAL_COORDINATES, REQUIRED_COORDINATES, SIDE_NAME  # noqa: F401 (re-exported)
+
 from .events import _crossing, _loaded_runs, _min_gap, _prev_ends, _runs, _span, detect_heel_contacts, detect_toe_offs, estimate_belt_speed, peak_rcof, rcof, to_overground  # noqa: F401
 from .plausibility import MAX_VERTICAL_VELOCITY_MISMATCH_M_S, trial_warnings, vertical_impulse  # noqa: F401
 from .trial import COORDINATES, FootGRF, FootX, MIN_OVERLAP_FRACTION, MIN_PHASE_S, SPLINE_PAD_S, STANCE_FRACTION, TrialData, _check_overlap, _check_plausible, _close_columns, _foot_grf, _foot_x, _mapping_from_xml, coordinate_columns_of, grf_mapping, load_trial, model_coordinate_names  # noqa: F401

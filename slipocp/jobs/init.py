@@ -118,7 +118,8 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
 
 def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
     """(our name -> IK column, for every column not labelled with our own name; our names found)."""
-    from ..data import COORDINATES, REQUIRED_COORDINATES, _close_columns
+    from ..conventions import REQUIRED_COORDINATES
+    from ..data import COORDINATES, _close_columns
     from ..formats.kinematics import coordinate_columns
 
     by_coord = coordinate_columns(ik_table)

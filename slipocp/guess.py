@@ -78,10 +78,8 @@ class InitialState:
         return {k: v for k, v in self.offsets.items() if not k.startswith("speed:")}
 
 
-def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothing],
-                      fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "mtp_angle_{trailing}",
-                                              "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}"),
-                      regularization: float = 0.1, leading_foot_x_scale_m: Optional[float] = None) -> InitialState:
+def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothing], fit: tuple[str, ...],
+                      regularization: float, leading_foot_x_scale_m: Optional[float] = None) -> InitialState:
     """Paper §2's preliminary optimisation: the state at t = 0 - offsets of the ``fit`` coordinates
     (``speed:<name>`` for a velocity) from the data - whose contact forces match the measured GRF at
     heel contact; everything else stays the data's.  The viscous friction of the elements
@@ -89,7 +87,11 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
     shear, so the pelvis speeds are worth fitting too.  Pelvis height is bracketed first (total
     normal force = measured), then a bounded, regularised least-squares fit of the four GRF components
     (plus, with ``leading_foot_x_scale_m``, the leading rear-foot's x against IK's: the CoP of the
-    landing foot is only as right as where it lands, issue 12 item 2)."""
+    landing foot is only as right as where it lands, issue 12 item 2).  ``fit`` and ``regularization``
+    have no defaults here: they are the problem file's ``initial_state`` section (config.InitialStateFit).
+
+    (About 75 lines: one bounded least-squares problem set up and solved in place; its steps share the
+    data state, the offsets' layout and the residual, and read best in one piece.)"""
     lead = window.leading_leg
     trail = "r" if lead == "l" else "l"
     names = tuple(n.format(leading=lead, trailing=trail) for n in fit)

@@ -143,7 +143,8 @@ def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
 def render(*, name: str, osim: Path, ik: Path, grf: Path, xml: Optional[Path], plates: Optional[Plates], leg: str,
            mass_kg: float, stature_m: float, foot_scale: float, coordinate_map: dict, zero_filled: list,
            heel_note: str, belt_note: str, out_dir: Path) -> str:
-    """The subject YAML text (comments included)."""
+    """The subject YAML text (comments included).  About 70 lines because it is a template: one line
+    (with its comment) per field of the file, in the file's order."""
     side = SIDE_NAME[leg]
     shoe = {k: round(v * foot_scale, 3) for k, v in _SHOE_PER_FOOT_SCALE.items()}
     a1 = round(_PAPER_A1 * mass_kg / _PAPER_MASS_KG, -3)

@@ -2,7 +2,6 @@
 treadmill -> overground transform, and the required coefficient of friction (RCOF, CONVENTIONS)."""
 from __future__ import annotations
 
-
 from dataclasses import replace
 
 import numpy as np

@@ -2,8 +2,6 @@
 RCOF above the dry mu, an all-zero CoP, files that barely overlap."""
 from __future__ import annotations
 
-
-
 import numpy as np
 
 from ..conventions import FEET, SIDE_NAME

@@ -2,7 +2,6 @@
 beyond the window, 100 Hz samples -> :class:`Window`, the tracking targets at any time."""
 from __future__ import annotations
 
-
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Mapping, Optional

@@ -24,7 +24,7 @@ import numpy as np
 
 from slipocp import osim_reference as R
 from slipocp.animate import sweep_motions
-from slipocp.model import _function_value
+from slipocp.formats.osim import _function_value
 from slipocp.osim_export import write_osim
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -26,7 +26,8 @@ from pathlib import Path
 
 from slipocp import compiled
 from slipocp.tracking import track
-from slipocp.workflow import evaluate_dry, prepare
+from slipocp.evaluate import evaluate_dry
+from slipocp.prepare import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
 

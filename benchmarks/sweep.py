@@ -21,7 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's 
 import numpy as np
 
 from slipocp.plant import Plant
-from slipocp.sweep import SlipStudy, load_run, mu_values
+from slipocp.results.load import load_run
+from slipocp.sweep import SlipStudy, mu_values
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -30,7 +31,7 @@ def main() -> None:
     if len(sys.argv) > 1:
         run = Path(sys.argv[1])
     else:
-        from slipocp.workflow import solve
+        from slipocp.jobs.solve import solve
 
         run, _ = solve(ROOT / "subjects" / "opensim_subject01.yaml", quiet=True)
     subject, problem, sol, _ = load_run(run)

@@ -57,7 +57,8 @@ class Motion:
 def read_motion(kin: Path, grf: Path, pm, label: str, colour: str) -> Motion:
     """A kinematics .mot (degrees or radians per its header) + its GRF .mot in the run-folder layout
     (right ``ground_force_*``, left ``1_ground_force_*``)."""
-    from .opensim_io import kinematics_to_si, read_sto
+    from .formats.kinematics import kinematics_to_si
+    from .formats.sto import read_sto
 
     for f in (kin, grf):
         if not f.is_file():

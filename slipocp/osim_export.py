@@ -34,7 +34,9 @@ from typing import Optional
 import numpy as np
 
 from .errors import InputError
-from .model import _GENERIC_JOINTS, SIDES, PlanarModel
+from .conventions import MODEL_SIDES as SIDES
+from .model import PlanarModel
+from .skeleton import GENERIC_JOINTS as _GENERIC_JOINTS
 
 #: gait2392 bone meshes per body (OpenSim's Geometry folder); left-side names where they differ
 _MESHES = {

@@ -140,13 +140,13 @@ def pinocchio_id(pm, q: np.ndarray, v: np.ndarray, a: np.ndarray, fext: Optional
 
 def write_external_loads(folder: Path, t: np.ndarray, grf: np.ndarray, cop: np.ndarray, floor: float) -> Path:
     """``grf.mot`` + ``grf.xml`` exactly as a run folder holds them; returns the xml."""
-    from .opensim_io import grf_columns, write_sto
-    from .workflow import _external_loads_xml
+    from .formats.external_loads import external_loads_xml, grf_columns
+    from .formats.sto import write_sto
 
     write_sto(folder / "grf.mot", t, grf_columns(grf, cop, floor), name="grf", in_degrees=False,
               comments=["slipocp contact-model GRF (OpenSim check)"])
     xml = folder / "grf.xml"
-    xml.write_text(_external_loads_xml("grf.mot"))
+    xml.write_text(external_loads_xml("grf.mot"))
     return xml
 
 
@@ -215,7 +215,7 @@ def freeze_knee_translations(src: Path, dst: Path) -> Path:
     explains the moment differences on the original model."""
     import xml.etree.ElementTree as ET
 
-    from .model import _function_value
+    from .formats.osim import _function_value
 
     tree = ET.parse(src)
     for joint in tree.getroot().iter("CustomJoint"):
@@ -261,7 +261,7 @@ def motion_of_run(run_dir: Path) -> tuple:
     from scipy.interpolate import CubicSpline
 
     from .plant import Plant
-    from .sweep import load_run
+    from .results.load import load_run
 
     subject, _, sol, _ = load_run(Path(run_dir))
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
@@ -286,7 +286,7 @@ def zero_coordinates(pm, arrays: Sequence[np.ndarray], names: Sequence[str]) -> 
 def grf_file_fext(pm, q: np.ndarray, t: np.ndarray, grf_mot: Path) -> np.ndarray:
     """Local-frame external forces for RNEA from a GRF .mot as grf.xml applies it: each foot's force
     at its CoP (ground frame) on calcn_*, plus the free torque columns (zero in slipocp's files)."""
-    from .opensim_io import read_sto
+    from .formats.sto import read_sto
 
     g = read_sto(grf_mot)
     model, data = pm.model, pm.model.createData()
@@ -315,8 +315,9 @@ def compare_motion_files(plant, osim_file: Path, kinematics: Path, grf_mot: Path
     and last ``edge`` samples (spline end conditions) are reported apart."""
     from scipy.interpolate import CubicSpline
 
-    from .opensim_io import kinematics_to_si, read_sto
-    from .workflow import _external_loads_xml
+    from .formats.kinematics import kinematics_to_si
+    from .formats.sto import read_sto
+    from .formats.external_loads import external_loads_xml
 
     pm = plant.pm
     table = read_sto(kinematics)
@@ -328,7 +329,7 @@ def compare_motion_files(plant, osim_file: Path, kinematics: Path, grf_mot: Path
     ours = pinocchio_id(pm, q, v, a, grf_file_fext(pm, q, t, grf_mot))
     with tempfile.TemporaryDirectory(prefix="slipocp-idtool-") as tmp:
         xml = Path(tmp) / "grf.xml"
-        xml.write_text(_external_loads_xml(str(Path(grf_mot).resolve())))
+        xml.write_text(external_loads_xml(str(Path(grf_mot).resolve())))
         res = run_worker({"kind": "id_tool", "osim": str(osim_file), "coordinates": str(kinematics),
                           "external_loads": str(xml), "t0": float(t[0]), "t1": float(t[-1]), "results_dir": tmp})
     t_os = np.asarray(res["t"])

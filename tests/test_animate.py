@@ -22,7 +22,9 @@ N_FRAMES = 5
 
 
 def _write_motion(folder, stem, t, q, plant, floor):
-    from slipocp.opensim_io import TRANSLATIONS, grf_columns, write_sto
+    from slipocp.conventions import TRANSLATIONS
+    from slipocp.formats.external_loads import grf_columns
+    from slipocp.formats.sto import write_sto
 
     names = plant.pm.coordinate_names
     v = np.gradient(q, t, axis=1)

@@ -19,7 +19,8 @@ from slipocp import config
 from slipocp.config import (Problem, Subject, apply_overrides, load_problem, load_subject, parse_yaml, read_yaml,
                             split_overrides, validate)
 from slipocp.errors import MAX_MESSAGE, InputError
-from slipocp.opensim_io import header_line, kinematics_to_si, read_sto, write_sto
+from slipocp.formats.kinematics import kinematics_to_si
+from slipocp.formats.sto import header_line, read_sto, write_sto
 
 
 # ----------------------------------------------------------------------------------------- helpers
@@ -289,7 +290,7 @@ def test_unknown_joint_names(problem_data, setting, words):
 
 
 def test_joint_names_are_the_models(problem_data):
-    from slipocp.model import COORDINATES
+    from slipocp.conventions import COORDINATES
 
     p = _problem(problem_data, "initial_state.fit=['speed:mtp_angle_{leading}', pelvis_tx]")
     assert p.initial_state.fit[0] == "speed:mtp_angle_{leading}"
@@ -382,7 +383,7 @@ DAMAGE = {
 
 
 def test_fake_run_loads(fake_run):
-    from slipocp.sweep import load_run
+    from slipocp.results.load import load_run
 
     subject, problem, sol, summary = load_run(fake_run)
     assert subject.name == "subject1" and sol["u"].shape == (7, 20) and summary["status"] == "converged"
@@ -390,7 +391,7 @@ def test_fake_run_loads(fake_run):
 
 @pytest.mark.parametrize("case", list(DAMAGE))
 def test_damaged_run_folder(fake_run, case):
-    from slipocp.sweep import load_run
+    from slipocp.results.load import load_run
 
     name, damage = DAMAGE[case]
     damage(fake_run)
@@ -411,7 +412,8 @@ def test_results_root_that_is_a_file(tmp_path, root, capsys):
 
 
 def test_unwritable_urdf(root, tmp_path):
-    from slipocp.model import build_model, write_urdf
+    from slipocp.formats.urdf import write_urdf
+    from slipocp.model import build_model
 
     pm = build_model(load_subject(root / "subjects" / "subject1.yaml", check_files=False))
     f = tmp_path / "f"

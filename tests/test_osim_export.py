@@ -167,7 +167,9 @@ def test_opensim_inverse_dynamics_tool_on_run_files(subject1, tmp_path):
     grf.mot through grf.xml (the files a run folder and a sweep's motions/ hold) gives slipocp's RNEA on
     the same files within 2 N m (N for the pelvis translations) away from the spline ends: what remains
     is the difference of the two splines' second derivatives (OpenSim: quintic GCV; slipocp: cubic)."""
-    from slipocp.opensim_io import TRANSLATIONS, grf_columns, write_sto
+    from slipocp.conventions import TRANSLATIONS
+    from slipocp.formats.external_loads import grf_columns
+    from slipocp.formats.sto import write_sto
     from slipocp.osim_reference import compare_motion_files
 
     plant, window = subject1

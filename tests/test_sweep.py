@@ -11,7 +11,8 @@ import pytest
 from slipocp import analysis
 from slipocp.config import SlipSweep
 from slipocp.errors import InputError
-from slipocp.sweep import SlipStudy, check_mu, load_run, mu_values
+from slipocp.results.load import load_run
+from slipocp.sweep import SlipStudy, check_mu, mu_values
 
 
 def test_mu_values_default_sweep():
@@ -85,7 +86,7 @@ def test_knee_onset_reported_and_outputs_written(sweep):
         assert (folder / name).exists(), name
     assert "skipped" in s["fig6"]
     # every trial's motion is saved and reads back as the simulated trajectory (degrees on disk, radians back)
-    from slipocp.opensim_io import read_sto
+    from slipocp.formats.sto import read_sto
 
     assert len(s["motions"]["mu"]) == 96
     kin = read_sto(folder / "motions" / "mu_0.05_kinematics.mot")

@@ -22,10 +22,11 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import InputError
+from ..conventions import FEET, SIDE_NAME
+from ..errors import InputError
 
 #: the repository's paper problem file, which a generated subject points to
-PROBLEM_FILE = Path(__file__).resolve().parents[1] / "problems" / "paper_tracking.yaml"
+PROBLEM_FILE = Path(__file__).resolve().parents[2] / "problems" / "paper_tracking.yaml"
 #: shoe of the shipped 1.80 m subject, per unit of the generic foot length (ankle-MTP) scale
 _SHOE_PER_FOOT_SCALE = {"length_m": 0.29 / 1.0271, "ball_width_m": 0.100 / 1.0271, "heel_width_m": 0.070 / 1.0271}
 #: the paper's subject-1 contact stiffness a1 and body mass: a1 is scaled by body weight
@@ -76,15 +77,15 @@ def _plates_in(grf_table) -> list[tuple[str, str]]:
 def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: Path) -> Plates:
     """Which plate is which foot when there is no ExternalLoads file: at each plate's heel contacts,
     its CoP lies under the foot that strikes - the foot whose heel (calcaneus) is nearest in x."""
-    from .data import detect_heel_contacts
-    from .model import foot_x_function
+    from ..data import detect_heel_contacts
+    from ..model import foot_x_function
 
     plates = _plates_in(grf_table)
     if len(plates) != 2:
         raise InputError(f"found {len(plates)} force/CoP column sets (<prefix>vx vy vz + px py pz), need exactly 2 "
                          "(one per foot): give --external-loads", grf_file)
     foot_x = foot_x_function(pm)
-    heel_x = {s: foot_x(s, coords, ik_time) for s in ("l", "r")}
+    heel_x = {s: foot_x(s, coords, ik_time) for s in FEET}
     votes = {}
     for force, point in plates:
         fy = np.array(grf_table.column(force + "y"))
@@ -97,7 +98,7 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
             k = int(np.searchsorted(grf_table.time, t + 0.02))  # 20 ms in: the CoP is under the heel
             if k >= len(fy) or not (ik_time[0] <= grf_table.time[k] <= ik_time[-1]):
                 continue
-            d = {s: abs(cop[k] - float(np.interp(grf_table.time[k], ik_time, heel_x[s]))) for s in ("l", "r")}
+            d = {s: abs(cop[k] - float(np.interp(grf_table.time[k], ik_time, heel_x[s]))) for s in FEET}
             near, far = sorted(d, key=d.get)
             if d[far] - d[near] >= _FOOT_MARGIN_M:
                 score[near] += 1
@@ -117,8 +118,9 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
 
 def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
     """(our name -> IK column, for every column not labelled with our own name; our names found)."""
-    from .data import COORDINATES, REQUIRED_COORDINATES, _close_columns
-    from .opensim_io import coordinate_columns
+    from ..conventions import REQUIRED_COORDINATES
+    from ..data import COORDINATES, _close_columns
+    from ..formats.kinematics import coordinate_columns
 
     by_coord = coordinate_columns(ik_table)
     own = {ours: coord for ours, (_, coord) in skel.osim_coordinates.items()}
@@ -141,8 +143,9 @@ def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
 def render(*, name: str, osim: Path, ik: Path, grf: Path, xml: Optional[Path], plates: Optional[Plates], leg: str,
            mass_kg: float, stature_m: float, foot_scale: float, coordinate_map: dict, zero_filled: list,
            heel_note: str, belt_note: str, out_dir: Path) -> str:
-    """The subject YAML text (comments included)."""
-    side = {"l": "left", "r": "right"}[leg]
+    """The subject YAML text (comments included).  About 70 lines because it is a template: one line
+    (with its comment) per field of the file, in the file's order."""
+    side = SIDE_NAME[leg]
     shoe = {k: round(v * foot_scale, 3) for k, v in _SHOE_PER_FOOT_SCALE.items()}
     a1 = round(_PAPER_A1 * mass_kg / _PAPER_MASS_KG, -3)
     lines = [
@@ -212,15 +215,18 @@ def render(*, name: str, osim: Path, ik: Path, grf: Path, xml: Optional[Path], p
 def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path] = None, leg: str = "l",
                  out: Optional[Path] = None, force: bool = False) -> tuple[Path, dict]:
     """Write a subject YAML for these files and return (path, what was found)."""
-    from .config import load_subject
-    from .data import extract_window, load_trial
-    from .model import assemble, foot_x_function, from_osim, stature_estimate
-    from .opensim_io import kinematics_to_si, read_sto, select_columns
+    from ..config import load_subject
+    from ..data import extract_window, load_trial
+    from ..formats.osim import from_osim
+    from ..model import assemble, foot_x_function
+    from ..skeleton import stature_estimate
+    from ..formats.kinematics import kinematics_to_si, select_columns
+    from ..formats.sto import read_sto
 
     for what, p in (("--osim", osim), ("--ik", ik), ("--grf", grf), ("--external-loads", external_loads)):
         if p is not None and not Path(p).is_file():
             raise InputError("file not found", p, what)
-    if leg not in ("l", "r"):
+    if leg not in FEET:
         raise InputError(f"must be l or r, got {leg!r}", field="--leg")
     osim, ik, grf = Path(osim), Path(ik), Path(grf)
     out = Path(out) if out is not None else Path(f"{_safe_name(osim.stem)}.yaml")
@@ -239,7 +245,7 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
         coords = kinematics_to_si(select_columns(ik_table, labels), found)
         coords.update({c: np.zeros_like(ik_table.time) for c in pm.coordinate_names if c not in coords})
         plates = _plates_by_heel(read_sto(grf), pm, np.array(ik_table.time), coords, 20.0, grf)
-    from .data import COORDINATES
+    from ..data import COORDINATES
 
     zero_filled = [c for c in COORDINATES if c not in found]
     mass = float(sum(seg.mass for seg in skel.segments.values()))
@@ -249,7 +255,7 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
     # first pass with placeholders, run the pipeline on it, then write the file with what it found
     draft = render(**text_args, heel_note="", belt_note="")
     subject, window = _check(draft, out_dir, load_subject, load_trial, extract_window, foot_x_function(pm))
-    side = {"l": "left", "r": "right"}[leg]
+    side = SIDE_NAME[leg]
     heel_note = f"{side} heel contact at {window.heel_contact_s:.4f} s"
     if any("already loaded at the first sample" in n for n in window.notes):
         heel_note += " (the file starts during loading response: t = 0 at its first sample)"
@@ -295,3 +301,11 @@ def _write(out: Path, text: str, force: bool) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def main(args) -> int:
+    from ..report import init_text
+
+    out, found = init_subject(args.osim, args.ik, args.grf, args.external_loads, args.leg, args.out, args.force)
+    print(init_text(out, found))
+    return 0

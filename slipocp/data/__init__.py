@@ -1,0 +1,37 @@
+"""The dry trial, from files to the tracking targets (paper §2).
+
+Paper §2: the measured joint angles and ground reaction forces were "truncated from heel contact of
+the leading leg to 200 ms after heel contact. Cubic splines were then fit to the data for smoothing
+and resampling (100 Hz), resulting in 20 discretized points evenly spaced in time" (0-0.19 s).
+
+Pipeline, one function each::
+
+    load_trial       IK + GRF files -> TrialData (SI, file time, lab frame)
+    detect_*         gait events from the vertical GRF (threshold crossings)
+    to_overground    treadmill lab frame -> overground frame (belt speed)
+    extract_window   heel contact, truncation, smoothing splines, 100 Hz samples -> Window
+    rcof, peak_rcof  required coefficient of friction (CONVENTIONS)
+
+Smoothing: ``scipy.interpolate.make_smoothing_spline``, a cubic smoothing spline whose smoothing
+parameter is chosen by generalised cross-validation (GCV).  Why this one: it is SciPy's
+re-implementation of Woltring's GCVSPL, the smoothing spline biomechanics has used for marker and
+force data since 1986, and GCV picks the amount of smoothing from the data themselves.  That matters
+here because the two signals need very different smoothing - GRF sampled at 600-1080 Hz carries
+force-plate noise, IK angles at 60-120 Hz are already smooth and need only light smoothing - and
+``UnivariateSpline``'s smoothing factor ``s`` would need a noise level per channel that we would have
+to guess.  It is a cubic spline, as in the paper, and returns a ``BSpline`` with exact derivatives.
+
+Boundary handling: a smoothing spline has natural end conditions (zero curvature at its ends), so a
+spline that ends exactly at heel contact has a wrong second derivative there - and the initial
+velocities and accelerations at t=0 seed the optimiser.  The splines are therefore fit to the data
+from ``pad_s`` (default 0.1 s) before heel contact to ``pad_s`` after truncation, where the file has
+them, and evaluated only inside [0, truncate_s].  ``pad_s=0`` is the paper's literal truncation.
+"""
+from __future__ import annotations
+
+from ..conventions import FEET, OPTIONAL_COORDINATES, REQUIRED_COORDINATES, SIDE_NAME  # noqa: F401 (re-exported)
+
+from .events import _crossing, _loaded_runs, _min_gap, _prev_ends, _runs, _span, detect_heel_contacts, detect_toe_offs, estimate_belt_speed, peak_rcof, rcof, to_overground  # noqa: F401
+from .plausibility import MAX_VERTICAL_VELOCITY_MISMATCH_M_S, trial_warnings, vertical_impulse  # noqa: F401
+from .trial import COORDINATES, FootGRF, FootX, MIN_OVERLAP_FRACTION, MIN_PHASE_S, SPLINE_PAD_S, STANCE_FRACTION, TrialData, _check_overlap, _check_plausible, _close_columns, _foot_grf, _foot_x, _mapping_from_xml, coordinate_columns_of, grf_mapping, load_trial, model_coordinate_names  # noqa: F401
+from .window import HEEL_CONTACT_TOLERANCE_SAMPLES, OVERGROUND_SPEED_M_S, STARTED_LOADED_MAX_FRACTION, Window, _belt_speed, _bracket, _check_given_contact, _check_times, _contact_rule, _cop_eval, _data_range, _eval_coordinates, _eval_grf, _grf_splines, _heel_contact, _partial_stance, _rising_crossings, _sample_times, _smooth, _stance_near, _truncate, extract_window, scale_grf, started_loaded  # noqa: F401

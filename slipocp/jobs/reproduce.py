@@ -1,0 +1,108 @@
+"""`slipocp reproduce`: the paper end to end, and results/REPRODUCTION.md generated from the runs.
+
+For subject 1, subject 2 and the real OpenSim trial: the dry solve, the slip sweep, the
+deterministic-vs-stochastic comparison, and the coarse-element variants (15 / 16 elements per
+foot, 4 cm).  Every number of the report is read back from the runs' summary.json / sweep.json
+files - nothing is typed in - next to the paper's values (:data:`PAPER`), and each one that
+differs from the paper by more than its tolerance gets one line of explanation.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+from ..errors import InputError
+from ..reproduction_report import PAPER, write_report  # noqa: F401 (PAPER re-exported)
+from ..results import RESULTS_ROOT
+from ..sweep import check_mu
+
+ROOT = Path(__file__).resolve().parents[2]
+SHARED = ROOT.parent / "shared" / "data" / "opensim_subject01" / "subject01_walk_IK.mot"
+
+@dataclass
+class Case:
+    key: str
+    subject: str        # subject file stem
+    overrides: tuple
+    label: str
+
+
+def cases(include_real: bool) -> list[Case]:
+    out = [Case("subject1", "subject1", (), "subject 1 (89 elements)"),
+           Case("subject2", "subject2", (), "subject 2 (72 elements)"),
+           Case("subject1_coarse", "subject1", ("contact.elements_per_foot=15", "contact.spacing_m=0.04"),
+                "subject 1 (15 elements, 4 cm)"),
+           Case("subject2_coarse", "subject2", ("contact.elements_per_foot=16", "contact.spacing_m=0.04"),
+                "subject 2 (16 elements, 4 cm)")]
+    if include_real:
+        out += [Case("real", "opensim_subject01", (), "real trial (89 elements)"),
+                Case("real_coarse", "opensim_subject01", ("contact.elements_per_foot=15", "contact.spacing_m=0.04"),
+                     "real trial (15 elements, 4 cm)")]
+    return out
+
+
+def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_budget: bool = False,
+        mu_floor: Optional[float] = None, only: Optional[list[str]] = None, compare: bool = True,
+        report: Optional[Path] = None, log=print) -> Path:
+    """Run everything, then write the report.  ``only``: case keys to run (a reduced reproduction)."""
+    from . import compare as compare_mod
+    from .. import sweep
+    from .solve import solve
+
+    root = Path(results_root) if results_root else RESULTS_ROOT
+    include_real = SHARED.exists()
+    todo = [c for c in cases(include_real) if only is None or c.key in only]
+    iters = 5000 if paper_budget else swarm_iterations
+    runs: dict = {}
+    t0 = time.perf_counter()
+    for c in todo:
+        log(f"[{time.perf_counter() - t0:6.0f} s] {c.label}: dry solve")
+        folder, summary = solve(ROOT / "subjects" / f"{c.subject}.yaml", list(c.overrides), quiet=True,
+                                results_root=root)
+        entry = {"dry": summary, "folder": str(folder)}
+        if summary["status"] == "converged":
+            log(f"[{time.perf_counter() - t0:6.0f} s] {c.label}: slip sweep")
+            over = {"mu_floor": mu_floor} if mu_floor else {}
+            sdir, swept = sweep.run(folder, over, quiet=True)
+            entry["sweep"] = swept
+            entry["figures"] = {"fig3": folder / "figures" / "fig3_tracking.png",
+                                "fig4": folder / "figures" / "fig4_rcof.png",
+                                "fig5": sdir / "fig5_slip_family.png"}
+        runs[c.key] = entry
+    if compare:
+        for c in todo:
+            if c.key.endswith("coarse") or "sweep" not in runs.get(c.key, {}):
+                continue
+            log(f"[{time.perf_counter() - t0:6.0f} s] {c.label}: deterministic vs stochastic (swarm {iters} iterations)")
+            cdir, cs = compare_mod.run(ROOT / "subjects" / f"{c.subject}.yaml", list(c.overrides), iters, root,
+                                       quiet=True)
+            runs[c.key]["compare"] = cs
+            runs[c.key]["figures"].update({"fig7": cdir / "figures" / "fig7_moments.png",
+                                           "cost": cdir / "figures" / "cost_vs_time.png"})
+            per_iter = cs["swarm"]["wall_time_s"] / max(cs["swarm"]["iterations"], 1)
+            runs[c.key]["projected_paper_budget_min"] = per_iter * 5000 / 60
+    total = time.perf_counter() - t0
+    path = write_report(runs, include_real, iters, total, report or root / "REPRODUCTION.md")
+    log(f"[{total:6.0f} s] wrote {path}")
+    return path
+
+
+def main(args) -> int:
+    known = {c.key for c in cases(True)}
+    for key in args.only or []:
+        if key not in known:
+            raise InputError(f"unknown case {key!r}; choose from {' '.join(sorted(known))}", field="--only")
+    if args.swarm_iterations < 1:
+        raise InputError(f"must be >= 1, got {args.swarm_iterations}", field="--swarm-iterations")
+    if args.mu_floor is not None:
+        check_mu(args.mu_floor, "--mu-floor", upper=1.0)
+    if args.paper_budget:
+        print("paper budget: 5000 swarm iterations per subject, projected ~20-25 min each on 2 cores "
+              "(benchmarks/swarm.py measures it)", file=sys.stderr)
+    path = run(args.results, args.swarm_iterations, args.paper_budget, args.mu_floor, args.only,
+               not args.no_compare, args.report, log=lambda m: print(m, file=sys.stderr))
+    print(f"-> {path}")
+    return 0

@@ -88,3 +88,21 @@ swarm:
   nelder_mead_every: 50        # [paper]
   nelder_mead_particles: 5     # [paper] global best + 5 random particles
   seed: 1
+
+recovery:                      # [ours] beyond the paper: active slip recovery (slipocp recover, slipocp/recover.py)
+  # corrective moments dU added to the dry moments after the reaction latency; the least
+  # int sum dU^2 dt that meets the no-fall criterion; every limit is relative to the dry replay
+  # (mu = 1, same moments, exact contact) at the same instant, so a non-slip needs dU = 0
+  joints: ["hip_flexion_{leading}", "knee_angle_{leading}"]   # Cham & Redfern (2001b): leading hip + knee
+  latencies_s: [0.05, 0.10, 0.15, 0.20]   # reaction latencies of the map (on the 10 ms moment-node grid)
+  mu_points: 6                 # map mu values: from the critical mu (sweep) down to mu_floor
+  mu_floor: 0.05
+  horizon_s: 0.30              # criterion at 300 ms; beyond the 190 ms window the dry moments are held
+  slip_max_m: 0.10             # path: extra forward heel travel (slips > ~10 cm end in falls, see recover.py)
+  pelvis_drop_max_m: 0.05      # path: pelvis height loss vs dry
+  slip_velocity_max_m_s: 0.10  # terminal: |extra heel velocity| (slip arrested)
+  xcom_margin_m: 0.05          # terminal: extrapolated CoM - leading heel, no further behind dry than this
+  collocation_margin: 0.8      # the collocation aims at 80 % of each limit; the exact forward run judges
+  bound_Nm: 250.0              # admissible |dU| per joint
+  mesh_step_s: 0.005           # collocation mesh step (Radau IIA, mesh.scheme)
+  max_iter: 500

@@ -686,6 +686,55 @@ class InitialStateFit(_Strict):
         return value
 
 
+class Recovery(_Strict):
+    """Active slip recovery (``slipocp recover``, :mod:`slipocp.recover`): corrective moments added to
+    the dry ones after a reaction latency, the least effort int sum dU^2 dt that meets a no-fall
+    criterion.  Every criterion is relative to the dry replay (mu = 1, the same dry moments, exact
+    contact) at the same instant, so a trial that does not slip meets it with dU = 0.  Thresholds
+    [ours], motivated in slipocp/recover.py's docstring from the slip literature."""
+
+    #: corrected joints ({leading}/{trailing} stand for the legs); Cham & Redfern (2001b): the
+    #: leading hip and knee carry the measured corrective moments
+    joints: tuple[str, ...] = ("hip_flexion_{leading}", "knee_angle_{leading}")
+    #: reaction latencies of the map [s] (each on the dry run's 10 ms moment-node grid)
+    latencies_s: tuple[Annotated[Float, Field(gt=0)], ...] = (0.05, 0.10, 0.15, 0.20)
+    #: mu values of the map: this many from the critical mu (sweep) down to mu_floor
+    mu_points: Int = Field(6, ge=1, le=50)
+    mu_floor: Float = Field(0.05, gt=0, le=2)
+    #: end of the recovery horizon [s after heel contact]; beyond the dry window the dry moments are
+    #: held at their last node's value
+    horizon_s: Float = Field(0.30, gt=0, le=1.0)
+    #: path limits over [latency, horizon]: extra forward heel travel vs dry, pelvis height loss vs dry
+    slip_max_m: Float = Field(0.10, gt=0)
+    pelvis_drop_max_m: Float = Field(0.05, gt=0)
+    #: terminal limits at the horizon: |extra heel velocity| (slip arrested), extrapolated CoM (Hof 2005)
+    #: relative to the leading heel no further behind the dry step's than this
+    slip_velocity_max_m_s: Float = Field(0.10, gt=0)
+    xcom_margin_m: Float = Field(0.05, gt=0)
+    #: the collocation (smoothed friction) aims at this fraction of each limit, so the exact-contact
+    #: forward run that judges the cell has room
+    collocation_margin: Float = Field(0.8, gt=0, le=1)
+    #: admissible |dU| per joint [N m]
+    bound_Nm: Float = Field(250.0, gt=0)
+    #: collocation mesh step [s] (the dry default is 3.8 ms)
+    mesh_step_s: Float = Field(0.005, gt=0, le=0.05)
+    max_iter: Int = Field(500, ge=1)
+
+    @field_validator("joints")
+    @classmethod
+    def _joints(cls, value):
+        if not value:
+            raise ValueError("at least one corrected joint is needed")
+        for leg, other in (("l", "r"), ("r", "l")):
+            try:
+                names = tuple(n.format(leading=leg, trailing=other) for n in value)
+            except (KeyError, IndexError, ValueError, AttributeError):
+                raise ValueError(f"bad placeholder in {_short(list(value))}: only {{leading}} and {{trailing}} "
+                                 "are known") from None
+            _known_names(names, ACTUATED_JOINTS, "corrected (actuated) joint")
+        return value
+
+
 class Problem(_Strict):
     name: str = "dry_tracking"
     description: str = ""
@@ -700,6 +749,7 @@ class Problem(_Strict):
     ipopt: IpoptOptions = IpoptOptions()
     slip: SlipSweep = SlipSweep()
     swarm: Swarm = Swarm()
+    recovery: Recovery = Recovery()
     source_file: Optional[Path] = Field(None, exclude=True)
 
 

@@ -1,0 +1,186 @@
+"""The recovery NLP (see :mod:`slipocp.recover` for the problem): direct collocation on [L, T].
+
+Decision variables (scaled like :mod:`slipocp.problem`): q, v at the scheme's points, a at its
+dynamics points, and the corrective moments dU at the moment nodes after L (dU(L) = 0 is fixed).
+Per dynamics point j (:class:`slipocp.structured.PointwiseNLP`, the dry solve's machinery):
+
+    rnea(q, v, a, F_contact,smoothed(mu)) - B (u_dry(t_j) + S dU(t_j)) - tau_passive = 0
+    heel_x - heel_x,dry <= m slip_max ;  pelvis_y,dry - pelvis_y <= m drop_max      (path)
+    |heel_vx - heel_vx,dry| <= m v_max ;  XcoM_rel,dry - XcoM_rel <= m xcom_margin   (last point only)
+
+with m = ``collocation_margin``; u_dry(t_j), mu and the dry replay's values enter as per-point
+parameters.  The scheme's defects are linear (constant Jacobian), the effort int sum dU^2 dt is an
+exact quadratic (mass matrix), so the point cost is zero and IPOPT sees the dynamics' curvature only
+through the constraints.  The initial state is pinned to the exact passive run's state at L.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sps
+
+from . import ipopt as ip
+from .problem import NLP, SCALE_A, SCALE_RES, SCALE_U, _sx_to_sparse
+from .structured import PointwiseNLP
+from .transcription import get_scheme, interpolate_moments, linear_interpolation_matrix
+
+#: the effort's normalisation in the NLP objective: (100 N m)^2 over 0.1 s costs one unit
+EFFORT_SCALE = SCALE_U ** 2 * 0.1
+
+
+def _point_function(case, smoothing):
+    """point(z, w, theta) -> (g, 0): dynamics residual / SCALE_RES and the 4 criterion deviations.
+    z = scaled (q, v, a); w = scaled dU (nj,); theta = (u_dry (nu,), mu (2,), dry raw values (4,))."""
+    pl = case.plant
+    nq, nu, nj = pl.nq, pl.nu, len(case.joints)
+    z, w, th = ca.SX.sym("z", 3 * nq), ca.SX.sym("w", nj), ca.SX.sym("theta", nu + 6)
+    q, v, a = z[:nq], z[nq:2 * nq], z[2 * nq:] * SCALE_A
+    u = th[:nu] + ca.mtimes(ca.DM(case.S), w * SCALE_U)
+    res = pl.residual_expr(q, v, a, u, th[nu:nu + 2], smoothing)["residual"]
+    raw, ref = case.raw_fn(q, v), th[nu + 2:]
+    dev = ca.vertcat(raw[0] - ref[0], ref[1] - raw[1], raw[2] - ref[2], ref[3] - raw[3])
+    return ca.Function("recovery_point", [z, w, th], [ca.vertcat(res / SCALE_RES, dev), ca.SX(0)],
+                       ["z", "w", "theta"], ["g", "phi"])
+
+
+#: IPOPT options of the recovery NLP beyond the problem's ``ipopt`` section.  The effort optimum is
+#: flat (many corrections are nearly as cheap): stop at an acceptable point (dual infeasibility
+#: 1e-3 for 5 iterations) but only with the constraints met to 1e-6 (IPOPT's default 1e-2 is not a
+#: solution of the dynamics).  Passed through the NLP's option dict, which ipopt.solve merges.
+EXTRA_IPOPT = {"ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5, "ipopt.acceptable_constr_viol_tol": 1e-6}
+
+
+def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = False, warm: dict | None = None):
+    """IPOPT on the recovery NLP of one cell -> (SolveResult, dU nodes (nj, M) over [0, T], report dict,
+    the solution's variables (for a warm start of a neighbouring cell with the same latency)).
+    ``warm``: variables of a solved cell of the same latency (its q, v, a, du), else the passive run."""
+    cfg, pl = case.cfg, case.plant
+    nq, nj = pl.nq, len(case.joints)
+    L = float(case.t_nodes[k_lat])
+    To = case.T - L
+    N = max(2, int(round(To / cfg.mesh_step_s)))
+    scheme = get_scheme(case.problem.mesh.scheme)
+    t_pts = L + scheme.times(To, N)
+    P = len(t_pts)
+    di = scheme.dynamics_points(N)
+    Pd = len(di)
+    nodes = case.t_nodes[k_lat:]
+    K = len(nodes) - 1                                       # free dU nodes (after L)
+    Lm = linear_interpolation_matrix(nodes, t_pts)[:, 1:]    # (P, K): dU(L) = 0
+    blocks, off = {}, 0
+    for name, shape, scale in (("q", (nq, P), 1.0), ("v", (nq, P), 1.0), ("a", (nq, Pd), SCALE_A),
+                               ("du", (nj, K), SCALE_U)):
+        blocks[name] = (off, shape, scale)
+        off += shape[0] * shape[1]
+    n_x = off
+
+    def index(name):
+        start, shape, _ = blocks[name]
+        return start + np.arange(shape[0] * shape[1]).reshape(shape, order="F")
+
+    iq, iv, ia, idu = (index(b) for b in ("q", "v", "a", "du"))
+    zidx = np.vstack([iq[:, di], iv[:, di], ia])
+    rows, cols, vals = [], [], []
+    for j, pj in enumerate(di):
+        for k in np.flatnonzero(Lm[pj]):
+            rows += [j * nj + m for m in range(nj)]
+            cols += list(idu[:, k])
+            vals += [Lm[pj, k]] * nj
+    W = sps.coo_matrix((vals, (rows, cols)), shape=(nj * Pd, n_x)).tocsr()
+    u_dry = interpolate_moments(case.t_nodes, case.u_dry, t_pts[di])
+    ref = np.vstack([np.interp(t_pts[di], case.dry.t, r) for r in case.dry_raw])
+    theta = np.vstack([u_dry, np.repeat(np.asarray(case.mu_pair(mu), float).reshape(2, 1), Pd, 1), ref])
+    D = _defects(scheme, blocks, n_x, To, N)
+    Mk = _free_mass(K, case.dt)
+    Q = sps.lil_matrix((n_x, n_x))
+    for m in range(nj):
+        Q[np.ix_(idu[m], idu[m])] = 2.0 * Mk * SCALE_U ** 2 / EFFORT_SCALE
+    point = _point_function(case, case.smoothing)
+    nlp_dict, derivs = PointwiseNLP(point, zidx, W, theta, D, Q.tocsr(), np.zeros(n_x), n_x).build()
+    lbx, ubx = _bounds(case, blocks, index, passive, k_lat, n_x)
+    lbg, ubg = _constraint_bounds(case, Pd, D.shape[0])
+    nlp = NLP(nlp_dict, {**derivs, **EXTRA_IPOPT}, np.zeros(n_x), lbx, ubx, lbg, ubg, blocks, None, False)
+    start = _guess(passive, t_pts, di, nj, K)
+    if warm is not None and all(np.shape(warm.get(k)) == np.shape(start[k]) for k in start):
+        start = {k: np.asarray(warm[k], float) for k in start}
+    nlp.x0 = np.clip(nlp.pack(start), lbx, ubx)
+    opts = case.problem.ipopt.model_copy(update={"max_iter": case.cfg.max_iter})
+    res = ip.solve(nlp, opts, label=f"recover mu={mu:.2f} L={L * 1000:.0f}ms", progress=progress)
+    vals = nlp.unpack(res.x)
+    du = np.zeros((nj, len(case.t_nodes)))
+    du[:, k_lat + 1:] = vals["du"]
+    dev_end = _deviation_at_end(case, vals, theta)
+    report = {"intervals": N, "points": P, "n_x": n_x, "scheme": scheme.name,
+              "effort_N2m2s": float(res.objective * EFFORT_SCALE), "end_deviations": dev_end,
+              "margin": cfg.collocation_margin, "warm_start": warm is not None}
+    return res, du, report, vals
+
+
+def _free_mass(K: int, dt: float) -> np.ndarray:
+    """Mass matrix of the K free nodes after L (dU(L) = 0 drops the first row/column)."""
+    from .recover import mass_matrix
+
+    return mass_matrix(K + 1, dt)[1:, 1:]
+
+
+def _defects(scheme, blocks: dict, n_x: int, T: float, N: int):
+    xs = ca.SX.sym("x", n_x)
+
+    def blk(name):
+        start, shape, scale = blocks[name]
+        return ca.reshape(xs[start:start + shape[0] * shape[1]], *shape) * scale
+
+    return _sx_to_sparse(ca.jacobian(scheme.defects(blk("q"), blk("v"), blk("a"), T, N), xs))
+
+
+def _bounds(case, blocks, index, passive, k_lat: int, n_x: int):
+    """Ranges of motion on q, |v| <= 50, |dU| <= bound_Nm; the state at L pinned to the passive run's."""
+    lbx, ubx = np.full(n_x, -np.inf), np.full(n_x, np.inf)
+    model = case.plant.pm.model
+    i_L = int(np.argmin(np.abs(passive.t - case.t_nodes[k_lat])))
+
+    def put(name, lo, hi, cols=slice(None)):
+        idx = index(name)[:, cols]
+        scale = blocks[name][2]
+        lbx[idx] = np.broadcast_to(np.reshape(lo, (-1, 1)) if np.ndim(lo) else lo, idx.shape) / scale
+        ubx[idx] = np.broadcast_to(np.reshape(hi, (-1, 1)) if np.ndim(hi) else hi, idx.shape) / scale
+
+    put("q", model.lowerPositionLimit, model.upperPositionLimit)
+    put("v", -50.0, 50.0)
+    put("du", -case.cfg.bound_Nm, case.cfg.bound_Nm)
+    put("q", passive.q[:, i_L], passive.q[:, i_L], cols=slice(0, 1))
+    put("v", passive.v[:, i_L], passive.v[:, i_L], cols=slice(0, 1))
+    return lbx, ubx
+
+
+def _constraint_bounds(case, Pd: int, n_lin: int):
+    """Per dynamics point: nv residuals = 0, then the 4 deviations (path rows everywhere, terminal rows
+    at the last point only, both at collocation_margin x the limit); linear defects = 0."""
+    nv = case.plant.nv
+    m = case.cfg.collocation_margin
+    lim = case.limits() * m
+    ng = nv + 4
+    lb, ub = np.zeros((ng, Pd)), np.zeros((ng, Pd))
+    lb[nv:], ub[nv:] = -np.inf, np.inf
+    ub[nv + 0], ub[nv + 1] = lim[0], lim[1]
+    lb[nv + 2, -1], ub[nv + 2, -1] = -lim[2], lim[2]
+    ub[nv + 3, -1] = lim[3]
+    return (np.concatenate([lb.ravel(order="F"), np.zeros(n_lin)]),
+            np.concatenate([ub.ravel(order="F"), np.zeros(n_lin)]))
+
+
+def _guess(passive, t_pts, di, nj: int, K: int) -> dict:
+    """The passive run (dU = 0) at the collocation points: q, v interpolated, a = dv/dt."""
+    q = np.vstack([np.interp(t_pts, passive.t, r) for r in passive.q])
+    v = np.vstack([np.interp(t_pts, passive.t, r) for r in passive.v])
+    acc = np.gradient(passive.v, passive.t, axis=1)
+    a = np.vstack([np.interp(t_pts[di], passive.t, r) for r in acc])
+    return {"q": q, "v": v, "a": a, "du": np.zeros((nj, K))}
+
+
+def _deviation_at_end(case, vals, theta) -> dict:
+    """The collocation's own criterion deviations at T (to compare with the forward run's)."""
+    raw = np.asarray(case.raw_fn(vals["q"][:, -1], vals["v"][:, -1])).ravel()
+    dev = case.deviations(raw.reshape(4, 1), theta[-4:, -1:].reshape(4, 1)).ravel()
+    return {"slip_m": float(dev[0]), "pelvis_drop_m": float(dev[1]), "slip_velocity_m_s": float(dev[2]),
+            "xcom_behind_m": float(dev[3])}

@@ -120,6 +120,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
 
+    p = sub.add_parser("recover", help="beyond the paper: least corrective moment after a latency that stops a slip",
+                       description="Active slip recovery (slipocp/recover.py) on a dry run folder: the model is driven by "
+                                   "the dry moments up to the reaction latency L (exact contact), then corrective moments "
+                                   "dU on the problem file's recovery.joints (default leading hip and knee) are added. "
+                                   "Minimises int sum dU^2 dt by collocation (smoothed friction, Radau IIA, IPOPT) subject "
+                                   "to the no-fall criterion (recovery: section: heel slip <= 10 cm and pelvis drop <= 5 "
+                                   "cm vs dry all along, slip velocity <= 0.1 m/s and extrapolated CoM at the horizon), "
+                                   "then judges every solution by an exact-contact forward run: 'recovered' only if the "
+                                   "forward run meets the criterion; otherwise 'fall' (infeasible) or 'fall' (solver "
+                                   "trouble). One cell, or the map over several mu x latencies. Writes "
+                                   "<run>/recovery[-n]/: recovery.json, recovery_table.md, recovery_map.png, RECOVERY.md, "
+                                   "cells/, motions/. Finished cells are cached in <run>/.recovery_cache/ (resumed).")
+    p.add_argument("run", type=Path, help="dry run folder (a 'converged' one, unless --force)")
+    p.add_argument("--mu", type=float, nargs="+", default=None,
+                   help="leading-foot mu values (default: recovery.mu_points from the run's sweep's critical mu "
+                        "down to recovery.mu_floor)")
+    p.add_argument("--latency", type=float, nargs="+", default=None,
+                   help="reaction latencies [s], multiples of the 10 ms moment-node step (default recovery.latencies_s)")
+    p.add_argument("--horizon", type=float, default=None, help="end of the recovery horizon [s] (default 0.30)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a value of the run's problem, e.g. --set recovery.slip_max_m=0.08; repeatable")
+    p.add_argument("--no-resume", action="store_true", help="recompute cells even if cached")
+    p.add_argument("--force", action="store_true", help="use a dry run that is not 'converged' (output marked)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=cmd_recover)
+
     p = sub.add_parser("paper", help="the paper's result set for a subject: solve, slip sweep, Table 1, figures",
                        description="Dry tracking (as `solve`), then the mu sweep (as `sweep`) on the new run: "
                                    "Figs. 3-5, Table 1, critical mu vs peak RCOF, in one results folder.")
@@ -404,6 +430,28 @@ def cmd_sweep(args) -> int:
     _print_sweep(summary)
     print(f"-> {folder}")
     return 0 if not summary["failed_trials"] else 1
+
+
+def cmd_recover(args) -> int:
+    from .config import Problem, apply_overrides, validate
+    from .recovery_map import default_mus, run_map
+    from .sweep import check_mu, load_run
+
+    _, problem, _, _ = load_run(args.run)
+    overrides = list(args.overrides) + ([f"recovery.horizon_s={args.horizon}"] if args.horizon is not None else [])
+    if overrides:
+        source = args.run / "config.yaml"
+        problem = validate(Problem, apply_overrides(problem.model_dump(exclude={"source_file"}), overrides, source),
+                           source, "problem")
+    mus = [check_mu(m) for m in args.mu] if args.mu else default_mus(args.run, problem)
+    latencies = args.latency or list(problem.recovery.latencies_s)
+    folder, summary = run_map(args.run, mus, latencies, problem, force=args.force, quiet=args.quiet,
+                              log=lambda m: print(m, file=sys.stderr), resume=not args.no_resume)
+    from .recovery_report import recovery_table
+
+    print(recovery_table(summary))
+    print(f"-> {folder}")
+    return 0 if summary["status"] == "complete" else 1
 
 
 def cmd_paper(args) -> int:

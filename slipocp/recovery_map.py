@@ -92,6 +92,7 @@ def run_map(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], pro
                 path.write_text(dumps(cell))
             if cell.get("solution") and cell["status"] == "recovered":
                 warm = cell["solution"]
+            _slip_at_latency(case, cell)
             cells[(mu, L)] = cell
             bar.set_postfix_str(f"mu {mu:.2f} L {L * 1000:.0f} ms: {cell['status']}")
             bar.update()
@@ -102,6 +103,18 @@ def run_map(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], pro
     out = folder.finish(summary["status"])
     log(f"recovery map: {summary['counts']} in {summary['wall_time_s']:.0f} s -> {out}")
     return out, summary
+
+
+def _slip_at_latency(case, cell: dict) -> None:
+    """The leading heel's extra travel (max over [0, L]) and extra velocity at L, when the reaction
+    starts: from the passive run (one forward integration, identical to every correction up to L)."""
+    tr = case.forward(cell["mu"], np.zeros((len(case.joints), len(case.t_nodes))))
+    if not tr.success:
+        return
+    dev = case.deviations(case.raw(tr), case.dry_raw)
+    k = int(np.argmin(np.abs(tr.t - cell["latency_s"])))
+    cell["slip_at_latency_m"] = float(dev[0, :k + 1].max())
+    cell["slip_velocity_at_latency_m_s"] = float(dev[2, k])
 
 
 def _light(cell: dict) -> dict:

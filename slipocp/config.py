@@ -716,9 +716,10 @@ class Recovery(_Strict):
     collocation_margin: Float = Field(0.8, gt=0, le=1)
     #: admissible |dU| per joint [N m]
     bound_Nm: Float = Field(250.0, gt=0)
-    #: collocation mesh step [s] (the dry default is 3.8 ms)
-    mesh_step_s: Float = Field(0.005, gt=0, le=0.05)
-    max_iter: Int = Field(500, ge=1)
+    #: collocation mesh step [s] (the dry default is 3.8 ms; 10 ms = the moment-node step keeps the 24-cell
+    #: map to about an hour on 2 loaded cores, and the exact forward run judges every cell anyway)
+    mesh_step_s: Float = Field(0.01, gt=0, le=0.05)
+    max_iter: Int = Field(300, ge=1)
 
     @field_validator("joints")
     @classmethod

@@ -1,0 +1,76 @@
+"""Active slip recovery (slipocp/recover.py, issue 16) on the real trial's coarse (15-element) dry run.
+
+Physics asserted: above the critical mu the passive slip already meets the no-fall criterion
+(dU = 0 is the least correction); just below it the passive slip breaks the criterion, and the
+collocation finds a correction that an exact-contact forward run confirms.  Plus the pieces that
+can be checked exactly: the effort's mass matrix and the config section's validation.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def test_effort_mass_matrix_is_exact():
+    """int u^2 dt of a piecewise-linear u equals u' M u (checked against fine quadrature)."""
+    from slipocp.recover import effort
+
+    rng = np.random.default_rng(3)
+    du = rng.normal(size=(2, 8)) * 50
+    dt = 0.01
+    t_nodes = dt * np.arange(8)
+    t = np.linspace(0, t_nodes[-1], 20001)
+    fine = sum(np.trapezoid(np.interp(t, t_nodes, row) ** 2, t) for row in du)
+    assert effort(du, dt) == pytest.approx(fine, rel=1e-6)
+
+
+def test_recovery_config_rejects_unknown_joint():
+    from pydantic import ValidationError
+
+    from slipocp.config import Recovery
+
+    with pytest.raises(ValidationError, match="unknown corrected"):
+        Recovery(joints=("hip_flexion_{leading}", "elbow_{leading}"))
+    assert Recovery().joints == ("hip_flexion_{leading}", "knee_angle_{leading}")
+
+
+@pytest.fixture(scope="module")
+def coarse(real_runs):
+    """The 15-element dry run, its critical mu (passive sweep) and a recovery problem on a coarse mesh."""
+    from slipocp.sweep import load_run, run
+
+    dry = real_runs(15)["run"]
+    _, summary = run(dry, quiet=True)
+    _, problem, _, _ = load_run(dry)
+    problem = problem.model_copy(update={"recovery": problem.recovery.model_copy(update={"mesh_step_s": 0.01, "max_iter": 300})})
+    return dry, summary["critical_mu"], problem
+
+
+@pytest.mark.slow
+def test_no_correction_needed_above_critical_mu(coarse):
+    from slipocp.recover import recovery_cell
+
+    dry, crit, problem = coarse
+    cell = recovery_cell(dry, round(crit + 0.05, 2), 0.05, problem)
+    assert cell["status"] == "recovered" and cell["method"] == "passive"
+    assert cell["effort_N2m2s"] == 0.0 and cell["forward"]["met"]
+    assert cell["forward"]["slip_max_m"] < problem.recovery.slip_max_m
+
+
+@pytest.mark.slow
+def test_correction_found_and_forward_verified_below_critical_mu(coarse):
+    from slipocp.recover import get_case, recovery_cell
+
+    dry, crit, problem = coarse
+    mu = round(crit - 0.01, 2)
+    cell = recovery_cell(dry, mu, 0.05, problem)
+    assert not cell["passive"]["met"], "the passive slip just below the critical mu should break the criterion"
+    assert cell["status"] == "recovered", cell["detail"]
+    assert cell["method"] == "ocp" and cell["effort_N2m2s"] > 0
+    # the verdict is the exact-contact forward run: rerun it independently from the returned moments
+    case = get_case(dry, problem)
+    fwd = case.forward(mu, np.asarray(cell["du_nodes"]))
+    verdict = case.judge(fwd)
+    assert verdict["met"], verdict["violations"]
+    du = np.asarray(cell["du_nodes"])
+    assert np.all(du[:, case.t_nodes <= 0.05 + 1e-9] == 0), "no correction before the latency"

@@ -104,5 +104,5 @@ recovery:                      # [ours] beyond the paper: active slip recovery (
   xcom_margin_m: 0.05          # terminal: extrapolated CoM - leading heel, no further behind dry than this
   collocation_margin: 0.8      # the collocation aims at 80 % of each limit; the exact forward run judges
   bound_Nm: 250.0              # admissible |dU| per joint
-  mesh_step_s: 0.01            # collocation mesh step = the moment-node step (Radau IIA, 2 stages per step)
-  max_iter: 300                # then a feasible last iterate is still judged (effort = upper bound)
+  mesh_step_s: 0.005           # collocation mesh step (Radau IIA, 2 stages; 10 ms stayed infeasible for 75+ iterations)
+  max_iter: 250                # then a feasible last iterate is still judged (effort = upper bound)

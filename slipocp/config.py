@@ -716,10 +716,10 @@ class Recovery(_Strict):
     collocation_margin: Float = Field(0.8, gt=0, le=1)
     #: admissible |dU| per joint [N m]
     bound_Nm: Float = Field(250.0, gt=0)
-    #: collocation mesh step [s] (the dry default is 3.8 ms; 10 ms = the moment-node step keeps the 24-cell
-    #: map to about an hour on 2 loaded cores, and the exact forward run judges every cell anyway)
-    mesh_step_s: Float = Field(0.01, gt=0, le=0.05)
-    max_iter: Int = Field(300, ge=1)
+    #: collocation mesh step [s] (the dry default is 3.8 ms; at 10 ms the real trial stayed infeasible for 75+
+    #: iterations where 5 ms was feasible by iteration 25)
+    mesh_step_s: Float = Field(0.005, gt=0, le=0.05)
+    max_iter: Int = Field(250, ge=1)
 
     @field_validator("joints")
     @classmethod

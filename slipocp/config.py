@@ -720,6 +720,12 @@ class Recovery(_Strict):
     #: iterations where 5 ms was feasible by iteration 25)
     mesh_step_s: Float = Field(0.005, gt=0, le=0.05)
     max_iter: Int = Field(250, ge=1)
+    #: the collocation's contact smoothing = the problem's ``smoothing`` widths times this factor: the
+    #: dry solve's friction width (5 N per element) is wider than mu F_V per element at low mu
+    smoothing_factor: Float = Field(1.0, gt=0, le=1)
+    #: re-solves when the forward run misses the criterion: each shifts the collocation's limits by the
+    #: forward run's excess over the collocation (warm-started from the previous attempt)
+    retries: Int = Field(1, ge=0, le=5)
 
     @field_validator("joints")
     @classmethod

@@ -35,7 +35,10 @@ responses" are needed.  Here, for one dry run, one leading-foot mu and one react
   friction of the dry solve (``smoothing``), the problem's Radau IIA scheme
   (:mod:`slipocp.transcription`), the point-wise sparse derivatives of :mod:`slipocp.structured`
   and IPOPT (:mod:`slipocp.ipopt`).  The collocation aims at ``collocation_margin`` (80 %) of each
-  limit, so that the smoothed-vs-exact friction difference does not decide the verdict.
+  limit, so that the smoothed-vs-exact friction difference does not decide the verdict; the
+  smoothing widths are the dry solve's times ``smoothing_factor``.  When the forward run still
+  misses the criterion, up to ``retries`` re-solves shift each collocation limit by the forward
+  run's excess over the collocation (a fixed-point correction of the smoothing bias), warm-started.
 * **Verdict** by forward simulation of the whole [0, T] with exact contact, dry + dU moments:
   ``recovered`` only when the forward run meets the criterion.  Otherwise ``fall`` with a reason:
   ``infeasible`` (a path limit is already broken before L, or IPOPT proves the constraints
@@ -101,7 +104,7 @@ class RecoveryCase:
         self.u_dry = interpolate_moments(sol["t_nodes"], sol["u"], self.t_nodes)   # clamped: held beyond
         slip = self.problem.slip
         self.sim = Simulator(self.plant, self.t_nodes, None, rtol=slip.rtol, atol=slip.atol, jit=slip.jit)
-        self.smoothing = self.problem.smoothing
+        self.smoothing = self.problem.smoothing.scaled(self.cfg.smoothing_factor)
         self._kinematics()
         self.dry = self.sim.run(sol["q0"], sol["v0"], self.u_dry, (1.0, 1.0))
         if not self.dry.success:
@@ -234,27 +237,45 @@ def recovery_cell(run_dir, mu: float, latency: float, problem: Optional[Problem]
     if not before["met"]:
         return _finish(out, case, zero, passive, "fall", "infeasible",
                        "already broken before the reaction starts: " + "; ".join(before["violations"]), method="none")
-    res, du, coll, vals = solve_correction(case, mu, k_lat, passive, progress=progress, warm=warm)
-    out["ipopt"] = {"status": res.return_status, "iterations": res.iterations, "wall_time_s": res.wall_time_s,
-                    "objective": res.objective, "max_constraint_violation": res.max_constraint_violation}
-    out["collocation"] = coll
-    out["solution"] = {k: np.asarray(v).tolist() for k, v in vals.items()}
-    if res.return_status in INFEASIBLE_STATUS:
-        return _finish(out, case, zero, passive, "fall", "infeasible", f"IPOPT: {res.return_status}", method="ocp")
-    if not res.success and res.max_constraint_violation > FEASIBLE_VIOLATION:
-        return _finish(out, case, zero, passive, "fall", "solver trouble",
-                       f"IPOPT: {res.return_status} (constraint violation {res.max_constraint_violation:.1e})",
-                       method="ocp")
-    fwd = case.forward(mu, du)
-    verdict = case.judge(fwd)
-    if verdict["met"]:
-        out["effort_upper_bound"] = not res.success
-        note = "" if res.success else f" (IPOPT: {res.return_status}, feasible iterate; effort is an upper bound)"
-        return _finish(out, case, du, fwd, "recovered", None,
-                       "forward run (exact contact) meets the criterion" + note, method="ocp")
+    offsets, attempts = np.zeros(4), []
+    for attempt in range(1 + case.cfg.retries):
+        res, du, coll, vals = solve_correction(case, mu, k_lat, passive, progress=progress, warm=warm, offsets=offsets)
+        out["ipopt"] = {"status": res.return_status, "iterations": res.iterations, "wall_time_s": res.wall_time_s,
+                        "objective": res.objective, "max_constraint_violation": res.max_constraint_violation}
+        out["collocation"] = coll
+        out["solution"] = {k: np.asarray(v).tolist() for k, v in vals.items()}
+        attempts.append({"offsets": offsets.tolist(), **out["ipopt"]})
+        out["attempts"] = attempts
+        if res.return_status in INFEASIBLE_STATUS:
+            return _finish(out, case, zero, passive, "fall", "infeasible", f"IPOPT: {res.return_status}",
+                           method="ocp")
+        if not res.success and res.max_constraint_violation > FEASIBLE_VIOLATION:
+            return _finish(out, case, zero, passive, "fall", "solver trouble",
+                           f"IPOPT: {res.return_status} (constraint violation {res.max_constraint_violation:.1e})",
+                           method="ocp")
+        fwd = case.forward(mu, du)
+        verdict = case.judge(fwd)
+        attempts[-1]["forward_violations"] = verdict["violations"]
+        if verdict["met"]:
+            out["effort_upper_bound"] = not res.success
+            note = "" if res.success else f" (IPOPT: {res.return_status}, feasible iterate; effort is an upper bound)"
+            return _finish(out, case, du, fwd, "recovered", None,
+                           "forward run (exact contact) meets the criterion" + note
+                           + (f" after {attempt} limit correction(s)" if attempt else ""), method="ocp")
+        offsets = offsets + _excess(verdict, coll["end_deviations"])
+        warm = vals
     return _finish(out, case, du, fwd, "fall", "solver trouble",
-                   f"forward run disagrees with the collocation (IPOPT: {res.return_status}): "
-                   + "; ".join(verdict["violations"]), method="ocp")
+                   f"forward run disagrees with the collocation (IPOPT: {res.return_status}, {len(attempts)} "
+                   "attempt(s)): " + "; ".join(verdict["violations"]), method="ocp")
+
+
+def _excess(verdict: dict, coll: dict) -> np.ndarray:
+    """How much further the forward run went than the collocation on each criterion channel (the
+    shift of the collocation's limits for the next attempt; path and xcom channels only tighten)."""
+    keys = ("slip_max_m", "pelvis_drop_max_m", "slip_velocity_end_m_s", "xcom_behind_end_m")
+    d = np.array([verdict[k] - coll[k] for k in keys])
+    d[[0, 1, 3]] = np.maximum(d[[0, 1, 3]], 0.0)
+    return d
 
 
 def _finish(out: dict, case: RecoveryCase, du: np.ndarray, tr: Trajectory, status: str, reason: Optional[str],

@@ -50,10 +50,13 @@ def _point_function(case, smoothing):
 EXTRA_IPOPT = {"ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5, "ipopt.acceptable_constr_viol_tol": 1e-6}
 
 
-def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = False, warm: dict | None = None):
+def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = False, warm: dict | None = None,
+                     offsets: np.ndarray | None = None):
     """IPOPT on the recovery NLP of one cell -> (SolveResult, dU nodes (nj, M) over [0, T], report dict,
     the solution's variables (for a warm start of a neighbouring cell with the same latency)).
-    ``warm``: variables of a solved cell of the same latency (its q, v, a, du), else the passive run."""
+    ``warm``: variables of a solved cell of the same latency (its q, v, a, du), else the passive run.
+    ``offsets`` (4,): shift each criterion limit of the collocation by this (the forward run's excess
+    over the collocation's on a previous attempt, see :func:`slipocp.recover.recovery_cell`)."""
     cfg, pl = case.cfg, case.plant
     nq, nj = pl.nq, len(case.joints)
     L = float(case.t_nodes[k_lat])
@@ -98,7 +101,7 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     point = _point_function(case, case.smoothing)
     nlp_dict, derivs = PointwiseNLP(point, zidx, W, theta, D, Q.tocsr(), np.zeros(n_x), n_x).build()
     lbx, ubx = _bounds(case, blocks, index, passive, k_lat, n_x)
-    lbg, ubg = _constraint_bounds(case, Pd, D.shape[0])
+    lbg, ubg = _constraint_bounds(case, Pd, D.shape[0], np.zeros(4) if offsets is None else offsets)
     nlp = NLP(nlp_dict, {**derivs, **EXTRA_IPOPT}, np.zeros(n_x), lbx, ubx, lbg, ubg, blocks, None, False)
     start = _guess(passive, t_pts, di, nj, K)
     if warm is not None and all(np.shape(warm.get(k)) == np.shape(start[k]) for k in start):
@@ -153,17 +156,19 @@ def _bounds(case, blocks, index, passive, k_lat: int, n_x: int):
     return lbx, ubx
 
 
-def _constraint_bounds(case, Pd: int, n_lin: int):
+def _constraint_bounds(case, Pd: int, n_lin: int, offsets: np.ndarray):
     """Per dynamics point: nv residuals = 0, then the 4 deviations (path rows everywhere, terminal rows
-    at the last point only, both at collocation_margin x the limit); linear defects = 0."""
+    at the last point only, both at collocation_margin x the limit, shifted by ``offsets``); linear
+    defects = 0.  The two-sided velocity row is shifted as a whole (the forward run's bias)."""
     nv = case.plant.nv
     m = case.cfg.collocation_margin
-    lim = case.limits() * m
+    lim = case.limits() * m - offsets
+    lo_v = -case.limits()[2] * m - offsets[2]
     ng = nv + 4
     lb, ub = np.zeros((ng, Pd)), np.zeros((ng, Pd))
     lb[nv:], ub[nv:] = -np.inf, np.inf
     ub[nv + 0], ub[nv + 1] = lim[0], lim[1]
-    lb[nv + 2, -1], ub[nv + 2, -1] = -lim[2], lim[2]
+    lb[nv + 2, -1], ub[nv + 2, -1] = lo_v, lim[2]
     ub[nv + 3, -1] = lim[3]
     return (np.concatenate([lb.ravel(order="F"), np.zeros(n_lin)]),
             np.concatenate([ub.ravel(order="F"), np.zeros(n_lin)]))
@@ -179,8 +184,10 @@ def _guess(passive, t_pts, di, nj: int, K: int) -> dict:
 
 
 def _deviation_at_end(case, vals, theta) -> dict:
-    """The collocation's own criterion deviations at T (to compare with the forward run's)."""
-    raw = np.asarray(case.raw_fn(vals["q"][:, -1], vals["v"][:, -1])).ravel()
-    dev = case.deviations(raw.reshape(4, 1), theta[-4:, -1:].reshape(4, 1)).ravel()
-    return {"slip_m": float(dev[0]), "pelvis_drop_m": float(dev[1]), "slip_velocity_m_s": float(dev[2]),
-            "xcom_behind_m": float(dev[3])}
+    """The collocation's own criterion values: path maxima over the points and terminal values at T,
+    in the keys of :meth:`slipocp.recover.RecoveryCase.judge` (to compare with the forward run's)."""
+    q, v = vals["q"][:, 1:], vals["v"][:, 1:]          # the dynamics points (Radau: all but t = L)
+    raw = np.asarray(case.raw_fn.map(q.shape[1])(q, v))
+    dev = case.deviations(raw, theta[-4:])
+    return {"slip_max_m": float(dev[0].max()), "pelvis_drop_max_m": float(dev[1].max()),
+            "slip_velocity_end_m_s": float(dev[2, -1]), "xcom_behind_end_m": float(dev[3, -1])}

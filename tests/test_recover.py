@@ -42,7 +42,7 @@ def coarse(real_runs):
     dry = real_runs(15)["run"]
     _, summary = run(dry, quiet=True)
     _, problem, _, _ = load_run(dry)
-    problem = problem.model_copy(update={"recovery": problem.recovery.model_copy(update={"max_iter": 150})})
+    problem = problem.model_copy(update={"recovery": problem.recovery.model_copy(update={"max_iter": 150, "retries": 1})})
     return dry, summary["critical_mu"], problem
 
 

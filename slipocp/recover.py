@@ -247,8 +247,10 @@ def recovery_cell(run_dir, mu: float, latency: float, problem: Optional[Problem]
         attempts.append({"offsets": offsets.tolist(), **out["ipopt"]})
         out["attempts"] = attempts
         if res.return_status in INFEASIBLE_STATUS:
-            return _finish(out, case, zero, passive, "fall", "infeasible", f"IPOPT: {res.return_status}",
-                           method="ocp")
+            # only the first attempt is the cell's own problem; a retry's shifted limits are stricter
+            return _finish(out, case, zero, passive, "fall", "infeasible" if attempt == 0 else "solver trouble",
+                           f"IPOPT: {res.return_status}" + (f" on retry {attempt} (limits shifted by the forward "
+                                                            "excess; inconclusive)" if attempt else ""), method="ocp")
         if not res.success and res.max_constraint_violation > FEASIBLE_VIOLATION:
             return _finish(out, case, zero, passive, "fall", "solver trouble",
                            f"IPOPT: {res.return_status} (constraint violation {res.max_constraint_violation:.1e})",

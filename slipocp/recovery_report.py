@@ -134,7 +134,9 @@ def _signs(summary: dict) -> dict:
         cells = _recovered_ocp(summary)
         signs = [c["peaks"][j]["sign_at_peak"] for c in cells if c["peaks"][j]["peak_abs_Nm"] > 1.0]
         delays = [c["peaks"][j]["peak_time_s"] - c["latency_s"] for c in cells if c["peaks"][j]["peak_abs_Nm"] > 1.0]
+        means = [np.sign(c["peaks"][j]["mean_Nm"]) for c in cells if c["peaks"][j]["peak_abs_Nm"] > 1.0]
         out[j] = {"negative": signs.count(-1), "positive": signs.count(1), "n": len(signs),
+                  "mean_negative": int(sum(m < 0 for m in means)),
                   "peak_delay_s": (min(delays), max(delays)) if delays else None}
     return out
 
@@ -164,8 +166,9 @@ def _slip_limits(summary: dict) -> dict:
             "fall_min_velocity_at_L_m_s": pick(fall, "slip_velocity_at_latency_m_s", min)}
 
 
-def recovery_markdown(summary: dict) -> str:
-    """The 'beyond the paper' section: setup, map, and the comparison with the literature."""
+def recovery_markdown(summary: dict, figure: Optional[str] = "recovery_map.png") -> str:
+    """The 'beyond the paper' section: setup, map (``figure``: the heat map's path relative to the
+    markdown file, None for none), and the comparison with the literature."""
     cr = summary["criterion"]
     n = summary["counts"]
     lines = ["## Beyond the paper: how much corrective moment, and how soon, prevents the fall", "",
@@ -183,7 +186,10 @@ def recovery_markdown(summary: dict) -> str:
              f"{cr['collocation_margin'] * 100:.0f} % of each limit; **every verdict is an exact-contact forward run**.",
              "", f"Cells: {n['recovered']} recovered, {n['fall_infeasible']} fall (infeasible), "
              f"{n['fall_solver_trouble']} fall (solver trouble); {summary['wall_time_s'] / 60:.0f} min.", "",
-             recovery_table(summary), "### Comparison with the literature", ""]
+             recovery_table(summary)]
+    if figure:
+        lines += [f"![recovery map: effort and peak corrective moments]({figure})", ""]
+    lines += ["### Comparison with the literature", ""]
     lines += _comparison(summary)
     lines += ["", "Caveats: the criterion and its thresholds are ours (motivated above), not a validated fall "
               "predictor; only the listed joints correct (no recovery step of the trailing leg, no arms); beyond "
@@ -203,7 +209,8 @@ def _comparison(summary: dict) -> list:
         if s["n"]:
             d = s["peak_delay_s"]
             lines.append(f"  {j}: {s['negative']} of {s['n']} peak as {moment_name(j, -1)}, {s['positive']} as "
-                         f"{moment_name(j, 1)}; peak {d[0] * 1000:.0f}-{d[1] * 1000:.0f} ms after L.")
+                         f"{moment_name(j, 1)} ({s['mean_negative']} of {s['n']} are {moment_name(j, -1)} on average "
+                         f"over the correction); peak {d[0] * 1000:.0f}-{d[1] * 1000:.0f} ms after L.")
         else:
             lines.append(f"  {j}: no solved correction to judge.")
     agree = [f"{moment_name(j, -1)}" for j in (hip, knee) if j and signs[j]["n"] and signs[j]["negative"] > signs[j]["n"] / 2]

@@ -207,9 +207,11 @@ def get_case(run_dir, problem: Optional[Problem] = None, force: bool = False) ->
     return _case(str(Path(run_dir).resolve()), None if problem is None else problem.model_dump_json(), force)
 
 
-#: a last IPOPT iterate with constraint violation below this is a feasible correction (not proven
-#: least-effort) worth judging by the forward run
-FEASIBLE_VIOLATION = 1e-5
+#: a last IPOPT iterate (iteration limit) with scaled constraint violation below this (0.01 = 1 N of
+#: dynamics residual) is a candidate correction, its least effort not proven: the exact forward run,
+#: not the collocation, decides whether it prevents the fall (on 2 loaded cores a converged solve of
+#: the 89-element real trial took 140-500 iterations, 3-9 min; the map budgets 100)
+FEASIBLE_VIOLATION = 1e-2
 
 
 def recovery_cell(run_dir, mu: float, latency: float, problem: Optional[Problem] = None, force: bool = False,

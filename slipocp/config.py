@@ -719,7 +719,7 @@ class Recovery(_Strict):
     #: collocation mesh step [s] (the dry default is 3.8 ms; at 10 ms the real trial stayed infeasible for 75+
     #: iterations where 5 ms was feasible by iteration 25)
     mesh_step_s: Float = Field(0.005, gt=0, le=0.05)
-    max_iter: Int = Field(100, ge=1)
+    max_iter: Int = Field(60, ge=1)
     #: the collocation's contact smoothing = the problem's ``smoothing`` widths times this factor: the
     #: dry solve's friction width (5 N per element) is wider than mu F_V per element at low mu
     smoothing_factor: Float = Field(0.1, gt=0, le=1)

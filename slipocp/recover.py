@@ -210,7 +210,7 @@ def get_case(run_dir, problem: Optional[Problem] = None, force: bool = False) ->
 #: a last IPOPT iterate (iteration limit) with scaled constraint violation below this (0.01 = 1 N of
 #: dynamics residual) is a candidate correction, its least effort not proven: the exact forward run,
 #: not the collocation, decides whether it prevents the fall (on 2 loaded cores a converged solve of
-#: the 89-element real trial took 140-500 iterations, 3-9 min; the map budgets 100)
+#: the 89-element real trial took 140-500 iterations, 3-9 min; the map budgets 60 + 60 for the retry)
 FEASIBLE_VIOLATION = 1e-2
 
 

@@ -64,6 +64,7 @@ from .config import Problem
 from .conventions import GRAVITY
 from .errors import InputError
 from .plant import Plant
+from .recover_ocp import mass_matrix, solve_correction
 from .simulate import Simulator, Trajectory
 from .transcription import interpolate_moments
 
@@ -183,13 +184,6 @@ class RecoveryCase:
         return k
 
 
-def mass_matrix(K: int, dt: float) -> np.ndarray:
-    """M (K, K) with int u(t)^2 dt = u' M u for u piecewise linear on K evenly spaced nodes."""
-    M = np.diag(np.full(K, 4.0)) + np.diag(np.ones(K - 1), 1) + np.diag(np.ones(K - 1), -1)
-    M[0, 0] = M[-1, -1] = 2.0
-    return M * dt / 6.0
-
-
 def effort(du_nodes: np.ndarray, dt: float) -> float:
     """E = int sum_j dU_j^2 dt [N^2 m^2 s] of piecewise-linear dU (nj, M)."""
     M = mass_matrix(du_nodes.shape[1], dt)
@@ -222,8 +216,6 @@ def recovery_cell(run_dir, mu: float, latency: float, problem: Optional[Problem]
     previous, larger mu's).  A failed IPOPT solve whose last iterate is feasible (e.g. the iteration
     limit) is still judged forward; if it passes, the cell is recovered with ``effort_upper_bound``
     set (a correction that works, its least effort not proven)."""
-    from .recover_ocp import solve_correction
-
     case = get_case(run_dir, problem, force)
     k_lat = case.latency_index(latency)
     L = float(case.t_nodes[k_lat])

@@ -119,10 +119,15 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     return res, du, report, vals
 
 
+def mass_matrix(K: int, dt: float) -> np.ndarray:
+    """M (K, K) with int u(t)^2 dt = u' M u for u piecewise linear on K evenly spaced nodes."""
+    M = np.diag(np.full(K, 4.0)) + np.diag(np.ones(K - 1), 1) + np.diag(np.ones(K - 1), -1)
+    M[0, 0] = M[-1, -1] = 2.0
+    return M * dt / 6.0
+
+
 def _free_mass(K: int, dt: float) -> np.ndarray:
     """Mass matrix of the K free nodes after L (dU(L) = 0 drops the first row/column)."""
-    from .recover import mass_matrix
-
     return mass_matrix(K + 1, dt)[1:, 1:]
 
 

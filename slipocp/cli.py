@@ -142,6 +142,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a value of the run's problem, e.g. --set recovery.slip_max_m=0.08; repeatable")
     p.add_argument("--no-resume", action="store_true", help="recompute cells even if cached")
+    p.add_argument("--refine-iterations", type=int, default=None, metavar="N",
+                   help="first re-solve the cached cells whose verdict is solver trouble with N IPOPT iterations "
+                        "per attempt, warm-started from their last iterate (recorded as 'refined' in the cell)")
     p.add_argument("--force", action="store_true", help="use a dry run that is not 'converged' (output marked)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_recover)
@@ -445,6 +448,10 @@ def cmd_recover(args) -> int:
                            source, "problem")
     mus = [check_mu(m) for m in args.mu] if args.mu else default_mus(args.run, problem)
     latencies = args.latency or list(problem.recovery.latencies_s)
+    if args.refine_iterations:
+        from .recovery_map import refine
+
+        refine(args.run, mus, latencies, problem, args.refine_iterations, force=args.force, quiet=args.quiet)
     folder, summary = run_map(args.run, mus, latencies, problem, force=args.force, quiet=args.quiet,
                               log=lambda m: print(m, file=sys.stderr), resume=not args.no_resume)
     from .recovery_report import recovery_table

@@ -188,3 +188,32 @@ def _write_motions(out: Path, case, cells: dict) -> list:
                   comments=note + ["corrective moments dU [N m] at the moment nodes, linear in between"])
         written.append(tag)
     return written
+
+
+def refine(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], problem: Optional[Problem] = None,
+           max_iter: int = 150, force: bool = False, quiet: bool = False) -> list:
+    """Second pass over cached cells whose verdict is solver trouble: each is solved again with
+    ``max_iter`` iterations per attempt, warm-started from its own last iterate, and its cache entry
+    replaced by the new verdict with ``refined`` = {max_iter, the previous status/reason/detail}.
+    Returns the tags refined.  (The map's own budget is ``recovery.max_iter``; on a loaded machine
+    a first pass with a small budget and a refinement of the hard cells fits a deadline.)"""
+    from tqdm import tqdm
+
+    case = get_case(run_dir, problem, force)
+    cache = _cache_dir(Path(run_dir), case.problem)
+    more = case.problem.model_copy(update={"recovery": case.cfg.model_copy(update={"max_iter": max_iter})})
+    todo = []
+    for L in latencies:
+        for mu in sorted({float(m) for m in mus}, reverse=True):
+            path = cache / f"{_tag(mu, L)}.json"
+            if path.is_file():
+                cell = json.loads(path.read_text())
+                if cell.get("reason") == "solver trouble" and not cell.get("refined"):
+                    todo.append((mu, L, path, cell))
+    done = []
+    for mu, L, path, cell in tqdm(todo, desc="refine cells", unit="cell", disable=quiet):
+        new = recovery_cell(run_dir, mu, L, more, force, progress=not quiet, warm=cell.get("solution"))
+        new["refined"] = {"max_iter": max_iter, "previous": {k: cell.get(k) for k in ("status", "reason", "detail")}}
+        path.write_text(dumps(new))
+        done.append(_tag(mu, L))
+    return done

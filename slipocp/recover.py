@@ -21,7 +21,8 @@ responses" are needed.  Here, for one dry run, one leading-foot mu and one react
      > 10 cm slides as hazardous);
   2. pelvis height: no more than ``pelvis_drop_max_m`` (5 cm) below the dry replay's, all along
      [0, T] - a collapsing stance leg (the knee-flexion fall of the passive slips, Table 1);
-  3. slip arrested: |extra heel velocity| <= ``slip_velocity_max_m_s`` (0.10 m/s) at T;
+  3. slip arrested: |extra heel velocity| <= ``slip_velocity_max_m_s`` (0.10 m/s) at T, as its mean
+     over the last 20 ms in the forward run (:data:`ARREST_WINDOW_S`: the exact-contact heel chatters);
   4. balance: the extrapolated centre of mass (Hof et al. 2005) x_com + v_com / omega0,
      omega0 = sqrt(g / l) with l the CoM height at heel contact, measured from the leading heel,
      no more than ``xcom_margin_m`` (5 cm) further behind than the dry step's at T - the backward
@@ -68,6 +69,14 @@ from .recover_ocp import mass_matrix, solve_correction
 from .simulate import Simulator, Trajectory
 from .transcription import interpolate_moments
 
+#: the slip-arrest test of the forward run uses the *mean* extra heel velocity over the last 20 ms
+#: (extra travel / 20 ms): the exact-contact heel chatters (stick-slip, +-0.2-1.5 m/s within a few ms
+#: while its travel changes < 2 mm), so its velocity at the instant T is noise, not the slip's state.
+#: The collocation (smoothed friction, no chatter) constrains its velocity at T as the proxy.
+ARREST_WINDOW_S = 0.02
+#: 2 = the windowed slip-arrest test (1: the instantaneous velocity at T); cached cells of an older
+#: version are re-judged from their stored corrections (:func:`rejudge`)
+CRITERION_VERSION = 2
 #: the criterion's channels (sim vs dry replay), each must stay <= its limit
 CHANNELS = ("slip_m", "pelvis_drop_m", "slip_velocity_m_s", "xcom_behind_m")
 INFEASIBLE_STATUS = {"Infeasible_Problem_Detected"}
@@ -147,9 +156,12 @@ class RecoveryCase:
         lim = self.limits()
         t_end = self.T if until is None else until
         path = tr.t <= t_end + 1e-12
+        w = tr.t >= self.T - ARREST_WINDOW_S - 1e-12
+        arrest = float((dev[0, -1] - dev[0, w][0]) / (tr.t[-1] - tr.t[w][0]))
         out = {"slip_max_m": float(dev[0, path].max()), "pelvis_drop_max_m": float(dev[1, path].max()),
-               "slip_velocity_end_m_s": float(dev[2, -1]), "xcom_behind_end_m": float(dev[3, -1]),
-               "heel_slip_velocity_peak_m_s": float(dev[2, path].max())}
+               "slip_velocity_end_m_s": arrest, "slip_velocity_at_T_m_s": float(dev[2, -1]),
+               "xcom_behind_end_m": float(dev[3, -1]), "heel_slip_velocity_peak_m_s": float(dev[2, path].max()),
+               "criterion_version": CRITERION_VERSION}
         bad = []
         for k, key in ((0, "slip_max_m"), (1, "pelvis_drop_max_m")):
             if out[key] > lim[k]:
@@ -294,3 +306,34 @@ def _finish(out: dict, case: RecoveryCase, du: np.ndarray, tr: Trajectory, statu
         out["motion"] = {"t": tr.t.tolist(), "q": tr.q.tolist(), "grf": tr.grf.tolist(), "cop": cop.tolist(),
                          "u": tr.u.tolist()}
     return out
+
+
+def rejudge(run_dir, cell: dict, problem: Optional[Problem] = None, force: bool = False) -> dict:
+    """A cached cell judged by an older criterion (``criterion_version``), judged again from its stored
+    correction dU: one exact-contact forward run, no new solve.  Cells without a candidate correction
+    (passive, broken before L, IPOPT failed) keep their verdict unless the passive run now passes."""
+    if (cell.get("forward") or {}).get("criterion_version") == CRITERION_VERSION:
+        return cell
+    case = get_case(run_dir, problem, force)
+    mu, L = cell["mu"], cell["latency_s"]
+    zero = np.zeros((len(case.joints), len(case.t_nodes)))
+    passive = case.forward(mu, zero)
+    out = {k: v for k, v in cell.items() if k not in ("status", "reason", "detail", "forward", "motion", "peaks")}
+    out["passive"] = case.judge(passive)
+    out["rejudged_from"] = {k: cell.get(k) for k in ("status", "reason", "detail")}
+    if out["passive"]["met"]:
+        return _finish(out, case, zero, passive, "recovered", None, "passive run meets the criterion (dU = 0)",
+                       method="passive")
+    du = np.asarray(cell["du_nodes"])
+    if cell.get("method") != "ocp" or not np.any(du):
+        return _finish(out, case, zero, passive, cell["status"], cell["reason"], cell["detail"], method=cell["method"])
+    fwd = case.forward(mu, du)
+    verdict = case.judge(fwd)
+    ipopt_ok = (cell.get("ipopt") or {}).get("status") in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    if verdict["met"]:
+        out["effort_upper_bound"] = not ipopt_ok
+        note = "" if ipopt_ok else " (IPOPT stopped at its iteration limit on a feasible iterate; effort is an upper bound)"
+        return _finish(out, case, du, fwd, "recovered", None, "forward run (exact contact) meets the criterion" + note,
+                       method="ocp")
+    return _finish(out, case, du, fwd, "fall", "solver trouble", "forward run disagrees with the collocation: "
+                   + "; ".join(verdict["violations"]), method="ocp")

@@ -25,7 +25,7 @@ import numpy as np
 
 from .config import Problem
 from .errors import InputError
-from .recover import get_case, recovery_cell
+from .recover import CRITERION_VERSION, get_case, recovery_cell, rejudge
 from .results import PartialDir, dumps
 
 BULKY = ("motion", "solution")
@@ -89,6 +89,9 @@ def run_map(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], pro
             cell = json.loads(path.read_text()) if resume and path.is_file() else None
             if cell is None:
                 cell = recovery_cell(run_dir, mu, L, problem, force, progress=not quiet, warm=warm)
+                path.write_text(dumps(cell))
+            elif (cell.get("forward") or {}).get("criterion_version") != CRITERION_VERSION:
+                cell = rejudge(run_dir, cell, problem, force)      # cached under an older criterion
                 path.write_text(dumps(cell))
             if cell.get("solution") and cell["status"] == "recovered":
                 warm = cell["solution"]

@@ -100,7 +100,7 @@ recovery:                      # [ours] beyond the paper: active slip recovery (
   horizon_s: 0.30              # criterion at 300 ms; beyond the 190 ms window the dry moments are held
   slip_max_m: 0.10             # path: extra forward heel travel (slips > ~10 cm end in falls, see recover.py)
   pelvis_drop_max_m: 0.05      # path: pelvis height loss vs dry
-  slip_velocity_max_m_s: 0.10  # terminal: |extra heel velocity| (slip arrested)
+  slip_velocity_max_m_s: 0.10  # terminal: extra forward heel velocity, mean over the last 20 ms (slip arrested)
   xcom_margin_m: 0.05          # terminal: extrapolated CoM - leading heel, no further behind dry than this
   collocation_margin: 0.8      # the collocation aims at 80 % of each limit; the exact forward run judges
   bound_Nm: 250.0              # admissible |dU| per joint

@@ -707,7 +707,8 @@ class Recovery(_Strict):
     #: path limits over [latency, horizon]: extra forward heel travel vs dry, pelvis height loss vs dry
     slip_max_m: Float = Field(0.10, gt=0)
     pelvis_drop_max_m: Float = Field(0.05, gt=0)
-    #: terminal limits at the horizon: |extra heel velocity| (slip arrested), extrapolated CoM (Hof 2005)
+    #: terminal limits at the horizon: extra forward heel velocity (slip arrested; mean over the last 20 ms
+    #: in the forward run, slipocp.recover.ARREST_WINDOW_S), extrapolated CoM (Hof 2005)
     #: relative to the leading heel no further behind the dry step's than this
     slip_velocity_max_m_s: Float = Field(0.10, gt=0)
     xcom_margin_m: Float = Field(0.05, gt=0)

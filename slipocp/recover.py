@@ -21,8 +21,10 @@ responses" are needed.  Here, for one dry run, one leading-foot mu and one react
      > 10 cm slides as hazardous);
   2. pelvis height: no more than ``pelvis_drop_max_m`` (5 cm) below the dry replay's, all along
      [0, T] - a collapsing stance leg (the knee-flexion fall of the passive slips, Table 1);
-  3. slip arrested: |extra heel velocity| <= ``slip_velocity_max_m_s`` (0.10 m/s) at T, as its mean
-     over the last 20 ms in the forward run (:data:`ARREST_WINDOW_S`: the exact-contact heel chatters);
+  3. slip arrested: extra *forward* heel velocity <= ``slip_velocity_max_m_s`` (0.10 m/s) at T, as its
+     mean over the last 20 ms in the forward run (:data:`ARREST_WINDOW_S`: the exact-contact heel
+     chatters).  One-sided: a heel drawn back towards the body is the recovery (Cham & Redfern 2001b),
+     not a slip;
   4. balance: the extrapolated centre of mass (Hof et al. 2005) x_com + v_com / omega0,
      omega0 = sqrt(g / l) with l the CoM height at heel contact, measured from the leading heel,
      no more than ``xcom_margin_m`` (5 cm) further behind than the dry step's at T - the backward
@@ -74,9 +76,9 @@ from .transcription import interpolate_moments
 #: while its travel changes < 2 mm), so its velocity at the instant T is noise, not the slip's state.
 #: The collocation (smoothed friction, no chatter) constrains its velocity at T as the proxy.
 ARREST_WINDOW_S = 0.02
-#: 2 = the windowed slip-arrest test (1: the instantaneous velocity at T); cached cells of an older
-#: version are re-judged from their stored corrections (:func:`rejudge`)
-CRITERION_VERSION = 2
+#: 3 = the one-sided, windowed slip-arrest test (2: two-sided windowed; 1: two-sided at the instant T);
+#: cached cells of an older version are re-judged from their stored corrections (:func:`rejudge`)
+CRITERION_VERSION = 3
 #: the criterion's channels (sim vs dry replay), each must stay <= its limit
 CHANNELS = ("slip_m", "pelvis_drop_m", "slip_velocity_m_s", "xcom_behind_m")
 INFEASIBLE_STATUS = {"Infeasible_Problem_Detected"}
@@ -173,8 +175,8 @@ class RecoveryCase:
         if outside.size:
             bad.append("outside range of motion: " + " ".join(self.plant.pm.coordinate_names[i] for i in outside))
         if until is None:
-            if abs(out["slip_velocity_end_m_s"]) > lim[2]:
-                bad.append(f"slip_velocity_end_m_s {out['slip_velocity_end_m_s']:+.3f}, |.| > {lim[2]:g}")
+            if out["slip_velocity_end_m_s"] > lim[2]:
+                bad.append(f"slip_velocity_end_m_s {out['slip_velocity_end_m_s']:+.3f} > {lim[2]:g}")
             if out["xcom_behind_end_m"] > lim[3]:
                 bad.append(f"xcom_behind_end_m {out['xcom_behind_end_m']:.3f} > {lim[3]:g}")
         out["violations"] = bad
@@ -279,11 +281,9 @@ def recovery_cell(run_dir, mu: float, latency: float, problem: Optional[Problem]
 
 def _excess(verdict: dict, coll: dict) -> np.ndarray:
     """How much further the forward run went than the collocation on each criterion channel (the
-    shift of the collocation's limits for the next attempt; path and xcom channels only tighten)."""
+    shift of the collocation's limits for the next attempt; limits only tighten)."""
     keys = ("slip_max_m", "pelvis_drop_max_m", "slip_velocity_end_m_s", "xcom_behind_end_m")
-    d = np.array([verdict[k] - coll[k] for k in keys])
-    d[[0, 1, 3]] = np.maximum(d[[0, 1, 3]], 0.0)
-    return d
+    return np.maximum(np.array([verdict[k] - coll[k] for k in keys]), 0.0)
 
 
 def _finish(out: dict, case: RecoveryCase, du: np.ndarray, tr: Trajectory, status: str, reason: Optional[str],

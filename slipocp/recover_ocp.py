@@ -6,7 +6,7 @@ Per dynamics point j (:class:`slipocp.structured.PointwiseNLP`, the dry solve's 
 
     rnea(q, v, a, F_contact,smoothed(mu)) - B (u_dry(t_j) + S dU(t_j)) - tau_passive = 0
     heel_x - heel_x,dry <= m slip_max ;  pelvis_y,dry - pelvis_y <= m drop_max      (path)
-    |heel_vx - heel_vx,dry| <= m v_max ;  XcoM_rel,dry - XcoM_rel <= m xcom_margin   (last point only)
+    heel_vx - heel_vx,dry <= m v_max ;  XcoM_rel,dry - XcoM_rel <= m xcom_margin     (last point only)
 
 with m = ``collocation_margin``; u_dry(t_j), mu and the dry replay's values enter as per-point
 parameters.  The scheme's defects are linear (constant Jacobian), the effort int sum dU^2 dt is an
@@ -164,16 +164,15 @@ def _bounds(case, blocks, index, passive, k_lat: int, n_x: int):
 def _constraint_bounds(case, Pd: int, n_lin: int, offsets: np.ndarray):
     """Per dynamics point: nv residuals = 0, then the 4 deviations (path rows everywhere, terminal rows
     at the last point only, both at collocation_margin x the limit, shifted by ``offsets``); linear
-    defects = 0.  The two-sided velocity row is shifted as a whole (the forward run's bias)."""
+    defects = 0.  The slip-velocity row is one-sided (a heel drawn back is not a slip)."""
     nv = case.plant.nv
     m = case.cfg.collocation_margin
     lim = case.limits() * m - offsets
-    lo_v = -case.limits()[2] * m - offsets[2]
     ng = nv + 4
     lb, ub = np.zeros((ng, Pd)), np.zeros((ng, Pd))
     lb[nv:], ub[nv:] = -np.inf, np.inf
     ub[nv + 0], ub[nv + 1] = lim[0], lim[1]
-    lb[nv + 2, -1], ub[nv + 2, -1] = lo_v, lim[2]
+    ub[nv + 2, -1] = lim[2]
     ub[nv + 3, -1] = lim[3]
     return (np.concatenate([lb.ravel(order="F"), np.zeros(n_lin)]),
             np.concatenate([ub.ravel(order="F"), np.zeros(n_lin)]))

@@ -179,8 +179,8 @@ def recovery_markdown(summary: dict, figure: Optional[str] = "recovery_map.png")
              f"{cr['bound_Nm']:.0f} N m) are added. Least effort E = int sum dU^2 dt subject to the no-fall criterion, "
              "each part relative to the dry replay (mu = 1, same moments) at the same instant: heel slip <= "
              f"{cr['slip_max_m'] * 100:.0f} cm and pelvis drop <= {cr['pelvis_drop_max_m'] * 100:.0f} cm all along, "
-             f"and at the horizon ({summary['horizon_s'] * 1000:.0f} ms; {summary['beyond_window']}) |heel slip "
-             f"velocity| <= {cr['slip_velocity_max_m_s']:.2f} m/s and the extrapolated CoM (Hof 2005) relative to the "
+             f"and at the horizon ({summary['horizon_s'] * 1000:.0f} ms; {summary['beyond_window']}) the forward heel "
+             f"slip velocity (mean over the last 20 ms) <= {cr['slip_velocity_max_m_s']:.2f} m/s and the extrapolated CoM (Hof 2005) relative to the "
              f"leading heel no more than {cr['xcom_margin_m'] * 100:.0f} cm behind the dry step's; joints within their "
              "ranges. Collocation (smoothed friction, Radau IIA, IPOPT) aims at "
              f"{cr['collocation_margin'] * 100:.0f} % of each limit; **every verdict is an exact-contact forward run**.",

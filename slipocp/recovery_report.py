@@ -191,6 +191,13 @@ def recovery_markdown(summary: dict, figure: Optional[str] = "recovery_map.png")
         lines += [f"![recovery map: effort and peak corrective moments]({figure})", ""]
     lines += ["### Comparison with the literature", ""]
     lines += _comparison(summary)
+    ocp = _recovered_ocp(summary)
+    ub = sum(bool(c.get("effort_upper_bound")) for c in ocp)
+    refined = sum(bool(c.get("refined")) for c in summary["cells"])
+    lines += ["", f"Solver budget: {ub} of the {len(ocp)} solved corrections stopped at IPOPT's iteration limit "
+              f"(recovery.max_iter {summary['criterion'].get('max_iter')} per attempt, {summary['criterion'].get('retries')} "
+              f"retry; {refined} cells refined with more iterations), so their effort is an upper bound of the least "
+              "one; 'fall (solver trouble)' cells are undecided, not proven falls."]
     lines += ["", "Caveats: the criterion and its thresholds are ours (motivated above), not a validated fall "
               "predictor; only the listed joints correct (no recovery step of the trailing leg, no arms); beyond "
               "the 190 ms data window the dry moments are held, so the last 110 ms are a model continuation; "

@@ -185,7 +185,7 @@ def recovery_markdown(summary: dict, figure: Optional[str] = "recovery_map.png")
              "ranges. Collocation (smoothed friction, Radau IIA, IPOPT) aims at "
              f"{cr['collocation_margin'] * 100:.0f} % of each limit; **every verdict is an exact-contact forward run**.",
              "", f"Cells: {n['recovered']} recovered, {n['fall_infeasible']} fall (infeasible), "
-             f"{n['fall_solver_trouble']} fall (solver trouble); {summary['wall_time_s'] / 60:.0f} min.", "",
+             f"{n['fall_solver_trouble']} fall (solver trouble).", "",
              recovery_table(summary)]
     if figure:
         lines += [f"![recovery map: effort and peak corrective moments]({figure})", ""]

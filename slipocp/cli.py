@@ -179,6 +179,37 @@ def _reproduce_parser(sub) -> None:
     p.set_defaults(job="reproduce")
 
 
+def _recover_parser(sub) -> None:
+    p = sub.add_parser("recover", help="beyond the paper: least corrective moment after a latency that stops a slip",
+                       description="Active slip recovery (slipocp/recover.py) on a dry run folder: the model is driven by "
+                                   "the dry moments up to the reaction latency L (exact contact), then corrective moments "
+                                   "dU on the problem file's recovery.joints (default leading hip and knee) are added. "
+                                   "Minimises int sum dU^2 dt by collocation (smoothed friction, Radau IIA, IPOPT) subject "
+                                   "to the no-fall criterion (recovery: section: heel slip <= 10 cm and pelvis drop <= 5 "
+                                   "cm vs dry all along, slip velocity <= 0.1 m/s and extrapolated CoM at the horizon), "
+                                   "then judges every solution by an exact-contact forward run: 'recovered' only if the "
+                                   "forward run meets the criterion; otherwise 'fall' (infeasible) or 'fall' (solver "
+                                   "trouble). One cell, or the map over several mu x latencies. Writes "
+                                   "<run>/recovery[-n]/: recovery.json, recovery_table.md, recovery_map.png, RECOVERY.md, "
+                                   "cells/, motions/. Finished cells are cached in <run>/.recovery_cache/ (resumed).")
+    p.add_argument("run", type=Path, help="dry run folder (a 'converged' one, unless --force)")
+    p.add_argument("--mu", type=float, nargs="+", default=None,
+                   help="leading-foot mu values (default: recovery.mu_points from the run's sweep's critical mu "
+                        "down to recovery.mu_floor)")
+    p.add_argument("--latency", type=float, nargs="+", default=None,
+                   help="reaction latencies [s], multiples of the 10 ms moment-node step (default recovery.latencies_s)")
+    p.add_argument("--horizon", type=float, default=None, help="end of the recovery horizon [s] (default 0.30)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a value of the run's problem, e.g. --set recovery.slip_max_m=0.08; repeatable")
+    p.add_argument("--no-resume", action="store_true", help="recompute cells even if cached")
+    p.add_argument("--refine-iterations", type=int, default=None, metavar="N",
+                   help="first re-solve the cached cells whose verdict is solver trouble with N IPOPT iterations "
+                        "per attempt, warm-started from their last iterate (recorded as 'refined' in the cell)")
+    p.add_argument("--force", action="store_true", help="use a dry run that is not 'converged' (output marked)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(job="recover")
+
+
 def _animate_parser(sub) -> None:
     p = sub.add_parser("animate", help="watch a slip: stick-figure animation of a run's dry motion and slip trials",
                        description="Sagittal stick-figure animation of a dry run folder's solved motion "
@@ -247,7 +278,7 @@ def _synthesize_parser(sub) -> None:
     p.set_defaults(job="synthesize")
 
 #: the sub-commands in the order of ``slipocp --help``; each registers its parser and ``job``
-SUBCOMMANDS = (_model_parser, _inspect_parser, _fit_shoe_parser, _solve_parser, _sweep_parser, _paper_parser, _compare_parser, _reproduce_parser, _animate_parser, _runs_parser, _init_parser, _synthesize_parser)
+SUBCOMMANDS = (_model_parser, _inspect_parser, _fit_shoe_parser, _solve_parser, _sweep_parser, _paper_parser, _compare_parser, _reproduce_parser, _recover_parser, _animate_parser, _runs_parser, _init_parser, _synthesize_parser)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -58,15 +58,45 @@ def _table1_numbers(swept: dict) -> dict:
             "hip_max": t["below"][hip]["max_abs_deg"], "knee_max": t["below"][knee]["max_abs_deg"]}
 
 
+#: the paper subjects' trials are synthetic (the real walk re-tracked with each subject's model and
+#: forward-simulated): the tables say so in every column (issue 12 item 8)
+SYNTHETIC = "synthetic known-answer"
+
+
+def _label(key: str) -> str:
+    return f"{key} ({SYNTHETIC})" if key in PAPER else key
+
+
 def _table_head(first: str, subjects: list, extra: list) -> list[str]:
-    """A comparison table's header: paper | ours per paper subject, ours for the real trial."""
-    return ["| " + (first + " | " if first else "| ") + " | ".join(f"{k} paper | {k} ours" for k in subjects)
+    """A comparison table's header (real trial first): ours for the real trial, then paper | ours per
+    paper subject, labelled synthetic known-answer.  Rows are built subjects-then-real and put in this
+    order by :func:`_real_first`."""
+    return ["| " + (first + " | " if first else "| ") + " | ".join(f"{_label(k)} paper | {k} ours" for k in subjects)
             + "".join(" | real trial ours" for _ in extra) + " |",
             "|---|" + "---|---|" * len(subjects) + "---|" * len(extra)]
 
 
-def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s: float, path: Path) -> Path:
-    """REPRODUCTION.md (and .json, the runs' summaries) at ``path``; the figures go to ``figures/`` beside it."""
+def _real_first(lines: list[str], n_real: int) -> list[str]:
+    """Move the last ``n_real`` cells of every table line (the real trial's) right after the row label,
+    so the real trial reads first; other lines are left as they are."""
+    if not n_real:
+        return lines
+    out = []
+    for line in lines:
+        if not (line.startswith("|") and line.endswith("|")):
+            out.append(line)
+            continue
+        cells = line[1:-1].split("|")
+        cells = [cells[0]] + cells[-n_real:] + cells[1:-n_real]
+        out.append("|" + "|".join(cells) + "|")
+    return out
+
+
+def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s: float, path: Path,
+                 extra_sections: tuple = ()) -> Path:
+    """REPRODUCTION.md (and .json, the runs' summaries) at ``path``; the figures go to ``figures/`` beside it.
+    ``extra_sections``: further markdown sections (the sensitivity table, the recovery map), each one
+    string, appended after the explained differences."""
     path = Path(path)
     fig_dir = path.parent / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -74,12 +104,14 @@ def write_report(runs: dict, include_real: bool, swarm_iterations: int, total_s:
     subjects = [k for k in ("subject1", "subject2") if k in runs]
     extra = ["real"] if "real" in runs else []
     lines = _preamble(include_real, total_s)
-    lines += _dry_section(runs, subjects, extra, notes)
-    lines += _slip_section(runs, subjects, extra, notes)
-    lines += _coarse_section(runs, subjects, extra, notes)
+    n_real = len(extra)
+    lines += _real_first(_dry_section(runs, subjects, extra, notes), n_real)
+    lines += _real_first(_slip_section(runs, subjects, extra, notes), n_real)
+    lines += _real_first(_coarse_section(runs, subjects, extra, notes), n_real)
     lines += _compare_section(runs, subjects, extra, notes, swarm_iterations)
     lines += _notes_section(notes)
-    lines += [""] + _figures_section(runs, subjects + extra, fig_dir)
+    lines += [""] + list(extra_sections)
+    lines += [""] + _figures_section(runs, extra + subjects, fig_dir)
     lines += [""] + _folders_section(runs, path)
     path.write_text("\n".join(lines) + "\n")
     (path.with_suffix(".json")).write_text(json.dumps({k: {kk: vv for kk, vv in r.items() if kk != "figures"}
@@ -95,7 +127,11 @@ def _preamble(include_real: bool, total_s: float) -> list[str]:
              f"casadi {versions['casadi']}, pinocchio {versions['pinocchio']}, numpy {versions['numpy']}, "
              f"scipy {versions['scipy']}, Python {versions['python']}.", "",
              "Every value below is read from the runs' `summary.json` / `sweep.json` files (folders listed at the end). "
-             "Paper values marked < are the paper's upper bounds.", ""]
+             "Paper values marked < are the paper's upper bounds.", "",
+             "The real OpenSim trial (subject01, public) comes first in every table. Subjects 1 and 2 are "
+             f"**{SYNTHETIC}** cases: the paper's masses, heights, shoes and contact parameters on a synthetic dry "
+             "trial (the real walk tracked with each subject's model and forward-simulated), so the solver's answer "
+             "is known - they test the solver, not the paper's walkers.", ""]
     if not include_real:
         lines += ["**Real-trial rows are missing**: `../shared/data/opensim_subject01` was not found.", ""]
     return lines
@@ -224,13 +260,13 @@ def _coarse_section(runs: dict, subjects: list, extra: list, notes: list) -> lis
 
 
 def _compare_section(runs: dict, subjects: list, extra: list, notes: list, swarm_iterations: int) -> list[str]:
-    comps = {k: runs[k].get("compare") for k in subjects + extra if runs[k].get("compare")}
+    comps = {k: runs[k].get("compare") for k in extra + subjects if runs[k].get("compare")}   # real trial first
     if not comps:
         return []
     lines = ["## Deterministic vs stochastic (paper §2, §4, Fig. 7)", "",
               f"IPOPT collocation against the paper's PSO + Nelder-Mead at a budget of {swarm_iterations} swarm "
               f"iterations (paper: 5000), both judged by the same forward simulation and eq. 3.", "",
-              "| | " + " | ".join(f"{k} IPOPT | {k} swarm" for k in comps) + " |",
+              "| | " + " | ".join(f"{_label(k)} IPOPT | {k} swarm" for k in comps) + " |",
               "|---|" + "---|---|" * len(comps)]
     for label, key, fmt in (("eq. 3 cost (forward simulation)", "eq3_cost_forward", "{:.4g}"),
                             ("wall time (s)", "wall_time_s", "{:.0f}"),

@@ -43,3 +43,45 @@ def test_reduced_reproduction_reads_its_runs(tmp_path):
     assert "## Differences from the paper, explained" in md
     assert re.search(r"- subject2, .* — ", md)
     assert (tmp_path / "figures" / "subject2_fig3.png").exists()
+
+
+def test_real_trial_columns_come_first_and_synthetic_subjects_are_labelled():
+    """Issue 12 item 8: the real trial reads first; the paper subjects say they are synthetic known-answer cases."""
+    from slipocp.reproduction_report import _real_first, _table_head
+
+    head = _table_head("quantity", ["subject1"], ["real"])
+    rows = _real_first(head + ["| rmse | <6.0 | 0.65 | 1.87 |"], 1)
+    assert rows[0] == "| quantity | real trial ours | subject1 (synthetic known-answer) paper | subject1 ours |"
+    assert rows[1].count("---") == 4
+    assert rows[2] == "| rmse | 1.87 | <6.0 | 0.65 |"
+    assert _real_first(["plain text", "| a | b |"], 0) == ["plain text", "| a | b |"]
+
+
+def test_sensitivity_row_reads_every_cell_from_the_run_files(tmp_path):
+    """Issue 12 item 7: the sensitivity table's figures are the run files' numbers (critical mu, directions at
+    critical - 0.02 and 0.05, knee max extension, heel slip), nothing recomputed."""
+    from slipocp.sensitivity import Row, row_figures, table_markdown
+
+    dry, sweep = tmp_path / "dry", tmp_path / "dry" / "sweep"
+    sweep.mkdir(parents=True)
+    (dry / "summary.json").write_text(json.dumps({"status": "converged", "errors": {"summary": {
+        "rotation_rmse_deg_max": 1.87, "normal_rmse_N_max": 14.9}}}))
+
+    def trial(mu, knee, hip, slip, lifted=False):
+        return {"mu": mu, "success": True, "knee_diff_end_deg": knee, "hip_diff_end_deg": hip,
+                "heel_slip_max_m": slip, "leading_foot_lifted": lifted}
+    trials = [trial(0.20, 0.1, 0.0, 0.0), trial(0.14, 20.0, 3.0, 0.02), trial(0.12, 24.0, -3.0, 0.05, True),
+              trial(0.05, 25.0, 5.0, 0.14)]
+    (sweep / "sweep.json").write_text(json.dumps({
+        "mu": {"step": 0.01}, "trials": trials, "critical_mu": 0.14, "criterion": {"critical_knee_rmse_deg": 5.0},
+        "peak_rcof_experimental_braking": 0.152, "critical_minus_peak_rcof_exp_braking": -0.012,
+        "realism": {"knee_max_extension_deg": 4.3, "lifted_trials_mu": [0.12]},
+        "knee_diverges_before_hip": {"knee_first": 3, "trials": 3}}))
+    f = row_figures(Row("left", "baseline", dry, sweep))
+    assert f["critical_mu"] == 0.14 and f["critical_minus_braking"] == -0.012
+    assert f["direction_crit_minus_0.02"] == "knee +24°, hip -3° (lift)"
+    assert f["direction_0.05"] == "knee +25°, hip +5°"
+    assert f["paper_direction_below"] == (2, 3)        # 0.14 and 0.05 both +; 0.12 has the hip extending
+    assert f["heel_slip_0.05_cm"] == pytest.approx(14.0)
+    line = table_markdown([f])[2]
+    assert "| left | baseline | converged (1.87° / 15 N) | 0.14 (5°) | -0.012 |" in line and "+4.3°" in line

@@ -81,6 +81,8 @@ def row_figures(row: Row) -> dict:
         "braking_rcof_exp": sw.get("peak_rcof_experimental_braking"),
         "critical_minus_braking": sw.get("critical_minus_peak_rcof_exp_braking"),
         "direction_crit_minus_0.02": _direction(at_minus), "direction_0.05": _direction(at_low),
+        "knee_hip_crit_minus_0.02": None if at_minus is None else (at_minus["knee_diff_end_deg"], at_minus["hip_diff_end_deg"]),
+        "knee_hip_0.05": None if at_low is None else (at_low["knee_diff_end_deg"], at_low["hip_diff_end_deg"]),
         "paper_direction_below": (sum(r["knee_diff_end_deg"] > 0 and r["hip_diff_end_deg"] > 0 for r in below),
                                   len(below)),
         "knee_max_extension_deg": realism.get("knee_max_extension_deg"),
@@ -94,7 +96,7 @@ def row_figures(row: Row) -> dict:
 
 HEADER = ("| window | variant | dry status (rot. / normal RMSE) | critical μ (knee RMSE > x°) | "
           "− braking RCOF | at critical − 0.02 | at μ = 0.05 | paper's direction below critical | "
-          "knee max ext. | heel slip at 0.05 | knee first |")
+          "knee max ext. | heel slip at 0.05 (trials lifted) | knee first |")
 
 
 def table_markdown(figs: Iterable[dict]) -> list[str]:
@@ -114,29 +116,41 @@ def table_markdown(figs: Iterable[dict]) -> list[str]:
             f"({f['criterion_knee_rmse_deg']:g}°) | {_fmt(f['critical_minus_braking'], '{:+.3f}')} | "
             f"{f['direction_crit_minus_0.02']} | {f['direction_0.05']} | {agree} of {n} | "
             f"{_fmt(f['knee_max_extension_deg'], '{:+.1f}°')} | {_fmt(f['heel_slip_0.05_cm'], '{:.0f} cm')}"
-            f"{' (' + str(f['lifted_trials']) + ' lifts)' if f['lifted_trials'] else ''} | "
+            f"{' (' + str(f['lifted_trials']) + ')' if f['lifted_trials'] else ''} | "
             f"{_fmt(kf, '{}')} of {_fmt(kn, '{}')} |")
     return lines
 
 
 def verdict_markdown(figs: list[dict]) -> list[str]:
     """Plain-language verdict: which conclusions hold under which choices (from the same figures)."""
-    swept = [f for f in figs if "critical_mu" in f and f["critical_mu"] is not None]
+    swept = [f for f in figs if f.get("critical_mu") is not None]
     if not swept:
         return ["No variant was swept: no verdict."]
-    close = [f for f in swept if f["critical_minus_braking"] is not None and abs(f["critical_minus_braking"]) <= 0.02]
-    paper_dir = [f for f in swept if f["paper_direction_below"][1] and
-                 f["paper_direction_below"][0] >= 0.5 * f["paper_direction_below"][1]]
-    knee_first = [f for f in swept if f["knee_first"][1] and f["knee_first"][0] == f["knee_first"][1]]
-    names = lambda fs: ", ".join(f"{f['window']} / {f['variant']}" for f in fs) or "none"  # noqa: E731
-    others = lambda fs: [f for f in swept if f not in fs]  # noqa: E731
+
+    def names(fs):
+        return "; ".join(f"{f['window']}: {f['variant']}" for f in fs) or "none"
+
+    def split(test):
+        yes = [f for f in swept if test(f)]
+        return yes, [f for f in swept if f not in yes]
+
+    close, far = split(lambda f: f["critical_minus_braking"] is not None and abs(f["critical_minus_braking"]) <= 0.02)
+    knee_ext, knee_not = split(lambda f: all(v is not None and v[0] > 0 for v in
+                                             (f["knee_hip_crit_minus_0.02"], f["knee_hip_0.05"])))
+    hip_ext, hip_not = split(lambda f: f["knee_hip_crit_minus_0.02"] is not None and f["knee_hip_crit_minus_0.02"][1] < 0)
+    hip_flex_low, hip_ext_low = split(lambda f: f["knee_hip_0.05"] is not None and f["knee_hip_0.05"][1] > 0)
+    knee_first, knee_later = split(lambda f: f["knee_first"][1] and f["knee_first"][0] == f["knee_first"][1])
+    n = len(swept)
     return [
-        f"- **Critical μ within 0.02 of the braking-phase experimental peak RCOF**: {len(close)} of {len(swept)} "
-        f"rows; not in: {names(others(close))}.",
-        f"- **Knee extends and hip flexes more than dry (the paper's direction) in at least half the trials below "
-        f"critical μ**: {len(paper_dir)} of {len(swept)} rows; not in: {names(others(paper_dir))}.",
-        f"- **Knee diverges before hip in every trial below critical μ**: {len(knee_first)} of {len(swept)} rows; "
-        f"not in: {names(others(knee_first))}.",
+        f"- **Critical μ within 0.02 of the braking-phase experimental peak RCOF** (paper: critical μ ≈ peak RCOF): "
+        f"{len(close)} of {n} rows; outside: {names(far)}.",
+        f"- **The leading knee extends more than dry** (paper: 'greater knee extension') at critical − 0.02 and at "
+        f"μ = 0.05: {len(knee_ext)} of {n} rows; not: {names(knee_not)}.",
+        f"- **The leading hip flexes more than dry** (paper: 'hip flexion'): just below critical μ (critical − 0.02) it "
+        f"*extends* in {len(hip_ext)} of {n} rows (not: {names(hip_not)}); in the severe slip (μ = 0.05) it flexes in "
+        f"{len(hip_flex_low)} of {n} rows and extends in: {names(hip_ext_low)}.",
+        f"- **The knee diverges before the hip** in every trial below critical μ: {len(knee_first)} of {n} rows; "
+        f"not: {names(knee_later)}.",
     ]
 
 

@@ -46,7 +46,7 @@ def cases(include_real: bool) -> list[Case]:
 
 def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_budget: bool = False,
         mu_floor: Optional[float] = None, only: Optional[list[str]] = None, compare: bool = True,
-        report: Optional[Path] = None, log=print) -> Path:
+        report: Optional[Path] = None, log=print, sections: tuple = ()) -> Path:
     """Run everything, then write the report.  ``only``: case keys to run (a reduced reproduction)."""
     from . import compare as compare_mod
     from .. import sweep
@@ -80,14 +80,80 @@ def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_
             cdir, cs = compare_mod.run(ROOT / "subjects" / f"{c.subject}.yaml", list(c.overrides), iters, root,
                                        quiet=True)
             runs[c.key]["compare"] = cs
+            runs[c.key]["compare_folder"] = str(cdir)
             runs[c.key]["figures"].update({"fig7": cdir / "figures" / "fig7_moments.png",
                                            "cost": cdir / "figures" / "cost_vs_time.png"})
             per_iter = cs["swarm"]["wall_time_s"] / max(cs["swarm"]["iterations"], 1)
             runs[c.key]["projected_paper_budget_min"] = per_iter * 5000 / 60
     total = time.perf_counter() - t0
-    path = write_report(runs, include_real, iters, total, report or root / "REPRODUCTION.md")
+    path = write_report(runs, include_real, iters, total, report or root / "REPRODUCTION.md", extra_sections=sections)
     log(f"[{total:6.0f} s] wrote {path}")
     return path
+
+
+def _figures_of(entry: dict) -> dict:
+    """A case's figure files, found again from its run folder (REPRODUCTION.json does not keep them)."""
+    folder = Path(entry["folder"])
+    figs = {"fig3": folder / "figures" / "fig3_tracking.png", "fig4": folder / "figures" / "fig4_rcof.png",
+            "fig5": folder / "sweep" / "fig5_slip_family.png"}
+    cdir = entry.get("compare_folder")
+    if cdir:
+        figs.update({"fig7": Path(cdir) / "figures" / "fig7_moments.png", "cost": Path(cdir) / "figures" / "cost_vs_time.png"})
+    return figs
+
+
+def sensitivity_section(rows_file: Path) -> str:
+    """The sensitivity table (issue 12 item 7) from a rows file: a JSON list of {window, variant, dry,
+    sweep} (run folder paths; relative ones relative to the file), every cell read from those folders."""
+    import json
+
+    from ..sensitivity import Row, section_markdown
+
+    rows_file = Path(rows_file)
+    try:
+        items = json.loads(rows_file.read_text())
+        base = rows_file.parent
+        rows = [Row(str(r["window"]), str(r["variant"]), base / r["dry"], base / r["sweep"] if r.get("sweep") else None)
+                for r in items]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"expected a JSON list of {{window, variant, dry, sweep}} ({exc})", rows_file) from None
+    return section_markdown(rows)
+
+
+def recovery_section(recovery_json: Path, report: Path) -> str:
+    """The recovery map's 'beyond the paper' section (slipocp.recovery_report) from its recovery.json;
+    the heat map is copied next to the report."""
+    import json
+    import shutil
+
+    from ..recovery_report import recovery_markdown
+
+    recovery_json = Path(recovery_json)
+    try:
+        summary = json.loads(recovery_json.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read a recovery map ({exc})", recovery_json) from None
+    fig = recovery_json.parent / "recovery_map.png"
+    rel = None
+    if fig.exists():
+        dst = Path(report).parent / "figures" / "recovery_map.png"
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(fig, dst)
+        rel = "figures/recovery_map.png"
+    return recovery_markdown(summary, figure=rel)
+
+
+def rebuild(runs_json: Path, report: Path, sections: tuple = (), swarm_iterations: int = 200) -> Path:
+    """Rewrite the report from a previous reproduction's REPRODUCTION.json (no solve), with extra sections."""
+    import json
+
+    try:
+        runs = json.loads(Path(runs_json).read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read a reproduction's runs ({exc})", runs_json) from None
+    for entry in runs.values():
+        entry["figures"] = _figures_of(entry)
+    return write_report(runs, "real" in runs, swarm_iterations, 0.0, report, extra_sections=sections)
 
 
 def main(args) -> int:
@@ -102,7 +168,16 @@ def main(args) -> int:
     if args.paper_budget:
         print("paper budget: 5000 swarm iterations per subject, projected ~20-25 min each on 2 cores "
               "(benchmarks/swarm.py measures it)", file=sys.stderr)
-    path = run(args.results, args.swarm_iterations, args.paper_budget, args.mu_floor, args.only,
-               not args.no_compare, args.report, log=lambda m: print(m, file=sys.stderr))
+    report = args.report or (Path(args.results) if args.results else RESULTS_ROOT) / "REPRODUCTION.md"
+    sections = []
+    if args.sensitivity:
+        sections.append(sensitivity_section(args.sensitivity))
+    if args.recovery:
+        sections.append(recovery_section(args.recovery, report))
+    if args.from_runs:
+        path = rebuild(args.from_runs, report, tuple(sections), args.swarm_iterations)
+    else:
+        path = run(args.results, args.swarm_iterations, args.paper_budget, args.mu_floor, args.only,
+                   not args.no_compare, report, log=lambda m: print(m, file=sys.stderr), sections=tuple(sections))
     print(f"-> {path}")
     return 0

@@ -162,6 +162,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", type=Path, default=None, help="report path (default: <results>/REPRODUCTION.md)")
     p.set_defaults(func=cmd_reproduce)
 
+    p = sub.add_parser("study", help="a study file (subjects x windows x variants x seeds) on Dask: dry solves + sweeps",
+                       description="Expand a study file (subject files or globs, windows = leading leg + heel contact, "
+                                   "model variants as --set overrides, seeds, solve and sweep settings; see "
+                                   "studies/*.yaml and slipocp/study_config.py) into tasks - each dry solve, then its "
+                                   "slip sweep - and run them with Dask distributed: a LocalCluster of one worker "
+                                   "process per core by default, or an existing cluster (--scheduler). Each task writes "
+                                   "its own run folder (named by a hash of its resolved inputs) in the study folder; "
+                                   "running the command again skips finished tasks, reruns interrupted ones and, with "
+                                   "--retry-failed, failed ones. Writes table.csv (one row per task; table.parquet "
+                                   "with pyarrow) and figures/critical_mu.png. Exit 0 when every task finished with "
+                                   "a good status, 1 otherwise, 2 bad input.")
+    p.add_argument("study", type=Path, help="study YAML file (e.g. studies/tiny.yaml)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of a running Dask scheduler (e.g. tcp://127.0.0.1:8786); default: a LocalCluster")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="LocalCluster worker processes, 1 thread each (default: one per core)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run again the tasks that failed (status failed / trials_failed / error); "
+                        "their old folders move to <out>/retired/")
+    p.add_argument("--out", type=Path, default=None, help="study folder (default: results/studies/<name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_study)
+
     p = sub.add_parser("runs", help="list run folders (id, kind, status, partial/stale); remove stale ones",
                        description="List the run folders under the results root and the sweep folders inside them: "
                                    "name, kind and status (from summary.json / sweep.json) and state - final, "
@@ -452,6 +475,25 @@ def cmd_reproduce(args) -> int:
                not args.no_compare, args.report, log=lambda m: print(m, file=sys.stderr))
     print(f"-> {path}")
     return 0
+
+
+GOOD_TASK_STATUS = {"converged", "complete"}
+
+
+def cmd_study(args) -> int:
+    from .study import run
+
+    if args.scheduler is not None and args.workers is not None:
+        raise InputError("--workers sizes the LocalCluster; an existing cluster (--scheduler) has its own workers",
+                         field="--workers")
+    res = run(args.study, args.scheduler, args.workers, args.retry_failed, args.out, progress=not args.quiet,
+              log=lambda m: print(m, file=sys.stderr))
+    info = res["info"]
+    print(f"{info['tasks']} tasks: " + ", ".join(f"{n} {s}" for s, n in info["statuses"].items())
+          + f"; ran {info['ran']} in {info['wall_s']:.1f} s (task time {info['task_wall_s_sum']:.1f} s)")
+    for p in res["paths"]:
+        print(f"-> {p}")
+    return 0 if set(info["statuses"]) <= GOOD_TASK_STATUS else 1
 
 
 def cmd_runs(args) -> int:

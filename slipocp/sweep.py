@@ -166,10 +166,13 @@ def require_good_run(summary: dict, run_dir: Path, force: bool) -> Optional[str]
 
 
 def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[float] = None, quiet: bool = False,
-        log=None, force: bool = False) -> tuple[Path, dict]:
+        log=None, force: bool = False, mus: Optional[Sequence[float]] = None,
+        folder_name: Optional[str] = None) -> tuple[Path, dict]:
     """The sweep job on an existing dry run folder; writes ``<run>/sweep[-n].partial/`` and renames it
     to ``<run>/sweep[-n]`` (``-trials_failed`` appended when trials failed) once sweep.json is written.
-    Refuses a dry run that is not `converged` unless ``force``."""
+    Refuses a dry run that is not `converged` unless ``force``.  ``mus``: an explicit list of mu
+    (a study's; critical mu as for the default sweep); ``folder_name``: instead of ``sweep`` (a
+    study names the folder by its task id)."""
     from tqdm import tqdm
 
     log = log or (lambda m: None)
@@ -179,8 +182,11 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     if forced:
         log(f"WARNING: sweeping a dry run whose status is '{forced}' (--force); the output is marked as forced")
     cfg = problem.slip.model_copy(update=overrides or {})
+    listed = mus is not None
     if single_mu is not None:
         mus = np.array([check_mu(single_mu)])
+    elif mus is not None:
+        mus = np.array(sorted({check_mu(float(m)) for m in mus}, reverse=True))
     else:
         mus = mu_values(cfg, str(run_dir / "config.yaml"))
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
@@ -211,7 +217,7 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
         "forced_on_dry_status": forced,
         "contact": "exact", "integrator": f"CVODES rtol={cfg.rtol:g} atol={cfg.atol:g}",
         "mu": {"start": cfg.mu_start, "step": cfg.mu_step, "floor": cfg.mu_floor, "n_trials": len(mus),
-               "single": single_mu},
+               "single": single_mu, "list": [float(m) for m in mus] if listed else None},
         "criterion": {"critical_knee_rmse_deg": cfg.critical_knee_rmse_deg,
                       "onset_threshold_deg": cfg.onset_threshold_deg},
         "critical_mu": crit,
@@ -235,7 +241,7 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
         "trials": rows,
     }
     summary["status"] = "complete" if not summary["failed_trials"] else "trials_failed"
-    folder = PartialDir(run_dir, "sweep" if single_mu is None else f"mu-{single_mu:.2f}")
+    folder = PartialDir(run_dir, folder_name or ("sweep" if single_mu is None else f"mu-{single_mu:.2f}"))
     _write(folder.path, summary, rows, study, trials, mus, crit, subject, plant, tab)
     out = folder.finish(summary["status"])   # <run>/sweep[-n] or <run>/sweep[-n]-trials_failed
     log(f"sweep: {len(mus)} trials in {t_trials:.1f} s; critical mu {crit}; peak RCOF sim "

@@ -1,0 +1,277 @@
+"""``slipocp study``: a study file expanded into a graph of tasks run on Dask distributed.
+
+Why Dask distributed: the tasks (dry solves minutes each, their sweeps, recovery cells) are
+independent apart from "a sweep needs its dry run", which is exactly a task graph of futures; the
+same code then runs on a :class:`distributed.LocalCluster` of this machine (default: one worker
+*process* per core, one thread each - CasADi/IPOPT objects are not shared between threads) or on
+an existing cluster (``--scheduler ADDRESS``; the workers need ``pip install slipocp`` and the
+study folder and data files at the same paths, i.e. a shared file system).
+
+The study folder (``--out``, default ``results/studies/<name>/``)::
+
+    .study.lock           flock'd by the running study: two runs of one study never share a folder
+    study.yaml            the study file as read;  tasks.json: the expanded graph
+    runs/<subject>/<dry id>[-status]/              dry runs (slipocp/results.py RunFolder, id = task id)
+    runs/<subject>/<dry id>/<sweep id>[-status]/   their sweeps
+    locks/<id>.lock       per-task locks;  errors/<id>.json: tasks that raised;  retired/: retried results
+    completions.log       one line per task completion (id, pid, host, time)
+    table.csv [table.parquet]   one row per task;  figures/critical_mu.png;  study.json (timing)
+
+Resuming is re-running the same command: finished tasks (a final folder of their id) are read,
+not run; an interrupted task (a ``.partial``) runs again; failed ones (``failed``,
+``trials_failed``, ``error``) only with ``--retry-failed``.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import fcntl
+import json
+import os
+import socket
+import time
+import uuid
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Callable, Iterator, Optional
+
+from .config import load_run_config, resolved_config
+from .errors import InputError
+from .results import PARTIAL, RESULTS_ROOT, dumps
+from .study_config import Study, load_study, mu_list
+from .study_tasks import (KINDS, RETRY_STATUS, Task, execute, file_digest, folder_status, locate, record,
+                          task_id)
+
+
+# ----------------------------------------------------------------------------- expansion
+def _data_digests(subject) -> dict:
+    """Content hashes of every file the subject reads (trial data, .osim, ID file)."""
+    out = {}
+    for section in (subject.trial, subject.model):
+        for name, value in section:
+            if isinstance(value, Path) and value.is_file():
+                out[f"{type(section).__name__}.{name}"] = file_digest(value)
+    return out
+
+
+def _dry_task(study: Study, sf: Path, win, vname: str, vset: list, seed: int) -> Task:
+    over = list(study.solve.set) + win.overrides() + list(vset) + [f"swarm.seed={seed}"]
+    try:
+        subject, problem = load_run_config(sf, over)
+    except InputError as exc:
+        raise InputError(f"subject {sf.name}, window {win.name}, variant {vname}: {exc}",
+                         study.source_file, f"variants.{vname}") from None
+    inputs = {"config": resolved_config(subject, problem), "data": _data_digests(subject)}
+    labels = {"subject": subject.name, "window": win.name, "leg": subject.leading_leg, "variant": vname, "seed": seed}
+    params = {"subject_file": str(sf), "overrides": over, "subject_name": subject.name}
+    return Task(task_id("dry", inputs), "dry", labels, params, (), "runs"), problem
+
+
+def expand(study: Study) -> list[Task]:
+    """Subjects x windows x variants x seeds -> dry solves, each followed by its sweep (and its
+    recovery cells); tasks with identical resolved inputs are one task (``labels['aliases']``).
+    Dependencies come before the tasks that need them."""
+    tasks: dict[str, Task] = {}
+
+    def add(t: Task) -> None:
+        if t.id in tasks:
+            tasks[t.id].labels.setdefault("aliases", []).append(t.labels["variant"])
+        else:
+            tasks[t.id] = t
+
+    src = str(study.source_file)
+    for sf in study.subject_files:
+        for win in study.window_list():
+            for vname, vset in study.variants.items():
+                for seed in study.seeds:
+                    dry, problem = _dry_task(study, sf, win, vname, vset, seed)
+                    add(dry)
+                    sw = study.sweep
+                    if sw.enabled:
+                        mus = mu_list(study, problem.slip, src)
+                        sid = task_id("sweep", {"dry": dry.id, "mu": mus, "force": sw.force})
+                        add(Task(sid, "sweep", dict(dry.labels),
+                                 {"mu": mus, "slip": {}, "force": sw.force,
+                                  "critical_knee_rmse_deg": list(sw.critical_knee_rmse_deg)}, (dry.id,)))
+                    if study.recover is not None:
+                        _add_recover(study, dry, add)
+    return list(tasks.values())
+
+
+def _add_recover(study: Study, dry: Task, add: Callable[[Task], None]) -> None:
+    try:
+        import slipocp.recover  # noqa: F401
+    except ImportError:
+        raise InputError("this slipocp has no recovery module (slipocp/recover.py)", study.source_file,
+                         "recover") from None
+    rc = study.recover
+    for mu in rc.mu:
+        for lat in rc.latency_s:
+            args = {"mu": mu, "latency_s": lat, "force": rc.force}
+            tid = task_id("recover", {"dry": dry.id, **args})
+            add(Task(tid, "recover", {**dry.labels, "mu": mu, "latency_s": lat},
+                     {"args": args, "force": rc.force}, (dry.id,)))
+
+
+# ----------------------------------------------------------------------------- the study folder
+@contextmanager
+def owned(out: Path) -> Iterator[Path]:
+    """Hold the study folder's lock for the duration (flock: released if the process dies)."""
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / ".study.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = (out / ".study.lock").read_text().strip() or "another process"
+            raise InputError(f"the study folder is in use ({holder}); wait for it or give another --out",
+                             out, "--out") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode())
+        yield out
+    finally:
+        os.close(fd)
+
+
+def state(tasks: list[Task], out: Path) -> dict[str, dict]:
+    """Every task's record from the file system alone (topological order): finished folder and
+    status, or ``error`` (errors/<id>.json), ``interrupted`` (a .partial), ``blocked``, ``pending``."""
+    recs: dict[str, dict] = {}
+    for t in tasks:
+        deps = {d: recs[d] for d in t.deps}
+        missing = [r for r in deps.values() if not r.get("folder")]
+        if missing:
+            recs[t.id] = record(t, "blocked", None, out, note=f"input {missing[0]['id']} is {missing[0]['status']}")
+            continue
+        folder = locate(t, deps, out)
+        if folder is not None:
+            recs[t.id] = record(t, folder_status(folder), folder, out)
+            continue
+        why = KINDS[t.kind].ready(t, deps)
+        base = KINDS[t.kind].base(t, deps, out)
+        if why:
+            recs[t.id] = record(t, "blocked", None, out, note=why)
+        elif (out / "errors" / f"{t.id}.json").is_file():
+            note = json.loads((out / "errors" / f"{t.id}.json").read_text()).get("error")
+            recs[t.id] = record(t, "error", None, out, note=note)
+        elif base is not None and (base / f"{t.id}{PARTIAL}").exists():
+            recs[t.id] = record(t, "interrupted", None, out)
+        else:
+            recs[t.id] = record(t, "pending", None, out)
+    return recs
+
+
+def to_run(tasks: list[Task], recs: dict, retry_failed: bool) -> list[Task]:
+    """Tasks without a result (never run, or interrupted), failed ones only on request, and
+    everything downstream of a task that runs.  A task blocked by a finished input (a sweep of a
+    dry run that is not `converged`) is not run: that would not change."""
+    chosen: set[str] = set()
+    for t in tasks:
+        st = recs[t.id]["status"]
+        if (any(d in chosen for d in t.deps) or st in ("pending", "interrupted")
+                or (retry_failed and st in RETRY_STATUS)):
+            chosen.add(t.id)
+    return [t for t in tasks if t.id in chosen]
+
+
+# ----------------------------------------------------------------------------- running
+@contextmanager
+def dask_client(scheduler: Optional[str], workers: Optional[int]) -> Iterator:
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(f"cannot reach the Dask scheduler: {exc}", field="--scheduler") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           host="127.0.0.1", memory_limit=0, silence_logs=logging.ERROR)
+    client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+def submit_all(client, todo: list[Task], recs: dict, out: Path, retry_failed: bool) -> dict:
+    """One future per task; a dependency still to run is passed as its future (Dask orders them)."""
+    nonce = uuid.uuid4().hex[:8]   # keys unique to this run: two studies on one cluster never share
+    futures = {}
+    for t in todo:
+        args = [futures[d] if d in futures else recs[d] for d in t.deps]
+        futures[t.id] = client.submit(execute, t.as_dict(), *args, out=str(out), retry_failed=retry_failed,
+                                      key=f"{t.id}-{nonce}", pure=False)
+    return futures
+
+
+def collect(futures: dict, out: Path, progress: bool) -> dict:
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    by_future = {f.key: tid for tid, f in futures.items()}
+    got = {}
+    bar = tqdm(total=len(futures), desc="study tasks", unit="task", disable=not progress)
+    try:
+        for fut in as_completed(list(futures.values())):
+            tid = by_future[fut.key]
+            if fut.status == "error":
+                exc = fut.exception()
+                got[tid] = {"id": tid, "status": "error", "note": f"{type(exc).__name__}: {exc}"[:300]}
+            else:
+                got[tid] = fut.result()
+            bar.set_postfix_str(f"{tid} {got[tid]['status']}", refresh=False)
+            bar.update()
+    finally:
+        bar.close()
+    return got
+
+
+def run(study_file, scheduler: Optional[str] = None, workers: Optional[int] = None, retry_failed: bool = False,
+        out: Optional[Path] = None, progress: bool = True, log: Callable[[str], None] = lambda m: None) -> dict:
+    """The `study` job: expand, skip what is done, run the rest on Dask, write table and figures."""
+    from .study_report import write_outputs
+
+    if workers is not None and workers < 1:
+        raise InputError(f"must be >= 1, got {workers}", field="--workers")
+    study = load_study(study_file)
+    tasks = expand(study)
+    out = Path(out) if out else RESULTS_ROOT / "studies" / study.name
+    t0 = time.perf_counter()
+    with owned(out):
+        (out / "study.yaml").write_text(Path(study_file).read_text())
+        (out / "tasks.json").write_text(dumps({"study": study.name, "tasks": [t.as_dict() for t in tasks]}))
+        recs = state(tasks, out)
+        todo = to_run(tasks, recs, retry_failed)
+        log(f"{study.name}: {len(tasks)} tasks, {len(tasks) - len(todo)} already done or not to run, "
+            f"{len(todo)} to run -> {out}")
+        info = {"study": study.name, "tasks": len(tasks), "to_run": len(todo), "scheduler": scheduler,
+                "workers": None if scheduler else (workers or os.cpu_count()), "host": socket.gethostname(),
+                "started": _dt.datetime.now().isoformat(timespec="seconds")}
+        results = {}
+        try:
+            if todo:
+                with dask_client(scheduler, workers) as client:
+                    info["workers_seen"] = len(client.scheduler_info().get("workers", {}))
+                    results = collect(submit_all(client, todo, recs, out, retry_failed), out, progress)
+        finally:
+            info["wall_s"] = time.perf_counter() - t0
+            info["ran"] = sum(1 for r in results.values() if r.get("ran"))
+            info["task_wall_s_sum"] = sum(r.get("wall_s", 0.0) for r in results.values() if r.get("ran"))
+            final = state(tasks, out)
+            for tid, r in results.items():   # what only the run knows: busy, an exception that escaped
+                if final[tid]["status"] == "pending" and r["status"] in ("busy", "error"):
+                    final[tid] = {**final[tid], "status": r["status"], "note": r.get("note")}
+            info["finished"] = _dt.datetime.now().isoformat(timespec="seconds")
+            paths = write_outputs(tasks, final, out, info)
+        info["statuses"] = {s: sum(1 for r in final.values() if r["status"] == s) for s in
+                            sorted({r["status"] for r in final.values()})}
+        (out / "study.json").write_text(dumps(info))
+    return {"out": out, "info": info, "records": final, "paths": paths}

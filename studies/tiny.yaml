@@ -7,7 +7,7 @@ description: engine test - 2 synthetic subjects x 2 variants x 3 mu, short meshe
 subjects: [../subjects/subject1.yaml, ../subjects/subject2.yaml]
 solve:
   set: [mesh.intervals=10, homotopy.coarse_intervals=0, homotopy.rescue_swarm_iterations=0,
-        contact.elements_per_foot=15, contact.spacing_m=0.04]
+        contact.elements_per_foot=15, contact.spacing_m=0.04, ipopt.max_iter=25, slip.jit=false]
 variants:
   baseline: []
   passive_off: [passive.model=range_limit]

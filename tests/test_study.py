@@ -1,0 +1,236 @@
+"""`slipocp study` (issue 17): study files -> a Dask task graph of dry solves and sweeps, resumable.
+
+The engine tests run studies/tiny.yaml (2 synthetic subjects x 2 variants, short meshes, 3 mu):
+once against a separately started ``dask scheduler`` + 2 ``dask worker`` processes on 127.0.0.1
+(the uninterrupted reference), once on a 2-worker LocalCluster killed twice mid-way (SIGTERM,
+then SIGKILL) and resumed; the tables must agree and no task may complete twice.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from slipocp.errors import InputError
+from slipocp.study import expand, owned, state, to_run
+from slipocp.study_config import load_study
+from slipocp.study_report import VOLATILE
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ROOT / "studies" / "tiny.yaml"
+DASK = Path(sys.executable).with_name("dask")
+
+
+def _cmd(study: Path, out: Path, *extra) -> list:
+    return [sys.executable, "-m", "slipocp", "study", str(study), "--out", str(out), "--quiet", *extra]
+
+
+def _completions(out: Path) -> list[str]:
+    log = out / "completions.log"
+    return [json.loads(line)["id"] for line in log.read_text().splitlines()] if log.exists() else []
+
+
+def _table(out: Path) -> list[dict]:
+    with open(out / "table.csv", newline="") as fh:
+        return [{k: v for k, v in row.items() if k not in VOLATILE} for row in csv.DictReader(fh)]
+
+
+def _write(tmp_path: Path, text: str, name: str = "s.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+# ----------------------------------------------------------------------------- the study file
+SUBJ = f"subjects: [{ROOT / 'subjects' / 'subject1.yaml'}]\n"
+
+
+@pytest.mark.parametrize("body, field", [
+    ("name: x\n" + SUBJ + "colour: red\n", "colour"),
+    ("name: x\n" + SUBJ + "sweep: {mu: [1.0, 0.5], mu_floor: 0.1}\n", "sweep"),
+    ("name: x\n" + SUBJ + "sweep: {mu: [3.0]}\n", "sweep.mu.0"),
+    ("name: x\nsubjects: [nosuch/*.yaml]\n", "subjects[0]"),
+    ("name: x\n" + SUBJ + "windows: [{name: w, heel_contact_index: 1}]\n", "windows.0"),
+    ("name: x\n" + SUBJ + "variants: {v: [nonsense]}\n", "variants"),
+])
+def test_bad_study_file_is_one_line_naming_the_field(tmp_path, body, field):
+    path = _write(tmp_path, body)
+    with pytest.raises(InputError) as exc:
+        load_study(path)
+    msg = str(exc.value)
+    assert str(path) in msg and f"field '{field}" in msg and "\n" not in msg
+
+
+def test_bad_variant_key_names_study_variant_and_field(tmp_path):
+    path = _write(tmp_path, "name: x\n" + SUBJ + "variants: {v1: [passive.knee_stopp_deg=3]}\n")
+    with pytest.raises(InputError) as exc:
+        expand(load_study(path))
+    msg = str(exc.value)
+    assert "variant v1" in msg and "passive.knee_stopp_deg" in msg and str(path) in msg
+    proc = subprocess.run(_cmd(path, tmp_path / "o"), cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+def test_task_identity_is_a_hash_of_resolved_inputs(tmp_path):
+    """Same inputs, same id (a variant that sets a default is the same task); any change, a new id;
+    a sweep's id follows its dry run's."""
+    path = _write(tmp_path, "name: x\n" + SUBJ + textwrap.dedent("""\
+        windows: [{name: a, leg: l}, {name: b, leg: l, heel_contact_index: 0}]
+        variants: {base: [], same: [passive.knee_stop_deg=2.0], stiff: [contact.a1=2000000]}
+        sweep: {mu: [1.0, 0.4]}
+        """))
+    tasks = expand(load_study(path))
+    again = expand(load_study(path))
+    assert [t.id for t in tasks] == [t.id for t in again]
+    dry = [t for t in tasks if t.kind == "dry"]
+    # windows a and b are different inputs; 'same' resolves like 'base' -> aliased, not duplicated
+    assert len(dry) == 4 and all(t.labels.get("aliases") == ["same"] for t in dry if t.labels["variant"] == "base")
+    sweeps = [t for t in tasks if t.kind == "sweep"]
+    assert len(sweeps) == 4 and {s.deps[0] for s in sweeps} == {d.id for d in dry}
+    assert len({t.id for t in tasks}) == len(tasks)
+
+
+def test_study_folder_is_owned(tmp_path):
+    with owned(tmp_path / "s"):
+        with pytest.raises(InputError, match="in use"):
+            with owned(tmp_path / "s"):
+                pass
+    with owned(tmp_path / "s"):   # released when the owner leaves
+        pass
+
+
+def test_errors_are_recorded_and_retried_only_on_request(tmp_path):
+    """A task that raises (here: a heel contact that is not one, refused by the data pipeline
+    before any solve) is status 'error' with errors/<id>.json; a re-run leaves it alone, a re-run
+    with --retry-failed runs it again."""
+    path = _write(tmp_path, "name: bad\n" + SUBJ + textwrap.dedent("""\
+        windows: [{name: nowhere, leg: l, heel_contact_s: 0.033}]
+        sweep: {mu: [1.0]}
+        """))
+    out = tmp_path / "o"
+    proc = subprocess.run(_cmd(path, out, "--workers", "1"), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1, proc.stderr
+    rows = {r["kind"]: r for r in _table(out)}
+    assert rows["dry"]["status"] == "error" and "heel_contact_s" in rows["dry"]["note"]
+    assert rows["sweep"]["status"] == "blocked"
+    err = next((out / "errors").glob("dry-*.json"))
+    first = json.loads(err.read_text())["started"], err.stat().st_mtime_ns
+    tasks = expand(load_study(path))
+    assert to_run(tasks, state(tasks, out), retry_failed=False) == []
+    assert [t.kind for t in to_run(tasks, state(tasks, out), retry_failed=True)] == ["dry", "sweep"]
+    proc = subprocess.run(_cmd(path, out, "--workers", "1", "--retry-failed"), cwd=ROOT, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 1 and err.stat().st_mtime_ns != first[1]
+
+
+# ----------------------------------------------------------------------------- the engine
+@pytest.fixture(scope="module")
+def external_run(tmp_path_factory):
+    """The tiny study against a separately started scheduler + 2 workers (loopback only)."""
+    tmp = tmp_path_factory.mktemp("external")
+    sched_file = tmp / "scheduler.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(sched_file)], cwd=ROOT, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        t0 = time.monotonic()
+        while not sched_file.exists() and time.monotonic() - t0 < 60:
+            time.sleep(0.2)
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        for _ in range(2):
+            procs.append(subprocess.Popen([str(DASK), "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+                                           "--nworkers", "1", "--no-dashboard", "--memory-limit", "0"],
+                                          cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        _wait_workers(address, 2)
+        out = tmp / "study"
+        proc = subprocess.run(_cmd(TINY, out, "--scheduler", address), cwd=ROOT, capture_output=True, text=True,
+                              timeout=1800)
+        yield out, proc, address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def _wait_workers(address: str, n: int) -> None:
+    from distributed import Client
+
+    with Client(address, timeout="30s") as c:
+        c.wait_for_workers(n, timeout=120)
+
+
+@pytest.mark.slow
+def test_study_on_an_existing_cluster(external_run):
+    out, proc, address = external_run
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]
+    info = json.loads((out / "study.json").read_text())
+    assert info["scheduler"] == address and info["workers_seen"] == 2 and info["ran"] == 8
+    rows = _table(out)
+    assert len(rows) == 8 and {r["kind"] for r in rows} == {"dry", "sweep"}
+    assert all(r["status"] in ("converged", "inconsistent", "failed", "complete") for r in rows), rows
+    sweeps = [r for r in rows if r["kind"] == "sweep"]
+    assert all(r["status"] == "complete" and r["n_trials"] == "3" for r in sweeps)
+    # the figures are read from the run files: the mu = 1 trial is the dry replay itself
+    for r in sweeps:
+        sw = json.loads((out / r["folder"] / "sweep.json").read_text())
+        assert sw["mu"]["list"] == [1.0, 0.5, 0.2] and sw["trials"][0]["knee_rmse_deg"] < 1e-6
+        assert float(r["critical_mu_3deg"] or 0) >= float(r["critical_mu_7deg"] or 0)
+    assert sorted(_completions(out)) == sorted(r["task_id"] for r in rows)
+    assert (out / "figures" / "critical_mu.png").stat().st_size > 10_000
+
+
+def _run_until(cmd: list, out: Path, completions: int, sig) -> int:
+    """Start ``cmd``, send ``sig`` once ``completions`` tasks completed (completions.log)."""
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        t0 = time.monotonic()
+        while len(_completions(out)) < completions:
+            assert proc.poll() is None, f"finished before the kill: {proc.stderr.read().decode()[-2000:]}"
+            assert time.monotonic() - t0 < 900
+            time.sleep(0.2)
+        proc.send_signal(sig)
+        return proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+@pytest.mark.slow
+def test_killed_study_resumes_to_the_same_table(tmp_path, external_run):
+    """SIGTERM after the first completion, SIGKILL after the next, then a resumed run: the table
+    equals the uninterrupted run's, and every task completed exactly once (completions.log)."""
+    ref_out, _, _ = external_run
+    out = tmp_path / "study"
+    cmd = _cmd(TINY, out, "--workers", "2")
+    assert _run_until(cmd, out, 1, signal.SIGTERM) == 143
+    done_first = len(_completions(out))
+    assert done_first < 8
+    assert _run_until(cmd, out, done_first + 1, signal.SIGKILL) == -signal.SIGKILL
+    time.sleep(3)                                  # its worker processes exit with it
+    done_second = len(_completions(out))
+    assert done_second < 8
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=1800)
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]
+    info = json.loads((out / "study.json").read_text())
+    assert info["ran"] == 8 - done_second          # only what was not finished before
+    ids = _completions(out)
+    assert len(ids) == len(set(ids)) == 8, ids     # no task ran twice to completion
+    assert _table(out) == _table(ref_out)
+    # the resumed folder holds one final folder per task, and nothing half-written
+    assert not list(out.glob("runs/**/*.partial"))
+    again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert json.loads((out / "study.json").read_text())["ran"] == 0 and _completions(out) == ids, again.stderr

@@ -212,12 +212,12 @@ def submit_all(client, todo: list[Task], recs: dict, out: Path, retry_failed: bo
     return futures
 
 
-def collect(futures: dict, out: Path, progress: bool) -> dict:
+def collect(futures: dict, got: dict, progress: bool) -> dict:
+    """Records into ``got`` as the futures complete (filled in place: an interrupt keeps what came)."""
     from distributed import as_completed
     from tqdm import tqdm
 
     by_future = {f.key: tid for tid, f in futures.items()}
-    got = {}
     bar = tqdm(total=len(futures), desc="study tasks", unit="task", disable=not progress)
     try:
         for fut in as_completed(list(futures.values())):
@@ -260,7 +260,7 @@ def run(study_file, scheduler: Optional[str] = None, workers: Optional[int] = No
             if todo:
                 with dask_client(scheduler, workers) as client:
                     info["workers_seen"] = len(client.scheduler_info().get("workers", {}))
-                    results = collect(submit_all(client, todo, recs, out, retry_failed), out, progress)
+                    collect(submit_all(client, todo, recs, out, retry_failed), results, progress)
         finally:
             info["wall_s"] = time.perf_counter() - t0
             info["ran"] = sum(1 for r in results.values() if r.get("ran"))
@@ -270,8 +270,8 @@ def run(study_file, scheduler: Optional[str] = None, workers: Optional[int] = No
                 if final[tid]["status"] == "pending" and r["status"] in ("busy", "error"):
                     final[tid] = {**final[tid], "status": r["status"], "note": r.get("note")}
             info["finished"] = _dt.datetime.now().isoformat(timespec="seconds")
+            info["statuses"] = {s: sum(1 for r in final.values() if r["status"] == s) for s in
+                                sorted({r["status"] for r in final.values()})}
             paths = write_outputs(tasks, final, out, info)
-        info["statuses"] = {s: sum(1 for r in final.values() if r["status"] == s) for s in
-                            sorted({r["status"] for r in final.values()})}
-        (out / "study.json").write_text(dumps(info))
+            (out / "study.json").write_text(dumps(info))
     return {"out": out, "info": info, "records": final, "paths": paths}

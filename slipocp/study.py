@@ -190,9 +190,14 @@ def dask_client(scheduler: Optional[str], workers: Optional[int]) -> Iterator:
         finally:
             client.close()
         return
+    import dask
+
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           host="127.0.0.1", memory_limit=0, silence_logs=logging.ERROR)
+    # one task per worker at a time (no pre-assigned queue), so a sweep whose dry run just finished
+    # overtakes the next dry solve (its priority is higher)
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               host="127.0.0.1", memory_limit=0, silence_logs=logging.ERROR)
     client = Client(cluster)
     try:
         yield client
@@ -207,8 +212,9 @@ def submit_all(client, todo: list[Task], recs: dict, out: Path, retry_failed: bo
     futures = {}
     for t in todo:
         args = [futures[d] if d in futures else recs[d] for d in t.deps]
+        # tasks that consume a finished input go first: results arrive per dry run, not all at the end
         futures[t.id] = client.submit(execute, t.as_dict(), *args, out=str(out), retry_failed=retry_failed,
-                                      key=f"{t.id}-{nonce}", pure=False)
+                                      key=f"{t.id}-{nonce}", pure=False, priority=1 if t.deps else 0)
     return futures
 
 

@@ -62,7 +62,11 @@ def write_table(table: list[dict], out: Path) -> list[Path]:
     except ImportError:
         return written
     data = {c: [_parquet(row.get(c)) for row in table] for c in cols}
-    pq.write_table(pa.table(data), out / "table.parquet")
+    try:
+        arrow = pa.table(data)
+    except (pa.ArrowInvalid, pa.ArrowTypeError):   # a column mixing types: all columns as text
+        arrow = pa.table({c: [None if v is None else str(v) for v in vals] for c, vals in data.items()})
+    pq.write_table(arrow, out / "table.parquet")
     return written + [out / "table.parquet"]
 
 

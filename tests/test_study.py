@@ -234,3 +234,46 @@ def test_killed_study_resumes_to_the_same_table(tmp_path, external_run):
     assert not list(out.glob("runs/**/*.partial"))
     again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert json.loads((out / "study.json").read_text())["ran"] == 0 and _completions(out) == ids, again.stderr
+
+
+def test_worker_side_runs_once_skips_and_respects_locks(tmp_path):
+    """`execute` on a task kind made from a pure function (as a recovery cell would be): the first
+    call runs it (folder through .partial, completion logged), the second finds the result, a held
+    lock makes it 'busy', and a stale .partial of a dead run is replaced."""
+    from slipocp.results import dumps
+    from slipocp.study_tasks import KINDS, Task, cell_kind, execute, register, task_lock
+
+    calls = []
+
+    def probe(dry: Path, scale: float) -> dict:
+        calls.append(scale)
+        status = json.loads((dry / "summary.json").read_text())["status"]
+        return {"status": "complete", "value": scale * 2, "dry_status": status}
+
+    register(cell_kind("probe", probe, lambda res: {"value": res["value"]}))
+    try:
+        out = tmp_path / "study"
+        dry = out / "runs" / "s" / "dry-000000000000"
+        dry.mkdir(parents=True)
+        (dry / "summary.json").write_text(dumps({"status": "converged"}))
+        dep = {"id": "dry-000000000000", "kind": "dry", "status": "converged", "folder": "runs/s/dry-000000000000"}
+        task = Task("probe-123456789abc", "probe", {"subject": "s"}, {"args": {"scale": 1.5}, "force": False},
+                    (dep["id"],))
+        (dry / f"{task.id}.partial").mkdir()            # the remains of a killed run
+        first = execute(task.as_dict(), dep, out=str(out))
+        assert first["status"] == "complete" and first["ran"] and calls == [1.5]
+        folder = out / first["folder"]
+        assert folder == dry / task.id and json.loads((folder / "result.json").read_text())["value"] == 3.0
+        assert not (dry / f"{task.id}.partial").exists()
+        second = execute(task.as_dict(), dep, out=str(out))
+        assert second["status"] == "complete" and second["ran"] is False and calls == [1.5]
+        with task_lock(out, task.id) as mine:
+            assert mine
+            assert execute(task.as_dict(), dep, out=str(out))["status"] == "busy"
+        assert _completions(out) == [task.id]
+        assert KINDS["probe"].figures(folder, task) == {"value": 3.0}
+        blocked = execute(Task("probe-000000000001", "probe", {}, {"args": {"scale": 1.0}, "force": False},
+                               (dep["id"],)).as_dict(), {**dep, "status": "failed"}, out=str(out))
+        assert blocked["status"] == "blocked" and "not 'converged'" in blocked["note"]
+    finally:
+        KINDS.pop("probe", None)

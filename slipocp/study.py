@@ -196,7 +196,7 @@ def dask_client(scheduler: Optional[str], workers: Optional[int]) -> Iterator:
     # one task per worker at a time (no pre-assigned queue), so a sweep whose dry run just finished
     # overtakes the next dry solve (its priority is higher)
     with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
                                host="127.0.0.1", memory_limit=0, silence_logs=logging.ERROR)
     client = Client(cluster)
     try:

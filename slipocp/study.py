@@ -67,7 +67,7 @@ def _dry_task(study: Study, sf: Path, win, vname: str, vset: list, seed: int) ->
 
 
 def expand(study: Study) -> list[Task]:
-    """Subjects x windows x variants x seeds -> dry solves, each followed by its sweep (and its
+    """Subjects x variants x windows x seeds -> dry solves, each followed by its sweep (and its
     recovery cells); tasks with identical resolved inputs are one task (``labels['aliases']``).
     Dependencies come before the tasks that need them."""
     tasks: dict[str, Task] = {}
@@ -79,9 +79,11 @@ def expand(study: Study) -> list[Task]:
             tasks[t.id] = t
 
     src = str(study.source_file)
+    # variant-major: a partly run study has every window of its first variants (a sensitivity table
+    # needs the windows side by side more than all variants of one window)
     for sf in study.subject_files:
-        for win in study.window_list():
-            for vname, vset in study.variants.items():
+        for vname, vset in study.variants.items():
+            for win in study.window_list():
                 for seed in study.seeds:
                     dry, problem = _dry_task(study, sf, win, vname, vset, seed)
                     add(dry)

@@ -25,6 +25,8 @@ def rows(tasks: list[Task], recs: dict, out: Path) -> list[dict]:
         row = {"task_id": t.id, "kind": t.kind, **{k: v for k, v in t.labels.items() if k != "aliases"},
                "aliases": " ".join(t.labels.get("aliases", [])), "depends_on": " ".join(t.deps),
                "status": r["status"], "note": r.get("note") or "", "folder": r.get("folder") or ""}
+        if t.kind == "dry":
+            row["overrides"] = " ".join(t.params["overrides"])
         if t.kind == "sweep":
             row["mu_list"] = " ".join(f"{m:g}" for m in t.params["mu"])
             dep = recs.get(t.deps[0], {})

@@ -26,7 +26,7 @@ from slipocp.study_report import VOLATILE
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "studies" / "tiny.yaml"
-DASK = Path(sys.executable).with_name("dask")
+DASK = [sys.executable, "-m", "dask"]   # the `dask` console script of this Python
 
 
 def _cmd(study: Path, out: Path, *extra) -> list:
@@ -138,7 +138,7 @@ def external_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("external")
     sched_file = tmp / "scheduler.json"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+    procs = [subprocess.Popen([*DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                                "--scheduler-file", str(sched_file)], cwd=ROOT, env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
@@ -148,7 +148,7 @@ def external_run(tmp_path_factory):
         address = json.loads(sched_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
         for _ in range(2):
-            procs.append(subprocess.Popen([str(DASK), "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+            procs.append(subprocess.Popen([*DASK, "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
                                            "--nworkers", "1", "--no-dashboard", "--memory-limit", "0"],
                                           cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         _wait_workers(address, 2)

@@ -36,7 +36,7 @@ from typing import Callable, Iterator, Optional
 
 from .config import load_run_config, resolved_config
 from .errors import InputError
-from .results import PARTIAL, RESULTS_ROOT, dumps
+from .results import PARTIAL, RESULTS_ROOT, dumps, partial_state
 from .study_config import Study, load_study, mu_list
 from .study_tasks import (KINDS, RETRY_STATUS, Task, execute, file_digest, folder_status, locate, record,
                           task_id)
@@ -136,13 +136,17 @@ def owned(out: Path) -> Iterator[Path]:
 
 def state(tasks: list[Task], out: Path) -> dict[str, dict]:
     """Every task's record from the file system alone (topological order): finished folder and
-    status, or ``error`` (errors/<id>.json), ``interrupted`` (a .partial), ``blocked``, ``pending``."""
+    status, or ``error`` (errors/<id>.json), ``interrupted`` (a .partial whose process is gone) or
+    ``running`` (alive), ``blocked`` (an input failed or forbids it), ``pending`` (not run yet)."""
     recs: dict[str, dict] = {}
     for t in tasks:
         deps = {d: recs[d] for d in t.deps}
         missing = [r for r in deps.values() if not r.get("folder")]
         if missing:
-            recs[t.id] = record(t, "blocked", None, out, note=f"input {missing[0]['id']} is {missing[0]['status']}")
+            m = missing[0]
+            waits = m["status"] in ("pending", "interrupted", "running")
+            recs[t.id] = record(t, "pending" if waits else "blocked", None, out,
+                                note=f"{'waits for' if waits else 'input'} {m['id']} ({m['status']})")
             continue
         folder = locate(t, deps, out)
         if folder is not None:
@@ -156,7 +160,8 @@ def state(tasks: list[Task], out: Path) -> dict[str, dict]:
             note = json.loads((out / "errors" / f"{t.id}.json").read_text()).get("error")
             recs[t.id] = record(t, "error", None, out, note=note)
         elif base is not None and (base / f"{t.id}{PARTIAL}").exists():
-            recs[t.id] = record(t, "interrupted", None, out)
+            live = partial_state(base / f"{t.id}{PARTIAL}") == "running"   # a worker of a live study
+            recs[t.id] = record(t, "running" if live else "interrupted", None, out)
         else:
             recs[t.id] = record(t, "pending", None, out)
     return recs
@@ -169,7 +174,7 @@ def to_run(tasks: list[Task], recs: dict, retry_failed: bool) -> list[Task]:
     chosen: set[str] = set()
     for t in tasks:
         st = recs[t.id]["status"]
-        if (any(d in chosen for d in t.deps) or st in ("pending", "interrupted")
+        if (any(d in chosen for d in t.deps) or st in ("pending", "interrupted", "running")
                 or (retry_failed and st in RETRY_STATUS)):
             chosen.add(t.id)
     return [t for t in tasks if t.id in chosen]

@@ -217,6 +217,31 @@ def _recover_parser(sub) -> None:
     p.set_defaults(job="recover")
 
 
+def _study_parser(sub) -> None:
+    p = sub.add_parser("study", help="a study file (subjects x windows x variants x seeds) on Dask: dry solves + sweeps",
+                       description="Expand a study file (subject files or globs, windows = leading leg + heel contact, "
+                                   "model variants as --set overrides, seeds, solve and sweep settings; see "
+                                   "studies/*.yaml and slipocp/study_config.py) into tasks - each dry solve, then its "
+                                   "slip sweep - and run them with Dask distributed: a LocalCluster of one worker "
+                                   "process per core by default, or an existing cluster (--scheduler). Each task writes "
+                                   "its own run folder (named by a hash of its resolved inputs) in the study folder; "
+                                   "running the command again skips finished tasks, reruns interrupted ones and, with "
+                                   "--retry-failed, failed ones. Writes table.csv (one row per task; table.parquet "
+                                   "with pyarrow) and figures/critical_mu.png. Exit 0 when every task finished with "
+                                   "a good status, 1 otherwise, 2 bad input.")
+    p.add_argument("study", type=Path, help="study YAML file (e.g. studies/tiny.yaml)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of a running Dask scheduler (e.g. tcp://127.0.0.1:8786); default: a LocalCluster")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="LocalCluster worker processes, 1 thread each (default: one per core)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run again the tasks that failed (status failed / trials_failed / error); "
+                        "their old folders move to <out>/retired/")
+    p.add_argument("--out", type=Path, default=None, help="study folder (default: results/studies/<name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(job="study")
+
+
 def _animate_parser(sub) -> None:
     p = sub.add_parser("animate", help="watch a slip: stick-figure animation of a run's dry motion and slip trials",
                        description="Sagittal stick-figure animation of a dry run folder's solved motion "
@@ -285,7 +310,7 @@ def _synthesize_parser(sub) -> None:
     p.set_defaults(job="synthesize")
 
 #: the sub-commands in the order of ``slipocp --help``; each registers its parser and ``job``
-SUBCOMMANDS = (_model_parser, _inspect_parser, _fit_shoe_parser, _solve_parser, _sweep_parser, _paper_parser, _compare_parser, _reproduce_parser, _recover_parser, _animate_parser, _runs_parser, _init_parser, _synthesize_parser)
+SUBCOMMANDS = (_model_parser, _inspect_parser, _fit_shoe_parser, _solve_parser, _sweep_parser, _paper_parser, _compare_parser, _reproduce_parser, _recover_parser, _study_parser, _animate_parser, _runs_parser, _init_parser, _synthesize_parser)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -287,3 +287,12 @@ def animate_text(info: dict) -> str:
     n = info["frames"]
     return (f"{n} frame{'s' if n > 1 else ''} {info['size'][0]} x {info['size'][1]}: "
             f"{'; '.join(info['motions'])} -> {info['out']}")
+
+
+def study_text(res: dict) -> str:
+    """What `slipocp study` prints: task counts by status, what ran and where the table is."""
+    info = res["info"]
+    lines = [f"{info['tasks']} tasks: " + ", ".join(f"{n} {s}" for s, n in info["statuses"].items())
+             + f"; ran {info['ran']} in {info['wall_s']:.1f} s (task time {info['task_wall_s_sum']:.1f} s)"]
+    lines += [f"-> {p}" for p in res["paths"]]
+    return "\n".join(lines)

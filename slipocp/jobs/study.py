@@ -1,0 +1,23 @@
+"""`slipocp study`: a study file (subjects x windows x variants x seeds) expanded into dry solves and
+their sweeps, run on Dask distributed (slipocp.study); resumable, one run folder per task."""
+from __future__ import annotations
+
+import sys
+
+from ..errors import InputError
+from ..report import study_text
+
+#: task statuses that count as a good end (exit 0)
+GOOD_TASK_STATUS = {"converged", "complete"}
+
+
+def main(args) -> int:
+    from ..study import run
+
+    if args.scheduler is not None and args.workers is not None:
+        raise InputError("--workers sizes the LocalCluster; an existing cluster (--scheduler) has its own workers",
+                         field="--workers")
+    res = run(args.study, args.scheduler, args.workers, args.retry_failed, args.out, progress=not args.quiet,
+              log=lambda m: print(m, file=sys.stderr))
+    print(study_text(res))
+    return 0 if set(res["info"]["statuses"]) <= GOOD_TASK_STATUS else 1

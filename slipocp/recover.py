@@ -43,9 +43,10 @@ responses" are needed.  Here, for one dry run, one leading-foot mu and one react
   misses the criterion, up to ``retries`` re-solves shift each collocation limit by the forward
   run's excess over the collocation (a fixed-point correction of the smoothing bias), warm-started.
 * **Verdict** by forward simulation of the whole [0, T] with exact contact, dry + dU moments:
-  ``recovered`` only when the forward run meets the criterion.  Otherwise ``fall`` with a reason:
-  ``infeasible`` (a path limit is already broken before L, or IPOPT proves the constraints
-  infeasible) or ``solver trouble`` (IPOPT failed otherwise, or its solution fails forward).  When
+  ``recovered`` only when the forward run meets the criterion.  Otherwise ``fall`` (reason
+  ``infeasible``: a path limit is already broken before L, or IPOPT proves the constraints
+  infeasible) or ``undecided`` (reason ``solver trouble``: IPOPT failed otherwise, or its solution
+  fails forward - no proof either way, so not called a fall).  When
   the passive forward run (dU = 0) already meets the criterion, E = 0 is the global minimum and no
   NLP is solved.
 
@@ -257,11 +258,13 @@ def recovery_cell(run_dir, mu: float, latency: float, problem: Optional[Problem]
         out["attempts"] = attempts
         if res.return_status in INFEASIBLE_STATUS:
             # only the first attempt is the cell's own problem; a retry's shifted limits are stricter
-            return _finish(out, case, zero, passive, "fall", "infeasible" if attempt == 0 else "solver trouble",
+            first = attempt == 0
+            return _finish(out, case, zero, passive, "fall" if first else "undecided",
+                           "infeasible" if first else "solver trouble",
                            f"IPOPT: {res.return_status}" + (f" on retry {attempt} (limits shifted by the forward "
                                                             "excess; inconclusive)" if attempt else ""), method="ocp")
         if not res.success and res.max_constraint_violation > FEASIBLE_VIOLATION:
-            return _finish(out, case, zero, passive, "fall", "solver trouble",
+            return _finish(out, case, zero, passive, "undecided", "solver trouble",
                            f"IPOPT: {res.return_status} (constraint violation {res.max_constraint_violation:.1e})",
                            method="ocp")
         fwd = case.forward(mu, du)
@@ -275,7 +278,7 @@ def recovery_cell(run_dir, mu: float, latency: float, problem: Optional[Problem]
                            + (f" after {attempt} limit correction(s)" if attempt else ""), method="ocp")
         offsets = offsets + _excess(verdict, coll["end_deviations"])
         warm = vals
-    return _finish(out, case, du, fwd, "fall", "solver trouble",
+    return _finish(out, case, du, fwd, "undecided", "solver trouble",
                    f"forward run disagrees with the collocation (IPOPT: {res.return_status}, {len(attempts)} "
                    "attempt(s)): " + "; ".join(verdict["violations"]), method="ocp")
 
@@ -336,5 +339,5 @@ def rejudge(run_dir, cell: dict, problem: Optional[Problem] = None, force: bool 
         note = "" if ipopt_ok else " (IPOPT stopped at its iteration limit on a feasible iterate; effort is an upper bound)"
         return _finish(out, case, du, fwd, "recovered", None, "forward run (exact contact) meets the criterion" + note,
                        method="ocp")
-    return _finish(out, case, du, fwd, "fall", "solver trouble", "forward run disagrees with the collocation: "
+    return _finish(out, case, du, fwd, "undecided", "solver trouble", "forward run disagrees with the collocation: "
                    + "; ".join(verdict["violations"]), method="ocp")

@@ -32,7 +32,8 @@ def _verdict(c: dict) -> str:
     if c["status"] == "recovered":
         mark = " (upper bound)" if c.get("effort_upper_bound") else ""
         return "passive" if c["method"] == "passive" else f"{c['effort_N2m2s']:.0f}{mark}"
-    return "**fall** (infeasible)" if c["reason"] == "infeasible" else "**fall** (solver trouble)"
+    # solver trouble proves nothing about the subject: undecided, not a fall (issue 16)
+    return "**fall** (infeasible)" if c["reason"] == "infeasible" else "undecided (solver trouble)"
 
 
 def recovery_table(summary: dict) -> str:
@@ -185,7 +186,7 @@ def recovery_markdown(summary: dict, figure: Optional[str] = "recovery_map.png")
              "ranges. Collocation (smoothed friction, Radau IIA, IPOPT) aims at "
              f"{cr['collocation_margin'] * 100:.0f} % of each limit; **every verdict is an exact-contact forward run**.",
              "", f"Cells: {n['recovered']} recovered, {n['fall_infeasible']} fall (infeasible), "
-             f"{n['fall_solver_trouble']} fall (solver trouble).", "",
+             f"{n['fall_solver_trouble']} undecided (solver trouble: no proof either way).", "",
              recovery_table(summary)]
     if figure:
         lines += [f"![recovery map: effort and peak corrective moments]({figure})", ""]
@@ -197,7 +198,7 @@ def recovery_markdown(summary: dict, figure: Optional[str] = "recovery_map.png")
     lines += ["", f"Solver budget: {ub} of the {len(ocp)} solved corrections stopped at IPOPT's iteration limit "
               f"(recovery.max_iter {summary['criterion'].get('max_iter')} per attempt, {summary['criterion'].get('retries')} "
               f"retry; {refined} cells refined with more iterations), so their effort is an upper bound of the least "
-              "one; 'fall (solver trouble)' cells are undecided, not proven falls."]
+              "one; 'undecided (solver trouble)' cells are neither recovered nor proven falls."]
     lines += ["", "Caveats: the criterion and its thresholds are ours (motivated above), not a validated fall "
               "predictor; only the listed joints correct (no recovery step of the trailing leg, no arms); beyond "
               "the 190 ms data window the dry moments are held, so the last 110 ms are a model continuation; "

@@ -339,7 +339,7 @@ def test_compare_interrupt_resume_equals_uninterrupted(tmp_path):
     rc, err, _ = _signal_when(py + COMPARE + ["--results", str(tmp_path / "full")], None)
     assert rc == 0, err[-2000:]
     (full,) = _folders(tmp_path / "full")
-    rc, err, _ = _signal_when(py + COMPARE + ["--results", str(tmp_path / "cut")], "swarm: iter 1/", signal.SIGINT)
+    rc, err, _ = _signal_when(py + COMPARE + ["--results", str(tmp_path / "cut")], "| 1/4 [", signal.SIGINT)   # the swarm bar (tqdm) after its first iteration
     assert rc == 130, err[-2000:]
     (cut,) = _folders(tmp_path / "cut")
     assert cut.name.endswith(PARTIAL) and not (cut / "summary.json").exists()

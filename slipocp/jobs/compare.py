@@ -131,7 +131,7 @@ def _swarm(prep: Prepared, u_guess, iters: int, run_dir: RunFolder, resume, cont
             at_K["u"] = st.kept[str(K)]["gbest"].copy()
             at_K["wall"] = st.kept[str(K)]["elapsed_s"]
         bar.n = st.iteration
-        bar.set_postfix_str(f"best eq.3 cost {st.gbest_f:.4g}, {st.evaluations} evaluations")
+        bar.set_postfix_str(f"best eq.3 cost {st.gbest_f:.4g}, {st.evaluations} evaluations")   # refreshes
 
     try:
         sol = run_swarm(prep.plant, prep.window, prep.problem, prep.init, u_guess, iterations=iters,

@@ -71,7 +71,7 @@ def trace(run_dir: Path, mus: list) -> str:
 
     from slipocp.plant import Plant
     from slipocp.results.load import load_run
-    from slipocp.sweep import SlipStudy
+    from slipocp.slip_study import SlipStudy
 
     subject, problem, sol, _ = load_run(run_dir)
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))

@@ -22,7 +22,8 @@ import numpy as np
 
 from slipocp.plant import Plant
 from slipocp.results.load import load_run
-from slipocp.sweep import SlipStudy, mu_values
+from slipocp.slip_study import SlipStudy
+from slipocp.sweep import mu_values
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -6,6 +6,7 @@ moments, the trailing foot dry (mu = 1) and the leading foot at mu (exact contac
 Each trial is compared with the dry replay (mu = 1, same integrator): leading hip/knee RMSE and
 max |difference|, divergence onset per joint, heel slip.  The critical mu and Table 1 follow
 (:func:`slipocp.analysis.critical_mu`), beside the simulated and experimental peak RCOF.
+The trials themselves and their metrics: :class:`slipocp.slip_study.SlipStudy`.
 """
 from __future__ import annotations
 
@@ -18,14 +19,13 @@ import numpy as np
 
 from . import analysis
 from .config import SlipSweep
-from .conventions import FEET
 from .errors import InputError
 from .plant import Plant
 from .report import sweep_log_line
 from .results import PartialDir
 from .results.load import load_run
 from .results.sweep_files import write_sweep
-from .simulate import Simulator, Trajectory
+from .slip_study import SlipStudy
 
 
 def mu_values(cfg: SlipSweep, source: Optional[str] = None) -> np.ndarray:
@@ -47,51 +47,6 @@ def check_mu(mu: float, field: str = "--mu", upper: float = 2.0) -> float:
     if not (isinstance(mu, (int, float)) and not isinstance(mu, bool) and math.isfinite(mu) and 0 < mu <= upper):
         raise InputError(f"mu must be a number in (0, {upper:g}], got {mu!r}", field=field)
     return float(mu)
-
-
-class SlipStudy:
-    """Trials of one dry solution: built once, run for any set of mu."""
-
-    def __init__(self, plant: Plant, sol: dict, leg: str, cfg: SlipSweep, threads: Optional[int] = None):
-        self.plant, self.sol, self.leg, self.cfg = plant, sol, leg, cfg
-        self.sim = Simulator(plant, sol["t_nodes"], None, rtol=cfg.rtol, atol=cfg.atol, threads=threads, jit=cfg.jit)
-        jid, point = analysis.heel_point(plant, leg)
-        self.heel = plant.dyn.point_kinematics([jid], point.reshape(3, 1), name="heel")
-        self.dry = self.trial(1.0)
-
-    def mu_pair(self, mu: float) -> tuple[float, float]:
-        return (mu, 1.0) if self.leg == "l" else (1.0, mu)
-
-    def trial(self, mu: float) -> Trajectory:
-        return self.sim.run(self.sol["q0"], self.sol["v0"], self.sol["u"], self.mu_pair(mu))
-
-    def trials(self, mus: Sequence[float], progress=None) -> list[Trajectory]:
-        """Trials in chunks (one mapped, multi-threaded call per chunk) with a progress callback."""
-        out = []
-        chunk = max(2, 2 * self.sim.threads)
-        for i in range(0, len(mus), chunk):
-            part = [self.mu_pair(m) for m in mus[i:i + chunk]]
-            out += self.sim.run_many(self.sol["q0"], self.sol["v0"], self.sol["u"], part)
-            if progress:
-                progress(len(part))
-        return out
-
-    def heel_xv(self, tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-        pos, vel = self.heel.map(len(tr.t))(tr.q, tr.v)
-        return np.asarray(pos)[0], np.asarray(vel)[0]
-
-    def metrics(self, tr: Trajectory) -> dict:
-        if not tr.success:
-            return {"success": False}
-        hx, hv = self.heel_xv(tr)
-        dx, dv = self.heel_xv(self.dry)
-        m = analysis.slip_metrics(tr.t, tr.q, self.dry.q, hx, dx, hv, dv, self.plant.pm.idx_q, self.leg,
-                                  self.cfg.onset_threshold_deg)
-        k = FEET.index(self.leg) * 2
-        m["peak_rcof_leading"] = analysis.optional(analysis.peak_rcof(tr.t, tr.grf[k], tr.grf[k + 1])[0])
-        m.update(analysis.slip_realism(tr.t, tr.q, tr.grf, self.plant.pm.idx_q, self.leg))
-        m["success"] = True
-        return m
 
 
 def require_good_run(summary: dict, run_dir: Path, force: bool) -> Optional[str]:

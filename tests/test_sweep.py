@@ -12,7 +12,8 @@ from slipocp import analysis
 from slipocp.config import SlipSweep
 from slipocp.errors import InputError
 from slipocp.results.load import load_run
-from slipocp.sweep import SlipStudy, check_mu, mu_values
+from slipocp.slip_study import SlipStudy
+from slipocp.sweep import check_mu, mu_values
 
 
 def test_mu_values_default_sweep():

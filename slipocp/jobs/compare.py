@@ -34,7 +34,8 @@ from ..problem import SampleCost, TrackingProblem
 from ..results import RunFolder
 from ..simulate import Simulator
 from ..solution import DrySolution
-from ..sweep import SlipStudy, mu_values
+from ..slip_study import SlipStudy
+from ..sweep import mu_values
 from ..swarm import load_checkpoint, run_swarm
 from ..tracking import consistency_check, status_of
 from ..prepare import Prepared, prepare

@@ -1,9 +1,8 @@
 """Named CasADi functions for the rigid-body dynamics of any ``pinocchio.Model`` built from 1-DOF
 revolute / prismatic joints (any axis).
 
-The PyPI ``pin`` wheel ships without ``pinocchio.casadi``.  When that module imports (conda
-builds) :class:`SymbolicDynamics` can use it (``backend="pinocchio"``); otherwise - the default -
-it transcribes Pinocchio's own recursive algorithms into CasADi SX by walking the model's
+The PyPI ``pin`` wheel ships without ``pinocchio.casadi``, so :class:`SymbolicDynamics`
+transcribes Pinocchio's own recursive algorithms into CasADi SX by walking the model's
 ``parents``, ``jointPlacements`` and ``inertias``:
 
 * RNEA  - Featherstone (2008) Table 5.1 / Pinocchio ``rnea.hxx``; external forces per joint in the
@@ -176,7 +175,7 @@ class SymbolicDynamics:
     and :meth:`point_kinematics` for body-fixed points.  Shapes: q (nq,), v/a/tau (nv,), SI units.
     """
 
-    def __init__(self, model: pin.Model, backend: str = "auto"):
+    def __init__(self, model: pin.Model):
         self.model = model
         self.nq, self.nv, self.nj = model.nq, model.nv, model.njoints
         if self.nq != self.nv:
@@ -184,27 +183,11 @@ class SymbolicDynamics:
         self.joints = [None] + [_joint_of(model.joints[i]) for i in range(1, self.nj)]
         self.idx = [None] + [model.joints[i].idx_v for i in range(1, self.nj)]
         self.parents = list(model.parents)
-        self.backend = self._choose_backend(backend)
         self.q = SX.sym("q", self.nq)
         self.v = SX.sym("v", self.nv)
         self.a = SX.sym("a", self.nv)
         self.tau = SX.sym("tau", self.nv)
         self.fext = SX.sym("fext", 6, self.nj - 1)
-
-    @staticmethod
-    def _choose_backend(backend: str) -> str:
-        if backend not in ("auto", "pinocchio", "slipocp"):
-            raise ValueError(f"backend must be auto|pinocchio|slipocp, got {backend!r}")
-        if backend == "slipocp":
-            return backend
-        try:
-            import pinocchio.casadi  # noqa: F401  (availability probe)
-        except ImportError:
-            if backend == "pinocchio":
-                raise ImportError("pinocchio.casadi is not available (the PyPI 'pin' wheel lacks it)") from None
-            return "slipocp"
-        # Even when available, the default stays our transcription: it is the one the tests pin down.
-        return "pinocchio" if backend == "pinocchio" else "slipocp"
 
     # ---------------------------------------------------------------- building blocks (expressions)
     def joint_placements(self, q: SX) -> list:
@@ -391,24 +374,18 @@ class SymbolicDynamics:
     # -------------------------------------------------------------------------- named functions
     @cached_property
     def rnea(self) -> ca.Function:
-        if self.backend == "pinocchio":
-            return self._cpin_function("rnea")
         tau = self.rnea_expr(self.q, self.v, self.a, self.fext)
         return ca.Function("rnea", [self.q, self.v, self.a, self.fext], [tau],
                            ["q", "v", "a", "fext"], ["tau"])
 
     @cached_property
     def aba(self) -> ca.Function:
-        if self.backend == "pinocchio":
-            return self._cpin_function("aba")
         acc = self.aba_expr(self.q, self.v, self.tau, self.fext)
         return ca.Function("aba", [self.q, self.v, self.tau, self.fext], [acc],
                            ["q", "v", "tau", "fext"], ["a"])
 
     @cached_property
     def crba(self) -> ca.Function:
-        if self.backend == "pinocchio":
-            return self._cpin_function("crba")
         return ca.Function("crba", [self.q], [self.crba_expr(self.q)], ["q"], ["M"])
 
     @cached_property
@@ -425,21 +402,3 @@ class SymbolicDynamics:
         """``name(q, v) -> (pos (3,K), vel (3,K))`` for body-fixed points (see :meth:`points_expr`)."""
         pos, vel = self.points_expr(self.q, self.v, joint_ids, local_points)
         return ca.Function(name, [self.q, self.v], [pos, vel], ["q", "v"], ["pos", "vel"])
-
-    def _cpin_function(self, which: str) -> ca.Function:
-        import pinocchio.casadi as cpin
-
-        cmodel = cpin.Model(self.model)
-        cdata = cmodel.createData()
-        q, v, a, tau = (ca.SX.sym(n, self.nv) for n in ("q", "v", "a", "tau"))
-        fext = ca.SX.sym("fext", 6, self.nj - 1)
-        forces = [cpin.Force.Zero()] + [cpin.Force(fext[:, i]) for i in range(self.nj - 1)]
-        if which == "rnea":
-            out = cpin.rnea(cmodel, cdata, q, v, a, forces)
-            return ca.Function("rnea", [q, v, a, fext], [out], ["q", "v", "a", "fext"], ["tau"])
-        if which == "aba":
-            out = cpin.aba(cmodel, cdata, q, v, tau, forces)
-            return ca.Function("aba", [q, v, tau, fext], [out], ["q", "v", "tau", "fext"], ["a"])
-        out = cpin.crba(cmodel, cdata, q)
-        out = ca.triu(out) + ca.triu(out, False).T
-        return ca.Function("crba", [q], [out], ["q"], ["M"])

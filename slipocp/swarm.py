@@ -257,39 +257,21 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
     sw = cfg.swarm
     iterations = iterations or sw.iterations
     t_nodes = np.linspace(0.0, window.window_s, cfg.controls.nodes)
-    n, dim = sw.particles, plant.nu * len(t_nodes)
+    dim = plant.nu * len(t_nodes)
     fp, describe = fingerprint(cfg, init, guess_u, window, plant, context)
-    if resume and resume_from is None:
-        if checkpoint_dir is None:
-            raise InputError("resume needs a checkpoint folder", field="--resume")
-        resume_from = checkpoint_dir
+    resume_from = _resume_source(resume, resume_from, checkpoint_dir)
     loaded = None
     if resume_from is not None:  # before building the objective: a bad checkpoint fails fast
         loaded = load_checkpoint(resume_from, plant, window, cfg, init, guess_u, context)
     obj = SwarmObjective(plant, window, cfg, init, t_nodes, threads)
-    lb, ub = np.full(dim, -sw.bound_Nm), np.full(dim, sw.bound_Nm)
-    vmax = sw.max_velocity * (ub - lb)
-    chi, c1, c2 = sw.constriction, sw.c1, sw.c2
+    box = _Box(np.full(dim, -sw.bound_Nm), np.full(dim, sw.bound_Nm), sw.max_velocity)
     keep = {int(k) for k in keep_at}
-    resumed_at = loaded.iteration if loaded is not None else None
     status = "budget spent"
     with interrupt.guard():   # SIGINT/SIGTERM -> Interrupted (a KeyboardInterrupt), also in library use
         if loaded is not None:
-            st = loaded
-            rng = np.random.default_rng()
-            rng.bit_generator.state = st.rng_state
-            obj.evaluations = st.evaluations
+            st, rng = loaded, _resumed_rng(loaded, obj)
         else:
-            rng = np.random.default_rng(sw.seed)
-            base = np.clip(np.asarray(guess_u, float).ravel(), lb, ub)
-            x = np.clip(base + rng.uniform(-1, 1, (n, dim)) * sw.init_spread_Nm, lb, ub)
-            x[0] = base
-            v = rng.uniform(-1, 1, (n, dim)) * 0.1 * vmax
-            f, worst = obj(x)
-            g = int(np.argmin(f))
-            st = SwarmState(0, x, v, x.copy(), f.copy(), x[g].copy(), float(f[g]), worst[g],
-                            rng.bit_generator.state, obj.evaluations, 0.0, [(0, 0.0, obj.evaluations, float(f[g]))],
-                            fingerprint=fp, describe=describe)
+            st, rng = _fresh_state(obj, sw, guess_u, box, fp, describe)
             if checkpoint_dir is not None:
                 st.save(checkpoint_dir)
         t_start = time.perf_counter() - st.elapsed_s
@@ -301,38 +283,10 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
                 if stop_when_acceptable and acceptable(st.gbest_worst):
                     status = "acceptable errors reached"
                     break
-                r1, r2 = rng.random((n, dim)), rng.random((n, dim))
-                st.v = chi * (st.v + c1 * r1 * (st.pbest - st.x) + c2 * r2 * (st.gbest - st.x))
-                st.v = np.clip(st.v, -vmax, vmax)
-                st.x = np.clip(st.x + st.v, lb, ub)
-                f, worst = obj(st.x)
-                better = f < st.pbest_f
-                st.pbest[better], st.pbest_f[better] = st.x[better], f[better]
-                g = int(np.argmin(st.pbest_f))
-                if st.pbest_f[g] < st.gbest_f:
-                    st.gbest, st.gbest_f = st.pbest[g].copy(), float(st.pbest_f[g])
-                    st.gbest_worst = worst[g] if better[g] else st.gbest_worst
-                st.iteration += 1
+                _pso_step(st, obj, rng, sw, box)
                 if sw.nelder_mead_particles >= 0 and st.iteration % sw.nelder_mead_every == 0:
-                    picks = [int(np.argmin(st.pbest_f))] + list(rng.choice(n, size=min(sw.nelder_mead_particles, n),
-                                                                            replace=False))
-                    step = sw.nelder_mead_step * (ub - lb) / 2
-                    for k in picks:
-                        start = st.gbest if k == picks[0] else st.x[k]
-                        xb, fb, wb = _nelder_mead(obj, start, lb, ub, step, sw.nelder_mead_evals)
-                        st.x[k] = xb
-                        if fb < st.pbest_f[k]:
-                            st.pbest[k], st.pbest_f[k] = xb, fb
-                        if fb < st.gbest_f:
-                            st.gbest, st.gbest_f, st.gbest_worst = xb.copy(), fb, wb
-                    st.nelder_mead_runs += len(picks)
-                st.evaluations = obj.evaluations
-                st.elapsed_s = time.perf_counter() - t_start
-                st.history.append((st.iteration, st.elapsed_s, st.evaluations, st.gbest_f))
-                st.rng_state = rng.bit_generator.state
-                if st.iteration in keep:
-                    st.kept[str(st.iteration)] = {"gbest": st.gbest.copy(), "gbest_f": st.gbest_f,
-                                                  "elapsed_s": st.elapsed_s}
+                    _nelder_mead_phase(st, obj, rng, sw, box)
+                _close_iteration(st, obj, rng, t_start, keep)
                 snapshot = st.copy()
                 if checkpoint_dir is not None and st.iteration % sw.checkpoint_every == 0:
                     snapshot.save(checkpoint_dir)
@@ -344,8 +298,108 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
             raise
         if checkpoint_dir is not None:
             st.save(checkpoint_dir)
-        u = obj.unflatten(st.gbest)
         tr = obj.trajectory(st.gbest)
+    return _swarm_solution(st, obj.unflatten(st.gbest), tr, plant, init, t_nodes, status,
+                           loaded.iteration if loaded is not None else None)
+
+
+@dataclass(frozen=True)
+class _Box:
+    """The search box of the moment parameters [N m] and the velocity clamp (a fraction of its range)."""
+    lb: np.ndarray
+    ub: np.ndarray
+    max_velocity: float
+
+    @property
+    def vmax(self) -> np.ndarray:
+        return self.max_velocity * (self.ub - self.lb)
+
+
+def _resume_source(resume: bool, resume_from: Optional[Path], checkpoint_dir: Optional[Path]) -> Optional[Path]:
+    """Where to resume from: ``resume_from``, else ``checkpoint_dir`` when ``resume``, else nowhere."""
+    if resume and resume_from is None:
+        if checkpoint_dir is None:
+            raise InputError("resume needs a checkpoint folder", field="--resume")
+        return checkpoint_dir
+    return resume_from
+
+
+def _resumed_rng(st: SwarmState, obj: SwarmObjective) -> np.random.Generator:
+    """The generator exactly where the checkpoint left it; the evaluation count carried on."""
+    rng = np.random.default_rng()
+    rng.bit_generator.state = st.rng_state
+    obj.evaluations = st.evaluations
+    return rng
+
+
+def _fresh_state(obj: SwarmObjective, sw, guess_u: np.ndarray, box: _Box, fp: str,
+                 describe: dict) -> tuple[SwarmState, np.random.Generator]:
+    """Iteration 0: particle 0 at the guess, the others spread uniformly around it (clamped to the
+    box), small random velocities; evaluated once."""
+    n, dim = sw.particles, len(box.lb)
+    rng = np.random.default_rng(sw.seed)
+    base = np.clip(np.asarray(guess_u, float).ravel(), box.lb, box.ub)
+    x = np.clip(base + rng.uniform(-1, 1, (n, dim)) * sw.init_spread_Nm, box.lb, box.ub)
+    x[0] = base
+    v = rng.uniform(-1, 1, (n, dim)) * 0.1 * box.vmax
+    f, worst = obj(x)
+    g = int(np.argmin(f))
+    st = SwarmState(0, x, v, x.copy(), f.copy(), x[g].copy(), float(f[g]), worst[g],
+                    rng.bit_generator.state, obj.evaluations, 0.0, [(0, 0.0, obj.evaluations, float(f[g]))],
+                    fingerprint=fp, describe=describe)
+    return st, rng
+
+
+def _pso_step(st: SwarmState, obj: SwarmObjective, rng: np.random.Generator, sw, box: _Box) -> None:
+    """One constriction-PSO iteration (Clerc & Kennedy 2002) in place: velocities, positions,
+    personal and global bests; ``st.iteration`` advanced."""
+    r1, r2 = rng.random(st.x.shape), rng.random(st.x.shape)
+    st.v = sw.constriction * (st.v + sw.c1 * r1 * (st.pbest - st.x) + sw.c2 * r2 * (st.gbest - st.x))
+    st.v = np.clip(st.v, -box.vmax, box.vmax)
+    st.x = np.clip(st.x + st.v, box.lb, box.ub)
+    f, worst = obj(st.x)
+    better = f < st.pbest_f
+    st.pbest[better], st.pbest_f[better] = st.x[better], f[better]
+    g = int(np.argmin(st.pbest_f))
+    if st.pbest_f[g] < st.gbest_f:
+        st.gbest, st.gbest_f = st.pbest[g].copy(), float(st.pbest_f[g])
+        st.gbest_worst = worst[g] if better[g] else st.gbest_worst
+    st.iteration += 1
+
+
+def _nelder_mead_phase(st: SwarmState, obj: SwarmObjective, rng: np.random.Generator, sw, box: _Box) -> None:
+    """Paper §2: downhill simplex from the global best and ``nelder_mead_particles`` random
+    particles; each result replaces its particle and updates the bests."""
+    n = st.x.shape[0]
+    picks = [int(np.argmin(st.pbest_f))] + list(rng.choice(n, size=min(sw.nelder_mead_particles, n),
+                                                            replace=False))
+    step = sw.nelder_mead_step * (box.ub - box.lb) / 2
+    for k in picks:
+        start = st.gbest if k == picks[0] else st.x[k]
+        xb, fb, wb = _nelder_mead(obj, start, box.lb, box.ub, step, sw.nelder_mead_evals)
+        st.x[k] = xb
+        if fb < st.pbest_f[k]:
+            st.pbest[k], st.pbest_f[k] = xb, fb
+        if fb < st.gbest_f:
+            st.gbest, st.gbest_f, st.gbest_worst = xb.copy(), fb, wb
+    st.nelder_mead_runs += len(picks)
+
+
+def _close_iteration(st: SwarmState, obj: SwarmObjective, rng: np.random.Generator, t_start: float,
+                     keep: set) -> None:
+    """The iteration-boundary bookkeeping a checkpoint needs: counts, time, history, generator
+    state, and the global best kept at the ``keep`` iterations."""
+    st.evaluations = obj.evaluations
+    st.elapsed_s = time.perf_counter() - t_start
+    st.history.append((st.iteration, st.elapsed_s, st.evaluations, st.gbest_f))
+    st.rng_state = rng.bit_generator.state
+    if st.iteration in keep:
+        st.kept[str(st.iteration)] = {"gbest": st.gbest.copy(), "gbest_f": st.gbest_f, "elapsed_s": st.elapsed_s}
+
+
+def _swarm_solution(st: SwarmState, u: np.ndarray, tr, plant: Plant, init: InitialState, t_nodes: np.ndarray,
+                    status: str, resumed_at: Optional[int]) -> DrySolution:
+    """The swarm's global best as a :class:`DrySolution` with its forward simulation ``tr``."""
     return DrySolution(
         method="swarm", success=bool(tr.success and np.isfinite(st.gbest_f)), status=status, actuated=plant.actuated,
         t_nodes=t_nodes, u=u, q0=init.q.copy(), v0=init.v.copy(), t=tr.t, q=tr.q, v=tr.v, grf=tr.grf,

@@ -304,7 +304,7 @@ def test_swarm_interrupt_then_resume_is_bit_exact(swarm_script, uninterrupted, t
 
 
 def test_resume_missing_or_foreign_checkpoint_exits_2(tmp_path):
-    from slipocp.swarm import SwarmState
+    from slipocp.swarm_state import SwarmState
 
     def compare_resume(path):
         return subprocess.run([sys.executable, "-m", "slipocp", "compare", "subjects/subject2.yaml", *SHORT,

@@ -12,7 +12,8 @@ from slipocp.guess import data_guess
 from slipocp.problem import TrackingProblem
 from slipocp import swarm as swarm_mod
 from slipocp.errors import InputError
-from slipocp.swarm import SwarmState, acceptable, run_swarm
+from slipocp.swarm import acceptable, run_swarm
+from slipocp.swarm_state import SwarmState, fingerprint
 from slipocp.prepare import prepare
 
 OVERRIDES = ["swarm.particles=6", "swarm.nelder_mead_every=2", "swarm.nelder_mead_particles=1",
@@ -120,10 +121,10 @@ def test_resume_needs_a_checkpoint_of_this_run(setup, tmp_path):
     # a checkpoint of another seed / swarm size: refused, naming the difference
     st = SwarmState(0, np.zeros((6, u.size)), np.zeros((6, u.size)), np.zeros((6, u.size)), np.zeros(6),
                     np.zeros(u.size), 1.0, {}, {}, 0, 0.0)
-    fp, describe = swarm_mod.fingerprint(prep.problem, prep.init, u, prep.window, prep.plant)
+    fp, describe = fingerprint(prep.problem, prep.init, u, prep.window, prep.plant)
     st.fingerprint, st.describe = fp, dict(describe, seed=8)
     other = prep.problem.model_copy(update={"swarm": prep.problem.swarm.model_copy(update={"seed": 8})})
-    st.fingerprint = swarm_mod.fingerprint(other, prep.init, u, prep.window, prep.plant)[0]
+    st.fingerprint = fingerprint(other, prep.init, u, prep.window, prep.plant)[0]
     st.save(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["state.npz"]   # no temporary file left
     with pytest.raises(InputError, match="seed 8"):

@@ -36,7 +36,8 @@ from ..simulate import Simulator
 from ..solution import DrySolution
 from ..slip_study import SlipStudy
 from ..sweep import mu_values
-from ..swarm import load_checkpoint, run_swarm
+from ..swarm import run_swarm
+from ..swarm_state import load_checkpoint
 from ..tracking import consistency_check, status_of
 from ..prepare import Prepared, prepare
 from ..report import compare_markdown, stderr_log

@@ -80,13 +80,7 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     if forced:
         log(f"WARNING: sweeping a dry run whose status is '{forced}' (--force); the output is marked as forced")
     cfg = problem.slip.model_copy(update=overrides or {})
-    listed = mus is not None
-    if single_mu is not None:
-        mus = np.array([check_mu(single_mu)])
-    elif mus is not None:
-        mus = np.array(sorted({check_mu(float(m)) for m in mus}, reverse=True))
-    else:
-        mus = mu_values(cfg, str(run_dir / "config.yaml"))
+    mus, mu_record = _mu_choice(cfg, run_dir, single_mu, mus)
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
     leg = subject.leading_leg
     t0 = time.perf_counter()
@@ -100,8 +94,39 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     rows = []
     for mu, tr in zip(mus, trials):
         rows.append({"mu": float(mu), **study.metrics(tr)})
+    summary = _summary(run_dir, subject, plant, cfg, mu_record, forced, study, trials, rows, sol, dry_summary,
+                       {"build_s": t_build, "trials_s": t_trials})
+    crit = summary["critical_mu"]
+    summary["status"] = "complete" if not summary["failed_trials"] else "trials_failed"
+    folder = PartialDir(run_dir, folder_name or ("sweep" if single_mu is None else f"mu-{single_mu:.2f}"))
+    write_sweep(folder.path, summary, rows, study, trials, mus, crit, subject, plant)
+    out = folder.finish(summary["status"])   # <run>/sweep[-n] or <run>/sweep[-n]-trials_failed
+    log(sweep_log_line(summary))
+    return out, summary
+
+
+def _mu_choice(cfg: SlipSweep, run_dir: Path, single_mu: Optional[float],
+               mus: Optional[Sequence[float]]) -> tuple[np.ndarray, dict]:
+    """The mu of the trials (one ``single_mu``, a study's list, else the problem file's sweep), and
+    sweep.json's record of them."""
+    listed = mus is not None
+    if single_mu is not None:
+        mus = np.array([check_mu(single_mu)])
+    elif mus is not None:
+        mus = np.array(sorted({check_mu(float(m)) for m in mus}, reverse=True))
+    else:
+        mus = mu_values(cfg, str(run_dir / "config.yaml"))
+    return mus, {"start": cfg.mu_start, "step": cfg.mu_step, "floor": cfg.mu_floor, "n_trials": len(mus),
+                 "single": single_mu, "list": [float(m) for m in mus] if listed else None}
+
+
+def _summary(run_dir: Path, subject, plant: Plant, cfg: SlipSweep, mu_record: dict, forced: Optional[str],
+             study: SlipStudy, trials: list, rows: list, sol: dict, dry_summary: dict, timing: dict) -> dict:
+    """sweep.json's record (without its status): critical mu (none for a single-mu run) beside the
+    simulated and experimental peak RCOF of the dry run, Table 1, realism, knee-before-hip onsets."""
+    leg = subject.leading_leg
     ok = [r for r in rows if r.get("success")]
-    crit = analysis.critical_mu_of(rows, cfg.critical_knee_rmse_deg) if single_mu is None else None
+    crit = analysis.critical_mu_of(rows, cfg.critical_knee_rmse_deg) if mu_record["single"] is None else None
     ok_trials = [tr for tr in trials if tr.success]
     tab = analysis.table1([r["mu"] for r in ok], [tr.q for tr in ok_trials], study.dry.q, plant.pm.idx_q, leg, crit)
     rho = analysis.spearman([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok]) if len(ok) > 2 else None
@@ -109,12 +134,11 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     dry_vs_coll = analysis.consistency(study.dry.t, study.dry.q, sol["t"], sol["q"],
                                        [n for n in plant.pm.coordinate_names if n not in ("pelvis_tx", "pelvis_ty")],
                                        plant.pm.idx_q)
-    summary = {
+    return {
         "kind": "slip_sweep", "run": str(run_dir), "subject": subject.name, "leading_leg": leg,
         "forced_on_dry_status": forced,
         "contact": "exact", "integrator": f"CVODES rtol={cfg.rtol:g} atol={cfg.atol:g}",
-        "mu": {"start": cfg.mu_start, "step": cfg.mu_step, "floor": cfg.mu_floor, "n_trials": len(mus),
-               "single": single_mu, "list": [float(m) for m in mus] if listed else None},
+        "mu": mu_record,
         "criterion": {"critical_knee_rmse_deg": cfg.critical_knee_rmse_deg,
                       "onset_threshold_deg": cfg.onset_threshold_deg},
         "critical_mu": crit,
@@ -133,16 +157,9 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
         "dry_replay_vs_collocation_rms_deg": dry_vs_coll,
         "knee_diverges_before_hip": _knee_first(rows, crit),
         "failed_trials": [r["mu"] for r in rows if not r.get("success")],
-        "timing": {"build_s": t_build, "trials_s": t_trials, "per_trial_s": t_trials / max(len(mus), 1),
-                   "threads": study.sim.threads},
+        "timing": {**timing, "per_trial_s": timing["trials_s"] / max(mu_record["n_trials"], 1), "threads": study.sim.threads},
         "trials": rows,
     }
-    summary["status"] = "complete" if not summary["failed_trials"] else "trials_failed"
-    folder = PartialDir(run_dir, folder_name or ("sweep" if single_mu is None else f"mu-{single_mu:.2f}"))
-    write_sweep(folder.path, summary, rows, study, trials, mus, crit, subject, plant)
-    out = folder.finish(summary["status"])   # <run>/sweep[-n] or <run>/sweep[-n]-trials_failed
-    log(sweep_log_line(summary))
-    return out, summary
 
 
 def _realism(ok: list, body_weight_N: float) -> dict:

@@ -70,12 +70,7 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     nodes = case.t_nodes[k_lat:]
     K = len(nodes) - 1                                       # free dU nodes (after L)
     Lm = linear_interpolation_matrix(nodes, t_pts)[:, 1:]    # (P, K): dU(L) = 0
-    blocks, off = {}, 0
-    for name, shape, scale in (("q", (nq, P), 1.0), ("v", (nq, P), 1.0), ("a", (nq, Pd), SCALE_A),
-                               ("du", (nj, K), SCALE_U)):
-        blocks[name] = (off, shape, scale)
-        off += shape[0] * shape[1]
-    n_x = off
+    blocks, n_x = _layout(nq, nj, P, Pd, K)
 
     def index(name):
         start, shape, _ = blocks[name]
@@ -83,23 +78,14 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
 
     iq, iv, ia, idu = (index(b) for b in ("q", "v", "a", "du"))
     zidx = np.vstack([iq[:, di], iv[:, di], ia])
-    rows, cols, vals = [], [], []
-    for j, pj in enumerate(di):
-        for k in np.flatnonzero(Lm[pj]):
-            rows += [j * nj + m for m in range(nj)]
-            cols += list(idu[:, k])
-            vals += [Lm[pj, k]] * nj
-    W = sps.coo_matrix((vals, (rows, cols)), shape=(nj * Pd, n_x)).tocsr()
+    W = _du_interpolation(Lm, di, idu, n_x)
     u_dry = interpolate_moments(case.t_nodes, case.u_dry, t_pts[di])
     ref = np.vstack([np.interp(t_pts[di], case.dry.t, r) for r in case.dry_raw])
     theta = np.vstack([u_dry, np.repeat(np.asarray(case.mu_pair(mu), float).reshape(2, 1), Pd, 1), ref])
     D = _defects(scheme, blocks, n_x, To, N)
-    Mk = _free_mass(K, case.dt)
-    Q = sps.lil_matrix((n_x, n_x))
-    for m in range(nj):
-        Q[np.ix_(idu[m], idu[m])] = 2.0 * Mk * SCALE_U ** 2 / EFFORT_SCALE
+    Q = _effort_hessian(_free_mass(K, case.dt), idu, n_x)
     point = _point_function(case, case.smoothing)
-    nlp_dict, derivs = PointwiseNLP(point, zidx, W, theta, D, Q.tocsr(), np.zeros(n_x), n_x).build()
+    nlp_dict, derivs = PointwiseNLP(point, zidx, W, theta, D, Q, np.zeros(n_x), n_x).build()
     lbx, ubx = _bounds(case, blocks, index, passive, k_lat, n_x)
     lbg, ubg = _constraint_bounds(case, Pd, D.shape[0], np.zeros(4) if offsets is None else offsets)
     nlp = NLP(nlp_dict, {**derivs, **EXTRA_IPOPT}, np.zeros(n_x), lbx, ubx, lbg, ubg, blocks, None, False)
@@ -118,6 +104,37 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
               "margin": cfg.collocation_margin, "warm_start": warm is not None}
     return res, du, report, vals
 
+
+
+def _layout(nq: int, nj: int, P: int, Pd: int, K: int) -> tuple[dict, int]:
+    """The decision vector's blocks ``name -> (offset, shape, scale)``: q and v at every point, a at
+    the dynamics points, the K free dU nodes; and its length."""
+    blocks, off = {}, 0
+    for name, shape, scale in (("q", (nq, P), 1.0), ("v", (nq, P), 1.0), ("a", (nq, Pd), SCALE_A),
+                               ("du", (nj, K), SCALE_U)):
+        blocks[name] = (off, shape, scale)
+        off += shape[0] * shape[1]
+    return blocks, off
+
+
+def _du_interpolation(Lm: np.ndarray, di: np.ndarray, idu: np.ndarray, n_x: int) -> sps.csr_matrix:
+    """W (nj * Pd, n_x): dU at each dynamics point, linear in the free dU nodes (rows ``Lm``)."""
+    nj = idu.shape[0]
+    rows, cols, vals = [], [], []
+    for j, pj in enumerate(di):
+        for k in np.flatnonzero(Lm[pj]):
+            rows += [j * nj + m for m in range(nj)]
+            cols += list(idu[:, k])
+            vals += [Lm[pj, k]] * nj
+    return sps.coo_matrix((vals, (rows, cols)), shape=(nj * len(di), n_x)).tocsr()
+
+
+def _effort_hessian(Mk: np.ndarray, idu: np.ndarray, n_x: int) -> sps.csr_matrix:
+    """Hessian (n_x, n_x) of the scaled effort: 2 Mk per joint on its dU nodes."""
+    Q = sps.lil_matrix((n_x, n_x))
+    for m in range(idu.shape[0]):
+        Q[np.ix_(idu[m], idu[m])] = 2.0 * Mk * SCALE_U ** 2 / EFFORT_SCALE
+    return Q.tocsr()
 
 def mass_matrix(K: int, dt: float) -> np.ndarray:
     """M (K, K) with int u(t)^2 dt = u' M u for u piecewise linear on K evenly spaced nodes."""

@@ -103,8 +103,6 @@ class PointwiseNLP:
         # ---- per-point derivatives (small SX graphs), compiled to C and cached by the point's graph
         f_point, f_jac, f_grad, f_hess, f_jw = compiled.cached([pt], lambda: point_derivatives(pt), DERIVATIVES,
                                                                   with_jacobian=["pt_f"])
-        sp_Jz = f_jac.sparsity_out(0)
-        sp_H = f_hess.sparsity_out(0)
         Jw_const = np.asarray(f_jw(np.zeros(nz), np.zeros(nw), np.zeros(pt.size1_in(2))))
         nt = min(self.threads or compiled.threads(), P)
         par = ("thread", nt) if nt > 1 else ("serial",)
@@ -131,6 +129,34 @@ class PointwiseNLP:
 
         # Jacobian: per-point nonlinear part, constant linear-input part, linear constraints
         JZ = f_jac.map(P, *par)(Z, Wx, TH)
+        rows_j, cols_j, cv = self._jacobian_triplets(f_jac.sparsity_out(0), Jw_const, ng, nw)
+        sp_J, pos_J = _csc_order(n_g, self.n_x, rows_j, cols_j)
+        jac_vals = ca.vertcat(JZ.nz[:] if JZ.nnz() else ca.MX(0, 1), ca.DM(cv))
+        jac = _place(sp_J, pos_J, jac_vals)
+
+        # Hessian of the Lagrangian, upper triangle: per-point blocks + sigma * Q
+        LAM = ca.reshape(lam_g[: ng * P], ng, P)
+        HZ = f_hess.map(P, *par)(Z, Wx, TH, LAM, ca.repmat(lam_f, 1, P))
+        rows_h, cols_h, keep_idx, Qu = self._hessian_triplets(f_hess.sparsity_out(0))
+        sp_Hg, pos_H = _csc_order(self.n_x, self.n_x, rows_h, cols_h)
+        hvals = ca.vertcat(HZ.nz[:][keep_idx] if len(keep_idx) else ca.MX(0, 1), lam_f * ca.DM(Qu.data))
+        hess = _place(sp_Hg, pos_H, hvals)
+
+        nlp = {"x": x, "f": f_expr, "g": g_expr}
+        opts = {
+            "grad_f": ca.Function("nlp_grad_f", [x, p], [f_expr, grad], ["x", "p"], ["f", "grad"]),
+            "jac_g": ca.Function("nlp_jac_g", [x, p], [g_expr, jac], ["x", "p"], ["g", "jac"]),
+            "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
+                                    ["x", "p", "lam_f", "lam_g"], ["hess"]),
+        }
+        return nlp, opts
+
+    def _jacobian_triplets(self, sp_Jz: ca.Sparsity, Jw_const: np.ndarray, ng: int,
+                           nw: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows and columns of the constraint Jacobian's nonzeros - every point's nonlinear block
+        (pattern ``sp_Jz`` placed at zidx), then the constant parts (the linear inputs' ``Jw_const W_j``
+        per point, then D) - and the constant parts' values."""
+        P = self.zidx.shape[1]
         jr, jc = sp_Jz.get_triplet()
         jr, jc = np.array(jr, int), np.array(jc, int)
         rows_nl = (np.arange(P)[:, None] * ng + jr[None, :]).ravel()
@@ -148,16 +174,13 @@ class PointwiseNLP:
         const_rows.append(Dc.row + ng * P)
         const_cols.append(Dc.col)
         const_vals.append(Dc.data)
-        cr = np.concatenate(const_rows)
-        cc = np.concatenate(const_cols)
-        cv = np.concatenate(const_vals)
-        sp_J, pos_J = _csc_order(n_g, self.n_x, np.concatenate([rows_nl, cr]), np.concatenate([cols_nl, cc]))
-        jac_vals = ca.vertcat(JZ.nz[:] if JZ.nnz() else ca.MX(0, 1), ca.DM(cv))
-        jac = _place(sp_J, pos_J, jac_vals)
+        return (np.concatenate([rows_nl, np.concatenate(const_rows)]),
+                np.concatenate([cols_nl, np.concatenate(const_cols)]), np.concatenate(const_vals))
 
-        # Hessian of the Lagrangian, upper triangle: per-point blocks + sigma * Q
-        LAM = ca.reshape(lam_g[: ng * P], ng, P)
-        HZ = f_hess.map(P, *par)(Z, Wx, TH, LAM, ca.repmat(lam_f, 1, P))
+    def _hessian_triplets(self, sp_H: ca.Sparsity) -> tuple[np.ndarray, np.ndarray, list, sp.coo_matrix]:
+        """Upper-triangle rows and columns of the Lagrangian Hessian: the per-point blocks (pattern
+        ``sp_H`` placed at zidx; ``keep_idx`` their kept nonzeros), then Q's upper triangle ``Qu``."""
+        P = self.zidx.shape[1]
         hr, hc = sp_H.get_triplet()
         hr, hc = np.array(hr, int), np.array(hc, int)
         grow = self.zidx[hr[None, :].repeat(P, 0), np.arange(P)[:, None]].ravel()
@@ -166,19 +189,7 @@ class PointwiseNLP:
         Qu = sp.triu(sp.coo_matrix(self.Q)).tocoo()
         rows_h = np.concatenate([grow[keep], Qu.row])
         cols_h = np.concatenate([gcol[keep], Qu.col])
-        sp_Hg, pos_H = _csc_order(self.n_x, self.n_x, rows_h, cols_h)
-        keep_idx = np.flatnonzero(keep).tolist()
-        hvals = ca.vertcat(HZ.nz[:][keep_idx] if len(keep_idx) else ca.MX(0, 1), lam_f * ca.DM(Qu.data))
-        hess = _place(sp_Hg, pos_H, hvals)
-
-        nlp = {"x": x, "f": f_expr, "g": g_expr}
-        opts = {
-            "grad_f": ca.Function("nlp_grad_f", [x, p], [f_expr, grad], ["x", "p"], ["f", "grad"]),
-            "jac_g": ca.Function("nlp_jac_g", [x, p], [g_expr, jac], ["x", "p"], ["g", "jac"]),
-            "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
-                                    ["x", "p", "lam_f", "lam_g"], ["hess"]),
-        }
-        return nlp, opts
+        return rows_h, cols_h, np.flatnonzero(keep).tolist(), Qu
 
 
 def _dm(M: sp.spmatrix) -> ca.DM:

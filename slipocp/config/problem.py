@@ -87,6 +87,16 @@ def _known_names(names: tuple[str, ...], valid: tuple[str, ...], what: str) -> t
     return names
 
 
+def _per_leading_leg(value: tuple[str, ...]) -> list[tuple[str, ...]]:
+    """``value`` with {leading}/{trailing} filled in for either leading leg (l, then r): a name list
+    must be valid whichever leg leads; a ValueError for any other placeholder."""
+    try:
+        return [tuple(n.format(leading=leg, trailing=other) for n in value) for leg, other in (("l", "r"), ("r", "l"))]
+    except (KeyError, IndexError, ValueError, AttributeError):
+        raise ValueError(f"bad placeholder in {_short(list(value))}: only {{leading}} and {{trailing}} "
+                         "are known") from None
+
+
 def _known_keys(weights: dict, valid, among: str) -> None:
     unknown = [k for k in weights if k not in valid]
     if unknown:
@@ -310,12 +320,7 @@ class InitialStateFit(_Strict):
     @classmethod
     def _fit(cls, value):
         coords = COORDINATES
-        for leg, other in (("l", "r"), ("r", "l")):
-            try:
-                names = tuple(n.format(leading=leg, trailing=other) for n in value)
-            except (KeyError, IndexError, ValueError, AttributeError):
-                raise ValueError(f"bad placeholder in {_short(list(value))}: only {{leading}} and {{trailing}} "
-                                 "are known") from None
+        for names in _per_leading_leg(value):
             unknown = [n for n in names if n.removeprefix("speed:") not in coords]
             if unknown:
                 raise ValueError(f"unknown coordinate {_names(unknown)} (optionally 'speed:<name>', with "
@@ -370,12 +375,7 @@ class Recovery(_Strict):
     def _joints(cls, value):
         if not value:
             raise ValueError("at least one corrected joint is needed")
-        for leg, other in (("l", "r"), ("r", "l")):
-            try:
-                names = tuple(n.format(leading=leg, trailing=other) for n in value)
-            except (KeyError, IndexError, ValueError, AttributeError):
-                raise ValueError(f"bad placeholder in {_short(list(value))}: only {{leading}} and {{trailing}} "
-                                 "are known") from None
+        for names in _per_leading_leg(value):
             _known_names(names, ACTUATED_JOINTS, "corrected (actuated) joint")
         return value
 

@@ -139,6 +139,7 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
     obj = SwarmObjective(plant, window, cfg, init, t_nodes, threads)
     box = _Box(np.full(dim, -sw.bound_Nm), np.full(dim, sw.bound_Nm), sw.max_velocity)
     keep = {int(k) for k in keep_at}
+    resumed_at = loaded.iteration if loaded is not None else None   # before the loop advances ``loaded``
     status = "budget spent"
     with interrupt.guard():   # SIGINT/SIGTERM -> Interrupted (a KeyboardInterrupt), also in library use
         if loaded is not None:
@@ -172,8 +173,7 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
         if checkpoint_dir is not None:
             st.save(checkpoint_dir)
         tr = obj.trajectory(st.gbest)
-    return _swarm_solution(st, obj.unflatten(st.gbest), tr, plant, init, t_nodes, status,
-                           loaded.iteration if loaded is not None else None)
+    return _swarm_solution(st, obj.unflatten(st.gbest), tr, plant, init, t_nodes, status, resumed_at)
 
 
 @dataclass(frozen=True)

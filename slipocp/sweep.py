@@ -6,6 +6,7 @@ moments, the trailing foot dry (mu = 1) and the leading foot at mu (exact contac
 Each trial is compared with the dry replay (mu = 1, same integrator): leading hip/knee RMSE and
 max |difference|, divergence onset per joint, heel slip.  The critical mu and Table 1 follow
 (:func:`slipocp.analysis.critical_mu`), beside the simulated and experimental peak RCOF.
+The trials themselves and their metrics: :class:`slipocp.slip_study.SlipStudy`.
 """
 from __future__ import annotations
 
@@ -18,14 +19,13 @@ import numpy as np
 
 from . import analysis
 from .config import SlipSweep
-from .conventions import FEET
 from .errors import InputError
 from .plant import Plant
 from .report import sweep_log_line
 from .results import PartialDir
 from .results.load import load_run
 from .results.sweep_files import write_sweep
-from .simulate import Simulator, Trajectory
+from .slip_study import SlipStudy
 
 
 def mu_values(cfg: SlipSweep, source: Optional[str] = None) -> np.ndarray:
@@ -47,51 +47,6 @@ def check_mu(mu: float, field: str = "--mu", upper: float = 2.0) -> float:
     if not (isinstance(mu, (int, float)) and not isinstance(mu, bool) and math.isfinite(mu) and 0 < mu <= upper):
         raise InputError(f"mu must be a number in (0, {upper:g}], got {mu!r}", field=field)
     return float(mu)
-
-
-class SlipStudy:
-    """Trials of one dry solution: built once, run for any set of mu."""
-
-    def __init__(self, plant: Plant, sol: dict, leg: str, cfg: SlipSweep, threads: Optional[int] = None):
-        self.plant, self.sol, self.leg, self.cfg = plant, sol, leg, cfg
-        self.sim = Simulator(plant, sol["t_nodes"], None, rtol=cfg.rtol, atol=cfg.atol, threads=threads, jit=cfg.jit)
-        jid, point = analysis.heel_point(plant, leg)
-        self.heel = plant.dyn.point_kinematics([jid], point.reshape(3, 1), name="heel")
-        self.dry = self.trial(1.0)
-
-    def mu_pair(self, mu: float) -> tuple[float, float]:
-        return (mu, 1.0) if self.leg == "l" else (1.0, mu)
-
-    def trial(self, mu: float) -> Trajectory:
-        return self.sim.run(self.sol["q0"], self.sol["v0"], self.sol["u"], self.mu_pair(mu))
-
-    def trials(self, mus: Sequence[float], progress=None) -> list[Trajectory]:
-        """Trials in chunks (one mapped, multi-threaded call per chunk) with a progress callback."""
-        out = []
-        chunk = max(2, 2 * self.sim.threads)
-        for i in range(0, len(mus), chunk):
-            part = [self.mu_pair(m) for m in mus[i:i + chunk]]
-            out += self.sim.run_many(self.sol["q0"], self.sol["v0"], self.sol["u"], part)
-            if progress:
-                progress(len(part))
-        return out
-
-    def heel_xv(self, tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-        pos, vel = self.heel.map(len(tr.t))(tr.q, tr.v)
-        return np.asarray(pos)[0], np.asarray(vel)[0]
-
-    def metrics(self, tr: Trajectory) -> dict:
-        if not tr.success:
-            return {"success": False}
-        hx, hv = self.heel_xv(tr)
-        dx, dv = self.heel_xv(self.dry)
-        m = analysis.slip_metrics(tr.t, tr.q, self.dry.q, hx, dx, hv, dv, self.plant.pm.idx_q, self.leg,
-                                  self.cfg.onset_threshold_deg)
-        k = FEET.index(self.leg) * 2
-        m["peak_rcof_leading"] = analysis.optional(analysis.peak_rcof(tr.t, tr.grf[k], tr.grf[k + 1])[0])
-        m.update(analysis.slip_realism(tr.t, tr.q, tr.grf, self.plant.pm.idx_q, self.leg))
-        m["success"] = True
-        return m
 
 
 def require_good_run(summary: dict, run_dir: Path, force: bool) -> Optional[str]:
@@ -125,13 +80,7 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     if forced:
         log(f"WARNING: sweeping a dry run whose status is '{forced}' (--force); the output is marked as forced")
     cfg = problem.slip.model_copy(update=overrides or {})
-    listed = mus is not None
-    if single_mu is not None:
-        mus = np.array([check_mu(single_mu)])
-    elif mus is not None:
-        mus = np.array(sorted({check_mu(float(m)) for m in mus}, reverse=True))
-    else:
-        mus = mu_values(cfg, str(run_dir / "config.yaml"))
+    mus, mu_record = _mu_choice(cfg, run_dir, single_mu, mus)
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
     leg = subject.leading_leg
     t0 = time.perf_counter()
@@ -145,8 +94,39 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     rows = []
     for mu, tr in zip(mus, trials):
         rows.append({"mu": float(mu), **study.metrics(tr)})
+    summary = _summary(run_dir, subject, plant, cfg, mu_record, forced, study, trials, rows, sol, dry_summary,
+                       {"build_s": t_build, "trials_s": t_trials})
+    crit = summary["critical_mu"]
+    summary["status"] = "complete" if not summary["failed_trials"] else "trials_failed"
+    folder = PartialDir(run_dir, folder_name or ("sweep" if single_mu is None else f"mu-{single_mu:.2f}"))
+    write_sweep(folder.path, summary, rows, study, trials, mus, crit, subject, plant)
+    out = folder.finish(summary["status"])   # <run>/sweep[-n] or <run>/sweep[-n]-trials_failed
+    log(sweep_log_line(summary))
+    return out, summary
+
+
+def _mu_choice(cfg: SlipSweep, run_dir: Path, single_mu: Optional[float],
+               mus: Optional[Sequence[float]]) -> tuple[np.ndarray, dict]:
+    """The mu of the trials (one ``single_mu``, a study's list, else the problem file's sweep), and
+    sweep.json's record of them."""
+    listed = mus is not None
+    if single_mu is not None:
+        mus = np.array([check_mu(single_mu)])
+    elif mus is not None:
+        mus = np.array(sorted({check_mu(float(m)) for m in mus}, reverse=True))
+    else:
+        mus = mu_values(cfg, str(run_dir / "config.yaml"))
+    return mus, {"start": cfg.mu_start, "step": cfg.mu_step, "floor": cfg.mu_floor, "n_trials": len(mus),
+                 "single": single_mu, "list": [float(m) for m in mus] if listed else None}
+
+
+def _summary(run_dir: Path, subject, plant: Plant, cfg: SlipSweep, mu_record: dict, forced: Optional[str],
+             study: SlipStudy, trials: list, rows: list, sol: dict, dry_summary: dict, timing: dict) -> dict:
+    """sweep.json's record (without its status): critical mu (none for a single-mu run) beside the
+    simulated and experimental peak RCOF of the dry run, Table 1, realism, knee-before-hip onsets."""
+    leg = subject.leading_leg
     ok = [r for r in rows if r.get("success")]
-    crit = analysis.critical_mu_of(rows, cfg.critical_knee_rmse_deg) if single_mu is None else None
+    crit = analysis.critical_mu_of(rows, cfg.critical_knee_rmse_deg) if mu_record["single"] is None else None
     ok_trials = [tr for tr in trials if tr.success]
     tab = analysis.table1([r["mu"] for r in ok], [tr.q for tr in ok_trials], study.dry.q, plant.pm.idx_q, leg, crit)
     rho = analysis.spearman([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok]) if len(ok) > 2 else None
@@ -154,12 +134,11 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     dry_vs_coll = analysis.consistency(study.dry.t, study.dry.q, sol["t"], sol["q"],
                                        [n for n in plant.pm.coordinate_names if n not in ("pelvis_tx", "pelvis_ty")],
                                        plant.pm.idx_q)
-    summary = {
+    return {
         "kind": "slip_sweep", "run": str(run_dir), "subject": subject.name, "leading_leg": leg,
         "forced_on_dry_status": forced,
         "contact": "exact", "integrator": f"CVODES rtol={cfg.rtol:g} atol={cfg.atol:g}",
-        "mu": {"start": cfg.mu_start, "step": cfg.mu_step, "floor": cfg.mu_floor, "n_trials": len(mus),
-               "single": single_mu, "list": [float(m) for m in mus] if listed else None},
+        "mu": mu_record,
         "criterion": {"critical_knee_rmse_deg": cfg.critical_knee_rmse_deg,
                       "onset_threshold_deg": cfg.onset_threshold_deg},
         "critical_mu": crit,
@@ -178,16 +157,9 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
         "dry_replay_vs_collocation_rms_deg": dry_vs_coll,
         "knee_diverges_before_hip": _knee_first(rows, crit),
         "failed_trials": [r["mu"] for r in rows if not r.get("success")],
-        "timing": {"build_s": t_build, "trials_s": t_trials, "per_trial_s": t_trials / max(len(mus), 1),
-                   "threads": study.sim.threads},
+        "timing": {**timing, "per_trial_s": timing["trials_s"] / max(mu_record["n_trials"], 1), "threads": study.sim.threads},
         "trials": rows,
     }
-    summary["status"] = "complete" if not summary["failed_trials"] else "trials_failed"
-    folder = PartialDir(run_dir, folder_name or ("sweep" if single_mu is None else f"mu-{single_mu:.2f}"))
-    write_sweep(folder.path, summary, rows, study, trials, mus, crit, subject, plant)
-    out = folder.finish(summary["status"])   # <run>/sweep[-n] or <run>/sweep[-n]-trials_failed
-    log(sweep_log_line(summary))
-    return out, summary
 
 
 def _realism(ok: list, body_weight_N: float) -> dict:

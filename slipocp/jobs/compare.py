@@ -34,8 +34,10 @@ from ..problem import SampleCost, TrackingProblem
 from ..results import RunFolder
 from ..simulate import Simulator
 from ..solution import DrySolution
-from ..sweep import SlipStudy, mu_values
-from ..swarm import load_checkpoint, run_swarm
+from ..slip_study import SlipStudy
+from ..sweep import mu_values
+from ..swarm import run_swarm
+from ..swarm_state import load_checkpoint
 from ..tracking import consistency_check, status_of
 from ..prepare import Prepared, prepare
 from ..report import compare_markdown, stderr_log

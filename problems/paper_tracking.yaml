@@ -10,12 +10,13 @@ tracking:
               knee_angle_l, knee_angle_r, ankle_angle_l, ankle_angle_r]   # [paper] the 8 rotations of eq. 3
   rotation_scale_deg: 2.0      # [ours] errors are divided by these scales before squaring; the
   shear_scale_N: 15.0          # [ours] scales are our RMSE targets, so each channel weighs the same
-  normal_scale_N: 15.0         # [ours] (the paper hand-tuned weights 8e4-1.2e5 and 0.08-5.12)
-  shear_scale_fraction_bw: 0.0210674   # [ours] ... as fractions of body weight (15 / 712 N each), so the
-  normal_scale_fraction_bw: 0.0210674  # [ours] weights travel across subjects; they override the N values.
-  # normal 15 N (was 25 N): real trial worst normal-GRF RMSE 23.5 -> 15.0 N (left window), 24.0 -> 14.9 N (right),
-  # rotations still <= 1.9 deg RMS, CoP 1.4 / 0.9 cm; the dry hip moment then departs further from OpenSim's
-  # inverse dynamics (25 -> 31 N m left), whose own pelvis residuals are 22-26 N vertical RMS (issue 12)
+  normal_scale_N: 25.0         # [ours] (the paper hand-tuned weights 8e4-1.2e5 and 0.08-5.12)
+  shear_scale_fraction_bw: 0.0210674   # [ours] ... as fractions of body weight (15 / 712 N, 25 / 712 N), so
+  normal_scale_fraction_bw: 0.0351124  # [ours] the weights travel across subjects; they override the N values.
+  # 15 N instead (--set tracking.normal_scale_fraction_bw=0.0210674, issue 12): real trial worst normal-GRF RMSE
+  # 23.5 -> 13.1 N (left window), 24.0 -> 14.9 N (right), CoP 1.4 / 0.9 cm, but the left window's worst rotation
+  # 1.85 -> 2.04 deg RMS (ankle_angle_r, over its 2 deg target) and the dry hip moment further from OpenSim's
+  # inverse dynamics (25 -> 31 N m left); the slip conclusions do not change (REPRODUCTION.md sensitivity table)
   rotation_weight: {pelvis_tilt: 2.0, lumbar_extension: 2.0, ankle_angle_r: 2.0, ankle_angle_l: 2.0}
   grf_weight: {shear_l: 4.0, shear_r: 4.0}    # [ours] the paper hand-tuned its weights too
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead

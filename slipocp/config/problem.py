@@ -26,11 +26,11 @@ class TrackingWeights(_Strict):
     #: per-channel GRF weight (default 1); keys among shear_l normal_l shear_r normal_r
     grf_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=lambda: {"shear_l": 4.0, "shear_r": 4.0})
     shear_scale_N: Float = Field(15.0, gt=0)
-    normal_scale_N: Float = Field(15.0, gt=0)
+    normal_scale_N: Float = Field(25.0, gt=0)
     #: GRF scales as fractions of body weight (override the newton scales when given), so one set of
     #: weights travels across subjects (problems/paper_tracking.yaml: 15 / 712 and 25 / 712)
     shear_scale_fraction_bw: Optional[Float] = Field(0.0210674, gt=0, lt=1)
-    normal_scale_fraction_bw: Optional[Float] = Field(0.0210674, gt=0, lt=1)
+    normal_scale_fraction_bw: Optional[Float] = Field(0.0351124, gt=0, lt=1)
     #: optional weak tracking of pelvis translations (m); 0 = off (the initial state is pinned instead)
     pelvis_translation_weight: Float = Field(0.0, ge=0)
     pelvis_translation_scale_m: Float = Field(0.01, gt=0)

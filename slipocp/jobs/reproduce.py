@@ -153,7 +153,16 @@ def rebuild(runs_json: Path, report: Path, sections: tuple = (), swarm_iteration
         raise InputError(f"cannot read a reproduction's runs ({exc})", runs_json) from None
     for entry in runs.values():
         entry["figures"] = _figures_of(entry)
-    return write_report(runs, "real" in runs, swarm_iterations, 0.0, report, extra_sections=sections)
+    import re
+
+    old = Path(runs_json).with_suffix(".md")
+    made = re.search(r"git commit `([0-9a-f]+)`", old.read_text()) if old.exists() else None
+    provenance = (f"**Rewritten** by `slipocp reproduce --from-runs` from the runs of an earlier reproduction"
+                  f"{f' made at git commit `{made.group(1)}`' if made else ''} (`{runs_json}`): the numbers are those "
+                  "runs' and the configuration each ran with is its folder's `config.yaml`, which may differ from "
+                  "today's defaults; the commit below is the one that wrote this file.")
+    return write_report(runs, "real" in runs, swarm_iterations, 0.0, report, extra_sections=sections,
+                        provenance=provenance)
 
 
 def main(args) -> int:

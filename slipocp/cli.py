@@ -178,9 +178,9 @@ def _reproduce_parser(sub) -> None:
     p.add_argument("--report", type=Path, default=None, help="report path (default: <results>/REPRODUCTION.md)")
     p.add_argument("--from-runs", type=Path, default=None, metavar="JSON",
                    help="rewrite the report from a previous reproduction's REPRODUCTION.json (no solve)")
-    p.add_argument("--sensitivity", type=Path, default=None, metavar="ROWS.json",
-                   help="add the sensitivity table (issue 12): a JSON list of {window, variant, dry, sweep} run "
-                        "folders, every cell read from them")
+    p.add_argument("--sensitivity", type=Path, nargs="+", default=[], metavar="STUDY_DIR|ROWS.json",
+                   help="add sensitivity tables (issue 12): a `slipocp study` folder (e.g. of studies/sensitivity.yaml) "
+                        "or a JSON list of {window, variant, dry, sweep} run folders; every cell read from the runs")
     p.add_argument("--recovery", type=Path, default=None, metavar="recovery.json",
                    help="add the recovery map of `slipocp recover` (beyond the paper)")
     p.set_defaults(job="reproduce")

@@ -123,12 +123,15 @@ def table_markdown(figs: Iterable[dict]) -> list[str]:
 
 def verdict_markdown(figs: list[dict]) -> list[str]:
     """Plain-language verdict: which conclusions hold under which choices (from the same figures)."""
-    swept = [f for f in figs if f.get("critical_mu") is not None]
-    if not swept:
-        return ["No variant was swept: no verdict."]
-
     def names(fs):
         return "; ".join(f"{f['window']}: {f['variant']}" for f in fs) or "none"
+
+    # only good dry runs count: a forced sweep of an inconsistent/failed run replays wrong moments
+    swept = [f for f in figs if f.get("critical_mu") is not None and f["status"] == "converged"]
+    excluded = [f for f in figs if f not in swept]
+    if not swept:
+        return ["No converged, swept variant: no verdict."]
+    head = [f"Verdict over the {len(swept)} rows whose dry run converged and was swept (left out: {names(excluded)})."]
 
     def split(test):
         yes = [f for f in swept if test(f)]
@@ -141,7 +144,7 @@ def verdict_markdown(figs: list[dict]) -> list[str]:
     hip_flex_low, hip_ext_low = split(lambda f: f["knee_hip_0.05"] is not None and f["knee_hip_0.05"][1] > 0)
     knee_first, knee_later = split(lambda f: f["knee_first"][1] and f["knee_first"][0] == f["knee_first"][1])
     n = len(swept)
-    return [
+    return head + [
         f"- **Critical μ within 0.02 of the braking-phase experimental peak RCOF** (paper: critical μ ≈ peak RCOF): "
         f"{len(close)} of {n} rows; outside: {names(far)}.",
         f"- **The leading knee extends more than dry** (paper: 'greater knee extension') at critical − 0.02 and at "
@@ -154,10 +157,33 @@ def verdict_markdown(figs: list[dict]) -> list[str]:
     ]
 
 
-def section_markdown(rows: list[Row]) -> str:
+def rows_from_study(study_dir: Path) -> list[Row]:
+    """The rows of a finished ``slipocp study`` folder (its ``table.csv``): each sweep task with the dry
+    run it depends on, labelled by the study's window and variant names (issue 17: the sensitivity
+    study runs through the study path).  A dry task without a finished sweep gives a row without one."""
+    import csv
+
+    study_dir = Path(study_dir)
+    with open(study_dir / "table.csv", newline="") as fh:
+        tasks = list(csv.DictReader(fh))
+    by_id = {t["task_id"]: t for t in tasks}
+    swept = {t["depends_on"]: t for t in tasks if t["kind"] == "sweep" and t.get("folder")}
+    rows = []
+    for t in tasks:
+        if t["kind"] != "dry" or not t.get("folder"):
+            continue
+        sw = swept.get(t["task_id"])
+        sweep_folder = study_dir / sw["folder"] if sw and (study_dir / sw["folder"] / "sweep.json").exists() else None
+        label = f"{t['window']} ({t['leg']})"
+        rows.append(Row(label, t["variant"], study_dir / t["folder"], sweep_folder))
+    return [r for r in rows if r.dry.exists()] if by_id else []
+
+
+def section_markdown(rows: list[Row], title: str = "sensitivity to modelling choices (real trial)",
+                     intro: str = "") -> str:
     """The REPRODUCTION.md section: table + verdict + where the files are."""
     figs = [row_figures(r) for r in rows]
-    lines = ["## Robustness of the conclusions: sensitivity to modelling choices (real trial)", "",
+    lines = [f"## Robustness of the conclusions: {title}", "", *([intro, ""] if intro else []),
              "Each row is a full dry solve of the variant followed by its default slip sweep (μ 1.00 → 0.05). "
              "Directions are the leading knee's and hip's difference slip − dry at the end of the window "
              "(OpenSim signs: knee + = more extension, hip + = more flexion; the paper reports both +); "

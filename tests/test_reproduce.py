@@ -85,3 +85,21 @@ def test_sensitivity_row_reads_every_cell_from_the_run_files(tmp_path):
     assert f["heel_slip_0.05_cm"] == pytest.approx(14.0)
     line = table_markdown([f])[2]
     assert "| left | baseline | converged (1.87° / 15 N) | 0.14 (5°) | -0.012 |" in line and "+4.3°" in line
+
+
+def test_sensitivity_rows_come_from_a_study_table(tmp_path):
+    """Issue 17: the sensitivity table can be produced through `slipocp study`: each sweep task of the study's
+    table.csv is paired with the dry task it depends on; a dry task whose sweep did not finish has no sweep."""
+    from slipocp.sensitivity import rows_from_study
+
+    for name in ("runs/dry-a", "runs/dry-a/sweep-x", "runs/dry-b"):
+        (tmp_path / name).mkdir(parents=True)
+    (tmp_path / "runs/dry-a/sweep-x/sweep.json").write_text("{}")
+    (tmp_path / "table.csv").write_text(
+        "task_id,kind,window,leg,variant,depends_on,folder\n"
+        "dry-a,dry,left,l,baseline,,runs/dry-a\n"
+        "sweep-x,sweep,left,l,baseline,dry-a,runs/dry-a/sweep-x\n"
+        "dry-b,dry,right,r,passive_off,,runs/dry-b\n")
+    rows = rows_from_study(tmp_path)
+    assert [(r.window, r.variant, r.dry.name, r.sweep.name if r.sweep else None) for r in rows] == [
+        ("left (l)", "baseline", "dry-a", "sweep-x"), ("right (r)", "passive_off", "dry-b", None)]

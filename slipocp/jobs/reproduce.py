@@ -103,13 +103,22 @@ def _figures_of(entry: dict) -> dict:
 
 
 def sensitivity_section(rows_file: Path) -> str:
-    """The sensitivity table (issue 12 item 7) from a rows file: a JSON list of {window, variant, dry,
-    sweep} (run folder paths; relative ones relative to the file), every cell read from those folders."""
+    """The sensitivity table (issue 12 item 7) from a `slipocp study` folder (its table.csv) or a rows
+    file: a JSON list of {window, variant, dry, sweep} (run folder paths; relative ones relative to the
+    file); every cell is read from those folders."""
     import json
 
     from ..sensitivity import Row, section_markdown
 
     rows_file = Path(rows_file)
+    if rows_file.is_dir():   # a `slipocp study` folder: its table.csv names the runs
+        from ..sensitivity import rows_from_study
+
+        if not (rows_file / "table.csv").exists():
+            raise InputError("a study folder needs its table.csv (run `slipocp study` first)", rows_file)
+        return section_markdown(rows_from_study(rows_file), "sensitivity study (real trial, `slipocp study`)",
+                                f"Produced through `slipocp study` (`{rows_file}`; its study.yaml lists every "
+                                "variant's --set overrides), one dry solve + default sweep per task.")
     try:
         items = json.loads(rows_file.read_text())
         base = rows_file.parent
@@ -179,8 +188,7 @@ def main(args) -> int:
               "(benchmarks/swarm.py measures it)", file=sys.stderr)
     report = args.report or (Path(args.results) if args.results else RESULTS_ROOT) / "REPRODUCTION.md"
     sections = []
-    if args.sensitivity:
-        sections.append(sensitivity_section(args.sensitivity))
+    sections += [sensitivity_section(item) for item in args.sensitivity]
     if args.recovery:
         sections.append(recovery_section(args.recovery, report))
     if args.from_runs:

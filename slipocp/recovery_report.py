@@ -28,6 +28,11 @@ def _cell(summary: dict, mu: float, L: float) -> dict:
     return next(c for c in summary["cells"] if abs(c["mu"] - mu) < 1e-9 and abs(c["latency_s"] - L) < 1e-9)
 
 
+def _status(c: dict) -> str:
+    """The cell's status; solver trouble is 'undecided' also in cells cached before that name existed."""
+    return "undecided" if c.get("reason") == "solver trouble" else c["status"]
+
+
 def _verdict(c: dict) -> str:
     if c["status"] == "recovered":
         mark = " (upper bound)" if c.get("effort_upper_bound") else ""
@@ -54,7 +59,7 @@ def recovery_table(summary: dict) -> str:
             c = _cell(summary, mu, L)
             peaks = " | ".join(_peak(c["peaks"][j], j) for j in joints)
             fwd = c.get("forward") or {}
-            lines.append(f"| {mu:.2f} | {L * 1000:.0f} ms | {c['status']}{' (' + c['reason'] + ')' if c['reason'] else ''}"
+            lines.append(f"| {mu:.2f} | {L * 1000:.0f} ms | {_status(c)}{' (' + c['reason'] + ')' if c['reason'] else ''}"
                          f" | {peaks} | {_cm(c.get('slip_at_latency_m'))} | {_cm(fwd.get('slip_max_m'))} | "
                          f"{c['detail']} |")
     return "\n".join(lines) + "\n"

@@ -166,7 +166,6 @@ def rows_from_study(study_dir: Path) -> list[Row]:
     study_dir = Path(study_dir)
     with open(study_dir / "table.csv", newline="") as fh:
         tasks = list(csv.DictReader(fh))
-    by_id = {t["task_id"]: t for t in tasks}
     swept = {t["depends_on"]: t for t in tasks if t["kind"] == "sweep" and t.get("folder")}
     rows = []
     for t in tasks:
@@ -176,7 +175,7 @@ def rows_from_study(study_dir: Path) -> list[Row]:
         sweep_folder = study_dir / sw["folder"] if sw and (study_dir / sw["folder"] / "sweep.json").exists() else None
         label = f"{t['window']} ({t['leg']})"
         rows.append(Row(label, t["variant"], study_dir / t["folder"], sweep_folder))
-    return [r for r in rows if r.dry.exists()] if by_id else []
+    return [r for r in rows if r.dry.exists()]
 
 
 def section_markdown(rows: list[Row], title: str = "sensitivity to modelling choices (real trial)",

@@ -61,13 +61,17 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--out", type=Path, default=None, help="parent folder of the two study folders")
+    ap.add_argument("--serial-first", action="store_true",
+                    help="run the 1-worker study first (default: the N-worker one first, so the serial run, "
+                         "not the parallel one, gets any warm compile cache: a conservative ratio)")
     args = ap.parse_args()
     base = args.out or Path(tempfile.mkdtemp(prefix="study_scaling_"))
     base.mkdir(parents=True, exist_ok=True)
     study = subset_file(args.study.resolve(), args.windows, args.variants, base)
     print(f"study {study} (load average before: {os.getloadavg()[0]:.2f})")
-    wall_n = run_study(study, base / f"workers{args.workers}", args.workers)
-    wall_1 = run_study(study, base / "workers1", 1)
+    order = [1, args.workers] if args.serial_first else [args.workers, 1]
+    walls = {w: run_study(study, base / f"workers{w}", w) for w in order}
+    wall_1, wall_n = walls[1], walls[args.workers]
     same = table(base / "workers1") == table(base / f"workers{args.workers}")
     print(f"serial {wall_1:.1f} s vs {args.workers} workers {wall_n:.1f} s: ratio {wall_1 / wall_n:.2f}x; "
           f"tables (status, critical mu per task) {'identical' if same else 'DIFFER'}; "

@@ -200,11 +200,15 @@ def dask_client(scheduler: Optional[str], workers: Optional[int]) -> Iterator:
     import dask
 
     n = workers or os.cpu_count() or 1
+    # each worker's threaded point evaluations get their share of the cores: n workers x every core
+    # oversubscribes the machine (casadi's thread maps then fight for the cores)
+    threads = str(max(1, (os.cpu_count() or 1) // n))
     # one task per worker at a time (no pre-assigned queue), so a sweep whose dry run just finished
     # overtakes the next dry solve (its priority is higher)
     with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
-                               host="127.0.0.1", memory_limit=0, silence_logs=logging.ERROR)
+                               host="127.0.0.1", memory_limit=0, silence_logs=logging.ERROR,
+                               env={"SLIPOCP_THREADS": threads})
     client = Client(cluster)
     try:
         yield client

@@ -558,3 +558,12 @@ def test_reader_refuses_odd_numbers(tmp_path, row):
     with pytest.raises(InputError) as exc:
         read_sto(path)
     _one_line(exc, str(path), "line 4")
+
+
+def test_binary_summary_is_a_one_line_input_error(tmp_path):
+    """A summary.json that is not text (a copied binary, a truncated download) names the file."""
+    from slipocp.results.folder import read_summary
+
+    (tmp_path / "summary.json").write_bytes(b"\xff\xfe\x00\x81 not json")
+    with pytest.raises(InputError, match="summary.json"):
+        read_summary(tmp_path)

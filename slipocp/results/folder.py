@@ -285,8 +285,8 @@ def read_summary(path: str | Path, name: str = "summary.json") -> dict:
     p = Path(path) / name
     try:
         return _decode(json.loads(p.read_text()))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"cannot read summary: {exc}", p) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"cannot read summary (expected a JSON file): {exc}", p) from None
 
 
 def remove_partial(path: Path) -> None:

@@ -59,6 +59,9 @@ def _model_parser(sub) -> None:
     p.add_argument("--osim", type=Path, help="write the model as an OpenSim .osim file to this path (needs no opensim)")
     p.add_argument("--force", action="store_true", help="overwrite an existing URDF / .osim file")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one value of the subject file, e.g. --set mass_kg=70 or "
+                        "--set contact.elements_per_foot=15 (subject.* also accepted); repeatable")
     p.set_defaults(job="model")
 
 

@@ -88,3 +88,18 @@ def test_no_heel_contact_exits_2(tmp_path, root):
     path = _copy_subject(tmp_path, root, mutate_grf=zero_left)
     proc = _run("inspect", path)
     assert proc.returncode == 2 and "heel contact" in proc.stderr
+
+
+def test_model_set_scales_the_segments_and_refuses_problem_keys(root):
+    """`slipocp model --set` overrides the subject file (segment masses follow the body mass, as the
+    anthropometric tables scale); a problem key is a one-line error, exit 2."""
+    base = json.loads(_run("model", root / "subjects" / "subject1.yaml", "--json").stdout)
+    proc = _run("model", root / "subjects" / "subject1.yaml", "--json", "--set", "mass_kg=138")
+    assert proc.returncode == 0, proc.stderr
+    heavy = json.loads(proc.stdout)
+    assert abs(heavy["total_mass_kg"] - 138.0) < 1e-9
+    for seg, s in heavy["segments"].items():
+        assert abs(s["mass_kg"] - 2 * base["segments"][seg]["mass_kg"]) < 1e-9, seg
+    bad = _run("model", root / "subjects" / "subject1.yaml", "--set", "mesh.intervals=3")
+    assert bad.returncode == 2 and "subject fields only" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1

@@ -5,15 +5,22 @@ import json
 from pathlib import Path
 from typing import Optional
 
-from ..config import load_subject
+from ..config import load_subject, split_overrides
+from ..errors import InputError
 from ..formats.urdf import write_urdf
 from ..model import build_model
 from ..report import model_text
 
 
-def model_summary(subject_file, urdf: Optional[Path] = None, force: bool = False, osim: Optional[Path] = None) -> dict:
-    """Segments (mass, COM), coordinates, total mass and leg lengths; writes the URDF / .osim when asked."""
-    subject = load_subject(subject_file, check_files=False)
+def model_summary(subject_file, urdf: Optional[Path] = None, force: bool = False, osim: Optional[Path] = None,
+                  overrides: Optional[list[str]] = None) -> dict:
+    """Segments (mass, COM), coordinates, total mass and leg lengths; writes the URDF / .osim when asked.
+    ``overrides`` are ``--set`` items of the subject file (the model needs no problem file)."""
+    subj, prob = split_overrides(overrides)
+    if prob:
+        raise InputError(f"--set {prob[0].split('=', 1)[0]}: `slipocp model` takes subject fields only "
+                         "(e.g. mass_kg, height_m, contact.*, shoe.*)", subject_file)
+    subject = load_subject(subject_file, subj, check_files=False)
     pm = build_model(subject)
     m = pm.model
     summary = {
@@ -44,6 +51,6 @@ def model_summary(subject_file, urdf: Optional[Path] = None, force: bool = False
 
 
 def main(args) -> int:
-    summary = model_summary(args.subject, args.urdf, args.force, args.osim)
+    summary = model_summary(args.subject, args.urdf, args.force, args.osim, args.overrides)
     print(json.dumps(summary, indent=2) if args.json else model_text(summary))
     return 0

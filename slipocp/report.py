@@ -94,7 +94,8 @@ def compare_markdown(summary: dict) -> str:
         f" / {s_sw['normal_max_abs_N']:.0f} N |",
         row("critical mu", "critical_mu", "{:.2f}"),
         "",
-        f"Lower cost: **{summary['lower_cost']}** (swarm / IPOPT cost ratio "
+        f"Lower cost: **{summary['lower_cost'] or 'undecided (a forward simulation failed, its cost is not finite)'}**"
+        f" (swarm / IPOPT cost ratio "
         f"{_n(summary.get('cost_ratio_swarm_over_ipopt'), '{:.3g}')}); swarm / IPOPT moment roughness ratio "
         f"{_n(summary.get('smoothness_ratio_swarm_over_ipopt'), '{:.3g}')}.",
     ]

@@ -190,8 +190,9 @@ def _summary(prep, ip, swarm_sol, warm, judged, crit, K, at_K, iters) -> dict:
     a, b = out["ipopt"]["eq3_cost_forward"], out["swarm"]["eq3_cost_forward"]
     # complete: both moment sets were judged (finite costs); their own solver statuses are reported above
     out["status"] = "complete" if np.isfinite(a) and np.isfinite(b) else "failed"
-    out["lower_cost"] = "ipopt" if a < b else "swarm"
-    out["cost_ratio_swarm_over_ipopt"] = b / a if a > 0 else None
+    out["lower_cost"] = ("ipopt" if a < b else "swarm") if out["status"] == "complete" else None
+    # a ratio only between two judged costs (inf / finite would read as 0.0, a false "swarm wins")
+    out["cost_ratio_swarm_over_ipopt"] = b / a if out["status"] == "complete" and a > 0 else None
     out["smoothness_ratio_swarm_over_ipopt"] = (out["swarm"]["moment_smoothness_mean_sq_second_diff"]
                                                 / max(out["ipopt"]["moment_smoothness_mean_sq_second_diff"], 1e-30))
     if warm is not None:

@@ -223,11 +223,25 @@ def table1(mus: Sequence[float], q_trials: Sequence[np.ndarray], q_dry: np.ndarr
 
 
 def spearman(x: Sequence[float], y: Sequence[float]) -> float:
-    from scipy.stats import spearmanr
-
+    """Spearman's rank correlation of the finite pairs: Pearson's r of the ranks, ties given their
+    average rank - what ``scipy.stats.spearmanr`` computes (``tests/test_analysis_spearman.py``
+    checks it to 1e-12), written out because importing scipy.stats takes ~1 s, a third of a
+    sweep command's budget (issue 15)."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
-    return float(spearmanr(x[ok], y[ok]).statistic)
+    rx, ry = _average_ranks(x[ok]), _average_ranks(y[ok])
+    if len(rx) < 2 or np.ptp(rx) == 0 or np.ptp(ry) == 0:
+        return float("nan")
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def _average_ranks(a: np.ndarray) -> np.ndarray:
+    """Ranks 1..n of a, tied values sharing their mean rank (scipy.stats.rankdata, method 'average')."""
+    order = np.argsort(a, kind="mergesort")
+    ranks = np.empty(len(a))
+    ranks[order] = np.arange(1, len(a) + 1)
+    _, inverse, counts = np.unique(a, return_inverse=True, return_counts=True)
+    return (np.bincount(inverse, ranks) / counts)[inverse]
 
 
 # ------------------------------------------------------------------------------------ centre of pressure

@@ -12,7 +12,8 @@ after 5000 swarm iterations.
 * Swarm: constriction PSO of Clerc & Kennedy (2002), chi = 0.7298, c1 = c2 = 2.05, velocities
   clamped to a fraction of the range, positions clamped to the bounds.
 * Nelder-Mead: scipy's implementation (bounded), started from each chosen particle with an
-  initial simplex of +step along every coordinate; the simplex is evaluated as one batch.
+  initial simplex of +step along every coordinate; the runs of a phase are evaluated in lockstep,
+  one batch for all of them (:mod:`slipocp.swarm_nm`).
 * Reproducible: one seeded numpy Generator, checkpointed at iteration boundaries and resumable to
   exactly the uninterrupted result (:mod:`slipocp.swarm_state`).
 """
@@ -35,6 +36,7 @@ from .guess import InitialState
 from .problem import SampleCost
 from .simulate import Simulator
 from .solution import DrySolution
+from .swarm_nm import nelder_mead_phase
 from .swarm_state import SwarmState, fingerprint, load_checkpoint
 
 
@@ -62,14 +64,17 @@ class SwarmObjective:
         P = np.atleast_2d(P)
         X = self.sim.run_batch(self.init.q, self.init.v, [self.unflatten(p) for p in P])
         self.evaluations += len(P)
-        costs, worst = np.empty(len(P)), []
+        Xs = X[:, :, self.sample_idx]
+        ok = [bool(np.all(np.isfinite(x)) and np.abs(x).max() <= 1e4) for x in Xs]
+        # the GRF of every sane particle's samples in one mapped call (the same per-column values)
+        grf = np.split(self.sim.grf_of(np.hstack([x for x, g in zip(Xs, ok) if g])), sum(ok), axis=1) if any(ok) else []
+        costs, worst, j = np.empty(len(P)), [], 0
         for k in range(len(P)):
-            Xs = X[k][:, self.sample_idx]
-            if not np.all(np.isfinite(Xs)) or np.abs(Xs).max() > 1e4:
+            if not ok[k]:
                 costs[k], w = np.inf, {"rotation_deg": np.inf, "shear_N": np.inf, "normal_N": np.inf}
             else:
-                grf = self.sim.grf_of(Xs)
-                costs[k], w = self.cost(Xs[: self.plant.nq], grf)
+                costs[k], w = self.cost(Xs[k][: self.plant.nq], grf[j])
+                j += 1
             worst.append(w)
         return costs, worst
 
@@ -81,37 +86,6 @@ class SwarmObjective:
 def acceptable(w: dict) -> bool:
     """The paper's stopping rule: max errors below 10 deg, 25 N shear, 100 N normal (conventions.ACCEPT_MAX)."""
     return all(w[k] < limit for k, limit in ACCEPT_MAX.items())
-
-
-def _nelder_mead(objective: SwarmObjective, x0: np.ndarray, lb: np.ndarray, ub: np.ndarray, step: np.ndarray,
-                 max_evals: int) -> tuple[np.ndarray, float, dict]:
-    """Bounded Nelder-Mead from x0 (scipy); the initial simplex is evaluated as one batch."""
-    from scipy.optimize import minimize
-
-    n = len(x0)
-    simplex = np.vstack([x0] + [np.clip(x0 + step[i] * np.eye(n)[i], lb, ub) for i in range(n)])
-    f0, w0 = objective(simplex)
-    cache = {simplex[k].tobytes(): (f0[k], w0[k]) for k in range(len(simplex))}
-    worst_of = {}
-
-    def f(x):
-        key = np.asarray(x, float).tobytes()
-        if key not in cache:
-            c, w = objective(np.asarray(x, float)[None])
-            cache[key] = (c[0], w[0])
-        c, w = cache[key]
-        worst_of[key] = w
-        return c if np.isfinite(c) else 1e12
-
-    res = minimize(f, x0, method="Nelder-Mead", bounds=list(zip(lb, ub)),
-                   options={"initial_simplex": simplex, "maxfev": max(max_evals, n + 2), "xatol": 1e-3,
-                            "fatol": 1e-8, "adaptive": True})
-    best = np.asarray(res.x, float)
-    c, w = cache.get(best.tobytes(), (None, None))
-    if c is None:
-        cs, ws = objective(best[None])
-        c, w = cs[0], ws[0]
-    return best, float(c), w
 
 
 def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, guess_u: np.ndarray,
@@ -159,7 +133,7 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
                     break
                 _pso_step(st, obj, rng, sw, box)
                 if sw.nelder_mead_particles >= 0 and st.iteration % sw.nelder_mead_every == 0:
-                    _nelder_mead_phase(st, obj, rng, sw, box)
+                    nelder_mead_phase(st, obj, rng, sw, box)
                 _close_iteration(st, obj, rng, t_start, keep)
                 snapshot = st.copy()
                 if checkpoint_dir is not None and st.iteration % sw.checkpoint_every == 0:
@@ -238,24 +212,6 @@ def _pso_step(st: SwarmState, obj: SwarmObjective, rng: np.random.Generator, sw,
         st.gbest, st.gbest_f = st.pbest[g].copy(), float(st.pbest_f[g])
         st.gbest_worst = worst[g] if better[g] else st.gbest_worst
     st.iteration += 1
-
-
-def _nelder_mead_phase(st: SwarmState, obj: SwarmObjective, rng: np.random.Generator, sw, box: _Box) -> None:
-    """Paper §2: downhill simplex from the global best and ``nelder_mead_particles`` random
-    particles; each result replaces its particle and updates the bests."""
-    n = st.x.shape[0]
-    picks = [int(np.argmin(st.pbest_f))] + list(rng.choice(n, size=min(sw.nelder_mead_particles, n),
-                                                            replace=False))
-    step = sw.nelder_mead_step * (box.ub - box.lb) / 2
-    for k in picks:
-        start = st.gbest if k == picks[0] else st.x[k]
-        xb, fb, wb = _nelder_mead(obj, start, box.lb, box.ub, step, sw.nelder_mead_evals)
-        st.x[k] = xb
-        if fb < st.pbest_f[k]:
-            st.pbest[k], st.pbest_f[k] = xb, fb
-        if fb < st.gbest_f:
-            st.gbest, st.gbest_f, st.gbest_worst = xb.copy(), fb, wb
-    st.nelder_mead_runs += len(picks)
 
 
 def _close_iteration(st: SwarmState, obj: SwarmObjective, rng: np.random.Generator, t_start: float,

@@ -134,3 +134,76 @@ def test_resume_needs_a_checkpoint_of_this_run(setup, tmp_path):
 def test_stopping_rule():
     assert acceptable({"rotation_deg": 9.9, "shear_N": 24.0, "normal_N": 99.0})
     assert not acceptable({"rotation_deg": 10.1, "shear_N": 1.0, "normal_N": 1.0})
+
+
+# ------------------------------------------------------------------ Nelder-Mead phase in lockstep
+def _quadratic(calls):
+    """A cheap objective in the swarm's calling convention: a shifted, scaled sphere."""
+    def f(P):
+        calls.append(len(np.atleast_2d(P)))
+        P = np.atleast_2d(P)
+        c = ((P - 0.3) ** 2 * np.arange(1, P.shape[1] + 1)).sum(1)
+        return c, [{"rotation_deg": float(x), "shear_N": 0.0, "normal_N": 0.0} for x in c]
+    return f
+
+
+def test_lockstep_runs_equal_one_after_another():
+    """Four downhill-simplex runs evaluated in lockstep give bit for bit the runs made one by one,
+    in fewer objective calls (the point of lockstep: one batch per round)."""
+    from slipocp.swarm_nm import nelder_mead, nelder_mead_lockstep
+
+    rng = np.random.default_rng(3)
+    starts = [rng.uniform(-1, 1, 8) for _ in range(4)]
+    lb, ub, step = -np.ones(8) * 2, np.ones(8) * 2, np.full(8, 0.1)
+    one, many = [], []
+    alone = [nelder_mead(_quadratic(one), s, lb, ub, step, 60) for s in starts]
+    together = nelder_mead_lockstep(_quadratic(many), starts, lb, ub, step, 60)
+    for (xa, fa, wa), (xb, fb, wb) in zip(alone, together):
+        assert np.array_equal(xa, xb) and fa == fb and wa == wb
+    assert sum(one) == sum(many) and len(many) < len(one) / 3
+    assert alone[0][1] < _quadratic([])(starts[0][None])[0][0]   # it does minimise
+
+
+def test_lockstep_interrupt_releases_the_runs():
+    """Ctrl-C inside the objective (the main thread) ends every run's thread and propagates."""
+    import threading
+
+    from slipocp.swarm_nm import nelder_mead_lockstep
+
+    calls = []
+    inner = _quadratic(calls)
+
+    def stop_on_third(P):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return inner(P)
+
+    before = threading.active_count()
+    with pytest.raises(KeyboardInterrupt):
+        nelder_mead_lockstep(stop_on_third, [np.zeros(5), np.ones(5)], -np.ones(5) * 3, np.ones(5) * 3,
+                             np.full(5, 0.1), 40)
+    assert threading.active_count() == before
+
+
+def test_nelder_mead_phase_lockstep_equals_sequential(setup):
+    """The swarm's phase on the real objective (subject 2): lockstep = sequential, bit for bit,
+    also when a random pick is the best particle (it must start from the updated global best)."""
+    from slipocp.swarm_nm import nelder_mead_phase
+
+    prep, u = setup
+    sw = prep.problem.swarm.model_copy(update={"nelder_mead_particles": 3, "nelder_mead_evals": 146})
+    t_nodes = np.linspace(0.0, prep.window.window_s, prep.problem.controls.nodes)
+    obj = swarm_mod.SwarmObjective(prep.plant, prep.window, prep.problem, prep.init, t_nodes, threads=2)
+    box = swarm_mod._Box(np.full(u.size, -sw.bound_Nm), np.full(u.size, sw.bound_Nm), sw.max_velocity)
+    st, _ = swarm_mod._fresh_state(obj, sw, u, box, "fp", {})
+    best = int(np.argmin(st.pbest_f))
+    seed = next(s for s in range(200) if best in np.random.default_rng(s).choice(sw.particles, 3, replace=False))
+    out = []
+    for lockstep in (True, False):
+        s = st.copy()
+        nelder_mead_phase(s, obj, np.random.default_rng(seed), sw, box, lockstep=lockstep)
+        out.append(s)
+    a, b = out
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.pbest, b.pbest) and np.array_equal(a.pbest_f, b.pbest_f)
+    assert np.array_equal(a.gbest, b.gbest) and a.gbest_f == b.gbest_f and a.gbest_worst == b.gbest_worst
+    assert a.nelder_mead_runs == b.nelder_mead_runs == 4

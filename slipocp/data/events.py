@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from scipy.stats import theilslopes
 
 from ..errors import InputError
 from .trial import MIN_PHASE_S, STANCE_FRACTION, TrialData
@@ -101,6 +100,8 @@ def estimate_belt_speed(time: np.ndarray, foot_x: np.ndarray, t_on: float, t_off
     if inside.sum() < 3:
         raise InputError(f"only {int(inside.sum())} samples in mid-stance {lo:.3f}-{hi:.3f} s: "
                          "too few to estimate the belt speed", source)
+    from scipy.stats import theilslopes   # here: scipy.stats takes ~1 s to import (a sweep never needs it)
+
     return -float(theilslopes(foot_x[inside], time[inside]).slope)
 
 

@@ -32,7 +32,8 @@ from .transcription import interpolate_moments
 @dataclass(frozen=True)
 class Trajectory:
     """A simulated trial: t (n,) [s], q, v (nq, n), grf (4, n) [shear_l, normal_l, shear_r, normal_r],
-    moments u (nu, n) [N m], mu (2,) (l, r), success flag."""
+    moments u (nu, n) [N m], mu (2,) (l, r), success flag, and each foot's centre of pressure x
+    cop (2, n) [m] (l, r; computed with the GRF, so writing a trial's grf.mot needs no second pass)."""
 
     t: np.ndarray
     q: np.ndarray
@@ -41,6 +42,7 @@ class Trajectory:
     u: np.ndarray
     mu: np.ndarray
     success: bool = True
+    cop: Optional[np.ndarray] = None
 
 
 def compiler_available() -> bool:
@@ -109,13 +111,11 @@ class Simulator:
         return interpolate_moments(self.t_nodes, u_nodes, t)
 
     def _trajectory(self, X: np.ndarray, u_nodes: np.ndarray, mu: np.ndarray, ok: bool) -> Trajectory:
-        nq = self.plant.nq
-        t = self.times
-        U = self._moments_at(u_nodes)
-        nq = self.plant.nq
+        nq, t = self.plant.nq, self.times
         mus = np.repeat(np.asarray(mu, float).reshape(2, 1), len(t), 1)
-        grf = np.asarray(self._grf_map(len(t))(X[:nq], X[nq:], mus)[1])
-        return Trajectory(t, X[:nq], X[nq:], grf, U, np.asarray(mu, float), ok)
+        _, grf, cop = self._grf_map(len(t))(X[:nq], X[nq:], mus)
+        return Trajectory(t, X[:nq], X[nq:], np.asarray(grf), self._moments_at(u_nodes), np.asarray(mu, float), ok,
+                          np.asarray(cop))
 
     def run(self, q0, v0, u_nodes, mu=(1.0, 1.0)) -> Trajectory:
         """One trial from (q0, v0) with moment nodes u_nodes (nu, M) and mu (l, r)."""

@@ -26,7 +26,10 @@ class SlipStudy:
         self.sim = Simulator(plant, sol["t_nodes"], None, rtol=cfg.rtol, atol=cfg.atol, threads=threads, jit=cfg.jit)
         jid, point = analysis.heel_point(plant, leg)
         self.heel = plant.dyn.point_kinematics([jid], point.reshape(3, 1), name="heel")
+        self._heel_maps: dict = {}
+        self._dry_heel = None
         self.dry = self.trial(1.0)
+        self._dry_heel = self.heel_xv(self.dry)
 
     def mu_pair(self, mu: float) -> tuple[float, float]:
         return (mu, 1.0) if self.leg == "l" else (1.0, mu)
@@ -46,7 +49,13 @@ class SlipStudy:
         return out
 
     def heel_xv(self, tr: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-        pos, vel = self.heel.map(len(tr.t))(tr.q, tr.v)
+        """The leading heel's x and x-velocity along a trial (the dry one's computed once)."""
+        if tr is self.dry and self._dry_heel is not None:
+            return self._dry_heel
+        n = len(tr.t)
+        if n not in self._heel_maps:   # one mapped function per length, not one per trial
+            self._heel_maps[n] = self.heel.map(n)
+        pos, vel = self._heel_maps[n](tr.q, tr.v)
         return np.asarray(pos)[0], np.asarray(vel)[0]
 
     def metrics(self, tr: Trajectory) -> dict:

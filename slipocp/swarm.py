@@ -14,6 +14,8 @@ after 5000 swarm iterations.
 * Nelder-Mead: scipy's implementation (bounded), started from each chosen particle with an
   initial simplex of +step along every coordinate; the runs of a phase are evaluated in lockstep,
   one batch for all of them (:mod:`slipocp.swarm_nm`).
+* Optional coarse phase (``swarm.coarse_rtol``, ``swarm.coarse_iterations``; off by default): the
+  first iterations simulate with a looser tolerance, then the bests are re-evaluated at full accuracy.
 * Reproducible: one seeded numpy Generator, checkpointed at iteration boundaries and resumable to
   exactly the uninterrupted result (:mod:`slipocp.swarm_state`).
 """
@@ -44,12 +46,19 @@ class SwarmObjective:
     """Batched eq. 3 by forward simulation: ``f(P) -> costs (n,), worst errors`` for P (n, nu*M)."""
 
     def __init__(self, plant: Plant, window: Window, cfg: Problem, init: InitialState, t_nodes: np.ndarray,
-                 threads: Optional[int] = None, rtol: Optional[float] = None, atol: Optional[float] = None):
+                 threads: Optional[int] = None, rtol: Optional[float] = None, atol: Optional[float] = None,
+                 coarse_rtol: Optional[float] = None):
         sw = cfg.swarm
         self.plant, self.init, self.t_nodes = plant, init, t_nodes
         self.nu, self.M = plant.nu, len(t_nodes)
-        self.sim = Simulator(plant, t_nodes, None, rtol=rtol or sw.rtol, atol=atol or sw.atol, threads=threads,
+        rtol, atol = rtol or sw.rtol, atol or sw.atol
+        self.sim = Simulator(plant, t_nodes, None, rtol=rtol, atol=atol, threads=threads,
                              jit="auto", fail_soft=True, max_steps=20000)
+        #: ``coarse_rtol``: a second integrator (atol scaled alike) used while ``self.coarse`` is set
+        self.coarse_sim = None if coarse_rtol is None else Simulator(
+            plant, t_nodes, None, rtol=coarse_rtol, atol=atol * coarse_rtol / rtol, threads=threads, jit="auto",
+            fail_soft=True, max_steps=20000)
+        self.coarse = False
         self.cost = SampleCost(plant, window, cfg)
         times = self.sim.times
         self.sample_idx = np.array([int(np.argmin(np.abs(times - t))) for t in window.times])
@@ -62,7 +71,8 @@ class SwarmObjective:
 
     def __call__(self, P: np.ndarray) -> tuple[np.ndarray, list]:
         P = np.atleast_2d(P)
-        X = self.sim.run_batch(self.init.q, self.init.v, [self.unflatten(p) for p in P])
+        sim = self.coarse_sim if self.coarse and self.coarse_sim is not None else self.sim
+        X = sim.run_batch(self.init.q, self.init.v, [self.unflatten(p) for p in P])
         self.evaluations += len(P)
         Xs = X[:, :, self.sample_idx]
         ok = [bool(np.all(np.isfinite(x)) and np.abs(x).max() <= 1e4) for x in Xs]
@@ -79,7 +89,7 @@ class SwarmObjective:
         return costs, worst
 
     def trajectory(self, p: np.ndarray):
-        """The forward simulation of one moment set (same integrator), as a Trajectory."""
+        """The forward simulation of one moment set (the full-accuracy integrator), as a Trajectory."""
         return self.sim.run(self.init.q, self.init.v, self.unflatten(p))
 
 
@@ -110,7 +120,8 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
     loaded = None
     if resume_from is not None:  # before building the objective: a bad checkpoint fails fast
         loaded = load_checkpoint(resume_from, plant, window, cfg, init, guess_u, context)
-    obj = SwarmObjective(plant, window, cfg, init, t_nodes, threads)
+    obj = SwarmObjective(plant, window, cfg, init, t_nodes, threads,
+                         coarse_rtol=sw.coarse_rtol if sw.coarse_iterations > 0 else None)
     box = _Box(np.full(dim, -sw.bound_Nm), np.full(dim, sw.bound_Nm), sw.max_velocity)
     keep = {int(k) for k in keep_at}
     resumed_at = loaded.iteration if loaded is not None else None   # before the loop advances ``loaded``
@@ -119,6 +130,7 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
         if loaded is not None:
             st, rng = loaded, _resumed_rng(loaded, obj)
         else:
+            obj.coarse = obj.coarse_sim is not None
             st, rng = _fresh_state(obj, sw, guess_u, box, fp, describe)
             if checkpoint_dir is not None:
                 st.save(checkpoint_dir)
@@ -129,11 +141,18 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
                 progress(st)
             while st.iteration < iterations:
                 if stop_when_acceptable and acceptable(st.gbest_worst):
+                    if _coarse(st, obj):   # acceptable at the coarse tolerance: judged again at full accuracy
+                        _leave_coarse(st, obj)
+                        snapshot = st.copy()
+                        continue
                     status = "acceptable errors reached"
                     break
+                obj.coarse = _coarse(st, obj)
                 _pso_step(st, obj, rng, sw, box)
                 if sw.nelder_mead_particles >= 0 and st.iteration % sw.nelder_mead_every == 0:
                     nelder_mead_phase(st, obj, rng, sw, box)
+                if obj.coarse and st.iteration >= sw.coarse_iterations:
+                    _leave_coarse(st, obj)
                 _close_iteration(st, obj, rng, t_start, keep)
                 snapshot = st.copy()
                 if checkpoint_dir is not None and st.iteration % sw.checkpoint_every == 0:
@@ -144,6 +163,8 @@ def run_swarm(plant: Plant, window: Window, cfg: Problem, init: InitialState, gu
             if checkpoint_dir is not None:
                 snapshot.save(checkpoint_dir)
             raise
+        if _coarse(st, obj):   # the budget ended in the coarse phase: the result at full accuracy
+            _leave_coarse(st, obj)
         if checkpoint_dir is not None:
             st.save(checkpoint_dir)
         tr = obj.trajectory(st.gbest)
@@ -212,6 +233,26 @@ def _pso_step(st: SwarmState, obj: SwarmObjective, rng: np.random.Generator, sw,
         st.gbest, st.gbest_f = st.pbest[g].copy(), float(st.pbest_f[g])
         st.gbest_worst = worst[g] if better[g] else st.gbest_worst
     st.iteration += 1
+
+
+def _coarse(st: SwarmState, obj: SwarmObjective) -> bool:
+    """Is the run in its coarse-tolerance phase (``swarm.coarse_rtol``)?"""
+    return obj.coarse_sim is not None and not st.coarse_done
+
+
+def _leave_coarse(st: SwarmState, obj: SwarmObjective) -> None:
+    """End of the coarse phase: every personal best and the global best re-evaluated at full
+    accuracy (one batch), the global best the better of the old one and the best personal best."""
+    obj.coarse = False
+    f, w = obj(np.vstack([st.pbest, st.gbest[None]]))
+    st.pbest_f = f[:-1].copy()
+    g = int(np.argmin(st.pbest_f))
+    if f[-1] <= st.pbest_f[g]:
+        st.gbest_f, st.gbest_worst = float(f[-1]), w[-1]
+    else:
+        st.gbest, st.gbest_f, st.gbest_worst = st.pbest[g].copy(), float(st.pbest_f[g]), w[g]
+    st.evaluations = obj.evaluations
+    st.coarse_done = True
 
 
 def _close_iteration(st: SwarmState, obj: SwarmObjective, rng: np.random.Generator, t_start: float,

@@ -33,6 +33,9 @@ CHECKPOINT_FILE = "state.npz"
 CHECKPOINT_VERSION = 2
 #: swarm settings that do not change the trajectory of a run: a resume may change them
 _NOT_FINGERPRINTED = ("iterations", "checkpoint_every", "warm_start_iterations")
+#: swarm settings added later, fingerprinted only when not at their default (so checkpoints made
+#: before they existed still resume)
+_NEW_DEFAULTS = {"coarse_rtol": None, "coarse_iterations": 0}
 
 
 def fingerprint(cfg: Problem, init: InitialState, guess_u: np.ndarray, window: Window, plant: Plant,
@@ -41,7 +44,8 @@ def fingerprint(cfg: Problem, init: InitialState, guess_u: np.ndarray, window: W
     tracked data, model size; ``context``: e.g. the resolved subject + problem of the caller), and
     the few values a mismatch message names."""
     problem = cfg.model_dump(mode="json")
-    problem["swarm"] = {k: v for k, v in problem["swarm"].items() if k not in _NOT_FINGERPRINTED}
+    problem["swarm"] = {k: v for k, v in problem["swarm"].items()
+                        if k not in _NOT_FINGERPRINTED and not (k in _NEW_DEFAULTS and v == _NEW_DEFAULTS[k])}
     h = hashlib.sha256()
     h.update(json.dumps({"version": CHECKPOINT_VERSION, "problem": problem, "nq": plant.nq, "nu": plant.nu,
                          "mass": plant.pm.total_mass, "elements": plant.elements_per_foot(),
@@ -77,6 +81,8 @@ class SwarmState:
     kept: dict = field(default_factory=dict)
     fingerprint: str = ""
     describe: dict = field(default_factory=dict)
+    #: the coarse-tolerance phase (``swarm.coarse_rtol``) is over: bests re-evaluated at full accuracy
+    coarse_done: bool = False
 
     def copy(self) -> "SwarmState":
         """A deep copy: the loop updates arrays in place, a snapshot must not move with them."""
@@ -91,7 +97,7 @@ class SwarmState:
                 "gbest_worst": self.gbest_worst, "rng_state": self.rng_state, "evaluations": self.evaluations,
                 "elapsed_s": self.elapsed_s, "history": self.history, "nelder_mead_runs": self.nelder_mead_runs,
                 "kept": {k: {"gbest_f": d["gbest_f"], "elapsed_s": d["elapsed_s"]} for k, d in self.kept.items()},
-                "fingerprint": self.fingerprint, "describe": self.describe}
+                "fingerprint": self.fingerprint, "describe": self.describe, "coarse_done": self.coarse_done}
         arrays = {"x": self.x, "v": self.v, "pbest": self.pbest, "pbest_f": self.pbest_f, "gbest": self.gbest}
         arrays.update({f"kept_{k}": d["gbest"] for k, d in self.kept.items()})
         tmp = path / f".{CHECKPOINT_FILE}.{os.getpid()}.tmp"
@@ -124,7 +130,8 @@ class SwarmState:
         return SwarmState(meta["iteration"], arrays["x"], arrays["v"], arrays["pbest"], arrays["pbest_f"],
                           arrays["gbest"], meta["gbest_f"], meta["gbest_worst"], meta["rng_state"],
                           meta["evaluations"], meta["elapsed_s"], [tuple(h) for h in meta["history"]],
-                          meta["nelder_mead_runs"], kept, meta["fingerprint"], meta["describe"])
+                          meta["nelder_mead_runs"], kept, meta["fingerprint"], meta["describe"],
+                          bool(meta.get("coarse_done", False)))
 
 
 def load_checkpoint(path: Path, plant: Plant, window: Window, cfg: Problem, init: InitialState,

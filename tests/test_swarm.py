@@ -207,3 +207,66 @@ def test_nelder_mead_phase_lockstep_equals_sequential(setup):
     assert np.array_equal(a.x, b.x) and np.array_equal(a.pbest, b.pbest) and np.array_equal(a.pbest_f, b.pbest_f)
     assert np.array_equal(a.gbest, b.gbest) and a.gbest_f == b.gbest_f and a.gbest_worst == b.gbest_worst
     assert a.nelder_mead_runs == b.nelder_mead_runs == 4
+
+
+# ------------------------------------------------------------------ coarse-tolerance phase
+COARSE = ["swarm.coarse_rtol=1e-2", "swarm.coarse_iterations=2"]
+
+
+@pytest.fixture(scope="module")
+def coarse_setup(root):
+    prep = prepare(root / "subjects" / "subject2.yaml", OVERRIDES + COARSE)
+    tp = TrackingProblem(prep.plant, prep.window, prep.problem, prep.init, 10)
+    g = data_guess(prep.plant, prep.window, tp.t_points, tp.t_nodes, prep.init, prep.problem.smoothing)
+    return prep, g.u
+
+
+def test_coarse_phase_result_is_a_full_accuracy_cost(coarse_setup, setup):
+    """With a coarse first phase the returned cost is the full-tolerance cost of the returned
+    moments (a fresh objective at swarm.rtol gives the same number), and the coarse costs of the
+    same particles differ from the full ones by little (the tolerance trade measured, not assumed)."""
+    prep, u = coarse_setup
+    sol = run_swarm(prep.plant, prep.window, prep.problem, prep.init, u, iterations=3, threads=2,
+                    stop_when_acceptable=False)
+    t_nodes = np.linspace(0.0, prep.window.window_s, prep.problem.controls.nodes)
+    full = swarm_mod.SwarmObjective(prep.plant, prep.window, prep.problem, prep.init, t_nodes, threads=2)
+    assert full(sol.u.ravel()[None])[0][0] == pytest.approx(sol.objective, rel=1e-12)
+    coarse = swarm_mod.SwarmObjective(prep.plant, prep.window, prep.problem, prep.init, t_nodes, threads=2,
+                                      rtol=1e-2, atol=1e-4)
+    P = np.vstack([u.ravel(), sol.u.ravel()])
+    assert np.allclose(coarse(P)[0], full(P)[0], rtol=0.05)
+    # off by default: the same seed without the coarse settings is the unchanged run
+    assert setup[0].problem.swarm.coarse_rtol is None
+
+
+def test_coarse_phase_resume_across_the_switch(coarse_setup, tmp_path):
+    """Interrupted in the coarse phase and resumed: the uninterrupted run's answer exactly (the
+    phase is part of the checkpoint)."""
+    prep, u = coarse_setup
+
+    def go(**kw):
+        return run_swarm(prep.plant, prep.window, prep.problem, prep.init, u, iterations=3, threads=2,
+                         stop_when_acceptable=False, **kw)
+
+    full = go()
+
+    def stop_at_1(state):
+        if state.iteration == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        go(checkpoint_dir=tmp_path, progress=stop_at_1)
+    saved = SwarmState.load(tmp_path)
+    assert saved.iteration == 1 and not saved.coarse_done
+    _same(go(checkpoint_dir=tmp_path, resume=True), full)
+    assert SwarmState.load(tmp_path).coarse_done
+
+
+def test_coarse_settings_checked():
+    from slipocp.config import Swarm
+
+    with pytest.raises(ValueError, match="go together"):
+        Swarm(coarse_rtol=1e-2)
+    with pytest.raises(ValueError, match="looser"):
+        Swarm(coarse_rtol=1e-4, coarse_iterations=10)
+    assert Swarm(coarse_rtol=1e-2, coarse_iterations=10).coarse_iterations == 10

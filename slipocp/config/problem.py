@@ -299,6 +299,24 @@ class Swarm(_Strict):
     atol: Float = Field(1e-5, gt=0)
     #: iterations of the swarm whose best moments warm-start IPOPT in `compare`
     warm_start_iterations: Int = Field(50, ge=1)
+    #: cheaper integration for the first ``coarse_iterations`` iterations (issue 15; off by default):
+    #: their forward simulations use rtol = ``coarse_rtol`` (atol scaled alike), then every personal
+    #: best and the global best are re-evaluated at ``rtol`` / ``atol`` and the run goes on at full
+    #: accuracy - so every later comparison and the returned cost are full-accuracy values.  A global
+    #: best that looks acceptable at the coarse tolerance ends the coarse phase early (it is re-judged).
+    #: Measured on the real trial: 1e-2 takes ~half the steps of 1e-3, costs within a few per cent.
+    coarse_rtol: Optional[Float] = Field(None, gt=0)
+    coarse_iterations: Int = Field(0, ge=0)
+
+    @model_validator(mode="after")
+    def _coarse(self):
+        if (self.coarse_rtol is None) != (self.coarse_iterations == 0):
+            raise ValueError("coarse_rtol and coarse_iterations go together: give both (a tolerance looser than "
+                             f"rtol and a number of iterations) or neither; got coarse_rtol={self.coarse_rtol}, "
+                             f"coarse_iterations={self.coarse_iterations}")
+        if self.coarse_rtol is not None and self.coarse_rtol <= self.rtol:
+            raise ValueError(f"coarse_rtol ({self.coarse_rtol:g}) must be looser than rtol ({self.rtol:g})")
+        return self
 
 
 class InitialStateFit(_Strict):

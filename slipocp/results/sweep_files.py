@@ -76,7 +76,7 @@ def _write_motions(out: Path, plant: Plant, subject: Subject, trials, mus) -> di
                 f"{float(mu):.4g}, exact contact; t = 0 at heel contact"]
         write_sto(folder / f"{tag}_kinematics.mot", tr.t, {n: tr.q[plant.idx(n)] for n in names}, name=tag,
                   in_degrees=True, angle_columns=angles, comments=note)
-        _, cop = plant.contact_at(tr.q, tr.v, tr.mu)
+        cop = tr.cop if tr.cop is not None else plant.contact_at(tr.q, tr.v, tr.mu)[1]
         write_sto(folder / f"{tag}_grf.mot", tr.t, grf_columns(tr.grf, cop, subject.contact.floor_height_m),
                   name=f"{tag}_grf", in_degrees=False, comments=note)
         written.append(float(mu))

@@ -356,7 +356,8 @@ def _format_table(time: np.ndarray, data: Mapping[str, np.ndarray], *, name: str
             f"inDegrees={'yes' if in_degrees else 'no'}", *comments, "endheader",
             "\t".join(["time", *data])]
     matrix = np.column_stack([time, *data.values()])
-    rows = ["\t".join("%.17g" % x for x in row) for row in matrix]
+    fmt = "\t".join(["%.17g"] * matrix.shape[1])   # one format per row: the same text, ~2x faster
+    rows = [fmt % tuple(row) for row in matrix.tolist()]
     return "\n".join(head + rows) + "\n"
 
 

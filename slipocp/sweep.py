@@ -24,6 +24,7 @@ from .plant import Plant
 from .report import sweep_log_line
 from .results import PartialDir
 from .results.load import load_run
+from .results.figure_worker import FigureWorker
 from .results.sweep_files import write_sweep
 from .slip_study import SlipStudy
 
@@ -81,26 +82,26 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
         log(f"WARNING: sweeping a dry run whose status is '{forced}' (--force); the output is marked as forced")
     cfg = problem.slip.model_copy(update=overrides or {})
     mus, mu_record = _mu_choice(cfg, run_dir, single_mu, mus)
-    plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
-    leg = subject.leading_leg
-    t0 = time.perf_counter()
-    study = SlipStudy(plant, sol, leg, cfg)
-    t_build = time.perf_counter() - t0
-    bar = tqdm(total=len(mus), desc="slip trials", unit="trial", disable=quiet, leave=False)
-    t1 = time.perf_counter()
-    trials = study.trials(list(mus), progress=bar.update)
-    t_trials = time.perf_counter() - t1
-    bar.close()
-    rows = []
-    for mu, tr in zip(mus, trials):
-        rows.append({"mu": float(mu), **study.metrics(tr)})
-    summary = _summary(run_dir, subject, plant, cfg, mu_record, forced, study, trials, rows, sol, dry_summary,
-                       {"build_s": t_build, "trials_s": t_trials})
-    crit = summary["critical_mu"]
-    summary["status"] = "complete" if not summary["failed_trials"] else "trials_failed"
-    folder = PartialDir(run_dir, folder_name or ("sweep" if single_mu is None else f"mu-{single_mu:.2f}"))
-    write_sweep(folder.path, summary, rows, study, trials, mus, crit, subject, plant)
-    out = folder.finish(summary["status"])   # <run>/sweep[-n] or <run>/sweep[-n]-trials_failed
+    figures = FigureWorker()   # a helper process: imports matplotlib while the trials run, then draws
+    try:
+        plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
+        t0 = time.perf_counter()
+        study = SlipStudy(plant, sol, subject.leading_leg, cfg)
+        t_build = time.perf_counter() - t0
+        bar = tqdm(total=len(mus), desc="slip trials", unit="trial", disable=quiet, leave=False)
+        t1 = time.perf_counter()
+        trials = study.trials(list(mus), progress=bar.update)
+        t_trials = time.perf_counter() - t1
+        bar.close()
+        rows = [{"mu": float(mu), **study.metrics(tr)} for mu, tr in zip(mus, trials)]
+        summary = _summary(run_dir, subject, plant, cfg, mu_record, forced, study, trials, rows, sol, dry_summary,
+                           {"build_s": t_build, "trials_s": t_trials})
+        summary["status"] = "complete" if not summary["failed_trials"] else "trials_failed"
+        folder = PartialDir(run_dir, folder_name or ("sweep" if single_mu is None else f"mu-{single_mu:.2f}"))
+        write_sweep(folder.path, summary, rows, study, trials, mus, summary["critical_mu"], subject, plant, figures)
+        out = folder.finish(summary["status"])   # <run>/sweep[-n] or <run>/sweep[-n]-trials_failed
+    finally:
+        figures.close()   # after an error or interrupt: the helper is stopped, never left behind
     log(sweep_log_line(summary))
     return out, summary
 

@@ -12,7 +12,6 @@ from typing import Optional
 
 import numpy as np
 
-from .. import plots
 from ..config import Subject
 from ..conventions import TRANSLATIONS
 from ..data import COORDINATES as IK_COORDINATES
@@ -22,12 +21,17 @@ from ..formats.sto import read_sto, write_sto
 from ..plant import Plant
 from ..report import table1_csv, table1_markdown
 from ..simulate import Trajectory
+from .figure_worker import FigureWorker
 from .folder import dumps
 
 
-def write_sweep(out: Path, summary: dict, rows: list, study, trials, mus, crit, subject: Subject, plant: Plant) -> None:
+def write_sweep(out: Path, summary: dict, rows: list, study, trials, mus, crit, subject: Subject, plant: Plant,
+                figures: Optional[FigureWorker] = None) -> None:
     """Everything of a sweep folder but its name: sweep.csv, Table 1 (.md, .csv), Figs. 5-6, the
-    heel-slip figure, each trial's motion, and sweep.json last (it adds ``motions`` and ``fig6``)."""
+    heel-slip figure, each trial's motion, and sweep.json last (it adds ``motions`` and ``fig6``).
+    ``figures``: the helper process that draws them while the motions are written (started by the
+    caller early, so matplotlib is imported by then); None = draw them here."""
+    figures = figures or FigureWorker(enabled=False)
     keys = ["mu", "success", "hip_rmse_deg", "hip_max_abs_deg", "hip_onset_s", "knee_rmse_deg", "knee_max_abs_deg",
             "knee_onset_s", "heel_slip_max_m", "heel_slip_end_m", "heel_slip_velocity_peak_m_s", "peak_rcof_leading",
             "hip_diff_end_deg", "knee_diff_end_deg", "knee_max_extension_deg", "min_total_vertical_grf_N",
@@ -47,14 +51,16 @@ def write_sweep(out: Path, summary: dict, rows: list, study, trials, mus, crit, 
               for r in rows if r.get("success") and r["mu"] in family}
     if len(mus) > 1 or mus[0] != 1.0:
         lifted = {r["mu"] for r in rows if r.get("success") and r.get("leading_foot_lifted")}
-        plots.slip_family_figure(out / "fig5_slip_family.png", leg, study.dry.t, dry, sel, crit, onsets,
-                                 title=f"{subject.name}: passive slips", lifted=lifted)
+        figures.draw("slip_family_figure", out / "fig5_slip_family.png", leg, study.dry.t, dry, sel, crit, onsets,
+                     title=f"{subject.name}: passive slips", lifted=lifted)
         slips = [(float(m), study.heel_xv(tr)[0] - study.heel_xv(study.dry)[0])
                  for m, tr in zip(mus, trials) if tr.success and float(m) in family]
-        plots.heel_slip_figure(out / "heel_slip.png", study.dry.t, slips, title=f"{subject.name}: leading heel slip")
+        figures.draw("heel_slip_figure", out / "heel_slip.png", study.dry.t, slips,
+                     title=f"{subject.name}: leading heel slip")
+    note = _fig6(out, subject, plant, leg, study, trials, mus, crit, figures)   # queued before the motions
     summary["motions"] = _write_motions(out, plant, subject, trials, mus)
-    note = _fig6(out, subject, plant, leg, study, trials, mus, crit)
     summary["fig6"] = note
+    figures.finish()   # every figure written (or FigureError) before sweep.json
     (out / "sweep.json").write_text(dumps(summary))  # non-finite floats as "nan"/"inf", see results.py
 
 
@@ -99,7 +105,7 @@ def _family(mus: np.ndarray, crit: Optional[float]) -> set:
     return picks
 
 
-def _fig6(out, subject, plant, leg, study, trials, mus, crit) -> str:
+def _fig6(out, subject, plant, leg, study, trials, mus, crit, figures: FigureWorker) -> str:
     """Paper Fig. 6 needs an experimental slip trial; a subject without one is noted, not faked."""
     if subject.trial.slip_ik_file is None:
         return "skipped: the subject file names no experimental slip trial (trial.slip_ik_file)"
@@ -113,7 +119,7 @@ def _fig6(out, subject, plant, leg, study, trials, mus, crit) -> str:
     tr = trials[int(np.argmin(np.abs(mus - mu)))]
     exp = {f"hip_flexion_{leg}": np.degrees(q[f"hip_flexion_{leg}"][keep]),
            f"knee_flexion_{leg}": -np.degrees(q[f"knee_angle_{leg}"][keep])}
-    plots.experimental_slip_figure(out / "fig6_experimental_slip.png", leg, t[keep], exp, tr.t,
-                                   _channels(plant, leg, tr), float(mus[np.argmin(np.abs(mus - mu))]),
-                                   title=f"{subject.name}: experimental vs simulated slip")
+    figures.draw("experimental_slip_figure", out / "fig6_experimental_slip.png", leg, t[keep], exp, tr.t,
+                 _channels(plant, leg, tr), float(mus[np.argmin(np.abs(mus - mu))]),
+                 title=f"{subject.name}: experimental vs simulated slip")
     return "written"

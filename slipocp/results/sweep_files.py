@@ -67,26 +67,32 @@ def write_sweep(out: Path, summary: dict, rows: list, study, trials, mus, crit, 
 def _write_motions(out: Path, plant: Plant, subject: Subject, trials, mus) -> dict:
     """Each slip trial's motion as OpenSim files (issue 12 item 6), so a slip can be opened in OpenSim
     or plotted: ``motions/mu_<mu>_kinematics.mot`` (all coordinates, degrees for angles) and
-    ``motions/mu_<mu>_grf.mot`` (exact-contact GRF and CoP in the layout of the dry run's grf.mot)."""
+    ``motions/mu_<mu>_grf.mot`` (exact-contact GRF and CoP in the layout of the dry run's grf.mot).
+
+    Written by a few threads: each file is fsync'ed (write_sto is atomic and durable, ~2 ms a file
+    here), and the waits overlap while another file is formatted (issue 15: 192 files took ~1.3 s)."""
+    from concurrent.futures import ThreadPoolExecutor
 
     folder = out / "motions"
     folder.mkdir(exist_ok=True)
     names = plant.pm.coordinate_names
     angles = [n for n in names if n not in TRANSLATIONS]
-    written = []
-    for mu, tr in zip(mus, trials):
-        if not tr.success:
-            continue
-        tag = f"mu_{float(mu):.2f}"
+
+    def write(mu: float, tr: Trajectory, cop: np.ndarray) -> None:
+        tag = f"mu_{mu:.2f}"
         note = [f"slipocp passive slip of {subject.name}: dry moments, leading ({subject.leading_leg}) foot mu = "
-                f"{float(mu):.4g}, exact contact; t = 0 at heel contact"]
+                f"{mu:.4g}, exact contact; t = 0 at heel contact"]
         write_sto(folder / f"{tag}_kinematics.mot", tr.t, {n: tr.q[plant.idx(n)] for n in names}, name=tag,
                   in_degrees=True, angle_columns=angles, comments=note)
-        cop = tr.cop if tr.cop is not None else plant.contact_at(tr.q, tr.v, tr.mu)[1]
         write_sto(folder / f"{tag}_grf.mot", tr.t, grf_columns(tr.grf, cop, subject.contact.floor_height_m),
                   name=f"{tag}_grf", in_degrees=False, comments=note)
-        written.append(float(mu))
-    return {"folder": "motions", "mu": written}
+
+    done = [(float(mu), tr, tr.cop if tr.cop is not None else plant.contact_at(tr.q, tr.v, tr.mu)[1])
+            for mu, tr in zip(mus, trials) if tr.success]   # CasADi here, only file work in the threads
+    with ThreadPoolExecutor(max_workers=4, thread_name_prefix="motions") as pool:
+        for f in [pool.submit(write, *job) for job in done]:
+            f.result()   # the first error is raised here, as a serial loop would
+    return {"folder": "motions", "mu": [job[0] for job in done]}
 
 
 def _channels(plant: Plant, leg: str, tr: Trajectory) -> dict:

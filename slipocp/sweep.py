@@ -66,12 +66,13 @@ def require_good_run(summary: dict, run_dir: Path, force: bool) -> Optional[str]
 
 def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[float] = None, quiet: bool = False,
         log=None, force: bool = False, mus: Optional[Sequence[float]] = None,
-        folder_name: Optional[str] = None) -> tuple[Path, dict]:
+        folder_name: Optional[str] = None, figures: Optional[FigureWorker] = None) -> tuple[Path, dict]:
     """The sweep job on an existing dry run folder; writes ``<run>/sweep[-n].partial/`` and renames it
     to ``<run>/sweep[-n]`` (``-trials_failed`` appended when trials failed) once sweep.json is written.
     Refuses a dry run that is not `converged` unless ``force``.  ``mus``: an explicit list of mu
     (a study's; critical mu as for the default sweep); ``folder_name``: instead of ``sweep`` (a
-    study names the folder by its task id)."""
+    study names the folder by its task id); ``figures``: a figure helper started by the caller
+    (the CLI starts it before its heavy imports), else one is started here; stopped on return."""
     from tqdm import tqdm
 
     log = log or (lambda m: None)
@@ -82,7 +83,7 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
         log(f"WARNING: sweeping a dry run whose status is '{forced}' (--force); the output is marked as forced")
     cfg = problem.slip.model_copy(update=overrides or {})
     mus, mu_record = _mu_choice(cfg, run_dir, single_mu, mus)
-    figures = FigureWorker()   # a helper process: imports matplotlib while the trials run, then draws
+    figures = figures or FigureWorker()   # a helper process: imports matplotlib meanwhile, then draws
     try:
         plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
         t0 = time.perf_counter()

@@ -92,7 +92,10 @@ class Simulator:
         self.integrator = build({})
         if self.jit:  # compiled once per model/contact/grid/tolerances, then loaded from the user cache
             self.integrator = compiled.jit_cached(self.integrator, build, "simulator-cvodes-1")
-        self.contact_forces = plant.contact(smoothing).forces
+        forces = plant.contact(smoothing).forces
+        # the GRF/CoP along every trial (VM: ~8-20 ms a trial, a tenth of the sweep) compiled alike
+        self.contact_forces = (compiled.cached([forces], lambda: [forces], "simulator-contact-forces-1",
+                                               kind="simulator")[0] if self.jit else forces)
         X0 = ca.MX.sym("x0", 2 * nq)
         UM = ca.MX.sym("u", nu, M)
         MU = ca.MX.sym("mu", 2)
@@ -110,12 +113,12 @@ class Simulator:
         t = self.times
         return interpolate_moments(self.t_nodes, u_nodes, t)
 
-    def _trajectory(self, X: np.ndarray, u_nodes: np.ndarray, mu: np.ndarray, ok: bool) -> Trajectory:
+    def _trajectory(self, X: np.ndarray, u_nodes: np.ndarray, mu: np.ndarray, ok: bool,
+                    contact: Optional[tuple] = None) -> Trajectory:
+        """A Trajectory of states X (2 nq, n_t); ``contact``: its (grf, cop) when already computed."""
         nq, t = self.plant.nq, self.times
-        mus = np.repeat(np.asarray(mu, float).reshape(2, 1), len(t), 1)
-        _, grf, cop = self._grf_map(len(t))(X[:nq], X[nq:], mus)
-        return Trajectory(t, X[:nq], X[nq:], np.asarray(grf), self._moments_at(u_nodes), np.asarray(mu, float), ok,
-                          np.asarray(cop))
+        grf, cop = contact or self._contact(X, np.repeat(np.asarray(mu, float).reshape(2, 1), len(t), 1))
+        return Trajectory(t, X[:nq], X[nq:], grf, self._moments_at(u_nodes), np.asarray(mu, float), ok, cop)
 
     def run(self, q0, v0, u_nodes, mu=(1.0, 1.0)) -> Trajectory:
         """One trial from (q0, v0) with moment nodes u_nodes (nu, M) and mu (l, r)."""
@@ -142,16 +145,17 @@ class Simulator:
 
     def grf_of(self, X: np.ndarray, mu=(1.0, 1.0)) -> np.ndarray:
         """grf (4, n_t) along states X (2 nq, n_t)."""
-        nq = self.plant.nq
-        return np.asarray(self._grf_map(X.shape[1])(X[:nq], X[nq:],
-                                                    np.repeat(np.asarray(mu, float).reshape(2, 1), X.shape[1], 1))[1])
+        return self._contact(X, np.repeat(np.asarray(mu, float).reshape(2, 1), X.shape[1], 1))[0]
 
-    def _grf_map(self, n: int) -> ca.Function:
-        """The contact forces mapped over n samples, built once per n (the swarm asks 30x per iteration)."""
+    def _contact(self, X: np.ndarray, mus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(grf (4, n), cop (2, n)) along states X (2 nq, n) with friction mus (2, n): the contact
+        forces mapped over the n samples on all cores, the map built once per n."""
+        n, nq = X.shape[1], self.plant.nq
         key = ("grf", n)
         if key not in self._maps:
-            self._maps[key] = self.contact_forces.map(n)
-        return self._maps[key]
+            self._maps[key] = self.contact_forces.map(n, "thread", min(self.threads, n))
+        _, grf, cop = self._maps[key](X[:nq], X[nq:], mus)
+        return np.asarray(grf), np.asarray(cop)
 
     def run_many(self, q0, v0, u_nodes, mus: Sequence) -> list[Trajectory]:
         """Trials for several mu (each (l, r)) in one mapped call over all cores; a trial whose
@@ -164,7 +168,10 @@ class Simulator:
         try:
             with interrupt.deferred():  # threaded map: a signal must not surface as SystemError
                 out = np.asarray(self._maps[n](x0, u_nodes, mus.T))
-            blocks = np.split(out, n, axis=1)
-            return [self._trajectory(b, u_nodes, m, bool(np.all(np.isfinite(b)))) for b, m in zip(blocks, mus)]
+            # the GRF / CoP of every trial in one threaded call (the same per-sample values)
+            grf, cop = self._contact(out, np.repeat(mus.T, len(self.times), axis=1))
+            parts = [np.split(a, n, axis=1) for a in (out, grf, cop)]
+            return [self._trajectory(b, u_nodes, m, bool(np.all(np.isfinite(b))), (g, c))
+                    for b, g, c, m in zip(*parts, mus)]
         except RuntimeError:
             return [self.run(q0, v0, u_nodes, m) for m in mus]

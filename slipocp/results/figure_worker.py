@@ -77,6 +77,8 @@ class FigureWorker:
 
 
 def _draw_all(jobs) -> list[str]:
+    if not jobs:   # nothing queued here: do not import matplotlib for nothing
+        return []
     from .. import plots
 
     errors = []

@@ -71,20 +71,26 @@ def export(rev: str, into: Path) -> Path:
     return into
 
 
-def run_command(tree: Path, run: Path) -> tuple[float, int, dict]:
-    """``python -m slipocp sweep RUN --quiet`` from ``tree``: wall time, exit code, its sweep.json."""
+def run_command(tree: Path, run: Path) -> tuple[float, float, int, dict]:
+    """``python -m slipocp sweep RUN --quiet`` from ``tree``: wall time, CPU time (user + system,
+    its helper processes included: a load-independent measure of the work), exit code, sweep.json."""
+    import resource
+
     before = set(run.iterdir())
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "slipocp", "sweep", str(run), "--quiet"], capture_output=True,
                           text=True, cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)})
     wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     new = [p for p in set(run.iterdir()) - before if p.is_dir()]
     summary = json.loads((new[0] / "sweep.json").read_text()) if len(new) == 1 else {}
     for p in new:
         shutil.rmtree(p)
     if proc.returncode != 0:
         print(proc.stderr[-2000:])
-    return wall, proc.returncode, summary
+    return wall, cpu, proc.returncode, summary
 
 
 def compare(a: dict, b: dict) -> str:
@@ -114,19 +120,23 @@ def command(run: Path, before_rev: str, repeat: int) -> None:
     with tempfile.TemporaryDirectory(prefix="slipocp-before-") as tmp:
         trees = {"before": export(before_rev, Path(tmp)), "after": ROOT}
         walls: dict = {k: [] for k in trees}
+        cpus: dict = {k: [] for k in trees}
         last: dict = {}
         for label in trees:                   # warm-up: the compile cache, the OS file cache
             run_command(trees[label], run)
         for _ in range(repeat):
             for label, tree in trees.items():
-                wall, code, summary = run_command(tree, run)
+                wall, cpu, code, summary = run_command(tree, run)
                 walls[label].append(wall)
+                cpus[label].append(cpu)
                 last[label] = summary
-                print(f"`slipocp sweep` ({label}, {tree if label == 'before' else 'this checkout'}): {wall:.2f} s, "
-                      f"exit {code}, critical mu {summary.get('critical_mu')}, timing {summary.get('timing')}",
-                      flush=True)
-        b, a = (float(np.median(walls[k])) for k in ("before", "after"))
-        print(f"median of {repeat}: before {b:.2f} s, after {a:.2f} s -> {b / a:.2f}x")
+                tm = summary.get("timing", {})
+                print(f"`slipocp sweep` ({label}): {wall:.2f} s wall, {cpu:.2f} s CPU, exit {code}, critical mu "
+                      f"{summary.get('critical_mu')}, build {tm.get('build_s', 0):.2f} s, trials {tm.get('trials_s', 0):.2f} s "
+                      f"on {tm.get('threads')} threads", flush=True)
+        (b, a), (cb, ca) = ((float(np.median(d[k])) for k in ("before", "after")) for d in (walls, cpus))
+        print(f"median of {repeat}: before {b:.2f} s wall / {cb:.2f} s CPU, after {a:.2f} s wall / {ca:.2f} s CPU "
+              f"-> {b / a:.2f}x wall, {cb / ca:.2f}x CPU")
         print("sweep.json after vs before: " + compare(last["before"], last["after"]))
 
 

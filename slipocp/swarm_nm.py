@@ -163,8 +163,11 @@ def nelder_mead_phase(st, obj: Objective, rng: np.random.Generator, sw, box, loc
     starts = [(st.gbest if i == 0 else st.x[picks[i]]).copy() for i in now]
     done = dict(zip(now, nelder_mead_lockstep(obj, starts, box.lb, box.ub, step, sw.nelder_mead_evals)))
     for i, k in enumerate(picks):
-        xb, fb, wb = done[i] if i in done else nelder_mead(obj, st.gbest.copy(), box.lb, box.ub, step,
-                                                           sw.nelder_mead_evals)
+        if i in done:
+            xb, fb, wb = done[i]
+        else:   # as it always ran: from the global best for the best particle, else from the particle
+            start = st.gbest if k == picks[0] else st.x[k]
+            xb, fb, wb = nelder_mead(obj, start.copy(), box.lb, box.ub, step, sw.nelder_mead_evals)
         st.x[k] = xb
         if fb < st.pbest_f[k]:
             st.pbest[k], st.pbest_f[k] = xb, fb

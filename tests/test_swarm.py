@@ -191,13 +191,13 @@ def test_nelder_mead_phase_lockstep_equals_sequential(setup):
     from slipocp.swarm_nm import nelder_mead_phase
 
     prep, u = setup
-    sw = prep.problem.swarm.model_copy(update={"nelder_mead_particles": 3, "nelder_mead_evals": 146})
+    sw = prep.problem.swarm.model_copy(update={"nelder_mead_particles": 2, "nelder_mead_evals": 144})
     t_nodes = np.linspace(0.0, prep.window.window_s, prep.problem.controls.nodes)
     obj = swarm_mod.SwarmObjective(prep.plant, prep.window, prep.problem, prep.init, t_nodes, threads=2)
     box = swarm_mod._Box(np.full(u.size, -sw.bound_Nm), np.full(u.size, sw.bound_Nm), sw.max_velocity)
     st, _ = swarm_mod._fresh_state(obj, sw, u, box, "fp", {})
     best = int(np.argmin(st.pbest_f))
-    seed = next(s for s in range(200) if best in np.random.default_rng(s).choice(sw.particles, 3, replace=False))
+    seed = next(s for s in range(200) if best in np.random.default_rng(s).choice(sw.particles, 2, replace=False))
     out = []
     for lockstep in (True, False):
         s = st.copy()
@@ -206,7 +206,7 @@ def test_nelder_mead_phase_lockstep_equals_sequential(setup):
     a, b = out
     assert np.array_equal(a.x, b.x) and np.array_equal(a.pbest, b.pbest) and np.array_equal(a.pbest_f, b.pbest_f)
     assert np.array_equal(a.gbest, b.gbest) and a.gbest_f == b.gbest_f and a.gbest_worst == b.gbest_worst
-    assert a.nelder_mead_runs == b.nelder_mead_runs == 4
+    assert a.nelder_mead_runs == b.nelder_mead_runs == 3
 
 
 # ------------------------------------------------------------------ coarse-tolerance phase

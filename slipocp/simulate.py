@@ -154,7 +154,8 @@ class Simulator:
         key = ("grf", n)
         if key not in self._maps:
             self._maps[key] = self.contact_forces.map(n, "thread", min(self.threads, n))
-        _, grf, cop = self._maps[key](X[:nq], X[nq:], mus)
+        with interrupt.deferred():   # threaded map: a signal must not surface as SystemError
+            _, grf, cop = self._maps[key](X[:nq], X[nq:], mus)
         return np.asarray(grf), np.asarray(cop)
 
     def run_many(self, q0, v0, u_nodes, mus: Sequence) -> list[Trajectory]:

@@ -134,7 +134,8 @@ def command(run: Path, before_rev: str, repeat: int) -> None:
                 print(f"`slipocp sweep` ({label}): {wall:.2f} s wall, {cpu:.2f} s CPU, exit {code}, critical mu "
                       f"{summary.get('critical_mu')}, build {tm.get('build_s', 0):.2f} s, trials {tm.get('trials_s', 0):.2f} s "
                       f"on {tm.get('threads')} threads", flush=True)
-        (b, a), (cb, ca) = ((float(np.median(d[k])) for k in ("before", "after")) for d in (walls, cpus))
+        b, a = (float(np.median(walls[k])) for k in ("before", "after"))
+        cb, ca = (float(np.median(cpus[k])) for k in ("before", "after"))
         print(f"median of {repeat}: before {b:.2f} s wall / {cb:.2f} s CPU, after {a:.2f} s wall / {ca:.2f} s CPU "
               f"-> {b / a:.2f}x wall, {cb / ca:.2f}x CPU")
         print("sweep.json after vs before: " + compare(last["before"], last["after"]))

@@ -304,7 +304,9 @@ class Swarm(_Strict):
     #: best and the global best are re-evaluated at ``rtol`` / ``atol`` and the run goes on at full
     #: accuracy - so every later comparison and the returned cost are full-accuracy values.  A global
     #: best that looks acceptable at the coarse tolerance ends the coarse phase early (it is re-judged).
-    #: Measured on the real trial: 1e-2 takes ~half the steps of 1e-3, costs within a few per cent.
+    #: Measured on the real trial: 1e-2 takes ~half the CVODES steps of 1e-3 (413 vs 779 a trial); the
+    #: same particles' costs differ by <= 1.7 % near the swarm's best (benchmarks/swarm.py), up to ~10 %
+    #: for particles far from it.
     coarse_rtol: Optional[Float] = Field(None, gt=0)
     coarse_iterations: Int = Field(0, ge=0)
 

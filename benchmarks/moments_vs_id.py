@@ -35,6 +35,8 @@ from slipocp.inverse_dynamics import RunInverseDynamics, compare, rms  # noqa: E
 CASES = ("data", "data_kin_fit_offsets", "solved_kin_plate_grf", "data_kin_solved_grf",
          "data_kin_solved_force_plate_cop", "solved", "solved_active", "data_static", "solved_static",
          "solved_static_plate_grf")
+#: the impact transient is over by then (leading-hip RMSE is also given over t >= LATE_S)
+LATE_S = 0.04
 #: (label, {case: coefficient}): the RMS of the combination is a part of the gap
 PARTS = (("model + filtering vs OpenSim (data - ID)", {"data": 1, "ID": -1}),
          ("kinematics, plate GRF (solved_kin_plate - data)", {"solved_kin_plate_grf": 1, "data": -1}),
@@ -64,6 +66,9 @@ def decompose(run: Path) -> dict:
     get = lambda case, name: ref[name] if case == "ID" else cases[case][R.plant.idx(name)]  # noqa: E731
     for case in CASES:
         out["cases"][case] = {role: compare(get(case, n), ref[n]) for role, n in joints.items() if n in ref}
+    late = R.t >= LATE_S
+    out["leading_hip_rmse_late_Nm"] = {case: rms(get(case, joints["leading_hip"])[late] - ref[joints["leading_hip"]][late])
+                                       for case in CASES}
     for label, combo in PARTS:
         out["parts"][label] = {role: rms(sum(c * get(case, n) for case, c in combo.items()))
                                for role, n in joints.items() if n in ref}
@@ -91,6 +96,9 @@ def print_report(d: dict) -> None:
     if d["summary_rmse"]:
         print(f"  {'summary.json (20 samples, solved_active)':48s}" + "".join(
             f"{d['summary_rmse'].get(r, float('nan')):15.1f}" for r in roles))
+    late = d["leading_hip_rmse_late_Nm"]
+    print(f"  leading hip RMSE over t >= {1000 * LATE_S:.0f} ms: " + ", ".join(f"{k} {v:.1f}" for k, v in late.items()
+                                                                           if k in ("data", "solved_kin_plate_grf", "solved")))
     print("\npeak / r vs ID (leading hip, leading knee)")
     for case, js in d["cases"].items():
         h, k = js["leading_hip"], js["leading_knee"]

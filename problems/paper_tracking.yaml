@@ -21,6 +21,8 @@ tracking:
   grf_weight: {shear_l: 4.0, shear_r: 4.0}    # [ours] the paper hand-tuned its weights too
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead
   moment_rate_weight: 1.0e-2   # [ours] small regularisation of dM/dt (scale 1000 N m/s)
+  moment_weight: 0.0           # [ours] optional (1/T) int sum (u / moment_scale_Nm)^2 dt (goals.MomentMagnitude); 0 = off
+  moment_scale_Nm: 100.0
   # [ours] optional CoP goal (slipocp/goals.py TrackCoP): (F_y,sim / BW)(x_cop,sim - x_cop,exp) / cop_scale_m per
   # foot, only where the plate carries > cop_threshold_fraction_bw. Off by default: on the real left window
   # (old placement) it took the CoP error 5.0 -> 2.9 cm at weight 1 but an ankle past the 2 deg rotation RMSE

@@ -176,6 +176,32 @@ class MomentRate:
 
 
 @dataclass(frozen=True)
+class MomentMagnitude:
+    """weight * (1/T) integral sum_j (u_j(t) / scale)^2 dt of the piecewise-linear moments (exact:
+    per segment dt/3 (u_k^2 + u_k u_k+1 + u_k+1^2)).  Optional (``tracking.moment_weight``, 0 = off):
+    the net moments of a consistent trajectory are fixed by its motion and contact forces (rnea,
+    slipocp/inverse_dynamics.py), so this term can only act through the motion - it prefers the
+    trajectories within the tracking tolerance that need smaller moments (e.g. less ringing after
+    heel contact), a test of whether the moments' distance from inverse dynamics is bought cheaply."""
+
+    weight: float
+    scale: float            # [N m]
+
+    def value(self, u: np.ndarray, dt: float, T: float) -> float:
+        u = np.asarray(u, float) / self.scale
+        seg = (u[:, :-1] ** 2 + u[:, :-1] * u[:, 1:] + u[:, 1:] ** 2).sum() * dt / 3
+        return float(self.weight * seg / T)
+
+    def hessian(self, M: int, dt: float, T: float) -> np.ndarray:
+        """d^2/du^2 of :meth:`value` for one joint's M nodes (M, M) [1/(N m)^2]: the linear
+        elements' mass matrix dt/6 [[2, 1], [1, 2]] assembled, times 2 weight / (T scale^2)."""
+        mass = np.zeros((M, M))
+        for k in range(M - 1):
+            mass[k:k + 2, k:k + 2] += dt / 6 * np.array([[2.0, 1.0], [1.0, 2.0]])
+        return 2 * self.weight / T / self.scale ** 2 * mass
+
+
+@dataclass(frozen=True)
 class PelvisResidual:
     """weight * (1/T) integral ((r / scale)^2) dt of the pelvis residual forces of homotopy stage 1."""
 

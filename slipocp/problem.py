@@ -97,6 +97,7 @@ class TrackingProblem:
             raise ValueError("the cost must live on the dynamics points")
         self.goals = G.tracking_goals(cfg.tracking, plant.pm.idx_q, plant.total_weight())
         self.moment_rate = G.MomentRate(cfg.tracking.moment_rate_weight, cfg.tracking.moment_rate_scale_Nm_per_s)
+        self.moment_size = G.MomentMagnitude(cfg.tracking.moment_weight, cfg.tracking.moment_scale_Nm)
         self.residual_goal = G.PelvisResidual(cfg.homotopy.residual_weight, cfg.homotopy.residual_scale_N)
         self.goal_targets = goal_targets_at(self.goals, window, self.t_points, init.offsets.get("pelvis_ty", 0.0),
                                             cop_threshold_N(cfg, plant.total_weight()))
@@ -171,7 +172,10 @@ class TrackingProblem:
         """Q (n_x, n_x): the moment-rate goal's and the residual goal's exact Hessian in scaled variables."""
         import scipy.sparse as sps
 
-        Hu = self.moment_rate.hessian(self.cfg.controls.nodes, self.dt_nodes, self.T) * SCALE_U ** 2
+        M = self.cfg.controls.nodes
+        Hu = self.moment_rate.hessian(M, self.dt_nodes, self.T) * SCALE_U ** 2
+        if self.moment_size.weight > 0:
+            Hu = Hu + self.moment_size.hessian(M, self.dt_nodes, self.T) * SCALE_U ** 2
         iu = self._index(blocks, "u")
         Q = sps.lil_matrix((n_x, n_x))
         for m in range(self.plant.nu):
@@ -258,6 +262,8 @@ class TrackingProblem:
         q = vals["q"][:, di]
         terms = {g.name: float(w @ g.integrand(q, grf, t[:, di], cop)) for g, t in zip(self.goals, self.goal_targets)}
         terms["moment_rate"] = self.moment_rate.value(vals["u"], self.dt_nodes, self.T)
+        if self.moment_size.weight > 0:
+            terms["moment_magnitude"] = self.moment_size.value(vals["u"], self.dt_nodes, self.T)
         if "r" in vals:
             terms["residuals"] = self.residual_goal.value(vals["r"], self.w_quad[di], self.T)
         return terms

@@ -37,6 +37,9 @@ class TrackingWeights(_Strict):
     #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
     moment_rate_weight: Float = Field(1e-2, ge=0)
     moment_rate_scale_Nm_per_s: Float = Field(1000.0, gt=0)
+    #: optional regularisation of the moments' size, (1/T) int sum (u / moment_scale_Nm)^2 dt (goals.MomentMagnitude); 0 = off
+    moment_weight: Float = Field(0.0, ge=0)
+    moment_scale_Nm: Float = Field(100.0, gt=0)
 
     @field_validator("rotations")
     @classmethod

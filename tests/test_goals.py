@@ -1,0 +1,39 @@
+"""slipocp.goals.MomentMagnitude (issue 12): the optional moment-size regulariser is the exact
+integral of the piecewise-linear moments, and its Hessian is the one the NLP's quadratic cost uses;
+the tracking section of the code defaults equals problems/paper_tracking.yaml's."""
+from __future__ import annotations
+
+import numpy as np
+
+from slipocp.goals import MomentMagnitude
+from slipocp.transcription import interpolate_moments
+
+
+def test_moment_magnitude_is_the_integral_of_the_interpolated_moments():
+    rng = np.random.default_rng(3)
+    t_nodes = np.linspace(0.0, 0.19, 20)
+    u = rng.normal(0.0, 60.0, (7, 20))
+    goal = MomentMagnitude(weight=0.5, scale=100.0)
+    t = np.linspace(0.0, 0.19, 190 * 200 + 1)
+    fine = interpolate_moments(t_nodes, u, t) / 100.0
+    integral = np.trapezoid((fine ** 2).sum(0), t)
+    dt = t_nodes[1] - t_nodes[0]
+    assert abs(goal.value(u, dt, 0.19) - 0.5 * integral / 0.19) < 1e-6 * goal.value(u, dt, 0.19)
+
+
+def test_moment_magnitude_hessian_gives_the_value_as_a_quadratic_form():
+    rng = np.random.default_rng(4)
+    u = rng.normal(0.0, 50.0, (1, 20))
+    goal = MomentMagnitude(weight=2.0, scale=80.0)
+    dt, T = 0.01, 0.19
+    H = goal.hessian(20, dt, T)
+    assert np.allclose(H, H.T) and np.all(np.linalg.eigvalsh(H) > 0)
+    assert abs(0.5 * u[0] @ H @ u[0] - goal.value(u, dt, T)) < 1e-12 * goal.value(u, dt, T)
+
+
+def test_tracking_defaults_equal_the_problem_file(root):
+    from slipocp.config import Problem, load_problem
+
+    shipped = load_problem(root / "problems" / "paper_tracking.yaml")
+    assert shipped.tracking.model_dump() == Problem().tracking.model_dump()
+    assert shipped.initial_state.model_dump() == Problem().initial_state.model_dump()

@@ -164,10 +164,15 @@ class MomentRate:
 
     weight: float
     scale: float            # [N m / s]
+    #: per-joint factors on ``weight`` (one per actuated joint, in order; empty = all 1)
+    joint_factors: tuple = ()
+
+    def factors(self, nu: int) -> np.ndarray:
+        return np.asarray(self.joint_factors, float) if self.joint_factors else np.ones(nu)
 
     def value(self, u: np.ndarray, dt: float, T: float) -> float:
         rate = np.diff(np.asarray(u, float), axis=1) / dt / self.scale
-        return float(self.weight * (rate ** 2).sum() * dt / T)
+        return float(self.weight * (self.factors(rate.shape[0]) @ (rate ** 2).sum(1)) * dt / T)
 
     def hessian(self, M: int, dt: float, T: float) -> np.ndarray:
         """d^2/du^2 of :meth:`value` for one joint's M nodes (M, M) [1/(N m)^2]."""

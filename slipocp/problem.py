@@ -96,7 +96,8 @@ class TrackingProblem:
         if np.any(np.delete(self.w_quad, self.dyn_idx) != 0):
             raise ValueError("the cost must live on the dynamics points")
         self.goals = G.tracking_goals(cfg.tracking, plant.pm.idx_q, plant.total_weight())
-        self.moment_rate = G.MomentRate(cfg.tracking.moment_rate_weight, cfg.tracking.moment_rate_scale_Nm_per_s)
+        self.moment_rate = G.MomentRate(cfg.tracking.moment_rate_weight, cfg.tracking.moment_rate_scale_Nm_per_s,
+                                        cfg.tracking.moment_rate_factors(plant.actuated, window.leading_leg))
         self.moment_size = G.MomentMagnitude(cfg.tracking.moment_weight, cfg.tracking.moment_scale_Nm)
         self.residual_goal = G.PelvisResidual(cfg.homotopy.residual_weight, cfg.homotopy.residual_scale_N)
         self.goal_targets = goal_targets_at(self.goals, window, self.t_points, init.offsets.get("pelvis_ty", 0.0),
@@ -174,12 +175,12 @@ class TrackingProblem:
 
         M = self.cfg.controls.nodes
         Hu = self.moment_rate.hessian(M, self.dt_nodes, self.T) * SCALE_U ** 2
-        if self.moment_size.weight > 0:
-            Hu = Hu + self.moment_size.hessian(M, self.dt_nodes, self.T) * SCALE_U ** 2
         iu = self._index(blocks, "u")
         Q = sps.lil_matrix((n_x, n_x))
+        factors = self.moment_rate.factors(self.plant.nu)
+        Hs = self.moment_size.hessian(M, self.dt_nodes, self.T) * SCALE_U ** 2 if self.moment_size.weight > 0 else 0.0
         for m in range(self.plant.nu):
-            Q[np.ix_(iu[m], iu[m])] = Hu
+            Q[np.ix_(iu[m], iu[m])] = factors[m] * Hu + Hs
         if with_residuals:
             ir = self._index(blocks, "r")
             wr = self.residual_goal.hessian_diagonal(self.w_quad[self.dyn_idx], self.T) * SCALE_R ** 2

@@ -37,6 +37,8 @@ class TrackingWeights(_Strict):
     #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
     moment_rate_weight: Float = Field(1e-2, ge=0)
     moment_rate_scale_Nm_per_s: Float = Field(1000.0, gt=0)
+    #: per-joint factors on moment_rate_weight (default 1); keys are actuated joints, {leading}/{trailing} allowed
+    moment_rate_joint_factor: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=dict)
     #: optional regularisation of the moments' size, (1/T) int sum (u / moment_scale_Nm)^2 dt (goals.MomentMagnitude); 0 = off
     moment_weight: Float = Field(0.0, ge=0)
     moment_scale_Nm: Float = Field(100.0, gt=0)
@@ -53,6 +55,19 @@ class TrackingWeights(_Strict):
         if "rotations" in info.data:  # else rotations itself failed and is reported
             _known_keys(value, info.data["rotations"], "tracking.rotations")
         return value
+
+    @field_validator("moment_rate_joint_factor")
+    @classmethod
+    def _rate_keys(cls, value):
+        for names in _per_leading_leg(tuple(value)):
+            _known_names(names, ACTUATED_JOINTS, "actuated joint")
+        return value
+
+    def moment_rate_factors(self, actuated, leading: str) -> tuple[float, ...]:
+        """The factor of each actuated joint (in order) for a window led by ``leading``."""
+        trail = "r" if leading == "l" else "l"
+        named = {k.format(leading=leading, trailing=trail): v for k, v in self.moment_rate_joint_factor.items()}
+        return tuple(float(named.get(j, 1.0)) for j in actuated)
 
     @field_validator("grf_weight")
     @classmethod

@@ -37,3 +37,24 @@ def test_tracking_defaults_equal_the_problem_file(root):
     shipped = load_problem(root / "problems" / "paper_tracking.yaml")
     assert shipped.tracking.model_dump() == Problem().tracking.model_dump()
     assert shipped.initial_state.model_dump() == Problem().initial_state.model_dump()
+
+
+def test_moment_rate_joint_factors_weight_each_joint_and_resolve_the_legs(root):
+    import pytest
+
+    from slipocp.config import load_run_config
+    from slipocp.errors import InputError
+    from slipocp.goals import MomentRate
+
+    u = np.random.default_rng(5).normal(0.0, 40.0, (3, 20))
+    dt, T = 0.01, 0.19
+    per_joint = [MomentRate(1.0, 1000.0).value(u[[k]], dt, T) for k in range(3)]
+    assert abs(MomentRate(1.0, 1000.0, (0.5, 0.0, 2.0)).value(u, dt, T)
+               - (0.5 * per_joint[0] + 2.0 * per_joint[2])) < 1e-12 * sum(per_joint)
+    over = ['tracking.moment_rate_joint_factor={"ankle_angle_{trailing}": 0.01, hip_flexion_l: 3}']
+    _, problem = load_run_config(root / "subjects" / "subject1.yaml", over)
+    joints = ("hip_flexion_l", "ankle_angle_r", "ankle_angle_l")
+    assert problem.tracking.moment_rate_factors(joints, "l") == (3.0, 0.01, 1.0)
+    assert problem.tracking.moment_rate_factors(joints, "r") == (3.0, 1.0, 0.01)
+    with pytest.raises(InputError, match="moment_rate_joint_factor"):
+        load_run_config(root / "subjects" / "subject1.yaml", ["tracking.moment_rate_joint_factor={knee: 1}"])

@@ -21,6 +21,12 @@ tracking:
   grf_weight: {shear_l: 4.0, shear_r: 4.0}    # [ours] the paper hand-tuned its weights too
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead
   moment_rate_weight: 1.0e-2   # [ours] small regularisation of dM/dt (scale 1000 N m/s)
+  # Issue 12 (benchmarks/moments_vs_id.py): the solved moments are exactly rnea of the solved motion + contact
+  # (<= 2e-5 N m), so they differ from OpenSim's ID only through the motion and the GRF. Real trial, 15 N normal
+  # scale: 0.5 instead takes the leading hip vs ID 31.3 -> 20.0 N m (left) / 25.3 -> 17.5 (right) by damping the
+  # leg's ringing after heel contact, but the right window's leading normal-GRF RMSE rises 14.9 -> 16.8 N (1.0:
+  # hip 17.7 / 16.0, normal 15.5 / 17.7 N); no setting tried met every issue-12 number on both windows.
+  moment_rate_joint_factor: {}   # [ours] optional per-joint factors, e.g. {"hip_flexion_{leading}": 10}
   moment_weight: 0.0           # [ours] optional (1/T) int sum (u / moment_scale_Nm)^2 dt (goals.MomentMagnitude); 0 = off
   moment_scale_Nm: 100.0
   # [ours] optional CoP goal (slipocp/goals.py TrackCoP): (F_y,sim / BW)(x_cop,sim - x_cop,exp) / cop_scale_m per

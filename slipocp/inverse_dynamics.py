@@ -10,12 +10,11 @@ only in what is put in:
   OpenSim's ExternalLoads apply them (``calcn_*``), or the solved contact model's: its element
   forces, or their resultant at the model's CoP on the floor.
 
-At a dynamics point of a converged run, rnea(solved kinematics, solved element forces) equals the
-solved moments plus the passive joint moments (the NLP's constraint, :mod:`slipocp.problem`), to the
-constraint tolerance; :func:`consistency` measures it.  Swapping one input at a time then says which
-part of the gap to OpenSim's ID comes from the segment parameters / filtering (ours vs OpenSim on
-the same data), from the kinematics and from the GRF / CoP.  Because rnea is a bottom-up sum for a
-tree (the leg's joint moments depend only on the leg's motion and its foot's loads), the pelvis
+At a dynamics point of a converged run, rnea(solved kinematics, solved element forces) = solved +
+passive moments (the NLP's constraint, :mod:`slipocp.problem`) to the constraint tolerance
+(:meth:`RunInverseDynamics.consistency`).  Swapping one input at a time says which part of the gap to
+OpenSim's ID comes from the model / filtering, the kinematics and the GRF / CoP.  rnea is a bottom-up
+sum on a tree (a leg's joint moments depend only on its motion and its foot's loads), so the pelvis
 residuals of the data's ID do not enter the joint moments.
 """
 from __future__ import annotations
@@ -90,8 +89,7 @@ class RunInverseDynamics:
 
     # ------------------------------------------------------------------ inputs
     @property
-    def t(self) -> np.ndarray:
-        """The dynamics points (every collocation point but t = 0, which carries no dynamics)."""
+    def t(self) -> np.ndarray:  # the dynamics points
         return self.sol["t"][1:]
 
     def solved_kinematics(self) -> tuple:
@@ -123,7 +121,7 @@ class RunInverseDynamics:
         loads = {s: (grf[2 * i], grf[2 * i + 1], cop[i], np.full(n, floor)) for i, s in enumerate(FEET)}
         return fext, loads
 
-    def passive(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def passive(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # passive joint moments (nv, n)
         pm = self.plant.pm
         qs, vs = ca.SX.sym("q", pm.model.nq), ca.SX.sym("v", pm.model.nv)
         f = ca.Function("passive", [qs, vs], [passive_torques(pm, self.plant.subject.passive, qs, vs)])
@@ -154,7 +152,6 @@ class RunInverseDynamics:
 
     def opensim_id(self) -> dict:
         from .formats.kinematics import read_inverse_dynamics
-
         t_file = self.window.heel_contact_s + self.t
         t_id, moments, _ = read_inverse_dynamics(self.id_file, self.plant.actuated, window=(t_file[0], t_file[-1]))
         return {n: np.interp(t_file, t_id, m) for n, m in moments.items()}
@@ -204,5 +201,5 @@ def compare(a: np.ndarray, b: np.ndarray) -> dict:
             "peak_ref_Nm": float(b[np.argmax(np.abs(b))]), "r": r}
 
 
-def rms(x: np.ndarray) -> float:
+def rms(x: np.ndarray) -> float:  # root mean square
     return float(np.sqrt(np.mean(np.asarray(x, float) ** 2)))

@@ -6,7 +6,8 @@ every number read from the run's summary.json and sweep/sweep.json.
 Acceptance per window: every tracked rotation RMSE <= 2 deg (its scale, the honest limit) with
 status `converged`, normal-GRF RMSE <= 15 N, leading CoP RMS <= 2 cm, leading hip and knee vs ID
 <= 20 N m, critical mu within 0.02 of the braking-phase RCOF, knee max extension <= 5 deg
-(`slipocp sweep RUN` first; a run without sweep/ shows '-').
+(`slipocp sweep RUN` first; a run without sweep/ shows '-').  'paper' is the paper's max-error
+acceptance (< 10 deg / 25 N / 100 N), which tests/test_solve.py also asserts.
 """
 from __future__ import annotations
 
@@ -27,7 +28,8 @@ def row(run: Path) -> dict:
            "worst_rotation_deg": rot[worst], "normal_N": s["errors"]["summary"]["normal_rmse_N_max"],
            "shear_N": s["errors"]["summary"]["shear_rmse_N_max"], "cop_cm": 100 * s["cop_error"][lead]["rmse_m"],
            "hip_Nm": mv.get("leading_hip", {}).get("rmse_Nm"), "knee_Nm": mv.get("leading_knee", {}).get("rmse_Nm"),
-           "braking_rcof": s["peak_rcof"].get("experimental_braking")}
+           "braking_rcof": s["peak_rcof"].get("experimental_braking"),
+           "paper": s["errors"]["paper_acceptance"]["all"], "shear_max_N": s["errors"]["summary"]["shear_max_abs_N"]}
     sweep = run / "sweep" / "sweep.json"
     if sweep.is_file():
         w = json.loads(sweep.read_text())
@@ -47,14 +49,15 @@ def passes(r: dict) -> bool:
 
 def main(runs: list[str]) -> None:
     print(f"{'run':34s} {'lead':4s} {'status':11s} {'worst rotation':>24s} {'normal':>7s} {'shear':>6s} {'CoP cm':>6s} "
-          f"{'hip':>6s} {'knee':>6s} {'crit mu':>7s} {'braking':>7s} {'knee ext':>8s}  pass")
+          f"{'hip':>6s} {'knee':>6s} {'crit mu':>7s} {'braking':>7s} {'knee ext':>8s}  pass  paper (max shear)")
     for path in runs:
         r = row(Path(path))
         sw = (f"{r['critical_mu']:7.2f} {r['braking_rcof']:7.3f} {r['knee_max_ext_deg']:8.2f}" if "critical_mu" in r
               else f"{'-':>7s} {r['braking_rcof']:7.3f} {'-':>8s}")
         print(f"{r['run']:34s} {r['leading']:4s} {r['status']:11s} {r['worst_rotation']:>16s} {r['worst_rotation_deg']:6.2f}  "
               f"{r['normal_N']:6.1f} {r['shear_N']:6.1f} {r['cop_cm']:6.2f} {r['hip_Nm']:6.1f} {r['knee_Nm']:6.1f} {sw}  "
-              f"{'yes' if passes(r) else 'no'}{'' if 'critical_mu' in r else ' (no sweep)'}")
+              f"{'yes' if passes(r) else 'no'}{'' if 'critical_mu' in r else ' (no sweep)'}  "
+              f"{'yes' if r['paper'] else 'no'} ({r['shear_max_N']:.1f} N)")
 
 
 if __name__ == "__main__":

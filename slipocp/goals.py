@@ -164,15 +164,46 @@ class MomentRate:
 
     weight: float
     scale: float            # [N m / s]
+    #: per-joint factors on ``weight`` (one per actuated joint, in order; empty = all 1)
+    joint_factors: tuple = ()
+
+    def factors(self, nu: int) -> np.ndarray:
+        return np.asarray(self.joint_factors, float) if self.joint_factors else np.ones(nu)
 
     def value(self, u: np.ndarray, dt: float, T: float) -> float:
         rate = np.diff(np.asarray(u, float), axis=1) / dt / self.scale
-        return float(self.weight * (rate ** 2).sum() * dt / T)
+        return float(self.weight * (self.factors(rate.shape[0]) @ (rate ** 2).sum(1)) * dt / T)
 
     def hessian(self, M: int, dt: float, T: float) -> np.ndarray:
         """d^2/du^2 of :meth:`value` for one joint's M nodes (M, M) [1/(N m)^2]."""
         D = np.diff(np.eye(M), axis=0)
         return 2 * self.weight * dt / T / (dt * self.scale) ** 2 * (D.T @ D)
+
+
+@dataclass(frozen=True)
+class MomentMagnitude:
+    """weight * (1/T) integral sum_j (u_j(t) / scale)^2 dt of the piecewise-linear moments (exact:
+    per segment dt/3 (u_k^2 + u_k u_k+1 + u_k+1^2)).  Optional (``tracking.moment_weight``, 0 = off):
+    the net moments of a consistent trajectory are fixed by its motion and contact forces (rnea,
+    slipocp/inverse_dynamics.py), so this term can only act through the motion - it prefers the
+    trajectories within the tracking tolerance that need smaller moments (e.g. less ringing after
+    heel contact), a test of whether the moments' distance from inverse dynamics is bought cheaply."""
+
+    weight: float
+    scale: float            # [N m]
+
+    def value(self, u: np.ndarray, dt: float, T: float) -> float:
+        u = np.asarray(u, float) / self.scale
+        seg = (u[:, :-1] ** 2 + u[:, :-1] * u[:, 1:] + u[:, 1:] ** 2).sum() * dt / 3
+        return float(self.weight * seg / T)
+
+    def hessian(self, M: int, dt: float, T: float) -> np.ndarray:
+        """d^2/du^2 of :meth:`value` for one joint's M nodes (M, M) [1/(N m)^2]: the linear
+        elements' mass matrix dt/6 [[2, 1], [1, 2]] assembled, times 2 weight / (T scale^2)."""
+        mass = np.zeros((M, M))
+        for k in range(M - 1):
+            mass[k:k + 2, k:k + 2] += dt / 6 * np.array([[2.0, 1.0], [1.0, 2.0]])
+        return 2 * self.weight / T / self.scale ** 2 * mass
 
 
 @dataclass(frozen=True)

@@ -42,27 +42,39 @@ FORMAT = "1"
 
 _warned: set = set()
 _loaded: dict = {}
+#: keys whose library a background process is compiling (this process uses the VM meanwhile)
+_pending: set = set()
 #: wall time of every compile of this process [s] (benchmarks report the first-run cost)
 compile_log: list = []
+#: background compiles started by this process (key, pid, start time)
+background_log: list = []
+
+
+def mode(kind: str = "") -> str:
+    """How functions of ``kind`` are compiled, from ``SLIPOCP_NO_COMPILE``: ``"sync"`` (compiled
+    before use), ``"background"`` (a cache miss runs on CasADi's VM while a detached, niced process
+    compiles the library for the next run) or ``"off"`` (VM).
+
+    unset (default): simulators (CVODES, ``simulator``) sync, the NLP's point derivatives (``nlp``)
+    background; ``0`` = everything sync; ``1`` = nothing; a comma list of kinds = those off, the rest sync.
+
+    Why the NLP compiles in the background by default: its library is keyed by every constant of the
+    problem (mass, weights, contact layout), so each new subject or variant needs a gcc compile of
+    minutes (147 s at load 6, 641 s at load ~15, benchmarks/solve.py) for a solve ~1.7x faster
+    afterwards - a loss if the first solve waited for it, a gain for every later solve of the structure."""
+    value = os.environ.get("SLIPOCP_NO_COMPILE", "").strip().lower()
+    if value == "":
+        return "background" if kind == "nlp" else "sync"
+    if value == "0":
+        return "sync"
+    if value in ("1", "yes", "true", "all"):
+        return "off"
+    return "off" if kind in [v.strip() for v in value.split(",")] else "sync"
 
 
 def enabled(kind: str = "") -> bool:
-    """Which kinds are compiled, from ``SLIPOCP_NO_COMPILE``: unset (default) = simulators only
-    (CVODES, ``simulator``); ``0`` = everything, the NLP's point derivatives (``nlp``) too; ``1`` =
-    nothing; a comma list of kinds = all but those.
-
-    Why the NLP is opt-in: its library is keyed by every constant of the problem (mass, weights,
-    contact layout), so each new subject or variant pays a gcc compile of minutes (147 s at load 6,
-    641 s at load ~15, benchmarks/solve.py) for a solve that takes ~1.7x less afterwards - worth it for
-    repeated solves of one structure (``SLIPOCP_NO_COMPILE=0``), not as a first-run default."""
-    value = os.environ.get("SLIPOCP_NO_COMPILE", "").strip().lower()
-    if value == "":
-        return kind != "nlp"
-    if value == "0":
-        return True
-    if value in ("1", "yes", "true", "all"):
-        return False
-    return kind not in [v.strip() for v in value.split(",")]
+    """Whether functions of ``kind`` run compiled when their library is cached (:func:`mode` not off)."""
+    return mode(kind) != "off"
 
 
 def cache_dir() -> Path:
@@ -130,22 +142,29 @@ def cached(key_functions: Sequence[ca.Function], build: Callable[[], Sequence[ca
     """The functions ``build()`` returns, compiled and cached under a key of ``key_functions`` (whose
     graphs determine ``build``'s result) and ``tag`` (names the recipe; change it with the recipe).
     On a cache hit ``build`` is not called - the symbolic differentiation is skipped too.
-    Disabled (``use=False`` / ``SLIPOCP_NO_COMPILE``) or impossible (one warning): ``build()`` as is."""
-    on = enabled(kind) if use is None else use
-    cc = compiler() if on else None
-    if cc is None and on:
+    Disabled (``use=False`` / ``SLIPOCP_NO_COMPILE``) or impossible (one warning): ``build()`` as is.
+    In ``background`` :func:`mode` a miss returns ``build()`` and starts :func:`_compile_in_background`;
+    a later call of this process picks the library up once it exists."""
+    how = mode(kind) if use is None else ("sync" if use else "off")
+    cc = compiler() if how != "off" else None
+    if cc is None and how != "off":
         _warn_once("slipocp: no C compiler on the PATH (gcc/cc/$CC); using CasADi's virtual machine "
                    "(same results, ~5x slower derivatives)")
     key = cache_key(key_functions, (tag, *with_jacobian), cc or "vm")
-    if key in _loaded:
+    target = cache_dir() / f"{key}.so"
+    names_file = target.with_suffix(".names")
+    if key in _loaded and not (key in _pending and target.exists() and names_file.exists()):
         return list(_loaded[key])
     if cc is None:
         _loaded[key] = list(build())
         return list(_loaded[key])
-    target = cache_dir() / f"{key}.so"
-    names_file = target.with_suffix(".names")
     if not (target.exists() and names_file.exists()):
         functions = list(build())
+        if how == "background":
+            _pending.add(key)
+            _loaded[key] = functions
+            _compile_in_background(functions, with_jacobian, cc, target, tag)
+            return list(functions)
         t0 = time.perf_counter()
         try:
             _build(functions, with_jacobian, cc, target)
@@ -158,8 +177,100 @@ def cached(key_functions: Sequence[ca.Function], build: Callable[[], Sequence[ca
         os.replace(tmp, names_file)
         compile_log.append({"tag": tag, "key": key, "functions": [f.name() for f in functions],
                             "wall_time_s": time.perf_counter() - t0})
+    _pending.discard(key)
     _loaded[key] = [ca.external(name, str(target)) for name in names_file.read_text().split("\n")]
     return list(_loaded[key])
+
+
+#: one background compile per cache directory at a time (gcc on the point Hessian needs ~1 GB and
+#: minutes; a study over many variants must not start dozens); older locks are stale
+_LOCK_STALE_S = 3 * 3600
+
+
+def _take_lock(lock: Path) -> bool:
+    """Create ``lock`` exclusively (pid, time); a lock of a dead process or older than the stale age
+    is removed and taken."""
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().split()[0])
+                os.kill(pid, 0)
+                alive = time.time() - lock.stat().st_mtime < _LOCK_STALE_S
+            except (OSError, ValueError, IndexError):
+                alive = False
+            if alive:
+                return False
+            lock.unlink(missing_ok=True)
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{os.getpid()} {time.time():.0f}\n")
+        return True
+    return False
+
+
+def _compile_in_background(functions, with_jacobian, cc: str, target: Path, tag: str) -> bool:
+    """Save ``functions`` (CasADi serialization) and start a detached ``nice -n 19`` process
+    (``python -m slipocp.compiled``) that generates and compiles them into ``target`` + its names file,
+    atomically, then removes its build folder and the lock.  It outlives this process (a solve that
+    ends first leaves it running) and takes only idle CPU.  A failed compile leaves ``<key>.failed``
+    (its compiler error) so later runs do not retry it; ``SLIPOCP_NO_COMPILE=0`` compiles in the
+    foreground and reports the error.  Returns whether a compile was started."""
+    import sys
+
+    root = target.parent
+    root.mkdir(parents=True, exist_ok=True)
+    if target.with_suffix(".failed").exists():
+        return False
+    lock = root / "background.lock"
+    if not _take_lock(lock):
+        return False
+    build_dir = Path(tempfile.mkdtemp(prefix=f"{target.stem}.bg_", dir=root))
+    try:
+        for k, f in enumerate(functions):
+            f.save(str(build_dir / f"{k:02d}.casadi"))
+        (build_dir / "with_jacobian").write_text("\n".join(with_jacobian))
+        log = open(build_dir / "log.txt", "w")
+        proc = subprocess.Popen([sys.executable, "-m", "slipocp.compiled", str(build_dir), str(target), cc,
+                                 str(lock)], stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True, cwd=str(build_dir),
+                                env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+        log.close()
+    except (OSError, RuntimeError):
+        shutil.rmtree(build_dir, ignore_errors=True)
+        lock.unlink(missing_ok=True)
+        return False
+    lock.write_text(f"{proc.pid} {time.time():.0f}\n")  # the compiler process owns the lock now
+    background_log.append({"tag": tag, "key": target.stem, "pid": proc.pid, "started": time.time()})
+    return True
+
+
+def _background_main(build_dir: str, target: str, cc: str, lock: str) -> int:
+    """The detached compile of :func:`_compile_in_background` (run as ``python -m slipocp.compiled``)."""
+    build, target_p, lock_p = Path(build_dir), Path(target), Path(lock)
+    try:
+        os.nice(19)
+    except OSError:
+        pass
+    try:
+        functions = [ca.Function.load(str(f)) for f in sorted(build.glob("*.casadi"))]
+        with_jacobian = [n for n in (build / "with_jacobian").read_text().split("\n") if n]
+        t0 = time.perf_counter()
+        _build(functions, with_jacobian, cc, target_p)
+        names = target_p.with_suffix(".names")
+        tmp = names.with_suffix(f".names.{os.getpid()}")
+        tmp.write_text("\n".join(f.name() for f in functions))
+        os.replace(tmp, names)
+        (target_p.parent / "background.log").open("a").write(
+            f"{target_p.stem} compiled in {time.perf_counter() - t0:.1f} s\n")
+        return 0
+    except Exception as exc:  # noqa: BLE001 - recorded for the next run, never raised into a solve
+        target_p.with_suffix(".failed").write_text(str(exc)[-2000:])
+        return 1
+    finally:
+        shutil.rmtree(build, ignore_errors=True)
+        lock_p.unlink(missing_ok=True)
 
 
 def compile_functions(functions: Sequence[ca.Function], with_jacobian: Sequence[str] = (),
@@ -231,3 +342,9 @@ def jit_cached(base: ca.Function, build: Callable[[dict], ca.Function], tag: str
                             "wall_time_s": time.perf_counter() - t0})
     _loaded[key] = fn
     return fn
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(_background_main(*sys.argv[1:5]))

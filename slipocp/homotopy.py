@@ -53,11 +53,15 @@ def _stage_guess(plant, window, cfg, init, tp, prev_guess, prev_tp):
         return resample_guess(prev_guess, tp.t_points, prev_guess.source)
 
 
-def _record(label, N, with_res, factor, result, nlp) -> dict:
+def _record(label, N, with_res, factor, result, nlp, prep_times: dict) -> dict:
+    """One stage's summary.json record; ``timing`` = the stage's preparation (``problem_s`` mesh and
+    targets, ``guess_s`` its start, e.g. a forward simulation, ``build_s`` the NLP's symbolic graph and
+    compiled-code lookup) + IPOPT's breakdown (:func:`slipocp.ipopt._timing`)."""
     rec = {"stage": label, "intervals": N, "residuals": with_res, "smoothing_factor": factor,
            "status": result.return_status, "success": result.success, "iterations": result.iterations,
            "wall_time_s": result.wall_time_s, "objective": result.objective,
-           "max_constraint_violation": result.max_constraint_violation, "f_evaluations": result.f_evaluations}
+           "max_constraint_violation": result.max_constraint_violation, "f_evaluations": result.f_evaluations,
+           "timing": {**prep_times, **result.timing}}
     if with_res:
         r = nlp.unpack(result.x)["r"]
         rec["max_abs_pelvis_residual"] = {"pelvis_tx_N": float(np.abs(r[0]).max()),
@@ -81,12 +85,17 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
     prev_guess, prev_tp, warm = guess, None, None
     result = tp = nlp = None
     for k, (label, N, with_res) in enumerate(plan):
+        t0 = time.perf_counter()
         tp = TrackingProblem(plant, window, cfg, init, intervals=N)
+        t1 = time.perf_counter()
         g = _stage_guess(plant, window, cfg, init, tp, prev_guess, prev_tp)
+        times = {"problem_s": t1 - t0, "guess_s": time.perf_counter() - t1}
         factors = cfg.smoothing.continuation if k == len(plan) - 1 else (1.0,)
         for factor in factors:
             smoothing = cfg.smoothing.scaled(factor) if factor != 1.0 else cfg.smoothing
+            t0 = time.perf_counter()
             nlp = tp.build(smoothing, with_res, g)
+            times["build_s"] = time.perf_counter() - t0
             same = warm is not None and prev_tp is not None and prev_tp.N == N and not with_res \
                 and warm[0].size == nlp.x0.size
             name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
@@ -97,7 +106,8 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
             history += [(offset + t, f) for t, f, _ in result.history]
             if keep_iterates:
                 iterate_u += [(offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(result.history, result.iterates)]
-            stages.append(_record(label, N, with_res, factor, result, nlp))
+            stages.append(_record(label, N, with_res, factor, result, nlp, times))
+            times = {"problem_s": 0.0, "guess_s": 0.0}
             g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
             warm = (result.x, result.lam_x, result.lam_g)
         prev_guess, prev_tp = g, tp

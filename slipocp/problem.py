@@ -42,6 +42,9 @@ SCALE_U = 100.0       # N m
 SCALE_R = 100.0       # N
 SCALE_RES = 100.0     # N, N m (dynamics residual)
 
+#: (id(plant), tracking, smoothing) -> (plant, point, outputs): see TrackingProblem._point_functions
+_POINT_MEMO: dict = {}
+
 
 # ------------------------------------------------------------------------------ the NLP
 @dataclass
@@ -103,6 +106,20 @@ class TrackingProblem:
 
     # ------------------------------------------------------------------------------------- per point
     def _point_functions(self, smoothing: Smoothing):
+        """The point functions of :meth:`_make_point_functions`, built once per plant, goals and
+        smoothing: every homotopy stage (a new TrackingProblem, same point) reuses them, and with
+        them the compiled code looked up by their graph (slipocp.structured) - the SX build of an
+        89-element contact model and its serialization for the cache key are paid once per solve."""
+        key = (id(self.plant), self.cfg.tracking.model_dump_json(), smoothing.model_dump_json())
+        hit = _POINT_MEMO.get(key)
+        if hit is None or hit[0] is not self.plant:
+            hit = (self.plant, *self._make_point_functions(smoothing))
+            _POINT_MEMO[key] = hit
+            while len(_POINT_MEMO) > 4:  # a few plants/smoothings per process (continuation, studies)
+                _POINT_MEMO.pop(next(iter(_POINT_MEMO)))
+        return hit[1], hit[2]
+
+    def _make_point_functions(self, smoothing: Smoothing):
         """point(z, w, theta) -> (dynamics residual / SCALE_RES (nv,), cost (1,)) and
         outputs(z, w, theta) -> (residual [N, N m] (nv,), grf (4,), cop_x (2,) [m]).
 

@@ -101,8 +101,7 @@ class PointwiseNLP:
         n_g = ng * P + n_lin
 
         # ---- per-point derivatives (small SX graphs), compiled to C and cached by the point's graph
-        f_point, f_jac, f_grad, f_hess, f_jw = compiled.cached([pt], lambda: point_derivatives(pt), DERIVATIVES,
-                                                                  with_jacobian=["pt_f"])
+        f_point, f_jac, f_grad, f_hess, f_jw = _derivatives_of(pt)
         Jw_const = np.asarray(f_jw(np.zeros(nz), np.zeros(nw), np.zeros(pt.size1_in(2))))
         nt = min(self.threads or compiled.threads(), P)
         par = ("thread", nt) if nt > 1 else ("serial",)
@@ -190,6 +189,25 @@ class PointwiseNLP:
         rows_h = np.concatenate([grow[keep], Qu.row])
         cols_h = np.concatenate([gcol[keep], Qu.col])
         return rows_h, cols_h, np.flatnonzero(keep).tolist(), Qu
+
+
+#: id(point) -> (point, its derivative functions, the compile mode they were made under)
+_DERIVATIVE_MEMO: dict = {}
+
+
+def _derivatives_of(pt: ca.Function) -> list:
+    """:func:`point_derivatives` through the compile cache, memoized per point Function object: a
+    cache lookup serializes and hashes the point's whole graph (seconds for 2 x 89 contact elements),
+    and the homotopy stages build their NLPs from one point function."""
+    mode = (compiled.enabled("nlp"), compiled.cache_dir())
+    hit = _DERIVATIVE_MEMO.get(id(pt))
+    if hit is not None and hit[0] is pt and hit[2] == mode:
+        return list(hit[1])
+    fns = compiled.cached([pt], lambda: point_derivatives(pt), DERIVATIVES, with_jacobian=["pt_f"])
+    _DERIVATIVE_MEMO[id(pt)] = (pt, fns, mode)
+    while len(_DERIVATIVE_MEMO) > 8:
+        _DERIVATIVE_MEMO.pop(next(iter(_DERIVATIVE_MEMO)))
+    return list(fns)
 
 
 def _dm(M: sp.spmatrix) -> ca.DM:

@@ -76,6 +76,9 @@ class Tracked:
     problem: Problem
     rescue: dict = field(default_factory=lambda: {"needed": False})
     tuning: list = field(default_factory=list)
+    #: wall time [s] of the first staged solve (``solve_s``), its forward-simulation verdict
+    #: (``verdict_s``), the swarm rescue with its re-solve and verdict (``rescue_s``), weight tuning
+    timing: dict = field(default_factory=dict)
 
 
 def _rescue(prep, problem: Problem, progress: bool, verbose: bool, log) -> tuple[Optional[DrySolution], dict]:
@@ -165,9 +168,12 @@ def track(prep, progress: bool = True, verbose: bool = False, log: Optional[Call
     problem = prep.problem
     t0 = time.perf_counter()
     sol = solve_tracking(prep.plant, prep.window, problem, prep.init, progress=progress, verbose=verbose, log=log)
+    t1 = time.perf_counter()
     check = consistency_check(prep.plant, problem, sol)
+    timing = {"solve_s": t1 - t0, "verdict_s": time.perf_counter() - t1, "rescue_s": 0.0, "tuning_s": 0.0}
     result = Tracked(sol, check, status_of(sol, check), problem)
     total_iterations = sol.iterations
+    t1 = time.perf_counter()
     if result.status != "converged" and problem.homotopy.rescue_swarm_iterations > 0:
         log(f"{result.status}: {check.get('worst') or sol.status}")
         rescued, info = _rescue(prep, problem, progress, verbose, log)
@@ -183,9 +189,13 @@ def track(prep, progress: bool = True, verbose: bool = False, log: Optional[Call
             else:
                 info["kept"] = "first solve"
         result.rescue = info
+    timing["rescue_s"] = time.perf_counter() - t1
+    t1 = time.perf_counter()
     if result.status == "converged" and problem.weight_tuning.rounds > 0:
         result = _tune(prep, result, progress, verbose, log)
         total_iterations += sum(r.get("iterations", 0) for r in result.tuning)
+    timing["tuning_s"] = time.perf_counter() - t1
+    result.timing = timing
     result.sol.iterations = total_iterations
     result.sol.wall_time_s = time.perf_counter() - t0
     return result

@@ -24,6 +24,8 @@ def private_cache(tmp_path, monkeypatch):
     monkeypatch.setattr(compiled, "_loaded", {})
     monkeypatch.setattr(compiled, "_warned", set())
     monkeypatch.setattr(compiled, "compile_log", [])
+    monkeypatch.setattr(compiled, "background_log", [])
+    monkeypatch.setattr(compiled, "_pending", set())
     monkeypatch.chdir(tmp_path)
     return tmp_path / "cache"
 
@@ -180,4 +182,70 @@ def test_disable_one_kind(monkeypatch):
     monkeypatch.setenv("SLIPOCP_NO_COMPILE", "0")
     assert compiled.enabled("nlp") and compiled.enabled("simulator")
     monkeypatch.delenv("SLIPOCP_NO_COMPILE")
-    assert not compiled.enabled("nlp") and compiled.enabled("simulator")   # the default: simulators only
+    # the default: simulators compiled before use, the NLP compiled in the background (VM until cached)
+    assert compiled.mode("nlp") == "background" and compiled.mode("simulator") == "sync"
+
+
+def _wait_for(path, seconds=90.0):
+    import time
+    t0 = time.time()
+    while not path.exists() and time.time() - t0 < seconds:
+        time.sleep(0.2)
+    return path.exists()
+
+
+@needs_cc
+def test_background_compile_then_hit(monkeypatch, private_cache):
+    """Default mode for the NLP: a miss runs on the VM at once while a detached process compiles the
+    library; the same process picks it up when it is there, and a new process hits the cache."""
+    monkeypatch.delenv("SLIPOCP_NO_COMPILE")
+    assert compiled.mode("nlp") == "background" and compiled.mode("simulator") == "sync"
+    pt = toy_point(3.0)
+    first = compiled.cached([pt], lambda: point_derivatives(pt), "bg-test", with_jacobian=["pt_f"])
+    assert not any(f.is_a("External") for f in first) and not compiled.compile_log
+    assert len(compiled.background_log) == 1
+    key = compiled.background_log[0]["key"]
+    assert _wait_for(private_cache / f"{key}.names"), (private_cache / "background.log")
+    assert _wait_until_gone(private_cache / "background.lock")
+    again = compiled.cached([pt], lambda: point_derivatives(pt), "bg-test", with_jacobian=["pt_f"])
+    assert all(f.is_a("External") for f in again)
+    a = _eval_all(first, np.random.default_rng(3))
+    b = _eval_all(again, np.random.default_rng(3))
+    assert max(np.max(np.abs(x - y)) for x, y in zip(a, b)) < 1e-12
+    assert not list(private_cache.glob("*.bg_*")), "the build folder is removed"
+    monkeypatch.setattr(compiled, "_loaded", {})       # a new process: a plain cache hit
+    assert all(f.is_a("External") for f in compiled.cached([pt], lambda: 1 / 0, "bg-test", with_jacobian=["pt_f"]))
+
+
+def _wait_until_gone(path, seconds=30.0):
+    import time
+    t0 = time.time()
+    while path.exists() and time.time() - t0 < seconds:
+        time.sleep(0.1)
+    return not path.exists()
+
+
+@needs_cc
+def test_background_compile_one_at_a_time_and_failures_recorded(monkeypatch, private_cache):
+    """A live lock (another process compiling) starts nothing; a failing compile leaves <key>.failed
+    with the compiler's error and is not retried in the background."""
+    monkeypatch.delenv("SLIPOCP_NO_COMPILE")
+    private_cache.mkdir(parents=True)
+    (private_cache / "background.lock").write_text(f"{os.getpid()} 0\n")   # alive: this process
+    pt = toy_point(4.0)
+    fns = compiled.cached([pt], lambda: point_derivatives(pt), "bg-lock")
+    assert not any(f.is_a("External") for f in fns) and not compiled.background_log
+    (private_cache / "background.lock").write_text("999999999 0\n")        # a dead process: stale
+    monkeypatch.setenv("CC", str(private_cache / "bad_cc.sh"))
+    (private_cache / "bad_cc.sh").write_text("#!/bin/sh\necho 'bad compiler' >&2\nexit 1\n")
+    (private_cache / "bad_cc.sh").chmod(0o755)
+    pt2 = toy_point(5.0)
+    compiled.cached([pt2], lambda: point_derivatives(pt2), "bg-fail")
+    assert len(compiled.background_log) == 1
+    key = compiled.background_log[0]["key"]
+    assert _wait_for(private_cache / f"{key}.failed")
+    assert "bad compiler" in (private_cache / f"{key}.failed").read_text()
+    assert _wait_until_gone(private_cache / "background.lock")
+    monkeypatch.setattr(compiled, "_loaded", {})
+    compiled.cached([pt2], lambda: point_derivatives(pt2), "bg-fail")
+    assert len(compiled.background_log) == 1, "a recorded failure is not retried in the background"

@@ -12,7 +12,8 @@ writing the run folder (into a temporary directory, figures included; ``--no-wri
 
 ``--modes``: ``vm`` = CasADi's virtual machine, serial point evaluation, no JIT (SLIPOCP_NO_COMPILE=1,
 SLIPOCP_THREADS=1: the code before issue 15), ``compiled`` = compiled + cached derivatives and
-simulator over every core (SLIPOCP_NO_COMPILE=0).  ``compile s`` = compile time paid in that run (0 with
+simulator over every core, compiled before use on a miss (SLIPOCP_NO_COMPILE=0), ``default`` = the
+shipped setting (NLP on the VM until a background compile has cached it, slipocp/compiled.py).  ``compile s`` = compile time paid in that run (0 with
 a warm cache, $SLIPOCP_CACHE or ~/.cache/slipocp).  ``--variants``: ';'-separated lists of ``--set``
 overrides (',' between overrides; ``base`` = none), each run in every mode - compare the stage plan or
 IPOPT options in one run.  The last column of the first table checks the objective against the first
@@ -128,7 +129,7 @@ def main() -> None:
     ap.add_argument("--subject", default=str(ROOT / "subjects" / "opensim_subject01.yaml"))
     ap.add_argument("--elements", default="15,89")
     ap.add_argument("--intervals", default="20,50")
-    ap.add_argument("--modes", default="compiled", help="comma list of vm, compiled (see above)")
+    ap.add_argument("--modes", default="compiled", help="comma list of vm, compiled, default (see above)")
     ap.add_argument("--variants", default="base", help="';'-separated override lists (see above)")
     ap.add_argument("--no-write", action="store_true", help="skip writing the run folder")
     args = ap.parse_args()
@@ -140,9 +141,9 @@ def main() -> None:
             for m in (int(x) for x in args.intervals.split(",")) for v in vs for mode in args.modes.split(",")]
     first: dict = {}
     for n, m, mode, (label, sets) in runs:
-        os.environ["SLIPOCP_NO_COMPILE"] = "1" if mode == "vm" else "0"
+        os.environ["SLIPOCP_NO_COMPILE"] = {"vm": "1", "compiled": "0"}.get(mode, "")
         os.environ["SLIPOCP_THREADS"] = "1" if mode == "vm" else ""
-        n_compiles = len(compiled.compile_log)
+        n_compiles, n_background = len(compiled.compile_log), len(compiled.background_log)
         prep, prep_t = timed_prepare(args.subject, [f"contact.elements_per_foot={n}", f"mesh.intervals={m}", *sets])
         res = track(prep, progress=False)
         sol = res.sol
@@ -161,6 +162,8 @@ def main() -> None:
               f"{ev['dynamic_consistency']['max_rms_deg']:4.2f}d  {res.status:10s} "
               f"{sol.objective:.10g} ({abs(sol.objective - ref) / abs(ref):.1e})", flush=True)
         breakdown(label, prep_t, res, t_eval, t_write)
+        for bg in compiled.background_log[n_background:]:
+            print(f"  background compile started: {bg['tag']} {bg['key']} (pid {bg['pid']}; used from the next run)")
 
 
 if __name__ == "__main__":

@@ -46,6 +46,8 @@ def _stage_guess(plant, window, cfg, init, tp, prev_guess, prev_tp):
     if prev_tp is None:  # the caller's guess
         same = len(prev_guess.t) == tp.P and np.allclose(prev_guess.t, tp.t_points)
         return prev_guess if same else resample_guess(prev_guess, tp.t_points, prev_guess.source)
+    if cfg.homotopy.final_start == "interpolate":
+        return resample_guess(prev_guess, tp.t_points, prev_guess.source)
     try:  # consistent states beat interpolated ones under stiff contact
         return forward_guess(plant, tp.t_points, tp.t_nodes, prev_guess.u, init.q, init.v, cfg.smoothing,
                              f"forward simulation of {prev_guess.source}")
@@ -83,7 +85,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
     t_start = time.perf_counter()
     stages, history, iterate_u = [], [], []
     prev_guess, prev_tp, warm = guess, None, None
-    result = tp = nlp = None
+    result = tp = nlp = prev_nlp = None
     for k, (label, N, with_res) in enumerate(plan):
         t0 = time.perf_counter()
         tp = TrackingProblem(plant, window, cfg, init, intervals=N)
@@ -98,6 +100,10 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
             times["build_s"] = time.perf_counter() - t0
             same = warm is not None and prev_tp is not None and prev_tp.N == N and not with_res \
                 and warm[0].size == nlp.x0.size
+            if (warm is not None and prev_tp is not None and prev_tp.N != N and cfg.homotopy.final_duals
+                    and not with_res and not prev_nlp.with_residuals):
+                warm = (nlp.x0, *interpolate_duals(prev_tp, prev_nlp, warm[1], warm[2], tp, nlp))
+                same = True
             name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
             log(name)
             result = solve(nlp, cfg.ipopt, label=name, progress=progress, verbose=verbose,
@@ -110,6 +116,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
             times = {"problem_s": 0.0, "guess_s": 0.0}
             g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
             warm = (result.x, result.lam_x, result.lam_g)
+            prev_nlp = nlp
         prev_guess, prev_tp = g, tp
         if not result.success:
             break

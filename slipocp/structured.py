@@ -199,11 +199,13 @@ def _derivatives_of(pt: ca.Function) -> list:
     """:func:`point_derivatives` through the compile cache, memoized per point Function object: a
     cache lookup serializes and hashes the point's whole graph (seconds for 2 x 89 contact elements),
     and the homotopy stages build their NLPs from one point function."""
-    mode = (compiled.enabled("nlp"), compiled.cache_dir())
+    mode = (compiled.mode("nlp"), compiled.cache_dir())
     hit = _DERIVATIVE_MEMO.get(id(pt))
     if hit is not None and hit[0] is pt and hit[2] == mode:
         return list(hit[1])
     fns = compiled.cached([pt], lambda: point_derivatives(pt), DERIVATIVES, with_jacobian=["pt_f"])
+    if mode[0] == "background" and not fns[0].is_a("External"):
+        return list(fns)  # compiling: ask the cache again next time (it swaps in the library when ready)
     _DERIVATIVE_MEMO[id(pt)] = (pt, fns, mode)
     while len(_DERIVATIVE_MEMO) > 8:
         _DERIVATIVE_MEMO.pop(next(iter(_DERIVATIVE_MEMO)))

@@ -180,6 +180,12 @@ class Homotopy(_Strict):
     #: reproduce it), run this many particle-swarm iterations from the data's moments and solve again
     #: from the swarm's best moment set (0 = no rescue)
     rescue_swarm_iterations: Int = Field(40, ge=0)
+    #: the final mesh's primal start: ``forward`` = a forward simulation of the previous stage's
+    #: moments (dynamically consistent states), ``interpolate`` = its trajectory resampled
+    final_start: Literal["forward", "interpolate"] = "forward"
+    #: also move the previous stage's multipliers onto the final mesh (slipocp.homotopy.interpolate_duals)
+    #: and warm-start IPOPT from them (warm_start_init_point) instead of a low-barrier cold start
+    final_duals: bool = False
 
 
 class Acceptance(_Strict):

@@ -37,8 +37,9 @@ import casadi as ca
 #: compiler flags: -O1 compiles the ~1e5-operation point Hessian in a fraction of -O2's time and
 #: runs within ~10 % of it (benchmarks/compile.py)
 FLAGS = ("-O1", "-fPIC", "-shared")
-#: bump when the way libraries are generated changes (invalidates every cached library)
-FORMAT = "1"
+#: bump when the way libraries are generated changes (invalidates every cached library);
+#: 2 = one unit per function, compiled in parallel
+FORMAT = "2"
 
 _warned: set = set()
 _loaded: dict = {}
@@ -113,22 +114,54 @@ def cache_key(functions: Sequence[ca.Function], extra: Sequence[str] = (), cc: s
     return h.hexdigest()[:32]
 
 
-def _build(functions, with_jacobian, cc: str, target: Path) -> None:
-    """Generate one C file with every function (and requested Jacobians), compile to ``target``."""
+def _build(functions, with_jacobian, cc: str, target: Path) -> dict:
+    """Generate one C file per function (with its requested Jacobian), compile the files to objects
+    in parallel (one gcc per core) and link them into ``target``; returns each unit's compile time [s].
+
+    Why units: gcc's time grows faster than linearly with the size of one translation unit, and the
+    point Hessian, Jacobian and function compile independently; each generated file keeps its
+    helpers ``static``, so only the entry points (``pt_hess``, ``jac_pt_f``, ...) are exported."""
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="build_", dir=target.parent) as tmp:
-        cg = ca.CodeGenerator("lib.c", {"with_header": False})
-        for f in functions:
+        units = []
+        for k, f in enumerate(functions):
+            cg = ca.CodeGenerator(f"u{k}.c", {"with_header": False})
             cg.add(f)
             if f.name() in with_jacobian:
                 cg.add(f.jacobian())  # named jac_<name>: what casadi.external looks for
-        cg.generate(tmp + os.sep)
+            cg.generate(tmp + os.sep)
+            units.append((f.name(), Path(tmp) / f"u{k}.c"))
+        # the largest units first, so the long compiles start at once
+        units.sort(key=lambda u: -u[1].stat().st_size)
+        times = _compile_units(cc, units, tmp)
         out = Path(tmp) / "lib.so"
-        proc = subprocess.run([cc, *FLAGS, str(Path(tmp) / "lib.c"), "-o", str(out), "-lm"],
+        proc = subprocess.run([cc, *FLAGS, *[str(u[1].with_suffix(".o")) for u in units], "-o", str(out), "-lm"],
                               capture_output=True, text=True, cwd=tmp)
         if proc.returncode != 0:
             raise RuntimeError(f"{os.path.basename(cc)} failed: {proc.stderr.strip()[-500:]}")
         os.replace(out, target)  # atomic: a concurrent process sees the whole library or none
+    return times
+
+
+def _compile_units(cc: str, units: list, cwd: str) -> dict:
+    """``cc -c`` every unit, at most one process per core at a time; {function name: seconds}."""
+    flags = [f for f in FLAGS if f != "-shared"]
+    todo, running, times = list(units), [], {}
+    jobs = max(1, min(os.cpu_count() or 1, len(units)))
+    while todo or running:
+        while todo and len(running) < jobs:
+            name, src = todo.pop(0)
+            proc = subprocess.Popen([cc, *flags, "-c", str(src), "-o", str(src.with_suffix(".o"))],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=cwd)
+            running.append((name, proc, time.perf_counter()))
+        name, proc, t0 = running.pop(0)
+        err = proc.communicate()[1]
+        times[name] = time.perf_counter() - t0
+        if proc.returncode != 0:
+            for _, other, _ in running:
+                other.kill()
+            raise RuntimeError(f"{os.path.basename(cc)} failed on {name}: {err.strip()[-500:]}")
+    return times
 
 
 def threads() -> int:
@@ -167,7 +200,7 @@ def cached(key_functions: Sequence[ca.Function], build: Callable[[], Sequence[ca
             return list(functions)
         t0 = time.perf_counter()
         try:
-            _build(functions, with_jacobian, cc, target)
+            units = _build(functions, with_jacobian, cc, target)
         except (RuntimeError, OSError) as exc:
             _warn_once(f"slipocp: compiling CasADi functions failed ({exc}); using the virtual machine")
             _loaded[key] = functions
@@ -176,7 +209,7 @@ def cached(key_functions: Sequence[ca.Function], build: Callable[[], Sequence[ca
         tmp.write_text("\n".join(f.name() for f in functions))
         os.replace(tmp, names_file)
         compile_log.append({"tag": tag, "key": key, "functions": [f.name() for f in functions],
-                            "wall_time_s": time.perf_counter() - t0})
+                            "wall_time_s": time.perf_counter() - t0, "units_s": units})
     _pending.discard(key)
     _loaded[key] = [ca.external(name, str(target)) for name in names_file.read_text().split("\n")]
     return list(_loaded[key])
@@ -257,13 +290,14 @@ def _background_main(build_dir: str, target: str, cc: str, lock: str) -> int:
         functions = [ca.Function.load(str(f)) for f in sorted(build.glob("*.casadi"))]
         with_jacobian = [n for n in (build / "with_jacobian").read_text().split("\n") if n]
         t0 = time.perf_counter()
-        _build(functions, with_jacobian, cc, target_p)
+        units = _build(functions, with_jacobian, cc, target_p)
         names = target_p.with_suffix(".names")
         tmp = names.with_suffix(f".names.{os.getpid()}")
         tmp.write_text("\n".join(f.name() for f in functions))
         os.replace(tmp, names)
         (target_p.parent / "background.log").open("a").write(
-            f"{target_p.stem} compiled in {time.perf_counter() - t0:.1f} s\n")
+            f"{target_p.stem} compiled in {time.perf_counter() - t0:.1f} s (units: "
+            f"{', '.join(f'{k} {v:.1f} s' for k, v in units.items())})\n")
         return 0
     except Exception as exc:  # noqa: BLE001 - recorded for the next run, never raised into a solve
         target_p.with_suffix(".failed").write_text(str(exc)[-2000:])

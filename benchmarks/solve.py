@@ -70,11 +70,12 @@ def timed_prepare(subject_file, overrides) -> tuple[Prepared, dict]:
             {"model_s": t1 - t0, "window_s": t2 - t1, "init_fit_s": t3 - t2})
 
 
-def timed_write(prep, tracked, ev) -> float:
-    """The run folder of `slipocp solve` (files, figures, summary.json) in a temporary directory [s]."""
+def timed_write(prep, tracked, ev, out=None) -> tuple[float, Path]:
+    """The run folder of `slipocp solve` (files, figures, summary.json) under ``out`` (default a
+    temporary directory, removed) -> (seconds, folder)."""
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="slipocp_bench_") as tmp:
-        run = RunFolder(prep.subject.name, "dry", tmp, None)
+        run = RunFolder(prep.subject.name, "dry", out or tmp, None)
         with run:
             run.write_config(resolved_config(prep.subject, prep.problem))
             summary = dry_summary(prep, tracked.sol, ev, run.run_id, tracked)
@@ -82,7 +83,7 @@ def timed_write(prep, tracked, ev) -> float:
             save_solution(run, tracked.sol)
             run.write_json("summary.json", summary)
             run.finish(summary["status"])
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, run.final
 
 
 HEAD = (f"{'mode':>8} {'variant':>10} {'N':>3} {'mesh':>4} {'prep s':>6} {'compile s':>9} {'solve s':>7} "
@@ -132,6 +133,7 @@ def main() -> None:
     ap.add_argument("--modes", default="compiled", help="comma list of vm, compiled, default (see above)")
     ap.add_argument("--variants", default="base", help="';'-separated override lists (see above)")
     ap.add_argument("--no-write", action="store_true", help="skip writing the run folder")
+    ap.add_argument("--out", help="keep the run folders under this results root (default: a temporary one)")
     args = ap.parse_args()
     vs = variants(args.variants)
     for label, sets in vs:
@@ -150,7 +152,7 @@ def main() -> None:
         t0 = time.perf_counter()
         ev = evaluate_dry(prep, sol, res.check)
         t_eval = time.perf_counter() - t0
-        t_write = None if args.no_write else timed_write(prep, res, ev)
+        t_write, folder = (None, None) if args.no_write else timed_write(prep, res, ev, args.out)
         s = ev["errors"]["summary"]
         stages = " ".join(f"{st['iterations']}/{st['wall_time_s']:.1f}" for st in sol.stages)
         t_compile = sum(c["wall_time_s"] for c in compiled.compile_log[n_compiles:])
@@ -162,6 +164,8 @@ def main() -> None:
               f"{ev['dynamic_consistency']['max_rms_deg']:4.2f}d  {res.status:10s} "
               f"{sol.objective:.10g} ({abs(sol.objective - ref) / abs(ref):.1e})", flush=True)
         breakdown(label, prep_t, res, t_eval, t_write)
+        if args.out:
+            print(f"  run folder: {folder}")
         for bg in compiled.background_log[n_background:]:
             print(f"  background compile started: {bg['tag']} {bg['key']} (pid {bg['pid']}; used from the next run)")
 

@@ -55,6 +55,15 @@ def _stage_guess(plant, window, cfg, init, tp, prev_guess, prev_tp):
         return resample_guess(prev_guess, tp.t_points, prev_guess.source)
 
 
+def _stage_options(cfg, final: bool):
+    """IPOPT options of one stage: ``homotopy.coarse_tol`` (when set and looser) before the final stage."""
+    tol = cfg.homotopy.coarse_tol
+    if final or tol <= cfg.ipopt.tol:
+        return cfg.ipopt
+    return cfg.ipopt.model_copy(update={"tol": tol, "constr_viol_tol": max(tol, cfg.ipopt.constr_viol_tol),
+                                        "acceptable_tol": max(tol, cfg.ipopt.acceptable_tol)})
+
+
 def _record(label, N, with_res, factor, result, nlp, prep_times: dict) -> dict:
     """One stage's summary.json record; ``timing`` = the stage's preparation (``problem_s`` mesh and
     targets, ``guess_s`` its start, e.g. a forward simulation, ``build_s`` the NLP's symbolic graph and
@@ -106,7 +115,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
                 same = True
             name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
             log(name)
-            result = solve(nlp, cfg.ipopt, label=name, progress=progress, verbose=verbose,
+            result = solve(nlp, _stage_options(cfg, k == len(plan) - 1), label=name, progress=progress, verbose=verbose,
                            warm=warm if same else None, good_guess=label == "final mesh", keep_iterates=keep_iterates)
             offset = history[-1][0] if history else 0.0
             history += [(offset + t, f) for t, f, _ in result.history]

@@ -78,3 +78,20 @@ def test_smooth_density_moves_exactly(problems):
     assert np.array_equal(q[:, 0], np.arange(nq) + 1.0)
     start, shape, _ = nlp20.blocks["u"]
     assert np.array_equal(lx[start:start + shape[0] * shape[1]], np.arange(shape[0] * shape[1], dtype=float))
+
+
+def test_stage_plan_and_coarse_tolerance():
+    """The staged plan and homotopy.coarse_tol: looser IPOPT tolerances only before the final stage,
+    never tighter than ipopt.tol, and the final stage always at ipopt.tol."""
+    from slipocp.config import Problem
+    from slipocp.homotopy import _stage_options, stage_plan
+
+    cfg = Problem()
+    assert [p[1:] for p in stage_plan(cfg)] == [(20, True), (20, False), (50, False)]
+    assert _stage_options(cfg, final=False) is cfg.ipopt                       # default: off
+    loose = cfg.model_copy(update={"homotopy": cfg.homotopy.model_copy(update={"coarse_tol": 1e-3})})
+    o = _stage_options(loose, final=False)
+    assert o.tol == 1e-3 and o.constr_viol_tol == 1e-3 and o.acceptable_tol == max(1e-3, cfg.ipopt.acceptable_tol)
+    assert _stage_options(loose, final=True) is loose.ipopt
+    tight = cfg.model_copy(update={"homotopy": cfg.homotopy.model_copy(update={"coarse_tol": 1e-9})})
+    assert _stage_options(tight, final=False) is tight.ipopt

@@ -154,7 +154,12 @@ def _compile_units(cc: str, units: list, cwd: str) -> dict:
             proc = subprocess.Popen([cc, *flags, "-c", str(src), "-o", str(src.with_suffix(".o"))],
                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=cwd)
             running.append((name, proc, time.perf_counter()))
-        name, proc, t0 = running.pop(0)
+        done = next((r for r in running if r[1].poll() is not None), None)
+        if done is None:
+            time.sleep(0.05)
+            continue
+        running.remove(done)
+        name, proc, t0 = done
         err = proc.communicate()[1]
         times[name] = time.perf_counter() - t0
         if proc.returncode != 0:

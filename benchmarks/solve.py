@@ -166,6 +166,9 @@ def main() -> None:
         breakdown(label, prep_t, res, t_eval, t_write)
         if args.out:
             print(f"  run folder: {folder}")
+        for c in compiled.compile_log[n_compiles:]:
+            units = ", ".join(f"{k} {v:.1f} s" for k, v in c.get("units_s", {}).items())
+            print(f"  compiled {c['tag']}: {c['wall_time_s']:.1f} s wall{f' (units: {units})' if units else ''}")
         for bg in compiled.background_log[n_background:]:
             print(f"  background compile started: {bg['tag']} {bg['key']} (pid {bg['pid']}; used from the next run)")
 

@@ -5,7 +5,10 @@
 2. residuals removed, same mesh (warm start: same variables but the residuals);
 3. residuals removed, on the final mesh (skipped when it equals the coarse one), started from a
    forward simulation of the stage-2 moments (consistent states beat interpolated ones under
-   stiff contact) with a low barrier restart.
+   stiff contact: an interpolated start wandered for 670+ iterations) and, with
+   ``homotopy.final_duals`` (default), stage 2's multipliers moved onto the final mesh
+   (:func:`interpolate_duals`) as IPOPT's warm start - 85 instead of 110 iterations on the real
+   trial, same objective to 1e-10 (benchmarks/solve.py); without it a low-barrier cold restart.
 
 Smoothing continuation (``smoothing.continuation`` factors) runs within the final stage.
 Each stage is one call of :func:`slipocp.ipopt.solve`.
@@ -64,6 +67,22 @@ def _stage_options(cfg, final: bool):
                                         "acceptable_tol": max(tol, cfg.ipopt.acceptable_tol)})
 
 
+def consistent_accelerations(plant, guess, t_nodes: np.ndarray, smoothing) -> "Guess":
+    """``guess`` with its accelerations replaced by the plant's forward dynamics at its own (q, v)
+    and moments, at every point: the implicit-dynamics constraints then hold at the start (up to
+    nothing), where accelerations interpolated between a simulation's samples miss the contact's
+    millisecond spikes by thousands of N (issue 15: the forward-simulated start of the final mesh
+    began at a scaled dynamics violation of 201)."""
+    from dataclasses import replace
+
+    from .transcription import interpolate_moments
+
+    U = interpolate_moments(t_nodes, guess.u, guess.t)
+    xdot = np.asarray(plant.ode(smoothing).map(len(guess.t))(np.vstack([guess.q, guess.v]), U,
+                                                            np.ones((2, len(guess.t))))[0])
+    return replace(guess, a=xdot[plant.nq:], source=guess.source + ", dynamics-consistent accelerations")
+
+
 def _record(label, N, with_res, factor, result, nlp, prep_times: dict) -> dict:
     """One stage's summary.json record; ``timing`` = the stage's preparation (``problem_s`` mesh and
     targets, ``guess_s`` its start, e.g. a forward simulation, ``build_s`` the NLP's symbolic graph and
@@ -102,15 +121,15 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
         g = _stage_guess(plant, window, cfg, init, tp, prev_guess, prev_tp)
         times = {"problem_s": t1 - t0, "guess_s": time.perf_counter() - t1}
         factors = cfg.smoothing.continuation if k == len(plan) - 1 else (1.0,)
-        for factor in factors:
+        for j, factor in enumerate(factors):
             smoothing = cfg.smoothing.scaled(factor) if factor != 1.0 else cfg.smoothing
             t0 = time.perf_counter()
             nlp = tp.build(smoothing, with_res, g)
             times["build_s"] = time.perf_counter() - t0
             same = warm is not None and prev_tp is not None and prev_tp.N == N and not with_res \
                 and warm[0].size == nlp.x0.size
-            if (warm is not None and prev_tp is not None and prev_tp.N != N and cfg.homotopy.final_duals
-                    and not with_res and not prev_nlp.with_residuals):
+            if (j == 0 and warm is not None and prev_tp is not None and prev_tp.N != N and cfg.homotopy.final_duals
+                    and not with_res and not prev_nlp.with_residuals):  # a new mesh: the last stage's multipliers
                 warm = (nlp.x0, *interpolate_duals(prev_tp, prev_nlp, warm[1], warm[2], tp, nlp))
                 same = True
             name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
@@ -125,8 +144,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
             times = {"problem_s": 0.0, "guess_s": 0.0}
             g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
             warm = (result.x, result.lam_x, result.lam_g)
-            prev_nlp = nlp
-        prev_guess, prev_tp = g, tp
+        prev_guess, prev_tp, prev_nlp = g, tp, nlp
         if not result.success:
             break
     vals = nlp.unpack(result.x)

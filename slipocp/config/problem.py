@@ -185,7 +185,7 @@ class Homotopy(_Strict):
     final_start: Literal["forward", "interpolate"] = "forward"
     #: also move the previous stage's multipliers onto the final mesh (slipocp.homotopy.interpolate_duals)
     #: and warm-start IPOPT from them (warm_start_init_point) instead of a low-barrier cold start
-    final_duals: bool = False
+    final_duals: bool = True
     #: IPOPT tolerance (tol and constr_viol_tol) of the stages before the final one (0 = ipopt.tol):
     #: they only make the final stage's start, which is solved to ipopt.tol
     coarse_tol: Float = Field(0.0, ge=0)

@@ -67,22 +67,6 @@ def _stage_options(cfg, final: bool):
                                         "acceptable_tol": max(tol, cfg.ipopt.acceptable_tol)})
 
 
-def consistent_accelerations(plant, guess, t_nodes: np.ndarray, smoothing) -> "Guess":
-    """``guess`` with its accelerations replaced by the plant's forward dynamics at its own (q, v)
-    and moments, at every point: the implicit-dynamics constraints then hold at the start (up to
-    nothing), where accelerations interpolated between a simulation's samples miss the contact's
-    millisecond spikes by thousands of N (issue 15: the forward-simulated start of the final mesh
-    began at a scaled dynamics violation of 201)."""
-    from dataclasses import replace
-
-    from .transcription import interpolate_moments
-
-    U = interpolate_moments(t_nodes, guess.u, guess.t)
-    xdot = np.asarray(plant.ode(smoothing).map(len(guess.t))(np.vstack([guess.q, guess.v]), U,
-                                                            np.ones((2, len(guess.t))))[0])
-    return replace(guess, a=xdot[plant.nq:], source=guess.source + ", dynamics-consistent accelerations")
-
-
 def _record(label, N, with_res, factor, result, nlp, prep_times: dict) -> dict:
     """One stage's summary.json record; ``timing`` = the stage's preparation (``problem_s`` mesh and
     targets, ``guess_s`` its start, e.g. a forward simulation, ``build_s`` the NLP's symbolic graph and

@@ -10,6 +10,7 @@
    (:func:`interpolate_duals`) as IPOPT's warm start - 85 instead of 110 iterations on the real
    trial, same objective to 1e-10 (benchmarks/solve.py); without it a low-barrier cold restart.
 
+Stages 1-2 are solved to ``homotopy.coarse_tol`` (1e-3), the final one to ``ipopt.tol``.
 Smoothing continuation (``smoothing.continuation`` factors) runs within the final stage.
 Each stage is one call of :func:`slipocp.ipopt.solve`.
 """

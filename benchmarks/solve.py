@@ -21,8 +21,9 @@ run's of the same N and mesh (issue 15: unchanged to 1e-6 relative).
 
 The breakdown table (one row per stage) splits IPOPT's wall time into function evaluations (CasADi's
 own timers: objective, gradient, constraints, Jacobian, Hessian), the linear solver (IPOPT's timing
-statistics: MUMPS factorizations + back-solves) and the rest of IPOPT; ``ms/it`` = IPOPT's wall time
-per iteration.  ``setup`` = the stage's mesh/targets + start (``guess``: a forward simulation on a new
+statistics: the primal-dual system solves, i.e. MUMPS factorizations, inertia corrections included, and
+back-solves) and the rest of IPOPT; ``ms/it`` = IPOPT's wall time per iteration.  ``CPU`` = the same in
+CPU seconds of this process (every thread): on a shared, loaded machine compare these, not wall times.  ``setup`` = the stage's mesh/targets + start (``guess``: a forward simulation on a new
 mesh) + symbolic NLP build and compiled-code lookup + nlpsol construction.
 """
 from __future__ import annotations
@@ -91,7 +92,7 @@ HEAD = (f"{'mode':>8} {'variant':>10} {'N':>3} {'mesh':>4} {'prep s':>6} {'compi
         "objective (rel. change)")
 BHEAD = (f"  {'stage':34s} {'it':>4} {'setup':>6} ({'guess':>5} {'build':>5} {'nlpsol':>6}) {'ipopt':>6} = "
          f"{'funcs':>6} + {'linsol':>6} + {'other':>6}  {'ms/it':>6}  funcs: {'hess':>5} {'jac_g':>5} "
-         f"{'grad_f':>6} {'f+g':>5}")
+         f"{'grad_f':>6} {'f+g':>5}  |  CPU: {'ipopt':>6} {'linsol':>6} {'ms/it':>6}")
 
 
 def breakdown(variant_label: str, prep_t: dict, tracked, t_eval: float, t_write) -> None:
@@ -109,7 +110,8 @@ def breakdown(variant_label: str, prep_t: dict, tracked, t_eval: float, t_write)
               f"{t.get('setup_s', 0):6.2f}) {t.get('solve_s', 0):6.2f} = {t.get('functions_s', 0):6.2f} + "
               f"{t.get('linear_solver_s', 0):6.2f} + {t.get('other_s', 0):6.2f}  {1e3 * t.get('solve_s', 0) / it:6.1f}"
               f"  funcs: {fn.get('hess_l', 0):5.2f} {fn.get('jac_g', 0):5.2f} {fn.get('grad_f', 0):6.2f} "
-              f"{fn.get('f', 0) + fn.get('g', 0):5.2f}")
+              f"{fn.get('f', 0) + fn.get('g', 0):5.2f}  |       {t.get('cpu_s', 0):6.2f} "
+              f"{t.get('ipopt', {}).get('pd_system_cpu_s', 0):6.2f} {1e3 * t.get('cpu_s', 0) / it:6.1f}")
     tm = tracked.timing
     write = "skipped" if t_write is None else f"{t_write:.2f} s"
     print(f"  verdict (forward simulation) {tm.get('verdict_s', 0):.2f} s, swarm rescue {tm.get('rescue_s', 0):.2f} s"

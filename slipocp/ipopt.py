@@ -138,9 +138,10 @@ def _ipopt_timing(path: str) -> dict:
     if lg_rg:
         out["regularized_iterations"] = sum(v != "-" for v in lg_rg)
     for line in text.splitlines():
-        m = re.match(r"\s*([A-Za-z ]+?)\.*:\s*[-\d.]+ \(sys:\s*[-\d.]+ wall:\s*([-\d.]+)\)", line)
+        m = re.match(r"\s*([A-Za-z ]+?)\.*:\s*([-\d.]+) \(sys:\s*([-\d.]+) wall:\s*([-\d.]+)\)", line)
         if m and m.group(1) in _IPOPT_TASKS:
-            out[_IPOPT_TASKS[m.group(1)]] = float(m.group(2))
+            out[_IPOPT_TASKS[m.group(1)]] = float(m.group(4))
+            out[_IPOPT_TASKS[m.group(1)][:-2] + "_cpu_s"] = float(m.group(2)) + float(m.group(3))  # user + sys
     return out
 
 
@@ -191,12 +192,13 @@ def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = T
         t0 = time.perf_counter()
         solver = ca.nlpsol("tracking", "ipopt", nlp.nlp, options)
         t_setup = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         with interrupt.deferred():  # a signal stops IPOPT via the callback, then raises Interrupted here
             sol = solver(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg, lam_x0=lam_x0, lam_g0=lam_g0)
         wall = time.perf_counter() - t0
         stats = solver.stats()
         timing = _timing(stats, ipopt_file, t_setup, wall)
+        timing["cpu_s"] = time.process_time() - c0  # every thread of this process: robust to machine load
     finally:
         if not log_dir:
             os.unlink(ipopt_file)

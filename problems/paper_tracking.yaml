@@ -55,8 +55,8 @@ homotopy:
   coarse_intervals: 20
   rescue_swarm_iterations: 40  # [ours] swarm rescue when the first solve is not converged (0 = off)
   final_start: forward         # [ours] final mesh from a forward simulation of the coarse moments (or interpolate)
-  final_duals: true            # [ours] warm-start the final mesh from the coarse multipliers too (110 -> 85 iterations)
-  coarse_tol: 1.0e-3           # [ours] IPOPT tol of the stages before the final one (0 = ipopt.tol); the final is 1e-6
+  final_duals: false           # [ours] warm-start the final mesh from the coarse multipliers too (fewer iterations, no CPU gain)
+  coarse_tol: 0.0              # [ours] IPOPT tol of the stages before the final one (0 = ipopt.tol)
 
 initial_state:                 # [paper §2] preliminary fit of the t = 0 state to the measured GRF
   fit: [pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", "speed:pelvis_ty",

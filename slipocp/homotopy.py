@@ -5,12 +5,13 @@
 2. residuals removed, same mesh (warm start: same variables but the residuals);
 3. residuals removed, on the final mesh (skipped when it equals the coarse one), started from a
    forward simulation of the stage-2 moments (consistent states beat interpolated ones under
-   stiff contact: an interpolated start wandered for 670+ iterations) and, with
-   ``homotopy.final_duals`` (default), stage 2's multipliers moved onto the final mesh
-   (:func:`interpolate_duals`) as IPOPT's warm start - 85 instead of 110 iterations on the real
-   trial, same objective to 1e-10 (benchmarks/solve.py); without it a low-barrier cold restart.
+   stiff contact: an interpolated start wandered for 670+ iterations) with a low-barrier monotone
+   restart; or, with ``homotopy.final_duals``, stage 2's multipliers moved onto the final mesh
+   (:func:`interpolate_duals`) as IPOPT's warm start (85 instead of 110 iterations on the real trial,
+   same objective, but no CPU gain: see slipocp.config.Homotopy).
 
-Stages 1-2 are solved to ``homotopy.coarse_tol`` (1e-3), the final one to ``ipopt.tol``.
+``homotopy.coarse_tol`` (off by default) loosens IPOPT's tolerance of stages 1-2; the final stage is
+always solved to ``ipopt.tol``.
 Smoothing continuation (``smoothing.continuation`` factors) runs within the final stage.
 Each stage is one call of :func:`slipocp.ipopt.solve`.
 """

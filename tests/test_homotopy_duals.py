@@ -88,9 +88,7 @@ def test_stage_plan_and_coarse_tolerance():
 
     cfg = Problem()
     assert [p[1:] for p in stage_plan(cfg)] == [(20, True), (20, False), (50, False)]
-    off = cfg.model_copy(update={"homotopy": cfg.homotopy.model_copy(update={"coarse_tol": 0.0})})
-    assert _stage_options(off, final=False) is off.ipopt                       # 0: off
-    assert _stage_options(cfg, final=False).tol == 1e-3                        # the default
+    assert _stage_options(cfg, final=False) is cfg.ipopt                       # default: off
     loose = cfg.model_copy(update={"homotopy": cfg.homotopy.model_copy(update={"coarse_tol": 1e-3})})
     o = _stage_options(loose, final=False)
     assert o.tol == 1e-3 and o.constr_viol_tol == 1e-3 and o.acceptable_tol == max(1e-3, cfg.ipopt.acceptable_tol)

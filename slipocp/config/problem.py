@@ -181,15 +181,21 @@ class Homotopy(_Strict):
     #: from the swarm's best moment set (0 = no rescue)
     rescue_swarm_iterations: Int = Field(40, ge=0)
     #: the final mesh's primal start: ``forward`` = a forward simulation of the previous stage's
-    #: moments (dynamically consistent states), ``interpolate`` = its trajectory resampled
+    #: moments (dynamically consistent states), ``interpolate`` = its trajectory resampled (real trial:
+    #: 670+ iterations and a worse objective - kept only for experiments)
     final_start: Literal["forward", "interpolate"] = "forward"
     #: also move the previous stage's multipliers onto the final mesh (slipocp.homotopy.interpolate_duals)
-    #: and warm-start IPOPT from them (warm_start_init_point) instead of a low-barrier cold start
-    final_duals: bool = True
+    #: and warm-start IPOPT from them (warm_start_init_point) instead of a low-barrier cold start.
+    #: Off: on the real trial it cuts the final stage from 110 to 85 iterations (same objective to 4e-13)
+    #: but each warm-started iteration costs ~30 % more CPU (the adaptive barrier update's extra solves),
+    #: 14.6 vs 14.3 s CPU - no gain (benchmarks/solve.py, issue 15); with a monotone barrier it takes 41
+    #: iterations to another local minimum (objective -8.7e-5 relative)
+    final_duals: bool = False
     #: IPOPT tolerance (tol and constr_viol_tol) of the stages before the final one (0 = ipopt.tol):
-    #: they only make the final stage's start, which is solved to ipopt.tol (real trial, one run of
-    #: benchmarks/solve.py: 243 -> 229 iterations, 57 -> 49 s, objective equal to 6e-12, same critical mu)
-    coarse_tol: Float = Field(1e-3, ge=0)
+    #: they only make the final stage's start, which is solved to ipopt.tol.  Off: the final stage's path
+    #: is sensitive to its start - 1e-3 alone sent it to another local minimum in 188 iterations; with
+    #: final_duals 73 iterations, same objective (6e-12), 13.5 vs 14.3 s CPU (within the machine's noise)
+    coarse_tol: Float = Field(0.0, ge=0)
 
 
 class Acceptance(_Strict):

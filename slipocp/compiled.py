@@ -37,32 +37,45 @@ import casadi as ca
 #: compiler flags: -O1 compiles the ~1e5-operation point Hessian in a fraction of -O2's time and
 #: runs within ~10 % of it (benchmarks/compile.py)
 FLAGS = ("-O1", "-fPIC", "-shared")
-#: bump when the way libraries are generated changes (invalidates every cached library)
-FORMAT = "1"
+#: bump when the way libraries are generated changes (invalidates every cached library);
+#: 2 = one unit per function, compiled in parallel
+FORMAT = "2"
 
 _warned: set = set()
 _loaded: dict = {}
+#: keys whose library a background process is compiling (this process uses the VM meanwhile)
+_pending: set = set()
 #: wall time of every compile of this process [s] (benchmarks report the first-run cost)
 compile_log: list = []
+#: background compiles started by this process (key, pid, start time)
+background_log: list = []
+
+
+def mode(kind: str = "") -> str:
+    """How functions of ``kind`` are compiled, from ``SLIPOCP_NO_COMPILE``: ``"sync"`` (compiled
+    before use), ``"background"`` (a cache miss runs on CasADi's VM while a detached, niced process
+    compiles the library for the next run) or ``"off"`` (VM).
+
+    unset (default): simulators (CVODES, ``simulator``) sync, the NLP's point derivatives (``nlp``)
+    background; ``0`` = everything sync; ``1`` = nothing; a comma list of kinds = those off, the rest sync.
+
+    Why the NLP compiles in the background by default: its library is keyed by every constant of the
+    problem (mass, weights, contact layout), so each new subject or variant needs a gcc compile of
+    minutes (147 s at load 6, 641 s at load ~15, benchmarks/solve.py) for a solve ~1.7x faster
+    afterwards - a loss if the first solve waited for it, a gain for every later solve of the structure."""
+    value = os.environ.get("SLIPOCP_NO_COMPILE", "").strip().lower()
+    if value == "":
+        return "background" if kind == "nlp" else "sync"
+    if value == "0":
+        return "sync"
+    if value in ("1", "yes", "true", "all"):
+        return "off"
+    return "off" if kind in [v.strip() for v in value.split(",")] else "sync"
 
 
 def enabled(kind: str = "") -> bool:
-    """Which kinds are compiled, from ``SLIPOCP_NO_COMPILE``: unset (default) = simulators only
-    (CVODES, ``simulator``); ``0`` = everything, the NLP's point derivatives (``nlp``) too; ``1`` =
-    nothing; a comma list of kinds = all but those.
-
-    Why the NLP is opt-in: its library is keyed by every constant of the problem (mass, weights,
-    contact layout), so each new subject or variant pays a gcc compile of minutes (147 s at load 6,
-    641 s at load ~15, benchmarks/solve.py) for a solve that takes ~1.7x less afterwards - worth it for
-    repeated solves of one structure (``SLIPOCP_NO_COMPILE=0``), not as a first-run default."""
-    value = os.environ.get("SLIPOCP_NO_COMPILE", "").strip().lower()
-    if value == "":
-        return kind != "nlp"
-    if value == "0":
-        return True
-    if value in ("1", "yes", "true", "all"):
-        return False
-    return kind not in [v.strip() for v in value.split(",")]
+    """Whether functions of ``kind`` run compiled when their library is cached (:func:`mode` not off)."""
+    return mode(kind) != "off"
 
 
 def cache_dir() -> Path:
@@ -101,22 +114,59 @@ def cache_key(functions: Sequence[ca.Function], extra: Sequence[str] = (), cc: s
     return h.hexdigest()[:32]
 
 
-def _build(functions, with_jacobian, cc: str, target: Path) -> None:
-    """Generate one C file with every function (and requested Jacobians), compile to ``target``."""
+def _build(functions, with_jacobian, cc: str, target: Path) -> dict:
+    """Generate one C file per function (with its requested Jacobian), compile the files to objects
+    in parallel (one gcc per core) and link them into ``target``; returns each unit's compile time [s].
+
+    Why units: gcc's time grows faster than linearly with the size of one translation unit, and the
+    point Hessian, Jacobian and function compile independently; each generated file keeps its
+    helpers ``static``, so only the entry points (``pt_hess``, ``jac_pt_f``, ...) are exported."""
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="build_", dir=target.parent) as tmp:
-        cg = ca.CodeGenerator("lib.c", {"with_header": False})
-        for f in functions:
+        units = []
+        for k, f in enumerate(functions):
+            cg = ca.CodeGenerator(f"u{k}.c", {"with_header": False})
             cg.add(f)
             if f.name() in with_jacobian:
                 cg.add(f.jacobian())  # named jac_<name>: what casadi.external looks for
-        cg.generate(tmp + os.sep)
+            cg.generate(tmp + os.sep)
+            units.append((f.name(), Path(tmp) / f"u{k}.c"))
+        # the largest units first, so the long compiles start at once
+        units.sort(key=lambda u: -u[1].stat().st_size)
+        times = _compile_units(cc, units, tmp)
         out = Path(tmp) / "lib.so"
-        proc = subprocess.run([cc, *FLAGS, str(Path(tmp) / "lib.c"), "-o", str(out), "-lm"],
+        proc = subprocess.run([cc, *FLAGS, *[str(u[1].with_suffix(".o")) for u in units], "-o", str(out), "-lm"],
                               capture_output=True, text=True, cwd=tmp)
         if proc.returncode != 0:
             raise RuntimeError(f"{os.path.basename(cc)} failed: {proc.stderr.strip()[-500:]}")
         os.replace(out, target)  # atomic: a concurrent process sees the whole library or none
+    return times
+
+
+def _compile_units(cc: str, units: list, cwd: str) -> dict:
+    """``cc -c`` every unit, at most one process per core at a time; {function name: seconds}."""
+    flags = [f for f in FLAGS if f != "-shared"]
+    todo, running, times = list(units), [], {}
+    jobs = max(1, min(os.cpu_count() or 1, len(units)))
+    while todo or running:
+        while todo and len(running) < jobs:
+            name, src = todo.pop(0)
+            proc = subprocess.Popen([cc, *flags, "-c", str(src), "-o", str(src.with_suffix(".o"))],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=cwd)
+            running.append((name, proc, time.perf_counter()))
+        done = next((r for r in running if r[1].poll() is not None), None)
+        if done is None:
+            time.sleep(0.05)
+            continue
+        running.remove(done)
+        name, proc, t0 = done
+        err = proc.communicate()[1]
+        times[name] = time.perf_counter() - t0
+        if proc.returncode != 0:
+            for _, other, _ in running:
+                other.kill()
+            raise RuntimeError(f"{os.path.basename(cc)} failed on {name}: {err.strip()[-500:]}")
+    return times
 
 
 def threads() -> int:
@@ -130,25 +180,32 @@ def cached(key_functions: Sequence[ca.Function], build: Callable[[], Sequence[ca
     """The functions ``build()`` returns, compiled and cached under a key of ``key_functions`` (whose
     graphs determine ``build``'s result) and ``tag`` (names the recipe; change it with the recipe).
     On a cache hit ``build`` is not called - the symbolic differentiation is skipped too.
-    Disabled (``use=False`` / ``SLIPOCP_NO_COMPILE``) or impossible (one warning): ``build()`` as is."""
-    on = enabled(kind) if use is None else use
-    cc = compiler() if on else None
-    if cc is None and on:
+    Disabled (``use=False`` / ``SLIPOCP_NO_COMPILE``) or impossible (one warning): ``build()`` as is.
+    In ``background`` :func:`mode` a miss returns ``build()`` and starts :func:`_compile_in_background`;
+    a later call of this process picks the library up once it exists."""
+    how = mode(kind) if use is None else ("sync" if use else "off")
+    cc = compiler() if how != "off" else None
+    if cc is None and how != "off":
         _warn_once("slipocp: no C compiler on the PATH (gcc/cc/$CC); using CasADi's virtual machine "
                    "(same results, ~5x slower derivatives)")
     key = cache_key(key_functions, (tag, *with_jacobian), cc or "vm")
-    if key in _loaded:
+    target = cache_dir() / f"{key}.so"
+    names_file = target.with_suffix(".names")
+    if key in _loaded and not (key in _pending and target.exists() and names_file.exists()):
         return list(_loaded[key])
     if cc is None:
         _loaded[key] = list(build())
         return list(_loaded[key])
-    target = cache_dir() / f"{key}.so"
-    names_file = target.with_suffix(".names")
     if not (target.exists() and names_file.exists()):
         functions = list(build())
+        if how == "background":
+            _pending.add(key)
+            _loaded[key] = functions
+            _compile_in_background(functions, with_jacobian, cc, target, tag)
+            return list(functions)
         t0 = time.perf_counter()
         try:
-            _build(functions, with_jacobian, cc, target)
+            units = _build(functions, with_jacobian, cc, target)
         except (RuntimeError, OSError) as exc:
             _warn_once(f"slipocp: compiling CasADi functions failed ({exc}); using the virtual machine")
             _loaded[key] = functions
@@ -157,9 +214,102 @@ def cached(key_functions: Sequence[ca.Function], build: Callable[[], Sequence[ca
         tmp.write_text("\n".join(f.name() for f in functions))
         os.replace(tmp, names_file)
         compile_log.append({"tag": tag, "key": key, "functions": [f.name() for f in functions],
-                            "wall_time_s": time.perf_counter() - t0})
+                            "wall_time_s": time.perf_counter() - t0, "units_s": units})
+    _pending.discard(key)
     _loaded[key] = [ca.external(name, str(target)) for name in names_file.read_text().split("\n")]
     return list(_loaded[key])
+
+
+#: one background compile per cache directory at a time (gcc on the point Hessian needs ~1 GB and
+#: minutes; a study over many variants must not start dozens); older locks are stale
+_LOCK_STALE_S = 3 * 3600
+
+
+def _take_lock(lock: Path) -> bool:
+    """Create ``lock`` exclusively (pid, time); a lock of a dead process or older than the stale age
+    is removed and taken."""
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().split()[0])
+                os.kill(pid, 0)
+                alive = time.time() - lock.stat().st_mtime < _LOCK_STALE_S
+            except (OSError, ValueError, IndexError):
+                alive = False
+            if alive:
+                return False
+            lock.unlink(missing_ok=True)
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{os.getpid()} {time.time():.0f}\n")
+        return True
+    return False
+
+
+def _compile_in_background(functions, with_jacobian, cc: str, target: Path, tag: str) -> bool:
+    """Save ``functions`` (CasADi serialization) and start a detached ``nice -n 19`` process
+    (``python -m slipocp.compiled``) that generates and compiles them into ``target`` + its names file,
+    atomically, then removes its build folder and the lock.  It outlives this process (a solve that
+    ends first leaves it running) and takes only idle CPU.  A failed compile leaves ``<key>.failed``
+    (its compiler error) so later runs do not retry it; ``SLIPOCP_NO_COMPILE=0`` compiles in the
+    foreground and reports the error.  Returns whether a compile was started."""
+    import sys
+
+    root = target.parent
+    root.mkdir(parents=True, exist_ok=True)
+    if target.with_suffix(".failed").exists():
+        return False
+    lock = root / "background.lock"
+    if not _take_lock(lock):
+        return False
+    build_dir = Path(tempfile.mkdtemp(prefix=f"{target.stem}.bg_", dir=root))
+    try:
+        for k, f in enumerate(functions):
+            f.save(str(build_dir / f"{k:02d}.casadi"))
+        (build_dir / "with_jacobian").write_text("\n".join(with_jacobian))
+        log = open(build_dir / "log.txt", "w")
+        proc = subprocess.Popen([sys.executable, "-m", "slipocp.compiled", str(build_dir), str(target), cc,
+                                 str(lock)], stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True, cwd=str(build_dir),
+                                env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+        log.close()
+    except (OSError, RuntimeError):
+        shutil.rmtree(build_dir, ignore_errors=True)
+        lock.unlink(missing_ok=True)
+        return False
+    lock.write_text(f"{proc.pid} {time.time():.0f}\n")  # the compiler process owns the lock now
+    background_log.append({"tag": tag, "key": target.stem, "pid": proc.pid, "started": time.time()})
+    return True
+
+
+def _background_main(build_dir: str, target: str, cc: str, lock: str) -> int:
+    """The detached compile of :func:`_compile_in_background` (run as ``python -m slipocp.compiled``)."""
+    build, target_p, lock_p = Path(build_dir), Path(target), Path(lock)
+    try:
+        os.nice(19)
+    except OSError:
+        pass
+    try:
+        functions = [ca.Function.load(str(f)) for f in sorted(build.glob("*.casadi"))]
+        with_jacobian = [n for n in (build / "with_jacobian").read_text().split("\n") if n]
+        t0 = time.perf_counter()
+        units = _build(functions, with_jacobian, cc, target_p)
+        names = target_p.with_suffix(".names")
+        tmp = names.with_suffix(f".names.{os.getpid()}")
+        tmp.write_text("\n".join(f.name() for f in functions))
+        os.replace(tmp, names)
+        (target_p.parent / "background.log").open("a").write(
+            f"{target_p.stem} compiled in {time.perf_counter() - t0:.1f} s (units: "
+            f"{', '.join(f'{k} {v:.1f} s' for k, v in units.items())})\n")
+        return 0
+    except Exception as exc:  # noqa: BLE001 - recorded for the next run, never raised into a solve
+        target_p.with_suffix(".failed").write_text(str(exc)[-2000:])
+        return 1
+    finally:
+        shutil.rmtree(build, ignore_errors=True)
+        lock_p.unlink(missing_ok=True)
 
 
 def compile_functions(functions: Sequence[ca.Function], with_jacobian: Sequence[str] = (),
@@ -231,3 +381,9 @@ def jit_cached(base: ca.Function, build: Callable[[dict], ca.Function], tag: str
                             "wall_time_s": time.perf_counter() - t0})
     _loaded[key] = fn
     return fn
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(_background_main(*sys.argv[1:5]))

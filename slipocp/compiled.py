@@ -34,6 +34,8 @@ from typing import Callable, Optional, Sequence
 
 import casadi as ca
 
+from .errors import InputError
+
 #: compiler flags: -O1 compiles the ~1e5-operation point Hessian in a fraction of -O2's time and
 #: runs within ~10 % of it (benchmarks/compile.py)
 FLAGS = ("-O1", "-fPIC", "-shared")
@@ -52,20 +54,30 @@ background_log: list = []
 
 
 def mode(kind: str = "") -> str:
-    """How functions of ``kind`` are compiled, from ``SLIPOCP_NO_COMPILE``: ``"sync"`` (compiled
-    before use), ``"background"`` (a cache miss runs on CasADi's VM while a detached, niced process
-    compiles the library for the next run) or ``"off"`` (VM).
+    """How functions of ``kind`` are compiled: ``"sync"`` (compiled before use), ``"background"`` (a
+    cache miss runs on CasADi's VM while a detached, niced process compiles the library for the next
+    run) or ``"off"`` (VM).
 
-    unset (default): simulators (CVODES, ``simulator``) sync, the NLP's point derivatives (``nlp``)
-    background; ``0`` = everything sync; ``1`` = nothing; a comma list of kinds = those off, the rest sync.
+    ``SLIPOCP_NO_COMPILE``: unset (default) = simulators (CVODES, ``simulator``) sync and the NLP's
+    point derivatives (``nlp``) as ``SLIPOCP_COMPILE_NLP`` says (default ``off``); ``0`` = everything
+    sync; ``1`` = nothing; a comma list of kinds = those off, the rest sync.
+    ``SLIPOCP_COMPILE_NLP``: ``off`` (default), ``background`` or ``sync``.
 
-    Why the NLP compiles in the background by default: its library is keyed by every constant of the
-    problem (mass, weights, contact layout), so each new subject or variant needs a gcc compile of
-    minutes (147 s at load 6, 641 s at load ~15, benchmarks/solve.py) for a solve ~1.7x faster
-    afterwards - a loss if the first solve waited for it, a gain for every later solve of the structure."""
+    Why the NLP is not compiled by default: its library is keyed by every constant of the problem
+    (mass, weights, contact layout), so each new subject or variant needs a gcc compile of minutes
+    (178 s in the background at nice 19, 318 s before use, under load; benchmarks/solve.py) for a
+    solve ~1.7x faster afterwards - a loss for a first solve or a study over variants, and a
+    ``background`` compile is a process that outlives the command (unwelcome on shared/HPC nodes).
+    Opt in for repeated solves of one subject: ``SLIPOCP_COMPILE_NLP=background``."""
     value = os.environ.get("SLIPOCP_NO_COMPILE", "").strip().lower()
     if value == "":
-        return "background" if kind == "nlp" else "sync"
+        if kind != "nlp":
+            return "sync"
+        nlp = os.environ.get("SLIPOCP_COMPILE_NLP", "off").strip().lower() or "off"
+        if nlp not in ("off", "background", "sync"):
+            raise InputError(f"SLIPOCP_COMPILE_NLP={nlp!r}: expected off, background or sync",
+                             field="SLIPOCP_COMPILE_NLP")
+        return nlp
     if value == "0":
         return "sync"
     if value in ("1", "yes", "true", "all"):

@@ -11,6 +11,7 @@ import pytest
 import scipy.sparse as sp
 
 from slipocp import compiled
+from slipocp.errors import InputError
 from slipocp.structured import PointwiseNLP, point_derivatives
 
 needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler on the PATH")
@@ -182,8 +183,14 @@ def test_disable_one_kind(monkeypatch):
     monkeypatch.setenv("SLIPOCP_NO_COMPILE", "0")
     assert compiled.enabled("nlp") and compiled.enabled("simulator")
     monkeypatch.delenv("SLIPOCP_NO_COMPILE")
-    # the default: simulators compiled before use, the NLP compiled in the background (VM until cached)
+    # the default: simulators compiled before use, the NLP on the VM (opt in: SLIPOCP_COMPILE_NLP)
+    monkeypatch.delenv("SLIPOCP_COMPILE_NLP", raising=False)
+    assert compiled.mode("nlp") == "off" and compiled.mode("simulator") == "sync"
+    monkeypatch.setenv("SLIPOCP_COMPILE_NLP", "background")
     assert compiled.mode("nlp") == "background" and compiled.mode("simulator") == "sync"
+    monkeypatch.setenv("SLIPOCP_COMPILE_NLP", "fast")
+    with pytest.raises(InputError, match="SLIPOCP_COMPILE_NLP"):
+        compiled.mode("nlp")
 
 
 def _wait_for(path, seconds=90.0):
@@ -196,9 +203,10 @@ def _wait_for(path, seconds=90.0):
 
 @needs_cc
 def test_background_compile_then_hit(monkeypatch, private_cache):
-    """Default mode for the NLP: a miss runs on the VM at once while a detached process compiles the
-    library; the same process picks it up when it is there, and a new process hits the cache."""
+    """SLIPOCP_COMPILE_NLP=background: a miss runs on the VM at once while a detached process compiles
+    the library; the same process picks it up when it is there, and a new process hits the cache."""
     monkeypatch.delenv("SLIPOCP_NO_COMPILE")
+    monkeypatch.setenv("SLIPOCP_COMPILE_NLP", "background")
     assert compiled.mode("nlp") == "background" and compiled.mode("simulator") == "sync"
     pt = toy_point(3.0)
     first = compiled.cached([pt], lambda: point_derivatives(pt), "bg-test", with_jacobian=["pt_f"])
@@ -230,6 +238,7 @@ def test_background_compile_one_at_a_time_and_failures_recorded(monkeypatch, pri
     """A live lock (another process compiling) starts nothing; a failing compile leaves <key>.failed
     with the compiler's error and is not retried in the background."""
     monkeypatch.delenv("SLIPOCP_NO_COMPILE")
+    monkeypatch.setenv("SLIPOCP_COMPILE_NLP", "background")
     private_cache.mkdir(parents=True)
     (private_cache / "background.lock").write_text(f"{os.getpid()} 0\n")   # alive: this process
     pt = toy_point(4.0)

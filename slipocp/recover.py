@@ -229,7 +229,9 @@ def recovery_cell(run_dir, mu: float, latency: float, problem: Optional[Problem]
     """One cell of the recovery map: plain arguments in, a plain (JSON-able, picklable) dict out.
 
     ``warm``: the ``solution`` of a cell with the same latency (a warm start; the map passes the
-    previous, larger mu's).  A failed IPOPT solve whose last iterate is feasible (e.g. the iteration
+    previous, larger mu's), or ``{"solution": ..., "latency_s": shorter L}`` of the same mu at a
+    shorter latency (a study's ``warm_start: shorter_latency``; see
+    :func:`slipocp.recover_ocp.shifted_warm`).  A failed IPOPT solve whose last iterate is feasible (e.g. the iteration
     limit) is still judged forward; if it passes, the cell is recovered with ``effort_upper_bound``
     set (a correction that works, its least effort not proven)."""
     case = get_case(run_dir, problem, force)

@@ -59,13 +59,8 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     over the collocation's on a previous attempt, see :func:`slipocp.recover.recovery_cell`)."""
     cfg, pl = case.cfg, case.plant
     nq, nj = pl.nq, len(case.joints)
-    L = float(case.t_nodes[k_lat])
-    To = case.T - L
-    N = max(2, int(round(To / cfg.mesh_step_s)))
-    scheme = get_scheme(case.problem.mesh.scheme)
-    t_pts = L + scheme.times(To, N)
+    L, To, N, scheme, t_pts, di = _grid(case, k_lat)
     P = len(t_pts)
-    di = scheme.dynamics_points(N)
     Pd = len(di)
     nodes = case.t_nodes[k_lat:]
     K = len(nodes) - 1                                       # free dU nodes (after L)
@@ -90,7 +85,10 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     lbg, ubg = _constraint_bounds(case, Pd, D.shape[0], np.zeros(4) if offsets is None else offsets)
     nlp = NLP(nlp_dict, {**derivs, **EXTRA_IPOPT}, np.zeros(n_x), lbx, ubx, lbg, ubg, blocks, None, False)
     start = _guess(passive, t_pts, di, nj, K)
-    if warm is not None and all(np.shape(warm.get(k)) == np.shape(start[k]) for k in start):
+    if warm is not None and "solution" in warm:        # a shorter latency's solution
+        warm = shifted_warm(case, warm["solution"], warm["latency_s"], k_lat)
+    warm_used = warm is not None and all(np.shape(warm.get(k)) == np.shape(start[k]) for k in start)
+    if warm_used:
         start = {k: np.asarray(warm[k], float) for k in start}
     nlp.x0 = np.clip(nlp.pack(start), lbx, ubx)
     opts = case.problem.ipopt.model_copy(update={"max_iter": case.cfg.max_iter})
@@ -101,9 +99,43 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     dev_end = _deviation_at_end(case, vals, theta)
     report = {"intervals": N, "points": P, "n_x": n_x, "scheme": scheme.name,
               "effort_N2m2s": float(res.objective * EFFORT_SCALE), "end_deviations": dev_end,
-              "margin": cfg.collocation_margin, "warm_start": warm is not None}
+              "margin": cfg.collocation_margin, "warm_start": warm_used}
     return res, du, report, vals
 
+
+
+def _grid(case, k_lat: int):
+    """(L, T - L, intervals N, scheme, point times (P,), dynamics-point indices) of a cell's mesh:
+    ``recovery.mesh_step_s`` intervals from L to the horizon."""
+    L = float(case.t_nodes[k_lat])
+    To = case.T - L
+    N = max(2, int(round(To / case.cfg.mesh_step_s)))
+    scheme = get_scheme(case.problem.mesh.scheme)
+    return L, To, N, scheme, L + scheme.times(To, N), scheme.dynamics_points(N)
+
+
+def shifted_warm(case, solution: dict, latency: float, k_lat: int) -> dict | None:
+    """A solution of the same mu at a shorter latency as the start of this cell: its q, v, a and dU at
+    the points / nodes of this cell's mesh (which are a subset of the shorter latency's when both
+    latencies fall on the mesh grid), else None.  The state at L is then re-pinned to the passive
+    run's by the bounds (the neighbour's correction was already acting there)."""
+    _, _, _, _, t_new, di_new = _grid(case, k_lat)
+    _, _, _, _, t_old, di_old = _grid(case, case.latency_index(latency))
+
+    def pick(t_from, t_to):
+        k = np.searchsorted(t_from, t_to - 1e-9)
+        ok = np.all(k < len(t_from)) and np.allclose(t_from[np.minimum(k, len(t_from) - 1)], t_to, atol=1e-9)
+        return k if ok else None
+
+    kp, ka = pick(t_old, t_new), pick(t_old[di_old], t_new[di_new])
+    kn = pick(case.t_nodes[case.latency_index(latency) + 1:], case.t_nodes[k_lat + 1:])
+    try:
+        q, v, a, du = (np.asarray(solution[k], float) for k in ("q", "v", "a", "du"))
+    except KeyError:
+        return None
+    if kp is None or ka is None or kn is None or q.shape[1] != len(t_old) or du.shape[1] <= int(kn.max()):
+        return None
+    return {"q": q[:, kp], "v": v[:, kp], "a": a[:, ka], "du": du[:, kn]}
 
 
 def _layout(nq: int, nj: int, P: int, Pd: int, K: int) -> tuple[dict, int]:

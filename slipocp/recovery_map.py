@@ -95,7 +95,7 @@ def run_map(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], pro
                 path.write_text(dumps(cell))
             if cell.get("solution") and cell["status"] == "recovered":
                 warm = cell["solution"]
-            _slip_at_latency(case, cell)
+            slip_at_latency(case, cell)
             cells[(mu, L)] = cell
             bar.set_postfix_str(f"mu {mu:.2f} L {L * 1000:.0f} ms: {cell['status']}")
             bar.update()
@@ -108,7 +108,7 @@ def run_map(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], pro
     return out, summary
 
 
-def _slip_at_latency(case, cell: dict) -> None:
+def slip_at_latency(case, cell: dict) -> None:
     """The leading heel's extra travel (max over [0, L]) and extra velocity at L, when the reaction
     starts: from the passive run (one forward integration, identical to every correction up to L)."""
     tr = case.forward(cell["mu"], np.zeros((len(case.joints), len(case.t_nodes))))
@@ -127,22 +127,27 @@ def _light(cell: dict) -> dict:
 def _summary(case, run_dir: Path, mus, latencies, cells: dict, wall: float) -> dict:
     cfg = case.cfg
     rows = [_light(cells[(mu, L)]) for L in latencies for mu in mus]
-    counts = {"recovered": sum(r["status"] == "recovered" for r in rows),
-              "fall_infeasible": sum(r["reason"] == "infeasible" for r in rows),
-              "fall_solver_trouble": sum(r["reason"] == "solver trouble" for r in rows)}
+    counts = cell_counts(rows)
     return {
         "kind": "recovery_map", "run": str(run_dir), "subject": case.subject.name, "leading_leg": case.leg,
         "forced_on_dry_status": case.forced, "joints": list(case.joints), "mu": list(mus),
         "latency_s": list(latencies), "horizon_s": case.T, "criterion": cfg.model_dump(),
-        "critical_mu": _try_critical(run_dir), "omega0_per_s": case.omega0,
+        "critical_mu": try_critical(run_dir), "omega0_per_s": case.omega0,
         "beyond_window": f"dry moments held at their last node ({case.sol['t_nodes'][-1]:.3f} s) up to the horizon",
         "contact": {"collocation": "smoothed (problem smoothing)", "verdict": "exact, CVODES forward run"},
         "counts": counts, "wall_time_s": wall, "cells": rows,
-        "status": "complete" if counts["fall_solver_trouble"] == 0 else "solver_trouble",
+        "status": "complete" if counts["undecided"] == 0 else "solver_trouble",
     }
 
 
-def _try_critical(run_dir: Path) -> Optional[float]:
+def cell_counts(cells: list) -> dict:
+    """recovered / fall (infeasible) / undecided (solver trouble: no proof either way) cells."""
+    return {"recovered": sum(c["status"] == "recovered" for c in cells),
+            "fall_infeasible": sum(c.get("reason") == "infeasible" for c in cells),
+            "undecided": sum(c.get("reason") == "solver trouble" for c in cells)}
+
+
+def try_critical(run_dir: Path) -> Optional[float]:
     try:
         return critical_mu_of(run_dir)
     except InputError:
@@ -155,14 +160,14 @@ def _write(out: Path, case, summary: dict, cells: dict) -> None:
     (out / "cells").mkdir()
     for (mu, L), cell in cells.items():
         (out / "cells" / f"{_tag(mu, L)}.json").write_text(dumps(cell))
-    summary["motions"] = _write_motions(out, case, cells)
+    summary["motions"] = write_motions(out, case, cells)
     (out / "recovery_table.md").write_text(recovery_table(summary))
     recovery_figure(out / "recovery_map.png", summary)
     (out / "RECOVERY.md").write_text(recovery_markdown(summary))
     (out / "recovery.json").write_text(dumps(summary))
 
 
-def _write_motions(out: Path, case, cells: dict) -> list:
+def write_motions(out: Path, case, cells: dict) -> list:
     """Each cell's judged forward run (the passive one where no correction was solved) for OpenSim."""
     from .conventions import TRANSLATIONS
     from .formats.external_loads import grf_columns

@@ -24,6 +24,11 @@ def moment_name(joint: str, sign: int) -> str:
     return "none" if sign == 0 else (pos if sign > 0 else neg)
 
 
+def undecided(counts: dict) -> int:
+    """The undecided count (key ``undecided``; recovery.json files before the rename: ``fall_solver_trouble``)."""
+    return counts.get("undecided", counts.get("fall_solver_trouble", 0))
+
+
 def _cell(summary: dict, mu: float, L: float) -> dict:
     return next(c for c in summary["cells"] if abs(c["mu"] - mu) < 1e-9 and abs(c["latency_s"] - L) < 1e-9)
 
@@ -34,6 +39,8 @@ def _status(c: dict) -> str:
 
 
 def _verdict(c: dict) -> str:
+    if c["status"] == "missing":
+        return "not run"
     if c["status"] == "recovered":
         mark = " (upper bound)" if c.get("effort_upper_bound") else ""
         return "passive" if c["method"] == "passive" else f"{c['effort_N2m2s']:.0f}{mark}"
@@ -98,7 +105,7 @@ def recovery_figure(path: Path, summary: dict) -> None:
         for i, mu in enumerate(mus):
             for k, L in enumerate(lat):
                 c = _cell(summary, mu, L)
-                text = (f"{grid[i, k]:.0f}" if c["status"] == "recovered"
+                text = (f"{grid[i, k]:.0f}" if c["status"] == "recovered" else "-" if c["status"] == "missing"
                         else ("F" if c["reason"] == "infeasible" else "?"))
                 ax.text(k, i, text, ha="center", va="center", fontsize=8,
                         color="white" if c["status"] == "recovered" else "red")
@@ -109,7 +116,7 @@ def recovery_figure(path: Path, summary: dict) -> None:
         ax.set_title(title, fontsize=9)
         fig.colorbar(im, ax=ax, shrink=0.8)
     fig.suptitle(f"{summary['subject']}: corrective moments that prevent the fall (F = fall, infeasible; "
-                 "? = solver trouble)", fontsize=9)
+                 "? = undecided, solver trouble; - = not run)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -191,7 +198,8 @@ def recovery_markdown(summary: dict, figure: Optional[str] = "recovery_map.png")
              "ranges. Collocation (smoothed friction, Radau IIA, IPOPT) aims at "
              f"{cr['collocation_margin'] * 100:.0f} % of each limit; **every verdict is an exact-contact forward run**.",
              "", f"Cells: {n['recovered']} recovered, {n['fall_infeasible']} fall (infeasible), "
-             f"{n['fall_solver_trouble']} undecided (solver trouble: no proof either way).", "",
+             f"{undecided(n)} undecided (solver trouble: no proof either way)"
+             + (f", {n['missing']} not run yet" if n.get("missing") else "") + ".", "",
              recovery_table(summary)]
     if figure:
         lines += [f"![recovery map: effort and peak corrective moments]({figure})", ""]

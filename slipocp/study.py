@@ -95,23 +95,39 @@ def expand(study: Study) -> list[Task]:
                                  {"mu": mus, "slip": {}, "force": sw.force,
                                   "critical_knee_rmse_deg": list(sw.critical_knee_rmse_deg)}, (dry.id,)))
                     if study.recover is not None:
-                        _add_recover(study, dry, add)
+                        _add_recover(study, dry, problem, add)
     return list(tasks.values())
 
 
-def _add_recover(study: Study, dry: Task, add: Callable[[Task], None]) -> None:
+def _recovery_settings(study: Study, problem) -> dict:
+    """The cells' ``recovery:`` section: the dry run's (problem file + study overrides) with
+    ``recover.set`` on top, validated (a bad key or value: one line naming the study field)."""
+    from .config import Recovery, apply_overrides, validate
+
+    data = apply_overrides({"recovery": problem.recovery.model_dump()}, list(study.recover.set), study.source_file)
+    return validate(Recovery, data["recovery"], study.source_file, "recover.set").model_dump(mode="json")
+
+
+def _add_recover(study: Study, dry: Task, problem, add: Callable[[Task], None]) -> None:
+    """One ``recover`` task per mu x latency on the dry run; with ``warm_start: shorter_latency`` each
+    also depends on the same mu's cell at the next shorter latency (its warm start)."""
     try:
         import slipocp.recover  # noqa: F401
     except ImportError:
         raise InputError("this slipocp has no recovery module (slipocp/recover.py)", study.source_file,
                          "recover") from None
     rc = study.recover
+    recovery = _recovery_settings(study, problem)
     for mu in rc.mu:
-        for lat in rc.latency_s:
-            args = {"mu": mu, "latency_s": lat, "force": rc.force}
-            tid = task_id("recover", {"dry": dry.id, **args})
+        prev = None
+        for lat in sorted(rc.latency_s):
+            args = {"mu": mu, "latency_s": lat, "force": rc.force, "recovery": recovery,
+                    "refine_max_iter": rc.refine_max_iter}
+            deps = (dry.id,) + ((prev,) if prev and rc.warm_start == "shorter_latency" else ())
+            tid = task_id("recover", {"dry": dry.id, "deps": list(deps), **args})
             add(Task(tid, "recover", {**dry.labels, "mu": mu, "latency_s": lat},
-                     {"args": args, "force": rc.force}, (dry.id,)))
+                     {"args": args, "force": rc.force}, deps))
+            prev = tid
 
 
 # ----------------------------------------------------------------------------- the study folder
@@ -141,7 +157,11 @@ def state(tasks: list[Task], out: Path) -> dict[str, dict]:
     recs: dict[str, dict] = {}
     for t in tasks:
         deps = {d: recs[d] for d in t.deps}
-        missing = [r for r in deps.values() if not r.get("folder")]
+        needed = KINDS[t.kind].required_deps(t)
+        missing = [deps[d] for d in needed if not deps[d].get("folder")]
+        # an optional input (a warm start) still to come is waited for; a failed one is not needed
+        missing += [r for d, r in deps.items() if d not in needed and not r.get("folder")
+                    and r["status"] in ("pending", "interrupted", "running")]
         if missing:
             m = missing[0]
             waits = m["status"] in ("pending", "interrupted", "running")

@@ -112,11 +112,38 @@ class SweepSettings(_Strict):
 
 
 class RecoverSettings(_Strict):
-    """Recovery cells (:mod:`slipocp.recover`) on every dry run: mu x reaction latency."""
+    """Recovery cells (:mod:`slipocp.recover`) on every dry run: mu x reaction latency.
+
+    The cells use the dry run's own ``recovery:`` section (the problem file's, after the study's
+    overrides) with ``set`` on top: ``recovery.*`` overrides of the cells only, so a new iteration
+    budget re-runs the cells, not the dry solves.  ``refine_max_iter``: a cell whose verdict is solver
+    trouble is solved once more with this IPOPT budget, warm-started from its own last iterate (as
+    ``slipocp recover --refine-iterations``).  ``warm_start: shorter_latency``: a cell starts from the
+    solution of the same mu at the next shorter latency of the list when that one was recovered by a
+    correction (its trajectory after the longer latency, on the same mesh points) - the cells of one
+    mu then run in latency order."""
 
     mu: list[Annotated[Float, Field(gt=0, le=2)]] = Field(min_length=1)
     latency_s: list[Annotated[Float, Field(ge=0, le=1)]] = Field(min_length=1)
     force: bool = False
+    set: SetList
+    refine_max_iter: Optional[Int] = Field(None, ge=1)
+    warm_start: Literal["none", "shorter_latency"] = "none"
+
+    @field_validator("set")
+    @classmethod
+    def _recovery_items(cls, value):
+        for item in _overrides_ok(value):
+            if not item.split("=", 1)[0].strip().startswith("recovery."):
+                raise ValueError(f"only recovery.* overrides here (the cells' settings), got {item!r}")
+        return value
+
+    @field_validator("mu", "latency_s")
+    @classmethod
+    def _distinct(cls, value):
+        if len(set(value)) != len(value):
+            raise ValueError("values must be distinct")
+        return value
 
 
 class Study(_Strict):

@@ -131,4 +131,9 @@ def write_outputs(tasks: list[Task], recs: dict, out: Path, info: dict) -> list[
     table = rows(tasks, recs, out)
     paths = write_table(table, out)
     fig = critical_mu_figure(table, out / "figures" / "critical_mu.png", info.get("study", ""))
-    return paths + ([fig] if fig else [])
+    paths += [fig] if fig else []
+    if any(t.kind == "recover" for t in tasks):   # the recovery maps: recovery_report's table and heat map
+        from .recovery_study import write_maps
+
+        paths += write_maps(out, tasks, recs)
+    return paths

@@ -117,6 +117,12 @@ class Kind:
     run: Callable[[Task, dict, Path], Path]
     figures: Callable[[Path, Task], dict]
     ready: Callable[[Task, dict], Optional[str]] = lambda task, deps: None
+    #: how many leading deps are inputs (None: all); the others only help (a warm start) and a
+    #: failed one does not block the task
+    required: Optional[int] = None
+
+    def required_deps(self, task: Task) -> tuple[str, ...]:
+        return task.deps if self.required is None else task.deps[:self.required]
 
 
 KINDS: dict[str, Kind] = {}
@@ -323,16 +329,77 @@ def cell_kind(name: str, func: Callable[..., dict], figures: Optional[Callable[[
     return Kind(name, _dep_folder, run, table, _sweep_ready)
 
 
-def _recover_cell(dry: Path, mu: float, latency_s: float, force: bool) -> dict:
-    from .recover import recovery_cell  # the recovery module (issue 16); absent in older versions
+# ----------------------------------------------------------------------------- recovery cells
+def recover_problem(dry: Path, recovery: dict):
+    """The dry run's problem with the cell's ``recovery:`` section (the study's resolved settings)."""
+    from .config import Recovery
+    from .results.load import load_run
 
-    res = recovery_cell(dry, mu, latency_s, force=force)
-    return {k: v for k, v in res.items() if k != "motion"} | {"status": res["status"]}
-
-
-def _recover_figures(res: dict) -> dict:
-    return {"recover_status": res.get("status"), "recover_reason": res.get("reason"),
-            "effort_N2m2s": res.get("effort_N2m2s"), "latency_s": res.get("latency_s"), "recover_mu": res.get("mu")}
+    _, problem, _, _ = load_run(dry)
+    return problem.model_copy(update={"recovery": Recovery.model_validate(recovery)})
 
 
-register(cell_kind("recover", _recover_cell, _recover_figures))
+def _warm(task: Task, deps: dict, out: Path) -> tuple[Optional[dict], Optional[str]]:
+    """The warm start of a cell: the solution of its shorter-latency neighbour (``task.deps[1]``)
+    when that cell was recovered by a correction; (solution, its task id) or (None, None)."""
+    rec = deps.get(task.deps[1]) if len(task.deps) > 1 else None
+    if not rec or not rec.get("folder") or rec.get("status") != "recovered":
+        return None, None
+    res = read_summary(out / rec["folder"], "result.json")
+    if res.get("method") != "ocp" or not res.get("solution"):
+        return None, None
+    return {"solution": res["solution"], "latency_s": res["latency_s"]}, rec["id"]
+
+
+def recover_cell(dry: Path, mu: float, latency_s: float, force: bool, recovery: dict,
+                 refine_max_iter: Optional[int] = None, warm: Optional[dict] = None) -> dict:
+    """One recovery cell as a study runs it: :func:`slipocp.recover.recovery_cell` with the study's
+    recovery settings, then (``refine_max_iter``) one refinement of a solver-trouble verdict, warm-
+    started from the cell's own last iterate, exactly as :func:`slipocp.recovery_map.refine`."""
+    from .recover import get_case, recovery_cell
+    from .recovery_map import slip_at_latency
+
+    problem = recover_problem(dry, recovery)
+    res = recovery_cell(dry, mu, latency_s, problem, force=force, warm=warm)
+    if refine_max_iter and res.get("reason") == "solver trouble":
+        more = problem.model_copy(update={"recovery": problem.recovery.model_copy(update={"max_iter": refine_max_iter})})
+        new = recovery_cell(dry, mu, latency_s, more, force=force, warm=res.get("solution"))
+        new["refined"] = {"max_iter": refine_max_iter,
+                          "previous": {k: res.get(k) for k in ("status", "reason", "detail", "ipopt")}}
+        res = new
+    slip_at_latency(get_case(dry, problem, force), res)
+    return res
+
+
+def _recover_run(task: Task, deps: dict, out: Path) -> Path:
+    dry = _dep_folder(task, deps, out)
+    warm, warm_id = _warm(task, deps, out)
+    from .recover import get_case
+    from .recovery_map import write_motions
+
+    args = task.params["args"]
+    res = recover_cell(dry, **args, warm=warm)
+    res["warm_start_from"] = warm_id
+    folder = PartialDir(dry, task.id)
+    case = get_case(dry, recover_problem(dry, args["recovery"]), args["force"])
+    res["motions"] = write_motions(folder.path, case, {(res["mu"], res["latency_s"]): res})
+    # the cell without its trajectory (motion): the study table and maps need the verdict, effort,
+    # peaks, dU and the solution (the warm start of the next cell)
+    folder.write_json("result.json", {"kind": "recover", **{k: v for k, v in res.items() if k != "motion"}})
+    return folder.finish(res["status"])
+
+
+def _recover_figures(folder: Path, task: Task) -> dict:
+    res = read_summary(folder, "result.json")
+    peaks = res.get("peaks") or {}
+    out = {"recover_status": res.get("status"), "recover_reason": res.get("reason"),
+           "effort_N2m2s": res.get("effort_N2m2s"), "effort_upper_bound": res.get("effort_upper_bound"),
+           "recover_method": res.get("method"), "ipopt_status": (res.get("ipopt") or {}).get("status"),
+           "ipopt_iterations": (res.get("ipopt") or {}).get("iterations"),
+           "refined": bool(res.get("refined")), "warm_start_from": res.get("warm_start_from") or ""}
+    for j, p in peaks.items():
+        out[f"peak_{j}_Nm"] = p.get("peak_abs_Nm") * (p.get("sign_at_peak") or 0) if p.get("peak_abs_Nm") else 0.0
+    return out
+
+
+register(Kind("recover", _dep_folder, _recover_run, _recover_figures, _sweep_ready, required=1))

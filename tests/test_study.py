@@ -277,3 +277,84 @@ def test_worker_side_runs_once_skips_and_respects_locks(tmp_path):
         assert blocked["status"] == "blocked" and "not 'converged'" in blocked["note"]
     finally:
         KINDS.pop("probe", None)
+
+
+# ----------------------------------------------------------------------------- recovery cells
+RECOVER_STUDY = """\
+    name: rec
+    subjects: [{subject}]
+    solve:
+      set: [mesh.intervals=10, homotopy.coarse_intervals=0, homotopy.rescue_swarm_iterations=0,
+            contact.elements_per_foot=15, contact.spacing_m=0.04, ipopt.max_iter=25, slip.jit=false]
+    sweep: {{enabled: false}}
+    recover:
+      mu: [0.4, 0.3]          # this quick dry run passes the no-fall criterion passively at 0.4, not at 0.3
+      latency_s: [0.05]
+      force: true             # its 25-iteration dry solve is 'failed' (an engine test, not a result)
+      set: [recovery.max_iter=45, recovery.mesh_step_s=0.01, recovery.retries=0]
+    """
+
+
+@pytest.mark.slow
+def test_recover_cells_through_a_study(tmp_path):
+    """The recover kind end to end on a 2-cell study (a 15-element, 10-interval dry run): one table row
+    per cell read from its result.json, the passive cell needs dU = 0, the other runs the collocation
+    with the study's recovery budget, a re-run runs nothing, the study's cell equals
+    recover.recovery_cell on the same dry folder, and the study draws the heat map."""
+    from slipocp.config import Problem, apply_overrides, validate
+    from slipocp.recover import recovery_cell
+    from slipocp.results.load import load_run
+    from slipocp.study import run
+
+    path = _write(tmp_path, RECOVER_STUDY.format(subject=ROOT / "subjects" / "subject1.yaml"))
+    out = tmp_path / "o"
+    first = run(path, workers=1, out=out, progress=False)
+    assert first["info"]["ran"] == 3, first["records"]
+    rows = [r for r in _table(out) if r["kind"] == "recover"]
+    assert len(rows) == 2 and {float(r["mu"]) for r in rows} == {0.4, 0.3}
+    for r in rows:   # status and effort come from the cell's own files
+        res = json.loads((out / r["folder"] / "result.json").read_text())
+        assert r["status"] == r["recover_status"] == res["status"]
+        assert float(r["effort_N2m2s"]) == res["effort_N2m2s"]
+        assert list((out / r["folder"] / "motions").glob("*_kinematics.mot"))
+    passive = next(r for r in rows if float(r["mu"]) == 0.4)
+    assert passive["status"] == "recovered" and passive["recover_method"] == "passive"
+    assert float(passive["effort_N2m2s"]) == 0.0
+    below = next(r for r in rows if float(r["mu"]) == 0.3)
+    res = json.loads((out / below["folder"] / "result.json").read_text())
+    assert res["method"] == "ocp" and not res["passive"]["met"]
+    # the study's recovery budget (45, not the default 60) reached the cell
+    assert res["ipopt"]["iterations"] == 45 or res["ipopt"]["status"] == "Solve_Succeeded"
+    assert res["ipopt"]["iterations"] <= 45
+    again = run(path, workers=1, out=out, progress=False)
+    assert again["info"]["to_run"] == 0 and again["info"]["ran"] == 0
+    # the same cell computed directly, with the problem built independently from the dry run's config
+    dry = out / next(r for r in _table(out) if r["kind"] == "dry")["folder"]
+    _, problem, _, _ = load_run(dry)
+    data = apply_overrides(problem.model_dump(exclude={"source_file"}),
+                           ["recovery.max_iter=45", "recovery.mesh_step_s=0.01", "recovery.retries=0"], path)
+    direct = recovery_cell(dry, 0.3, 0.05, validate(Problem, data, path), force=True)
+    assert direct["status"] == res["status"] and direct["effort_N2m2s"] == pytest.approx(res["effort_N2m2s"], rel=1e-9)
+    assert direct["ipopt"]["iterations"] == res["ipopt"]["iterations"]
+    summary = json.loads(next((out / "recovery").glob("*/recovery.json")).read_text())
+    assert summary["counts"]["recovered"] + summary["counts"]["undecided"] + summary["counts"]["fall_infeasible"] == 2
+    assert next((out / "recovery").glob("*/recovery_map.png")).stat().st_size > 1000
+
+
+def test_recover_settings_reach_the_cells_and_the_ids(tmp_path):
+    """recover.set overrides change the cells' recovery settings and ids, not the dry solve's; a
+    non-recovery key is refused naming the field; warm_start chains the latencies of one mu."""
+    base = RECOVER_STUDY.format(subject=ROOT / "subjects" / "subject1.yaml")
+    a = expand(load_study(_write(tmp_path, base, "a.yaml")))
+    b = expand(load_study(_write(tmp_path, base.replace("max_iter=45", "max_iter=46"), "b.yaml")))
+    assert [t.id for t in a if t.kind == "dry"] == [t.id for t in b if t.kind == "dry"]
+    ra, rb = ([t for t in ts if t.kind == "recover"] for ts in (a, b))
+    assert ra[0].params["args"]["recovery"]["max_iter"] == 45 and rb[0].params["args"]["recovery"]["max_iter"] == 46
+    assert {t.id for t in ra}.isdisjoint(t.id for t in rb)
+    with pytest.raises(InputError) as exc:
+        load_study(_write(tmp_path, base.replace("recovery.retries=0", "mesh.intervals=5"), "c.yaml"))
+    assert "field 'recover.set" in str(exc.value)
+    warm = expand(load_study(_write(tmp_path, base.replace("latency_s: [0.05]", "latency_s: [0.1, 0.05]\n      "
+                                                             "warm_start: shorter_latency"), "d.yaml")))
+    cells = {(t.labels["mu"], t.labels["latency_s"]): t for t in warm if t.kind == "recover"}
+    assert cells[(0.3, 0.1)].deps[1] == cells[(0.3, 0.05)].id and len(cells[(0.3, 0.05)].deps) == 1

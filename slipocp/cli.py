@@ -178,11 +178,19 @@ def _reproduce_parser(sub) -> None:
     p.add_argument("--report", type=Path, default=None, help="report path (default: <results>/REPRODUCTION.md)")
     p.add_argument("--from-runs", type=Path, default=None, metavar="JSON",
                    help="rewrite the report from a previous reproduction's REPRODUCTION.json (no solve)")
-    p.add_argument("--sensitivity", type=Path, nargs="+", default=[], metavar="STUDY_DIR|ROWS.json",
-                   help="add sensitivity tables (issue 12): a `slipocp study` folder (e.g. of studies/sensitivity.yaml) "
-                        "or a JSON list of {window, variant, dry, sweep} run folders; every cell read from the runs")
-    p.add_argument("--recovery", type=Path, default=None, metavar="recovery.json",
-                   help="add the recovery map of `slipocp recover` (beyond the paper)")
+    p.add_argument("--sensitivity", type=Path, nargs="+", default=[], metavar="STUDY.yaml|STUDY_DIR|ROWS.json",
+                   help="add sensitivity tables (issue 12): a study file (e.g. studies/sensitivity.yaml: the study is "
+                        "run first, or resumed - finished tasks are skipped), a `slipocp study` folder, or a JSON list "
+                        "of {window, variant, dry, sweep} run folders; every cell read from the runs")
+    p.add_argument("--recovery", type=Path, default=None, metavar="STUDY.yaml|STUDY_DIR|recovery.json",
+                   help="add the recovery map (beyond the paper): a study file with a 'recover:' section (e.g. "
+                        "studies/recovery.yaml: run or resumed first), a `slipocp study` folder (its recover tasks), "
+                        "or the recovery.json of `slipocp recover`")
+    p.add_argument("--study-root", type=Path, default=None, metavar="DIR",
+                   help="where study files given to --sensitivity/--recovery run: DIR/<study name> "
+                        "(default results/studies/<name>)")
+    p.add_argument("--study-workers", type=int, default=1, metavar="N",
+                   help="LocalCluster workers for those studies (default 1; see `slipocp study --workers`)")
     p.set_defaults(job="reproduce")
 
 

@@ -201,6 +201,10 @@ def recovery_markdown(summary: dict, figure: Optional[str] = "recovery_map.png")
              f"{undecided(n)} undecided (solver trouble: no proof either way)"
              + (f", {n['missing']} not run yet" if n.get("missing") else "") + ".", "",
              recovery_table(summary)]
+    if summary.get("source") == "slipocp study":
+        lines[-1:-1] = [f"Produced through `slipocp study` (folder `{summary['study']}`, dry task "
+                        f"{summary.get('dry_status')}): one task per cell, each cell's verdict read from its "
+                        "result.json.", ""]
     if figure:
         lines += [f"![recovery map: effort and peak corrective moments]({figure})", ""]
     lines += ["### Comparison with the literature", ""]

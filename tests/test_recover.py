@@ -34,6 +34,34 @@ def test_recovery_config_rejects_unknown_joint():
     assert Recovery().joints == ("hip_flexion_{leading}", "knee_angle_{leading}")
 
 
+@pytest.mark.parametrize("scheme", ["radau", "radau3"])
+def test_warm_start_from_a_shorter_latency_is_the_same_trajectory_later(scheme):
+    """shifted_warm: a shorter latency's solution, restricted to this cell's mesh points and dU nodes,
+    is that solution at the same instants (both meshes start on the 5 ms grid); a latency off the
+    grid gives None rather than a mismatched start."""
+    from types import SimpleNamespace
+
+    from slipocp.recover import RecoveryCase
+    from slipocp.recover_ocp import _grid, shifted_warm
+
+    case = SimpleNamespace(t_nodes=0.01 * np.arange(31), dt=0.01, T=0.30, cfg=SimpleNamespace(mesh_step_s=0.005),
+                           problem=SimpleNamespace(mesh=SimpleNamespace(scheme=scheme)))
+    case.latency_index = lambda L: RecoveryCase.latency_index(case, L)
+    f = lambda t: np.vstack([np.sin(7 * t), t ** 2, np.cos(3 * t)])   # noqa: E731 - 3 "coordinates"
+    _, _, _, _, t_old, di_old = _grid(case, 5)
+    nodes_old = case.t_nodes[6:]
+    sol = {"q": f(t_old), "v": 2 * f(t_old), "a": f(t_old[di_old]), "du": f(nodes_old)[:2]}
+    warm = shifted_warm(case, sol, 0.05, 12)
+    _, _, _, _, t_new, di_new = _grid(case, 12)
+    assert np.allclose(warm["q"], f(t_new)) and np.allclose(warm["v"], 2 * f(t_new))
+    assert np.allclose(warm["a"], f(t_new[di_new])) and np.allclose(warm["du"], f(case.t_nodes[13:])[:2])
+    assert warm["q"].shape == (3, len(t_new)) and warm["du"].shape == (2, 30 - 12)
+    case.cfg.mesh_step_s = 0.004   # 250 / 4 and 180 / 4 ms round to different interval lengths: no shared points
+    _, _, _, _, t_old, di_old = _grid(case, 5)
+    sol = {"q": f(t_old), "v": f(t_old), "a": f(t_old[di_old]), "du": f(nodes_old)[:2]}
+    assert shifted_warm(case, sol, 0.05, 12) is None
+
+
 @pytest.fixture(scope="module")
 def coarse(real_runs):
     """The 15-element dry run, its critical mu (passive sweep) and a recovery problem on a coarse mesh."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import pytest
 
@@ -103,3 +104,94 @@ def test_sensitivity_rows_come_from_a_study_table(tmp_path):
     rows = rows_from_study(tmp_path)
     assert [(r.window, r.variant, r.dry.name, r.sweep.name if r.sweep else None) for r in rows] == [
         ("left (l)", "baseline", "dry-a", "sweep-x"), ("right (r)", "passive_off", "dry-b", None)]
+
+
+def _fake_recover_study(out):
+    """A study folder by hand: one dry task, four recover cells - passive, a solved correction, and
+    two not run yet - each cell's result.json as slipocp.study_tasks writes it."""
+    from slipocp.config import Recovery
+
+    rec = Recovery().model_dump(mode="json")
+    labels = {"subject": "s", "window": "left", "leg": "l", "variant": "baseline", "seed": 1}
+    tasks = [{"id": "dry-aaaaaaaaaaaa", "kind": "dry", "labels": labels, "params": {"subject_name": "s"},
+              "deps": [], "base": "runs"}]
+    dry = out / "runs" / "s" / "dry-aaaaaaaaaaaa"
+    dry.mkdir(parents=True)
+    (dry / "summary.json").write_text(json.dumps({"status": "converged"}))
+    peaks = lambda a, b: {"hip_flexion_l": {"peak_abs_Nm": a, "peak_time_s": 0.2, "sign_at_peak": -1 if a else 0,  # noqa: E731
+                                            "mean_Nm": -a / 2},
+                          "knee_angle_l": {"peak_abs_Nm": b, "peak_time_s": 0.25, "sign_at_peak": -1 if b else 0,
+                                           "mean_Nm": -b / 2}}
+    cells = [("recover-000000000001", 0.20, 0.05, {"status": "recovered", "reason": None, "method": "passive",
+                                                   "effort_N2m2s": 0.0, "peaks": peaks(0.0, 0.0)}),
+             ("recover-000000000002", 0.12, 0.05, {"status": "recovered", "reason": None, "method": "ocp",
+                                                   "effort_N2m2s": 1234.5, "effort_upper_bound": False,
+                                                   "peaks": peaks(120.0, 80.0), "slip_at_latency_m": 0.02}),
+             ("recover-000000000003", 0.12, 0.10, None), ("recover-000000000004", 0.20, 0.10, None)]
+    for tid, mu, lat, res in cells:
+        args = {"mu": mu, "latency_s": lat, "force": False, "recovery": rec, "refine_max_iter": None}
+        tasks.append({"id": tid, "kind": "recover", "labels": {**labels, "mu": mu, "latency_s": lat},
+                      "params": {"args": args, "force": False}, "deps": ["dry-aaaaaaaaaaaa"], "base": ""})
+        if res:
+            (dry / tid).mkdir()
+            (dry / tid / "result.json").write_text(json.dumps({
+                "kind": "recover", "mu": mu, "latency_s": lat, "horizon_s": 0.3, "joints": ["hip_flexion_l", "knee_angle_l"],
+                "detail": "test cell", "forward": {"slip_max_m": 0.03}, **res}))
+    (out / "tasks.json").write_text(json.dumps({"study": "rec", "tasks": tasks}))
+
+
+def test_recovery_section_reads_a_study_folder(tmp_path):
+    """Issue 16 through issue 17: the map of a study's recover tasks, each cell from its result.json;
+    a cell still to run is 'not run', never a verdict; the heat map is drawn next to the report."""
+    from slipocp.jobs.reproduce import recovery_section
+
+    _fake_recover_study(tmp_path / "study")
+    md = recovery_section(tmp_path / "study", tmp_path / "rep" / "REPRODUCTION.md")
+    assert "Produced through `slipocp study`" in md
+    assert "| 0.12 | 1234 | not run |" in md and "| 0.20 | passive | not run |" in md
+    assert "2 recovered, 0 fall (infeasible), 0 undecided (solver trouble: no proof either way), 2 not run yet" in md
+    assert (tmp_path / "rep" / "figures" / "recovery_map.png").stat().st_size > 1000
+
+
+def test_recovery_section_reads_old_and_new_counts(tmp_path):
+    """recovery.json files written before the rename say fall_solver_trouble; both read as undecided."""
+    from slipocp.jobs.reproduce import recovery_section
+    from slipocp.recovery_study import maps_from_study
+
+    _fake_recover_study(tmp_path / "study")
+    summary = next(iter(maps_from_study(tmp_path / "study").values()))
+    for key in ("undecided", "fall_solver_trouble"):
+        counts = {k: v for k, v in summary["counts"].items() if k not in ("undecided", "missing")}
+        path = tmp_path / key / "recovery.json"
+        path.parent.mkdir()
+        path.write_text(json.dumps({**summary, "counts": {**counts, key: 3}}))
+        assert "3 undecided (solver trouble" in recovery_section(path, tmp_path / "rep" / "R.md")
+
+
+def test_reproduce_runs_a_study_file_then_renders_it(tmp_path, monkeypatch):
+    """--recovery / --sensitivity STUDY.yaml: the study runs through slipocp.study.run (here a stand-in that
+    makes the folder; a real run resumes, skipping finished tasks) into <study root>/<name>, then renders."""
+    import argparse
+
+    from slipocp import study
+    from slipocp.jobs import reproduce
+
+    calls = []
+
+    def fake_run(study_file, workers=None, out=None, progress=True, log=None, **kw):
+        calls.append((Path(study_file).name, workers, Path(out)))
+        _fake_recover_study(Path(out))
+        return {"out": Path(out), "info": {"statuses": {"recovered": 2}}}
+
+    monkeypatch.setattr(study, "run", fake_run)
+    yaml = tmp_path / "rec.yaml"
+    yaml.write_text(f"name: rec\nsubjects: [{Path(__file__).parents[1] / 'subjects' / 'subject1.yaml'}]\n")
+    seen = {}
+    monkeypatch.setattr(reproduce, "rebuild", lambda runs, report, sections, iters: seen.update(s=sections) or report)
+    args = argparse.Namespace(only=None, swarm_iterations=200, mu_floor=None, paper_budget=False,
+                              report=tmp_path / "rep" / "REPRODUCTION.md", results=None, sensitivity=[],
+                              recovery=yaml, study_root=tmp_path / "studies", study_workers=1,
+                              from_runs=tmp_path / "runs.json", no_compare=True)
+    assert reproduce.main(args) == 0
+    assert calls == [("rec.yaml", 1, tmp_path / "studies" / "rec")]
+    assert "| 0.12 | 1234 | not run |" in seen["s"][0]

@@ -129,23 +129,58 @@ def sensitivity_section(rows_file: Path) -> str:
     return section_markdown(rows)
 
 
-def recovery_section(recovery_json: Path, report: Path) -> str:
-    """The recovery map's 'beyond the paper' section (slipocp.recovery_report) from its recovery.json;
-    the heat map is copied next to the report."""
+def is_study_file(path: Path) -> bool:
+    return Path(path).suffix in (".yaml", ".yml")
+
+
+def run_study(study_file: Path, root: Optional[Path] = None, workers: int = 1, log=print) -> Path:
+    """Run (or resume: finished tasks are read, not run) a study through :func:`slipocp.study.run`;
+    its folder is ``<root>/<study name>`` (default ``results/studies/<name>``).  Returns the folder."""
+    from .. import study
+    from ..study_config import load_study
+
+    study_file = Path(study_file)
+    if not study_file.is_file():
+        raise InputError("study file not found", study_file)
+    out = (Path(root) if root else RESULTS_ROOT / "studies") / load_study(study_file).name
+    log(f"study {study_file} -> {out} (finished tasks are skipped)")
+    res = study.run(study_file, workers=workers, out=out, progress=False, log=log)
+    log(f"study {study_file}: {res['info']['statuses']}")
+    return Path(res["out"])
+
+
+def recovery_section(source: Path, report: Path) -> str:
+    """The recovery map's 'beyond the paper' section (slipocp.recovery_report) from a `slipocp recover`
+    map's recovery.json or from a `slipocp study` folder (its recover tasks, read from their files);
+    the heat map goes next to the report (figures/recovery_map[-<group>].png)."""
     import json
     import shutil
 
-    from ..recovery_report import recovery_markdown
+    from ..recovery_report import recovery_figure, recovery_markdown
 
-    recovery_json = Path(recovery_json)
+    source = Path(source)
+    figs = Path(report).parent / "figures"
+    if source.is_dir():
+        from ..recovery_study import maps_from_study
+
+        maps = maps_from_study(source)
+        if not maps:
+            raise InputError("this study has no recover tasks (a 'recover:' section)", source / "study.yaml")
+        parts = []
+        for name, summary in maps.items():
+            fname = "recovery_map.png" if len(maps) == 1 else f"recovery_map-{name}.png"
+            figs.mkdir(parents=True, exist_ok=True)
+            recovery_figure(figs / fname, summary)
+            parts.append(recovery_markdown(summary, figure=f"figures/{fname}"))
+        return "\n".join(parts)
     try:
-        summary = json.loads(recovery_json.read_text())
+        summary = json.loads(source.read_text())
     except (OSError, ValueError) as exc:
-        raise InputError(f"cannot read a recovery map ({exc})", recovery_json) from None
-    fig = recovery_json.parent / "recovery_map.png"
+        raise InputError(f"cannot read a recovery map ({exc})", source) from None
+    fig = source.parent / "recovery_map.png"
     rel = None
     if fig.exists():
-        dst = Path(report).parent / "figures" / "recovery_map.png"
+        dst = figs / "recovery_map.png"
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(fig, dst)
         rel = "figures/recovery_map.png"
@@ -187,14 +222,21 @@ def main(args) -> int:
         print("paper budget: 5000 swarm iterations per subject, projected ~20-25 min each on 2 cores "
               "(benchmarks/swarm.py measures it)", file=sys.stderr)
     report = args.report or (Path(args.results) if args.results else RESULTS_ROOT) / "REPRODUCTION.md"
+    log = lambda m: print(m, file=sys.stderr)   # noqa: E731
+    if args.study_workers < 1:
+        raise InputError(f"must be >= 1, got {args.study_workers}", field="--study-workers")
+
+    def folder(item: Path) -> Path:   # a study file is run (or resumed) first, then read like its folder
+        return run_study(item, args.study_root, args.study_workers, log) if is_study_file(item) else item
+
     sections = []
-    sections += [sensitivity_section(item) for item in args.sensitivity]
+    sections += [sensitivity_section(folder(item)) for item in args.sensitivity]
     if args.recovery:
-        sections.append(recovery_section(args.recovery, report))
+        sections.append(recovery_section(folder(args.recovery), report))
     if args.from_runs:
         path = rebuild(args.from_runs, report, tuple(sections), args.swarm_iterations)
     else:
         path = run(args.results, args.swarm_iterations, args.paper_budget, args.mu_floor, args.only,
-                   not args.no_compare, report, log=lambda m: print(m, file=sys.stderr), sections=tuple(sections))
+                   not args.no_compare, report, log=log, sections=tuple(sections))
     print(f"-> {path}")
     return 0

@@ -226,16 +226,19 @@ def _recover_parser(sub) -> None:
 
 
 def _study_parser(sub) -> None:
-    p = sub.add_parser("study", help="a study file (subjects x windows x variants x seeds) on Dask: dry solves + sweeps",
+    p = sub.add_parser("study", help="a study file (subjects x windows x variants x seeds) on Dask: dry solves, "
+                                     "sweeps, recovery cells",
                        description="Expand a study file (subject files or globs, windows = leading leg + heel contact, "
-                                   "model variants as --set overrides, seeds, solve and sweep settings; see "
+                                   "model variants as --set overrides, seeds, solve, sweep and recover settings; see "
                                    "studies/*.yaml and slipocp/study_config.py) into tasks - each dry solve, then its "
-                                   "slip sweep - and run them with Dask distributed: a LocalCluster of one worker "
+                                   "slip sweep and its recovery cells (mu x latency, `slipocp recover`'s cell with the "
+                                   "study's recovery settings) - and run them with Dask distributed: a LocalCluster of one worker "
                                    "process per core by default, or an existing cluster (--scheduler). Each task writes "
                                    "its own run folder (named by a hash of its resolved inputs) in the study folder; "
                                    "running the command again skips finished tasks, reruns interrupted ones and, with "
                                    "--retry-failed, failed ones. Writes table.csv (one row per task; table.parquet "
-                                   "with pyarrow) and figures/critical_mu.png. Exit 0 when every task finished with "
+                                   "with pyarrow), figures/critical_mu.png and, with recover tasks, recovery/<subject-window-variant-seed>/ "
+                                   "(the map's recovery.json, table, heat map and RECOVERY.md). Exit 0 when every task finished with "
                                    "a good status, 1 otherwise, 2 bad input.")
     p.add_argument("study", type=Path, help="study YAML file (e.g. studies/tiny.yaml)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",

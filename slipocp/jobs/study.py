@@ -7,8 +7,8 @@ import sys
 from ..errors import InputError
 from ..report import study_text
 
-#: task statuses that count as a good end (exit 0)
-GOOD_TASK_STATUS = {"converged", "complete"}
+#: task statuses that count as a good end (exit 0); a recovery cell "undecided" (solver trouble) is not
+GOOD_TASK_STATUS = {"converged", "complete", "recovered", "fall"}   # a fall (infeasible) is a verdict
 
 
 def main(args) -> int:

@@ -21,4 +21,6 @@ recover:
   mu: [0.20, 0.14, 0.12, 0.10, 0.08, 0.05]
   latency_s: [0.05, 0.10, 0.15, 0.20]
   set: [recovery.max_iter=400, recovery.retries=1]
-  warm_start: shorter_latency   # each cell starts from the same mu's solved cell at the next shorter latency
+  # warm_start: shorter_latency would start each cell from the same mu's solved cell at the next shorter
+  # latency; on the quick 15-element case it was worse than the passive start (150 iterations, limit, E = 42
+  # vs 85 iterations, E = 0.6), so the cells start cold

@@ -17,9 +17,11 @@ variants:
 seeds: [1]
 sweep:
   critical_knee_rmse_deg: [5]   # the default passive sweep (1.00 -> 0.05): the critical mu beside the map
+  force: true                   # also on a dry run that is not 'converged' (then marked forced; the table says so)
 recover:
   mu: [0.20, 0.14, 0.12, 0.10, 0.08, 0.05]
   latency_s: [0.05, 0.10, 0.15, 0.20]
+  force: true                   # as the sweep: every cell records forced_on_dry_status
   set: [recovery.max_iter=400, recovery.retries=1]
   # warm_start: shorter_latency would start each cell from the same mu's solved cell at the next shorter
   # latency; on the quick 15-element case it was worse than the passive start (150 iterations, limit, E = 42

@@ -237,11 +237,13 @@ def submit_all(client, todo: list[Task], recs: dict, out: Path, retry_failed: bo
     """One future per task; a dependency still to run is passed as its future (Dask orders them)."""
     nonce = uuid.uuid4().hex[:8]   # keys unique to this run: two studies on one cluster never share
     futures = {}
-    for t in todo:
+    n = len(todo)
+    for i, t in enumerate(todo):
         args = [futures[d] if d in futures else recs[d] for d in t.deps]
-        # tasks that consume a finished input go first: results arrive per dry run, not all at the end
+        # tasks that consume a finished input go first (results arrive per dry run, not all at the end);
+        # within each class the study file's order (Dask breaks ties of a burst of submits arbitrarily)
         futures[t.id] = client.submit(execute, t.as_dict(), *args, out=str(out), retry_failed=retry_failed,
-                                      key=f"{t.id}-{nonce}", pure=False, priority=1 if t.deps else 0)
+                                      key=f"{t.id}-{nonce}", pure=False, priority=(2 * n if t.deps else n) - i)
     return futures
 
 

@@ -358,3 +358,26 @@ def test_recover_settings_reach_the_cells_and_the_ids(tmp_path):
                                                              "warm_start: shorter_latency"), "d.yaml")))
     cells = {(t.labels["mu"], t.labels["latency_s"]): t for t in warm if t.kind == "recover"}
     assert cells[(0.3, 0.1)].deps[1] == cells[(0.3, 0.05)].id and len(cells[(0.3, 0.05)].deps) == 1
+
+
+def test_submission_priorities_follow_the_study_order(tmp_path):
+    """Dask breaks ties between equal priorities of one burst of submits arbitrarily (a recovery map
+    started at its last cell): every dependent task outranks every root, each class in study order."""
+    from types import SimpleNamespace
+
+    from slipocp.study import submit_all
+
+    path = _write(tmp_path, RECOVER_STUDY.format(subject=ROOT / "subjects" / "subject1.yaml").replace(
+        "latency_s: [0.05]", "latency_s: [0.05, 0.1]"))
+    tasks = expand(load_study(path))
+    seen = []
+
+    class Client:
+        def submit(self, fn, task, *args, key, priority, **kw):
+            seen.append((task["kind"], priority))
+            return SimpleNamespace(key=key)
+
+    submit_all(Client(), tasks, state(tasks, tmp_path / "o"), tmp_path / "o", False)
+    assert [k for k, _ in seen] == ["dry"] + ["recover"] * 4
+    pri = [p for _, p in seen]
+    assert min(pri[1:]) > pri[0] and pri[1:] == sorted(pri[1:], reverse=True) and len(set(pri)) == len(pri)

@@ -64,6 +64,8 @@ def recovery_table(summary: dict) -> str:
     for mu in summary["mu"]:
         for L in lat:
             c = _cell(summary, mu, L)
+            if c["status"] == "missing":   # a study's cell not run yet: in the grid above, no row of figures
+                continue
             peaks = " | ".join(_peak(c["peaks"][j], j) for j in joints)
             fwd = c.get("forward") or {}
             lines.append(f"| {mu:.2f} | {L * 1000:.0f} ms | {_status(c)}{' (' + c['reason'] + ')' if c['reason'] else ''}"

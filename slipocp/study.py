@@ -118,16 +118,24 @@ def _add_recover(study: Study, dry: Task, problem, add: Callable[[Task], None]) 
                          "recover") from None
     rc = study.recover
     recovery = _recovery_settings(study, problem)
+    ids: dict = {}
+    mus, lats = sorted(rc.mu, reverse=True), sorted(rc.latency_s)
     for mu in rc.mu:
-        prev = None
         for lat in sorted(rc.latency_s):
+            # the warm-start neighbour: same mu at the next shorter latency, or same latency at the next
+            # larger mu (as `slipocp recover`'s map); it is expanded before this cell in either order
+            near = {"shorter_latency": (mu, lats[lats.index(lat) - 1]) if lats.index(lat) else None,
+                    "larger_mu": (mus[mus.index(mu) - 1], lat) if mus.index(mu) else None}.get(rc.warm_start)
+            if near is not None and near not in ids:
+                raise InputError("larger_mu needs the mu list from largest to smallest", study.source_file,
+                                 "recover.mu")
             args = {"mu": mu, "latency_s": lat, "force": rc.force, "recovery": recovery,
                     "refine_max_iter": rc.refine_max_iter}
-            deps = (dry.id,) + ((prev,) if prev and rc.warm_start == "shorter_latency" else ())
+            deps = (dry.id,) + ((ids[near],) if near is not None else ())
             tid = task_id("recover", {"dry": dry.id, "deps": list(deps), **args})
             add(Task(tid, "recover", {**dry.labels, "mu": mu, "latency_s": lat},
                      {"args": args, "force": rc.force}, deps))
-            prev = tid
+            ids[(mu, lat)] = tid
 
 
 # ----------------------------------------------------------------------------- the study folder

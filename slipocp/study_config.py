@@ -118,17 +118,18 @@ class RecoverSettings(_Strict):
     overrides) with ``set`` on top: ``recovery.*`` overrides of the cells only, so a new iteration
     budget re-runs the cells, not the dry solves.  ``refine_max_iter``: a cell whose verdict is solver
     trouble is solved once more with this IPOPT budget, warm-started from its own last iterate (as
-    ``slipocp recover --refine-iterations``).  ``warm_start: shorter_latency``: a cell starts from the
-    solution of the same mu at the next shorter latency of the list when that one was recovered by a
-    correction (its trajectory after the longer latency, on the same mesh points) - the cells of one
-    mu then run in latency order."""
+    ``slipocp recover --refine-iterations``).  ``warm_start``: a cell starts from the solution of a
+    neighbour when that one was recovered by a correction - ``larger_mu``: the same latency at the next
+    larger mu of the list (as ``slipocp recover``'s map; the list must then go from largest to
+    smallest), ``shorter_latency``: the same mu at the next shorter latency (its trajectory after the
+    longer latency, on the same mesh points); ``none``: every cell starts from its passive run."""
 
     mu: list[Annotated[Float, Field(gt=0, le=2)]] = Field(min_length=1)
     latency_s: list[Annotated[Float, Field(ge=0, le=1)]] = Field(min_length=1)
     force: bool = False
     set: SetList
     refine_max_iter: Optional[Int] = Field(None, ge=1)
-    warm_start: Literal["none", "shorter_latency"] = "none"
+    warm_start: Literal["none", "larger_mu", "shorter_latency"] = "none"
 
     @field_validator("set")
     @classmethod

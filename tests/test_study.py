@@ -358,6 +358,14 @@ def test_recover_settings_reach_the_cells_and_the_ids(tmp_path):
                                                              "warm_start: shorter_latency"), "d.yaml")))
     cells = {(t.labels["mu"], t.labels["latency_s"]): t for t in warm if t.kind == "recover"}
     assert cells[(0.3, 0.1)].deps[1] == cells[(0.3, 0.05)].id and len(cells[(0.3, 0.05)].deps) == 1
+    warm = expand(load_study(_write(tmp_path, base.replace("latency_s: [0.05]", "latency_s: [0.1, 0.05]\n      "
+                                                             "warm_start: larger_mu"), "e.yaml")))
+    cells = {(t.labels["mu"], t.labels["latency_s"]): t for t in warm if t.kind == "recover"}
+    assert cells[(0.3, 0.1)].deps[1] == cells[(0.4, 0.1)].id and len(cells[(0.4, 0.1)].deps) == 1
+    assert cells[(0.3, 0.05)].deps[1] == cells[(0.4, 0.05)].id
+    with pytest.raises(InputError, match="largest to smallest"):
+        expand(load_study(_write(tmp_path, base.replace("mu: [0.4, 0.3]", "mu: [0.3, 0.4]").replace(
+            "latency_s: [0.05]", "latency_s: [0.05]\n      warm_start: larger_mu"), "f.yaml")))
 
 
 def test_submission_priorities_follow_the_study_order(tmp_path):

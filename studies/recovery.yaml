@@ -26,3 +26,6 @@ recover:
   # warm_start: shorter_latency would start each cell from the same mu's solved cell at the next shorter
   # latency; on the quick 15-element case it was worse than the passive start (150 iterations, limit, E = 42
   # vs 85 iterations, E = 0.6), so the cells start cold
+  # (the run of 2026-12-15, /work/runs/h8/recovery). warm_start: larger_mu (as `slipocp recover`'s map) is
+  # untried here: 9 of 24 cold cells ended undecided at 400 iterations, most with an infeasible last iterate;
+  # switching changes the ids of every cell below mu 0.20 (they re-run)

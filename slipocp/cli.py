@@ -181,11 +181,19 @@ def _reproduce_parser(sub) -> None:
     p.add_argument("--report", type=Path, default=None, help="report path (default: <results>/REPRODUCTION.md)")
     p.add_argument("--from-runs", type=Path, default=None, metavar="JSON",
                    help="rewrite the report from a previous reproduction's REPRODUCTION.json (no solve)")
-    p.add_argument("--sensitivity", type=Path, nargs="+", default=[], metavar="STUDY_DIR|ROWS.json",
-                   help="add sensitivity tables (issue 12): a `slipocp study` folder (e.g. of studies/sensitivity.yaml) "
-                        "or a JSON list of {window, variant, dry, sweep} run folders; every cell read from the runs")
-    p.add_argument("--recovery", type=Path, default=None, metavar="recovery.json",
-                   help="add the recovery map of `slipocp recover` (beyond the paper)")
+    p.add_argument("--sensitivity", type=Path, nargs="+", default=[], metavar="STUDY.yaml|STUDY_DIR|ROWS.json",
+                   help="add sensitivity tables (issue 12): a study file (e.g. studies/sensitivity.yaml: the study is "
+                        "run first, or resumed - finished tasks are skipped), a `slipocp study` folder, or a JSON list "
+                        "of {window, variant, dry, sweep} run folders; every cell read from the runs")
+    p.add_argument("--recovery", type=Path, default=None, metavar="STUDY.yaml|STUDY_DIR|recovery.json",
+                   help="add the recovery map (beyond the paper): a study file with a 'recover:' section (e.g. "
+                        "studies/recovery.yaml: run or resumed first), a `slipocp study` folder (its recover tasks), "
+                        "or the recovery.json of `slipocp recover`")
+    p.add_argument("--study-root", type=Path, default=None, metavar="DIR",
+                   help="where study files given to --sensitivity/--recovery run: DIR/<study name> "
+                        "(default results/studies/<name>)")
+    p.add_argument("--study-workers", type=int, default=1, metavar="N",
+                   help="LocalCluster workers for those studies (default 1; see `slipocp study --workers`)")
     p.set_defaults(job="reproduce")
 
 
@@ -221,16 +229,19 @@ def _recover_parser(sub) -> None:
 
 
 def _study_parser(sub) -> None:
-    p = sub.add_parser("study", help="a study file (subjects x windows x variants x seeds) on Dask: dry solves + sweeps",
+    p = sub.add_parser("study", help="a study file (subjects x windows x variants x seeds) on Dask: dry solves, "
+                                     "sweeps, recovery cells",
                        description="Expand a study file (subject files or globs, windows = leading leg + heel contact, "
-                                   "model variants as --set overrides, seeds, solve and sweep settings; see "
+                                   "model variants as --set overrides, seeds, solve, sweep and recover settings; see "
                                    "studies/*.yaml and slipocp/study_config.py) into tasks - each dry solve, then its "
-                                   "slip sweep - and run them with Dask distributed: a LocalCluster of one worker "
+                                   "slip sweep and its recovery cells (mu x latency, `slipocp recover`'s cell with the "
+                                   "study's recovery settings) - and run them with Dask distributed: a LocalCluster of one worker "
                                    "process per core by default, or an existing cluster (--scheduler). Each task writes "
                                    "its own run folder (named by a hash of its resolved inputs) in the study folder; "
                                    "running the command again skips finished tasks, reruns interrupted ones and, with "
                                    "--retry-failed, failed ones. Writes table.csv (one row per task; table.parquet "
-                                   "with pyarrow) and figures/critical_mu.png. Exit 0 when every task finished with "
+                                   "with pyarrow), figures/critical_mu.png and, with recover tasks, recovery/<subject-window-variant-seed>/ "
+                                   "(the map's recovery.json, table, heat map and RECOVERY.md). Exit 0 when every task finished with "
                                    "a good status, 1 otherwise, 2 bad input.")
     p.add_argument("study", type=Path, help="study YAML file (e.g. studies/tiny.yaml)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",

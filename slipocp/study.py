@@ -95,23 +95,47 @@ def expand(study: Study) -> list[Task]:
                                  {"mu": mus, "slip": {}, "force": sw.force,
                                   "critical_knee_rmse_deg": list(sw.critical_knee_rmse_deg)}, (dry.id,)))
                     if study.recover is not None:
-                        _add_recover(study, dry, add)
+                        _add_recover(study, dry, problem, add)
     return list(tasks.values())
 
 
-def _add_recover(study: Study, dry: Task, add: Callable[[Task], None]) -> None:
+def _recovery_settings(study: Study, problem) -> dict:
+    """The cells' ``recovery:`` section: the dry run's (problem file + study overrides) with
+    ``recover.set`` on top, validated (a bad key or value: one line naming the study field)."""
+    from .config import Recovery, apply_overrides, validate
+
+    data = apply_overrides({"recovery": problem.recovery.model_dump()}, list(study.recover.set), study.source_file)
+    return validate(Recovery, data["recovery"], study.source_file, "recover.set").model_dump(mode="json")
+
+
+def _add_recover(study: Study, dry: Task, problem, add: Callable[[Task], None]) -> None:
+    """One ``recover`` task per mu x latency on the dry run; with ``warm_start: shorter_latency`` each
+    also depends on the same mu's cell at the next shorter latency (its warm start)."""
     try:
         import slipocp.recover  # noqa: F401
     except ImportError:
         raise InputError("this slipocp has no recovery module (slipocp/recover.py)", study.source_file,
                          "recover") from None
     rc = study.recover
+    recovery = _recovery_settings(study, problem)
+    ids: dict = {}
+    mus, lats = sorted(rc.mu, reverse=True), sorted(rc.latency_s)
     for mu in rc.mu:
-        for lat in rc.latency_s:
-            args = {"mu": mu, "latency_s": lat, "force": rc.force}
-            tid = task_id("recover", {"dry": dry.id, **args})
+        for lat in sorted(rc.latency_s):
+            # the warm-start neighbour: same mu at the next shorter latency, or same latency at the next
+            # larger mu (as `slipocp recover`'s map); it is expanded before this cell in either order
+            near = {"shorter_latency": (mu, lats[lats.index(lat) - 1]) if lats.index(lat) else None,
+                    "larger_mu": (mus[mus.index(mu) - 1], lat) if mus.index(mu) else None}.get(rc.warm_start)
+            if near is not None and near not in ids:
+                raise InputError("larger_mu needs the mu list from largest to smallest", study.source_file,
+                                 "recover.mu")
+            args = {"mu": mu, "latency_s": lat, "force": rc.force, "recovery": recovery,
+                    "refine_max_iter": rc.refine_max_iter}
+            deps = (dry.id,) + ((ids[near],) if near is not None else ())
+            tid = task_id("recover", {"dry": dry.id, "deps": list(deps), **args})
             add(Task(tid, "recover", {**dry.labels, "mu": mu, "latency_s": lat},
-                     {"args": args, "force": rc.force}, (dry.id,)))
+                     {"args": args, "force": rc.force}, deps))
+            ids[(mu, lat)] = tid
 
 
 # ----------------------------------------------------------------------------- the study folder
@@ -141,7 +165,11 @@ def state(tasks: list[Task], out: Path) -> dict[str, dict]:
     recs: dict[str, dict] = {}
     for t in tasks:
         deps = {d: recs[d] for d in t.deps}
-        missing = [r for r in deps.values() if not r.get("folder")]
+        needed = KINDS[t.kind].required_deps(t)
+        missing = [deps[d] for d in needed if not deps[d].get("folder")]
+        # an optional input (a warm start) still to come is waited for; a failed one is not needed
+        missing += [r for d, r in deps.items() if d not in needed and not r.get("folder")
+                    and r["status"] in ("pending", "interrupted", "running")]
         if missing:
             m = missing[0]
             waits = m["status"] in ("pending", "interrupted", "running")
@@ -221,11 +249,13 @@ def submit_all(client, todo: list[Task], recs: dict, out: Path, retry_failed: bo
     """One future per task; a dependency still to run is passed as its future (Dask orders them)."""
     nonce = uuid.uuid4().hex[:8]   # keys unique to this run: two studies on one cluster never share
     futures = {}
-    for t in todo:
+    n = len(todo)
+    for i, t in enumerate(todo):
         args = [futures[d] if d in futures else recs[d] for d in t.deps]
-        # tasks that consume a finished input go first: results arrive per dry run, not all at the end
+        # tasks that consume a finished input go first (results arrive per dry run, not all at the end);
+        # within each class the study file's order (Dask breaks ties of a burst of submits arbitrarily)
         futures[t.id] = client.submit(execute, t.as_dict(), *args, out=str(out), retry_failed=retry_failed,
-                                      key=f"{t.id}-{nonce}", pure=False, priority=1 if t.deps else 0)
+                                      key=f"{t.id}-{nonce}", pure=False, priority=(2 * n if t.deps else n) - i)
     return futures
 
 

@@ -118,7 +118,9 @@ def test_pending_interrupt_blocks_finish(tmp_path):
 
 def test_signal_handling_rules():
     """Outside C calls a signal raises at once; inside, it is recorded and raised on leaving; a
-    second Ctrl-C while one is pending raises at once (the escape hatch)."""
+    second Ctrl-C while one is pending raises at once (the escape hatch); on leaving, the handler
+    that was there before is back (Python's default, or SIG_IGN in a pytest-xdist worker)."""
+    before = signal.getsignal(signal.SIGINT)
     with interrupt.guard():
         with pytest.raises(interrupt.Interrupted) as info:
             os.kill(os.getpid(), signal.SIGINT)
@@ -135,7 +137,7 @@ def test_signal_handling_rules():
                 time.sleep(1)
                 reached.append("after second")
         assert reached == ["after first"]
-    assert interrupt.requested() is None and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert interrupt.requested() is None and signal.getsignal(signal.SIGINT) is before
 
 
 def test_nonfinite_json_is_explicit(tmp_path):

@@ -222,7 +222,10 @@ def recovery_markdown(summary: dict, figure: Optional[str] = "recovery_map.png")
               "predictor; only the listed joints correct (no recovery step of the trailing leg, no arms); beyond "
               "the 190 ms data window the dry moments are held, so the last 110 ms are a model continuation; "
               "the effort is the least one only where IPOPT converged (cells marked 'upper bound' are feasible "
-              "corrections found at the iteration limit).", ""]
+              "corrections found at the iteration limit), and even then only locally: the recovery NLP is not "
+              "convex, so an effort is the least IPOPT found from its start, not a proven global minimum; "
+              "a 'fall (infeasible)' from IPOPT's Infeasible_Problem_Detected is likewise a local certificate, "
+              "while 'already broken before the reaction starts' is exact.", ""]
     return "\n".join(lines)
 
 

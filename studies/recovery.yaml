@@ -23,9 +23,9 @@ recover:
   latency_s: [0.05, 0.10, 0.15, 0.20]
   force: true                   # as the sweep: every cell records forced_on_dry_status
   set: [recovery.max_iter=400, recovery.retries=1]
-  # warm_start: shorter_latency would start each cell from the same mu's solved cell at the next shorter
-  # latency; on the quick 15-element case it was worse than the passive start (150 iterations, limit, E = 42
-  # vs 85 iterations, E = 0.6), so the cells start cold
-  # (the run of 2026-12-15, /work/runs/h8/recovery). warm_start: larger_mu (as `slipocp recover`'s map) is
-  # untried here: 9 of 24 cold cells ended undecided at 400 iterations, most with an infeasible last iterate;
-  # switching changes the ids of every cell below mu 0.20 (they re-run)
+  # Each cell starts from the solution of the same latency at the next larger mu (a dependency), and a cell still
+  # at solver trouble gets one more solve of 800 iterations from its last iterate. Measured on this file's grid
+  # (2 workers, 1632 s): 14 recovered (4 passive, 2 efforts upper bounds), 7 fall, 3 undecided; the same grid with
+  # cold starts and no refine pass: 10 recovered (3 upper bounds), 5 fall, 9 undecided.
+  warm_start: larger_mu
+  refine_max_iter: 800

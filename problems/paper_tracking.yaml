@@ -13,19 +13,19 @@ tracking:
   normal_scale_N: 25.0         # [ours] (the paper hand-tuned weights 8e4-1.2e5 and 0.08-5.12)
   shear_scale_fraction_bw: 0.0210674   # [ours] ... as fractions of body weight (15 / 712 N, 25 / 712 N), so
   normal_scale_fraction_bw: 0.0351124  # [ours] the weights travel across subjects; they override the N values.
-  # 15 N instead (--set tracking.normal_scale_fraction_bw=0.0210674, issue 12): real trial worst normal-GRF RMSE
-  # 23.5 -> 13.1 N (left window), 24.0 -> 14.9 N (right), CoP 1.4 / 0.9 cm, but the left window's worst rotation
-  # 1.85 -> 2.04 deg RMS (ankle_angle_r, over its 2 deg target) and the dry hip moment further from OpenSim's
-  # inverse dynamics (25 -> 31 N m left); the slip conclusions do not change (REPRODUCTION.md sensitivity table)
+  # Before the initial-state fit's leading-leg speeds (below) the landing foot loaded ~10 ms late and 25 N gave
+  # 23.5 / 24.0 N normal-GRF RMSE (real trial, left / right window); a 15 N scale then reached 13.1 / 14.9 N but
+  # pushed the trailing ankle over its 2 deg target (2.04 deg). With the fit, 25 N gives 12.0 / 14.9 N.
   rotation_weight: {pelvis_tilt: 2.0, lumbar_extension: 2.0, ankle_angle_r: 2.0, ankle_angle_l: 2.0}
   grf_weight: {shear_l: 4.0, shear_r: 4.0}    # [ours] the paper hand-tuned its weights too
   pelvis_translation_weight: 0.0   # [ours] the initial state is pinned to the data instead
-  moment_rate_weight: 1.0e-2   # [ours] small regularisation of dM/dt (scale 1000 N m/s)
+  moment_rate_weight: 0.3      # [ours] regularisation of dM/dt (scale 1000 N m/s)
   # Issue 12 (benchmarks/moments_vs_id.py): the solved moments are exactly rnea of the solved motion + contact
-  # (<= 2e-5 N m), so they differ from OpenSim's ID only through the motion and the GRF. Real trial, 15 N normal
-  # scale: 0.5 instead takes the leading hip vs ID 31.3 -> 20.0 N m (left) / 25.3 -> 17.5 (right) by damping the
-  # leg's ringing after heel contact, but the right window's leading normal-GRF RMSE rises 14.9 -> 16.8 N (1.0:
-  # hip 17.7 / 16.0, normal 15.5 / 17.7 N); no setting tried met every issue-12 number on both windows.
+  # (<= 2e-5 N m), so they differ from OpenSim's ID only through the motion and the GRF; a larger weight damps
+  # the leg's ringing after heel contact. Real trial with the initial-state fit above, left / right window:
+  # 0.01 -> leading hip vs ID 23.3 / 22.4 N m, normal-GRF RMSE 13.5 / 14.3 N; 0.3 -> 20.0 / 20.4 N m,
+  # 12.0 / 14.9 N; 0.5 -> 19.7 / 20.2, 11.0 / 15.0; 1.0 -> 19.1 / 19.7, 10.5 / 15.2 N (worst rotation
+  # 1.63-1.72 / 1.06-1.16 deg, critical mu 0.13 / 0.13-0.14 throughout).
   moment_rate_joint_factor: {}   # [ours] optional per-joint factors, e.g. {"hip_flexion_{leading}": 10}
   moment_weight: 0.0           # [ours] optional (1/T) int sum (u / moment_scale_Nm)^2 dt (goals.MomentMagnitude); 0 = off
   moment_scale_Nm: 100.0
@@ -68,7 +68,13 @@ homotopy:
 
 initial_state:                 # [paper §2] preliminary fit of the t = 0 state to the measured GRF
   fit: [pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", "speed:pelvis_ty",
-        "speed:ankle_angle_{trailing}"]
+        "speed:ankle_angle_{trailing}", "speed:hip_flexion_{leading}", "speed:knee_angle_{leading}"]
+  # [ours] the leading hip and knee speeds (issue 12): the smoothed IK still moves the landing heel forward at
+  # 0.47 m/s at heel contact (real trial, left), the plate's shear (4 N at 22 N normal) says it sticks; a
+  # fit without them saturates the heel's friction and settles on 3 N of the 22 N, and the solve then loads
+  # the foot ~10 ms late. With them (and the fit's sticking start, guess._sticking_starts) all four GRF
+  # components match at t = 0 and the real trial's worst normal-GRF RMSE drops 23.5 -> 12.0 N (left window)
+  # and 24.0 -> 14.9 N (right), simulated braking RCOF 0.162 / 0.176 -> 0.156 / 0.165 (measured 0.152 / 0.163)
   regularization: 0.1
   # [ours] hold the landing foot at its IK x (pelvis_tx takes up the shift): without it the pelvis-tilt offset
   # that matches the trailing foot's GRF swings the landing foot 2.3 cm forward (left window; 1.2 cm right),

@@ -151,10 +151,47 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
 
     bounds = np.array([FIT_BOUNDS.get(n, FIT_BOUNDS.get(_base(n), (-2.0, 2.0) if n.startswith("speed:")
                                                          else (-0.2, 0.2))) for n in names]).T + centre
-    p0 = np.clip(centre, bounds[0] + 1e-9, bounds[1] - 1e-9)
-    sol = least_squares(resid, p0, bounds=bounds, method="trf", xtol=1e-12, ftol=1e-12, max_nfev=2000)
+    starts = [centre] + _sticking_starts(plant, q_data, v_data, lead, names, is_speed, idx, centre)
+    sol = None
+    for p0 in starts:
+        p0 = np.clip(p0, bounds[0] + 1e-9, bounds[1] - 1e-9)
+        cand = least_squares(resid, p0, bounds=bounds, method="trf", xtol=1e-12, ftol=1e-12, max_nfev=2000)
+        sol = cand if sol is None or cand.cost < sol.cost - 1e-12 else sol
     q0, v0 = state(sol.x)
     return InitialState(q0, v0, {n: float(x) for n, x in zip(names, sol.x)}, grf(q0, v0), exp)
+
+
+def _sticking_starts(plant: Plant, q: np.ndarray, v: np.ndarray, lead: str, names, is_speed, idx,
+                     centre: np.ndarray) -> list:
+    """A second start of the initial-state fit, at which the landing heel does not slide.
+
+    Why: the fit's landscape is flat where a foot slides.  The data's smoothed kinematics (IK through
+    splines) blur the heel's sharp stop at contact - on the real trial the landing heel still moves
+    forward at 0.47 m/s at t = 0 - so its friction is saturated at -mu F_V, its shear has no gradient
+    with respect to the speeds, and a local fit settles on a compromise that hardly loads the foot
+    (left window: 3 N of the measured 22 N, 2.6 N being the optimum of the shear-vs-normal
+    trade-off with a sliding heel); the solve then lands the foot ~10 ms late, the largest share of the
+    normal-GRF error.  The measured shear at heel contact is well below mu N, i.e. the heel sticks:
+    this start sets the fit's leading-leg speed offsets (least-norm) so the landing foot's lowest
+    contact point has zero forward velocity, and the fit keeps whichever start ends with the lower
+    cost.  No leading-leg speed among the fitted names: no extra start."""
+    sel = [k for k, n in enumerate(names) if is_speed[k] and n.endswith(f"_{lead}")]
+    if not sel:
+        return []
+    elements = plant.contact(None).elements
+    side = np.flatnonzero(plant.contact(None).side_of == lead)
+
+    def heel_vx(vv):
+        pos, vel = (np.asarray(x) for x in elements(q, vv, np.ones(2))[:2])
+        return float(vel[0, side[np.argmin(pos[1, side])]])
+
+    vx0 = heel_vx(v)
+    jac = np.array([heel_vx(v + np.eye(len(v))[idx[k]]) - vx0 for k in sel])   # vel is linear in v
+    if not np.any(jac):
+        return []
+    start = centre.copy()
+    start[sel] += -vx0 * jac / float(jac @ jac)
+    return [start]
 
 
 # ------------------------------------------------------------------------------ guesses

@@ -250,3 +250,30 @@ def test_heel_shift_moves_one_heel_and_keeps_the_toe(root):
     # toe-tip x in the rear-foot frame: origin + sole length, the same before and after
     toe = lambda f, L: f.shoe_origin[0] + L
     assert toe(shifted["l"], s.shoe.length_m + 0.03) == pytest.approx(toe(base["l"], s.shoe.length_m))
+
+
+def test_initial_fit_sticks_the_landing_heel(root, shared_data, monkeypatch):
+    """Real trial, left window: the data's smoothed heel still slides forward at heel contact, so a
+    fit started at the data saturates friction and barely loads the landing foot (~3 of 22 N).  The
+    sticking start (guess._sticking_starts) finds the fit that matches all four GRF components at
+    t = 0 and, moved ballistically by 10 ms, the measured normal force then (~53 N): the landing foot
+    loads on time."""
+    from slipocp import guess
+    from slipocp.prepare import prepare
+
+    fit = ('initial_state.fit=[pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", '
+           '"speed:pelvis_ty", "speed:ankle_angle_{trailing}", "speed:hip_flexion_{leading}", '
+           '"speed:knee_angle_{leading}"]')
+    prep = prepare(root / "subjects" / "opensim_subject01.yaml", [fit])
+    init, pl = prep.init, prep.plant
+    assert prep.subject.leading_leg == "l"
+    np.testing.assert_allclose(init.grf_sim, init.grf_exp, atol=2.0)        # shear_l, normal_l, shear_r, normal_r
+    forces = pl.contact(prep.problem.smoothing).forces
+    ballistic = np.asarray(forces(init.q + 0.01 * init.v, init.v, np.ones(2))[1]).ravel()
+    measured = float(prep.window.grf_at("l", np.array([0.01])).fy[0])
+    assert abs(ballistic[1] - measured) < 0.15 * measured
+    assert init.offsets["speed:hip_flexion_l"] < -0.1                     # the thigh's swing is slowed
+
+    monkeypatch.setattr(guess, "_sticking_starts", lambda *a, **k: [])
+    local = prepare(root / "subjects" / "opensim_subject01.yaml", [fit]).init
+    assert local.grf_sim[1] < 8.0 < init.grf_exp[1]                       # the trap this start avoids

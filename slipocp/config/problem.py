@@ -35,7 +35,7 @@ class TrackingWeights(_Strict):
     pelvis_translation_weight: Float = Field(0.0, ge=0)
     pelvis_translation_scale_m: Float = Field(0.01, gt=0)
     #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
-    moment_rate_weight: Float = Field(1e-2, ge=0)
+    moment_rate_weight: Float = Field(0.3, ge=0)
     moment_rate_scale_Nm_per_s: Float = Field(1000.0, gt=0)
     #: per-joint factors on moment_rate_weight (default 1); keys are actuated joints, {leading}/{trailing} allowed
     moment_rate_joint_factor: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=dict)
@@ -359,10 +359,13 @@ class InitialStateFit(_Strict):
     """Paper §2's preliminary optimisation: which coordinates of the data pose at t = 0 are adjusted
     so the contact forces match the measured GRF ({leading}/{trailing} stand for the legs).  The
     trailing MTP angle is needed because IK models with a welded MTP (like gait10dof18musc) cannot
-    put the toes flat on the floor during heel-off."""
+    put the toes flat on the floor during heel-off.  The leading hip and knee speeds let the landing
+    heel stop sliding at contact, as the measured shear (below mu N) says it does, although the
+    smoothed IK still moves it forward (guess._sticking_starts)."""
 
     fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "pelvis_tx", "mtp_angle_{trailing}",
-                            "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}")
+                            "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}",
+                            "speed:hip_flexion_{leading}", "speed:knee_angle_{leading}")
     regularization: Float = Field(0.1, ge=0)
     #: keep the leading rear-foot's x where IK puts it, within this scale [m] (a residual of the fit;
     #: None = free).  Without it the pelvis-tilt offset that matches the trailing foot's GRF swings the

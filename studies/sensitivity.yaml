@@ -22,6 +22,10 @@ variants:
   n15_equal_total_stiffness: [contact.elements_per_foot=15, contact.spacing_m=0.04, contact.a1=8989000]  # a1 x 89/15
   cop_fit_off: ["shoe.heel_shift_m={}"]             # shoe placement not fitted to the plate's CoP
   cop_goal_on: [tracking.cop_weight=1.0]            # the optional CoP goal (goals.TrackCoP) at weight 1
+  # the initial-state fit without the leading-leg speeds (the landing heel slides at t = 0, the fit before issue 12's
+  # last round) and the earlier, smaller moment-rate weight
+  onset_fit_sliding: ['initial_state.fit=[pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}"]']
+  moment_rate_0.01: [tracking.moment_rate_weight=0.01]
 seeds: [1]
 sweep:
   critical_knee_rmse_deg: [3, 5, 7]

@@ -12,7 +12,6 @@ acceptance (< 10 deg / 25 N / 100 N), which tests/test_solve.py also asserts.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 LIMITS = {"rot": 2.0, "normal": 15.0, "cop_cm": 2.0, "moment": 20.0, "mu": 0.02, "knee_ext": 5.0}
@@ -61,4 +60,9 @@ def main(runs: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog=__doc__.split("\n\n", 1)[1])
+    ap.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished dry run folders (with sweep/ for the slip numbers)")
+    main(ap.parse_args().runs)

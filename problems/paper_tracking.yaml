@@ -26,7 +26,9 @@ tracking:
   # 0.01 -> leading hip vs ID 23.3 / 22.4 N m, normal-GRF RMSE 13.5 / 14.3 N; 0.3 -> 20.0 / 20.4 N m,
   # 12.0 / 14.9 N; 0.5 -> 19.7 / 20.2, 11.0 / 15.0; 1.0 -> 19.1 / 19.7, 10.5 / 15.2 N (worst rotation
   # 1.63-1.72 / 1.06-1.16 deg, critical mu 0.13 / 0.13-0.14 throughout).
-  moment_rate_joint_factor: {}   # [ours] optional per-joint factors, e.g. {"hip_flexion_{leading}": 10}
+  # A factor 3 on the leading hip only ({"hip_flexion_{leading}": 3}) gives 19.05 / 19.98 N m at 12.0 / 14.97 N:
+  # inside both limits by hundredths, tuned to this trial, so not the default.
+  moment_rate_joint_factor: {}   # [ours] optional per-joint factors, e.g. {"hip_flexion_{leading}": 3}
   moment_weight: 0.0           # [ours] optional (1/T) int sum (u / moment_scale_Nm)^2 dt (goals.MomentMagnitude); 0 = off
   moment_scale_Nm: 100.0
   # [ours] optional CoP goal (slipocp/goals.py TrackCoP): (F_y,sim / BW)(x_cop,sim - x_cop,exp) / cop_scale_m per

@@ -53,6 +53,8 @@ FIT_BOUNDS = {
     "mtp_angle": (-math.radians(10), math.radians(30)),
     "speed:pelvis_tx": (-0.3, 0.3), "speed:pelvis_ty": (-0.3, 0.3),
 }
+#: scale [m/s] of the landing heel's forward velocity in the sticking pre-fit of fit_initial_state
+STICK_SCALE_M_S = 0.01
 FIT_SCALES = {"pelvis_ty": 0.01, "pelvis_tx": 0.01, "pelvis_tilt": math.radians(1), "speed:pelvis_tx": 0.05,
               "speed:pelvis_ty": 0.05}
 
@@ -124,7 +126,8 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
     lo, hi = -0.3, 0.3
     dy0 = brentq(total_normal_gap, lo, hi, xtol=1e-7) if total_normal_gap(lo) * total_normal_gap(hi) < 0 else 0.0
     scale = np.array([15.0, 25.0, 15.0, 25.0])
-    reg_scale = np.array([FIT_SCALES.get(n, 0.5 if n.startswith("speed:") else math.radians(5)) for n in names])
+    reg_scale = np.array([FIT_SCALES.get(n, FIT_SCALES.get(_base(n), 0.5 if n.startswith("speed:") else math.radians(5)))
+                          for n in names])
 
     # pelvis height: bounded and regularised around the bracketed height (a model shorter or
     # taller than the one the IK was computed with needs a large, legitimate offset)
@@ -151,47 +154,54 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
 
     bounds = np.array([FIT_BOUNDS.get(n, FIT_BOUNDS.get(_base(n), (-2.0, 2.0) if n.startswith("speed:")
                                                          else (-0.2, 0.2))) for n in names]).T + centre
-    starts = [centre] + _sticking_starts(plant, q_data, v_data, lead, names, is_speed, idx, centre)
-    sol = None
-    for p0 in starts:
-        p0 = np.clip(p0, bounds[0] + 1e-9, bounds[1] - 1e-9)
-        cand = least_squares(resid, p0, bounds=bounds, method="trf", xtol=1e-12, ftol=1e-12, max_nfev=2000)
-        sol = cand if sol is None or cand.cost < sol.cost - 1e-12 else sol
-    q0, v0 = state(sol.x)
-    return InitialState(q0, v0, {n: float(x) for n, x in zip(names, sol.x)}, grf(q0, v0), exp)
+    lo, hi = bounds[0] + 1e-9, bounds[1] - 1e-9
+
+    def solve(fun, p0, free):
+        """Least squares over the ``free`` offsets, the others held at p0's; -> (cost, offsets)."""
+        base = np.clip(p0, lo, hi)
+
+        def full(x):
+            p = base.copy()
+            p[free] = x
+            return p
+
+        r = least_squares(lambda x: fun(full(x)), base[free], bounds=(lo[free], hi[free]), method="trf",
+                          xtol=1e-12, ftol=1e-12, max_nfev=2000)
+        return r.cost, full(r.x)
+
+    lead_speeds = np.array([s and n.endswith(f"_{lead}") for s, n in zip(is_speed, names)])
+    cost, p = solve(resid, centre, ~lead_speeds)
+    if lead_speeds.any():
+        # The sticking fit.  Why: the fit's landscape is flat where a foot slides.  The data's smoothed
+        # kinematics (IK through splines) blur the heel's sharp stop at contact - on the real trial the
+        # landing heel still moves forward at 0.47 m/s at t = 0 - so its friction is saturated at -mu F_V,
+        # its shear has no gradient with respect to the speeds, and a fit started at the data settles on a
+        # compromise that hardly loads the foot (left window: 3 of the measured 22 N) or lifts it away with
+        # a large hip speed; the solve then lands the foot ~10 ms late.  The measured shear at heel contact
+        # is well below mu N: the heel sticks.  So the leading-leg speeds are first fitted with the landing
+        # heel's forward velocity as an extra residual (scale STICK_SCALE_M_S), that fit is relaxed without
+        # it, and the answer is the better of it and the fit with the data's leading-leg speeds (a point of
+        # the same problem, so the costs compare).
+        heel_vx = _landing_heel_vx(plant, lead)
+        every = np.ones(len(names), bool)
+        _, stuck = solve(lambda p: np.append(resid(p), heel_vx(*state(p)) / STICK_SCALE_M_S), centre, every)
+        cost_relaxed, relaxed = solve(resid, stuck, every)
+        p = relaxed if cost_relaxed < cost - 1e-12 else p
+    sol_x = p
+    q0, v0 = state(sol_x)
+    return InitialState(q0, v0, {n: float(x) for n, x in zip(names, sol_x)}, grf(q0, v0), exp)
 
 
-def _sticking_starts(plant: Plant, q: np.ndarray, v: np.ndarray, lead: str, names, is_speed, idx,
-                     centre: np.ndarray) -> list:
-    """A second start of the initial-state fit, at which the landing heel does not slide.
+def _landing_heel_vx(plant: Plant, lead: str):
+    """(q, v) -> forward velocity [m/s] of the landing foot's lowest contact point (exact contact model)."""
+    contact = plant.contact(None)
+    side = np.flatnonzero(contact.side_of == lead)
 
-    Why: the fit's landscape is flat where a foot slides.  The data's smoothed kinematics (IK through
-    splines) blur the heel's sharp stop at contact - on the real trial the landing heel still moves
-    forward at 0.47 m/s at t = 0 - so its friction is saturated at -mu F_V, its shear has no gradient
-    with respect to the speeds, and a local fit settles on a compromise that hardly loads the foot
-    (left window: 3 N of the measured 22 N, 2.6 N being the optimum of the shear-vs-normal
-    trade-off with a sliding heel); the solve then lands the foot ~10 ms late, the largest share of the
-    normal-GRF error.  The measured shear at heel contact is well below mu N, i.e. the heel sticks:
-    this start sets the fit's leading-leg speed offsets (least-norm) so the landing foot's lowest
-    contact point has zero forward velocity, and the fit keeps whichever start ends with the lower
-    cost.  No leading-leg speed among the fitted names: no extra start."""
-    sel = [k for k, n in enumerate(names) if is_speed[k] and n.endswith(f"_{lead}")]
-    if not sel:
-        return []
-    elements = plant.contact(None).elements
-    side = np.flatnonzero(plant.contact(None).side_of == lead)
-
-    def heel_vx(vv):
-        pos, vel = (np.asarray(x) for x in elements(q, vv, np.ones(2))[:2])
+    def heel_vx(q, v):
+        pos, vel = (np.asarray(x) for x in contact.elements(q, v, np.ones(2))[:2])
         return float(vel[0, side[np.argmin(pos[1, side])]])
 
-    vx0 = heel_vx(v)
-    jac = np.array([heel_vx(v + np.eye(len(v))[idx[k]]) - vx0 for k in sel])   # vel is linear in v
-    if not np.any(jac):
-        return []
-    start = centre.copy()
-    start[sel] += -vx0 * jac / float(jac @ jac)
-    return [start]
+    return heel_vx
 
 
 # ------------------------------------------------------------------------------ guesses

@@ -252,19 +252,19 @@ def test_heel_shift_moves_one_heel_and_keeps_the_toe(root):
     assert toe(shifted["l"], s.shoe.length_m + 0.03) == pytest.approx(toe(base["l"], s.shoe.length_m))
 
 
-def test_initial_fit_sticks_the_landing_heel(root, shared_data, monkeypatch):
+def test_initial_fit_sticks_the_landing_heel(root, shared_data):
     """Real trial, left window: the data's smoothed heel still slides forward at heel contact, so a
-    fit started at the data saturates friction and barely loads the landing foot (~3 of 22 N).  The
-    sticking start (guess._sticking_starts) finds the fit that matches all four GRF components at
-    t = 0 and, moved ballistically by 10 ms, the measured normal force then (~53 N): the landing foot
-    loads on time."""
-    from slipocp import guess
+    fit of the data's leg speeds saturates friction and barely loads the landing foot (~3 of 22 N).
+    With the leading hip/knee speeds and the sticking pre-fit (guess.fit_initial_state) all four GRF
+    components match at t = 0 and, moved ballistically by 10 ms, the normal force is the measured one
+    then (~53 N): the landing foot loads on time."""
     from slipocp.prepare import prepare
 
-    fit = ('initial_state.fit=[pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", '
-           '"speed:pelvis_ty", "speed:ankle_angle_{trailing}", "speed:hip_flexion_{leading}", '
-           '"speed:knee_angle_{leading}"]')
-    prep = prepare(root / "subjects" / "opensim_subject01.yaml", [fit])
+    base = ('pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", "speed:pelvis_ty", '
+            '"speed:ankle_angle_{trailing}"')
+    subject = root / "subjects" / "opensim_subject01.yaml"
+    prep = prepare(subject, [f'initial_state.fit=[{base}, "speed:hip_flexion_{{leading}}", '
+                             f'"speed:knee_angle_{{leading}}"]'])
     init, pl = prep.init, prep.plant
     assert prep.subject.leading_leg == "l"
     np.testing.assert_allclose(init.grf_sim, init.grf_exp, atol=2.0)        # shear_l, normal_l, shear_r, normal_r
@@ -274,6 +274,18 @@ def test_initial_fit_sticks_the_landing_heel(root, shared_data, monkeypatch):
     assert abs(ballistic[1] - measured) < 0.15 * measured
     assert init.offsets["speed:hip_flexion_l"] < -0.1                     # the thigh's swing is slowed
 
-    monkeypatch.setattr(guess, "_sticking_starts", lambda *a, **k: [])
-    local = prepare(root / "subjects" / "opensim_subject01.yaml", [fit]).init
-    assert local.grf_sim[1] < 8.0 < init.grf_exp[1]                       # the trap this start avoids
+    sliding = prepare(subject, [f"initial_state.fit=[{base}]"]).init
+    assert sliding.grf_sim[1] < 8.0 < init.grf_exp[1]                     # the trap the leading speeds avoid
+    assert abs(sliding.grf_sim[0] + sliding.grf_sim[1]) < 0.5             # friction saturated: shear = -mu N
+
+
+def test_initial_fit_never_worse_than_the_data_speeds(root, shared_data):
+    """The 15-element, 4 cm layout (paper Fig. 8): a fit started at the data drifts to a leading hip
+    speed at its bound that lifts the foot away; the answer is never costlier than the fit that keeps
+    the data's leading-leg speeds (a point of the same problem), and here it is the sticking one."""
+    from slipocp.prepare import prepare
+
+    init = prepare(root / "subjects" / "opensim_subject01.yaml",
+                   ["contact.elements_per_foot=15", "contact.spacing_m=0.04"]).init
+    assert init.grf_sim[1] > 10.0                                         # the landing foot is loaded
+    assert abs(init.grf_sim[0] - init.grf_exp[0]) < 2.0                   # and its heel sticks (shear as measured)

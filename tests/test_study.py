@@ -288,7 +288,7 @@ RECOVER_STUDY = """\
             contact.elements_per_foot=15, contact.spacing_m=0.04, ipopt.max_iter=25, slip.jit=false]
     sweep: {{enabled: false}}
     recover:
-      mu: [0.4, 0.3]          # this quick dry run passes the no-fall criterion passively at 0.4, not at 0.3
+      mu: [0.4, 0.15]         # this quick dry run passes the no-fall criterion passively at 0.4 (down to 0.2), not at 0.15
       latency_s: [0.05]
       force: true             # its 25-iteration dry solve is 'failed' (an engine test, not a result)
       set: [recovery.max_iter=45, recovery.mesh_step_s=0.01, recovery.retries=0]
@@ -311,7 +311,7 @@ def test_recover_cells_through_a_study(tmp_path):
     first = run(path, workers=1, out=out, progress=False)
     assert first["info"]["ran"] == 3, first["records"]
     rows = [r for r in _table(out) if r["kind"] == "recover"]
-    assert len(rows) == 2 and {float(r["mu"]) for r in rows} == {0.4, 0.3}
+    assert len(rows) == 2 and {float(r["mu"]) for r in rows} == {0.4, 0.15}
     for r in rows:   # status and effort come from the cell's own files
         res = json.loads((out / r["folder"] / "result.json").read_text())
         assert r["status"] == r["recover_status"] == res["status"]
@@ -320,7 +320,7 @@ def test_recover_cells_through_a_study(tmp_path):
     passive = next(r for r in rows if float(r["mu"]) == 0.4)
     assert passive["status"] == "recovered" and passive["recover_method"] == "passive"
     assert float(passive["effort_N2m2s"]) == 0.0
-    below = next(r for r in rows if float(r["mu"]) == 0.3)
+    below = next(r for r in rows if float(r["mu"]) == 0.15)
     res = json.loads((out / below["folder"] / "result.json").read_text())
     assert res["method"] == "ocp" and not res["passive"]["met"]
     # the study's recovery budget (45, not the default 60) reached the cell
@@ -333,7 +333,7 @@ def test_recover_cells_through_a_study(tmp_path):
     _, problem, _, _ = load_run(dry)
     data = apply_overrides(problem.model_dump(exclude={"source_file"}),
                            ["recovery.max_iter=45", "recovery.mesh_step_s=0.01", "recovery.retries=0"], path)
-    direct = recovery_cell(dry, 0.3, 0.05, validate(Problem, data, path), force=True)
+    direct = recovery_cell(dry, 0.15, 0.05, validate(Problem, data, path), force=True)
     assert direct["status"] == res["status"] and direct["effort_N2m2s"] == pytest.approx(res["effort_N2m2s"], rel=1e-9)
     assert direct["ipopt"]["iterations"] == res["ipopt"]["iterations"]
     summary = json.loads(next((out / "recovery").glob("*/recovery.json")).read_text())
@@ -357,14 +357,14 @@ def test_recover_settings_reach_the_cells_and_the_ids(tmp_path):
     warm = expand(load_study(_write(tmp_path, base.replace("latency_s: [0.05]", "latency_s: [0.1, 0.05]\n      "
                                                              "warm_start: shorter_latency"), "d.yaml")))
     cells = {(t.labels["mu"], t.labels["latency_s"]): t for t in warm if t.kind == "recover"}
-    assert cells[(0.3, 0.1)].deps[1] == cells[(0.3, 0.05)].id and len(cells[(0.3, 0.05)].deps) == 1
+    assert cells[(0.15, 0.1)].deps[1] == cells[(0.15, 0.05)].id and len(cells[(0.15, 0.05)].deps) == 1
     warm = expand(load_study(_write(tmp_path, base.replace("latency_s: [0.05]", "latency_s: [0.1, 0.05]\n      "
                                                              "warm_start: larger_mu"), "e.yaml")))
     cells = {(t.labels["mu"], t.labels["latency_s"]): t for t in warm if t.kind == "recover"}
-    assert cells[(0.3, 0.1)].deps[1] == cells[(0.4, 0.1)].id and len(cells[(0.4, 0.1)].deps) == 1
-    assert cells[(0.3, 0.05)].deps[1] == cells[(0.4, 0.05)].id
+    assert cells[(0.15, 0.1)].deps[1] == cells[(0.4, 0.1)].id and len(cells[(0.4, 0.1)].deps) == 1
+    assert cells[(0.15, 0.05)].deps[1] == cells[(0.4, 0.05)].id
     with pytest.raises(InputError, match="largest to smallest"):
-        expand(load_study(_write(tmp_path, base.replace("mu: [0.4, 0.3]", "mu: [0.3, 0.4]").replace(
+        expand(load_study(_write(tmp_path, base.replace("mu: [0.4, 0.15]", "mu: [0.15, 0.4]").replace(
             "latency_s: [0.05]", "latency_s: [0.05]\n      warm_start: larger_mu"), "f.yaml")))
 
 

@@ -92,8 +92,8 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
     landing foot is only as right as where it lands, issue 12 item 2).  ``fit`` and ``regularization``
     have no defaults here: they are the problem file's ``initial_state`` section (config.InitialStateFit).
 
-    (About 75 lines: one bounded least-squares problem set up and solved in place; its steps share the
-    data state, the offsets' layout and the residual, and read best in one piece.)"""
+    (About 75 lines: one bounded least-squares problem set up in place; its steps share the data state,
+    the offsets' layout and the residual, and read best in one piece; solved by _fit_with_sticking.)"""
     lead = window.leading_leg
     trail = "r" if lead == "l" else "l"
     names = tuple(n.format(leading=lead, trailing=trail) for n in fit)
@@ -154,6 +154,15 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
 
     bounds = np.array([FIT_BOUNDS.get(n, FIT_BOUNDS.get(_base(n), (-2.0, 2.0) if n.startswith("speed:")
                                                          else (-0.2, 0.2))) for n in names]).T + centre
+    sol_x = _fit_with_sticking(resid, state, centre, bounds, names, is_speed, plant, lead)
+    q0, v0 = state(sol_x)
+    return InitialState(q0, v0, {n: float(x) for n, x in zip(names, sol_x)}, grf(q0, v0), exp)
+
+
+def _fit_with_sticking(resid, state, centre: np.ndarray, bounds: np.ndarray, names, is_speed, plant: Plant,
+                       lead: str) -> np.ndarray:
+    """The offsets of :func:`fit_initial_state`: bounded least squares of ``resid`` from ``centre``,
+    and, when ``fit`` names leading-leg speeds, the sticking fit below; returns the better one."""
     lo, hi = bounds[0] + 1e-9, bounds[1] - 1e-9
 
     def solve(fun, p0, free):
@@ -187,9 +196,7 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
         _, stuck = solve(lambda p: np.append(resid(p), heel_vx(*state(p)) / STICK_SCALE_M_S), centre, every)
         cost_relaxed, relaxed = solve(resid, stuck, every)
         p = relaxed if cost_relaxed < cost - 1e-12 else p
-    sol_x = p
-    q0, v0 = state(sol_x)
-    return InitialState(q0, v0, {n: float(x) for n, x in zip(names, sol_x)}, grf(q0, v0), exp)
+    return p
 
 
 def _landing_heel_vx(plant: Plant, lead: str):

@@ -46,6 +46,20 @@ def _trial_at(sweep: dict, mu: float) -> Optional[dict]:
     return best if best is not None and abs(best["mu"] - mu) <= step / 2 + 1e-9 else None
 
 
+#: heel travel beyond the dry replay's that counts as the onset of slipping [m] (slip_onset_mu)
+SLIP_ONSET_M = 0.01
+
+
+def slip_onset_mu(sweep: dict) -> Optional[float]:
+    """The largest μ of the sweep whose leading heel slides more than SLIP_ONSET_M (a successful trial,
+    not a lift).  Why: the critical μ's criterion (knee RMSE > x°) is a threshold on the consequence;
+    the friction demand (RCOF) predicts where the heel starts to slide, so this is the number to set
+    beside the RCOF without the x° convention in between."""
+    slid = [r["mu"] for r in sweep["trials"] if r.get("success") and not r.get("leading_foot_lifted")
+            and r.get("heel_slip_max_m") is not None and r["heel_slip_max_m"] > SLIP_ONSET_M]
+    return max(slid) if slid else None
+
+
 def _direction(trial: Optional[dict]) -> str:
     """'K+ H+' = knee extends more, hip flexes more than dry at the end of the window (paper: both +)."""
     if trial is None:
@@ -80,6 +94,9 @@ def row_figures(row: Row) -> dict:
         "critical_mu": crit, "criterion_knee_rmse_deg": sw["criterion"]["critical_knee_rmse_deg"],
         "braking_rcof_exp": sw.get("peak_rcof_experimental_braking"),
         "critical_minus_braking": sw.get("critical_minus_peak_rcof_exp_braking"),
+        "slip_onset_mu": slip_onset_mu(sw),
+        "onset_minus_braking": (None if slip_onset_mu(sw) is None or sw.get("peak_rcof_experimental_braking") is None
+                                else slip_onset_mu(sw) - sw["peak_rcof_experimental_braking"]),
         "direction_crit_minus_0.02": _direction(at_minus), "direction_0.05": _direction(at_low),
         "knee_hip_crit_minus_0.02": None if at_minus is None else (at_minus["knee_diff_end_deg"], at_minus["hip_diff_end_deg"]),
         "knee_hip_0.05": None if at_low is None else (at_low["knee_diff_end_deg"], at_low["hip_diff_end_deg"]),
@@ -95,7 +112,7 @@ def row_figures(row: Row) -> dict:
 
 
 HEADER = ("| window | variant | dry status (rot. / normal RMSE) | critical μ (knee RMSE > x°) | "
-          "− braking RCOF | at critical − 0.02 | at μ = 0.05 | paper's direction below critical | "
+          "− braking RCOF | slip onset μ (heel > 1 cm) − braking RCOF | at critical − 0.02 | at μ = 0.05 | paper's direction below critical | "
           "knee max ext. | heel slip at 0.05 (trials lifted) | knee first |")
 
 
@@ -107,13 +124,14 @@ def table_markdown(figs: Iterable[dict]) -> list[str]:
         if f.get("forced"):
             status += " **forced**"
         if "critical_mu" not in f:
-            lines.append(f"| {f['window']} | {f['variant']} | {status} |" + " — |" * 8)
+            lines.append(f"| {f['window']} | {f['variant']} | {status} |" + " — |" * 9)
             continue
         agree, n = f["paper_direction_below"]
         kf, kn = f["knee_first"]
         lines.append(
             f"| {f['window']} | {f['variant']} | {status} | {_fmt(f['critical_mu'], '{:.2f}')} "
             f"({f['criterion_knee_rmse_deg']:g}°) | {_fmt(f['critical_minus_braking'], '{:+.3f}')} | "
+            f"{_fmt(f['slip_onset_mu'], '{:.2f}')} ({_fmt(f['onset_minus_braking'], '{:+.3f}')}) | "
             f"{f['direction_crit_minus_0.02']} | {f['direction_0.05']} | {agree} of {n} | "
             f"{_fmt(f['knee_max_extension_deg'], '{:+.1f}°')} | {_fmt(f['heel_slip_0.05_cm'], '{:.0f} cm')}"
             f"{' (' + str(f['lifted_trials']) + ')' if f['lifted_trials'] else ''} | "
@@ -138,6 +156,8 @@ def verdict_markdown(figs: list[dict]) -> list[str]:
         return yes, [f for f in swept if f not in yes]
 
     close, far = split(lambda f: f["critical_minus_braking"] is not None and abs(f["critical_minus_braking"]) <= 0.02)
+    onset_close, onset_far = split(lambda f: f.get("onset_minus_braking") is not None
+                                   and abs(f["onset_minus_braking"]) <= 0.02)
     knee_ext, knee_not = split(lambda f: all(v is not None and v[0] > 0 for v in
                                              (f["knee_hip_crit_minus_0.02"], f["knee_hip_0.05"])))
     hip_ext, hip_not = split(lambda f: f["knee_hip_crit_minus_0.02"] is not None and f["knee_hip_crit_minus_0.02"][1] < 0)
@@ -147,6 +167,9 @@ def verdict_markdown(figs: list[dict]) -> list[str]:
     return head + [
         f"- **Critical μ within 0.02 of the braking-phase experimental peak RCOF** (paper: critical μ ≈ peak RCOF): "
         f"{len(close)} of {n} rows; outside: {names(far)}.",
+        f"- **The heel starts to slide (> {100 * SLIP_ONSET_M:g} cm more than dry) within 0.02 of that RCOF** (the "
+        f"friction demand's own prediction, without the critical μ's knee-RMSE threshold): {len(onset_close)} of {n} "
+        f"rows; outside: {names(onset_far)}.",
         f"- **The leading knee extends more than dry** (paper: 'greater knee extension') at critical − 0.02 and at "
         f"μ = 0.05: {len(knee_ext)} of {n} rows; not: {names(knee_not)}.",
         f"- **The leading hip flexes more than dry** (paper: 'hip flexion'): just below critical μ (critical − 0.02) it "

@@ -84,8 +84,11 @@ def test_sensitivity_row_reads_every_cell_from_the_run_files(tmp_path):
     assert f["direction_0.05"] == "knee +25°, hip +5°"
     assert f["paper_direction_below"] == (2, 3)        # 0.14 and 0.05 both +; 0.12 has the hip extending
     assert f["heel_slip_0.05_cm"] == pytest.approx(14.0)
+    # slip onset: the largest mu whose heel slides > 1 cm and does not lift (0.12 lifts, 0.14 slides 2 cm)
+    assert f["slip_onset_mu"] == 0.14 and f["onset_minus_braking"] == pytest.approx(-0.012)
     line = table_markdown([f])[2]
-    assert "| left | baseline | converged (1.87° / 15 N) | 0.14 (5°) | -0.012 |" in line and "+4.3°" in line
+    assert "| left | baseline | converged (1.87° / 15 N) | 0.14 (5°) | -0.012 | 0.14 (-0.012) |" in line
+    assert "+4.3°" in line
 
 
 def test_sensitivity_rows_come_from_a_study_table(tmp_path):

@@ -198,6 +198,20 @@ def critical_mu_of(rows: Sequence[dict], threshold_deg: float) -> Optional[float
     return critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], threshold_deg)
 
 
+#: extra forward heel travel vs the dry replay [m] that counts as the onset of slipping (slip_onset_mu)
+SLIP_ONSET_M = 0.01
+
+
+def slip_onset_mu(rows: Sequence[dict], threshold_m: float = SLIP_ONSET_M) -> Optional[float]:
+    """The largest μ of a sweep's trial rows whose leading heel slides more than ``threshold_m`` beyond
+    the dry replay (successful trials, lifts left out), else None.  Why beside the critical μ: the
+    friction demand (peak RCOF) predicts where the heel starts to slide; the critical μ's criterion
+    (knee RMSE > x°) is a threshold on the consequence and crosses one or two μ steps lower."""
+    slid = [r["mu"] for r in rows if r.get("success") and not r.get("leading_foot_lifted")
+            and r.get("heel_slip_max_m") is not None and r["heel_slip_max_m"] > threshold_m]
+    return max(slid) if slid else None
+
+
 def table1(mus: Sequence[float], q_trials: Sequence[np.ndarray], q_dry: np.ndarray, idx_q: Mapping[str, int],
            leg: str, critical: Optional[float]) -> dict:
     """Paper Table 1: leading hip and knee RMSE pooled over the trials with mu above the critical

@@ -202,6 +202,18 @@ def _slip_section(runs: dict, subjects: list, extra: list, notes: list) -> list[
         row += [f"{PAPER[k]['critical_mu'] - PAPER[k]['peak_rcof_sim']:+.2f}", _v(gap, "{:+.3f}")]
     row += [_v(sweeps[k]["critical_minus_peak_rcof_sim"], "{:+.3f}") if sweeps[k] else "—" for k in extra]
     lines.append("| critical μ − simulated peak RCOF | " + " | ".join(row) + " |")
+
+    def onset(sw):
+        from .analysis import slip_onset_mu
+
+        mu = slip_onset_mu(sw["trials"]) if sw else None
+        brake = sw.get("peak_rcof_experimental_braking") if sw else None
+        return "—" if mu is None else f"{mu:.2f}" + ("" if brake is None else f" ({mu - brake:+.3f})")
+    row = []
+    for k in subjects:
+        row += ["—", onset(sweeps[k])]
+    row += [onset(sweeps[k]) for k in extra]
+    lines.append("| slip onset μ: heel > 1 cm beyond dry (− braking-phase experimental RCOF) | " + " | ".join(row) + " |")
     row = []
     for k in subjects:
         row += ["knee first", _knee_first(sweeps[k])]

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Optional
 
+from .analysis import SLIP_ONSET_M, slip_onset_mu
+
 
 @dataclass(frozen=True)
 class Row:
@@ -44,20 +46,6 @@ def _trial_at(sweep: dict, mu: float) -> Optional[dict]:
     step = float(sweep["mu"]["step"] or 0.01)
     best = min((r for r in sweep["trials"] if r.get("success")), key=lambda r: abs(r["mu"] - mu), default=None)
     return best if best is not None and abs(best["mu"] - mu) <= step / 2 + 1e-9 else None
-
-
-#: heel travel beyond the dry replay's that counts as the onset of slipping [m] (slip_onset_mu)
-SLIP_ONSET_M = 0.01
-
-
-def slip_onset_mu(sweep: dict) -> Optional[float]:
-    """The largest μ of the sweep whose leading heel slides more than SLIP_ONSET_M (a successful trial,
-    not a lift).  Why: the critical μ's criterion (knee RMSE > x°) is a threshold on the consequence;
-    the friction demand (RCOF) predicts where the heel starts to slide, so this is the number to set
-    beside the RCOF without the x° convention in between."""
-    slid = [r["mu"] for r in sweep["trials"] if r.get("success") and not r.get("leading_foot_lifted")
-            and r.get("heel_slip_max_m") is not None and r["heel_slip_max_m"] > SLIP_ONSET_M]
-    return max(slid) if slid else None
 
 
 def _direction(trial: Optional[dict]) -> str:
@@ -94,9 +82,10 @@ def row_figures(row: Row) -> dict:
         "critical_mu": crit, "criterion_knee_rmse_deg": sw["criterion"]["critical_knee_rmse_deg"],
         "braking_rcof_exp": sw.get("peak_rcof_experimental_braking"),
         "critical_minus_braking": sw.get("critical_minus_peak_rcof_exp_braking"),
-        "slip_onset_mu": slip_onset_mu(sw),
-        "onset_minus_braking": (None if slip_onset_mu(sw) is None or sw.get("peak_rcof_experimental_braking") is None
-                                else slip_onset_mu(sw) - sw["peak_rcof_experimental_braking"]),
+        "slip_onset_mu": slip_onset_mu(sw["trials"]),
+        "onset_minus_braking": (None if slip_onset_mu(sw["trials"]) is None
+                                or sw.get("peak_rcof_experimental_braking") is None
+                                else slip_onset_mu(sw["trials"]) - sw["peak_rcof_experimental_braking"]),
         "direction_crit_minus_0.02": _direction(at_minus), "direction_0.05": _direction(at_low),
         "knee_hip_crit_minus_0.02": None if at_minus is None else (at_minus["knee_diff_end_deg"], at_minus["hip_diff_end_deg"]),
         "knee_hip_0.05": None if at_low is None else (at_low["knee_diff_end_deg"], at_low["hip_diff_end_deg"]),

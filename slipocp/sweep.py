@@ -153,6 +153,9 @@ def _summary(run_dir: Path, subject, plant: Plant, cfg: SlipSweep, mu_record: di
         "peak_rcof_experimental_braking_time_s": peak.get("experimental_braking_time_s"),
         "critical_minus_peak_rcof_exp_braking": None if crit is None or peak.get("experimental_braking") is None
         else crit - peak["experimental_braking"],
+        "slip_onset_mu": analysis.slip_onset_mu(rows), "slip_onset_threshold_m": analysis.SLIP_ONSET_M,
+        "slip_onset_minus_peak_rcof_exp_braking": None if analysis.slip_onset_mu(rows) is None
+        or peak.get("experimental_braking") is None else analysis.slip_onset_mu(rows) - peak["experimental_braking"],
         "realism": _realism(ok, plant.total_weight()),
         "spearman_mu_vs_knee_rmse": rho,
         "table1": tab,

@@ -119,6 +119,24 @@ def test_slip_realism_and_braking_rcof_reported(sweep):
     assert s["peak_rcof_experimental_braking"] < s["peak_rcof_experimental"]
     assert s["critical_minus_peak_rcof_exp_braking"] == pytest.approx(
         s["critical_mu"] - s["peak_rcof_experimental_braking"])
+    # the slip onset (heel > 1 cm beyond dry) is at or above the critical mu: the heel slides before the knee's
+    # RMSE reaches its threshold; above the onset no successful trial slides that far
+    onset = s["slip_onset_mu"]
+    assert onset is not None and onset >= s["critical_mu"]
+    assert all(r["heel_slip_max_m"] <= s["slip_onset_threshold_m"] for r in ok if r["mu"] > onset + 1e-9)
+    assert s["slip_onset_minus_peak_rcof_exp_braking"] == pytest.approx(onset - s["peak_rcof_experimental_braking"])
+
+
+def test_slip_onset_mu_hand_cases():
+    """analysis.slip_onset_mu: the largest mu sliding > threshold beyond dry; lifts and failures left out."""
+    from slipocp.analysis import slip_onset_mu
+
+    def r(mu, slip, lifted=False, success=True):
+        return {"mu": mu, "heel_slip_max_m": slip, "leading_foot_lifted": lifted, "success": success}
+    assert slip_onset_mu([r(0.3, 0.0), r(0.2, 0.005), r(0.15, 0.02), r(0.1, 0.2)]) == 0.15
+    assert slip_onset_mu([r(0.3, 0.05, success=False), r(0.2, 0.05, lifted=True), r(0.1, 0.2)]) == 0.1
+    assert slip_onset_mu([r(0.3, 0.0), r(0.2, 0.009)]) is None
+    assert slip_onset_mu([r(0.2, 0.009)], threshold_m=0.005) == 0.2
 
 
 @pytest.mark.slow

@@ -74,7 +74,7 @@ initial_state:                 # [paper §2] preliminary fit of the t = 0 state 
   # [ours] the leading hip and knee speeds (issue 12): the smoothed IK still moves the landing heel forward at
   # 0.47 m/s at heel contact (real trial, left), the plate's shear (4 N at 22 N normal) says it sticks; a
   # fit without them saturates the heel's friction and settles on 3 N of the 22 N, and the solve then loads
-  # the foot ~10 ms late. With them (and the fit's sticking start, guess._sticking_starts) all four GRF
+  # the foot ~10 ms late. With them (and the fit's sticking pre-fit, guess._fit_with_sticking) all four GRF
   # components match at t = 0 and the real trial's worst normal-GRF RMSE drops 23.5 -> 12.0 N (left window)
   # and 24.0 -> 14.9 N (right), simulated braking RCOF 0.162 / 0.176 -> 0.156 / 0.165 (measured 0.152 / 0.163)
   regularization: 0.1

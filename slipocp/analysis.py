@@ -212,6 +212,12 @@ def slip_onset_mu(rows: Sequence[dict], threshold_m: float = SLIP_ONSET_M) -> Op
     return max(slid) if slid else None
 
 
+def slip_onset_vs_rcof(rows: Sequence[dict], rcof: Optional[float]) -> tuple[Optional[float], Optional[float]]:
+    """(:func:`slip_onset_mu` of the rows, that μ minus ``rcof``); None where either is unknown."""
+    onset = slip_onset_mu(rows)
+    return onset, (None if onset is None or rcof is None else onset - rcof)
+
+
 def table1(mus: Sequence[float], q_trials: Sequence[np.ndarray], q_dry: np.ndarray, idx_q: Mapping[str, int],
            leg: str, critical: Optional[float]) -> dict:
     """Paper Table 1: leading hip and knee RMSE pooled over the trials with mu above the critical

@@ -126,8 +126,7 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
     lo, hi = -0.3, 0.3
     dy0 = brentq(total_normal_gap, lo, hi, xtol=1e-7) if total_normal_gap(lo) * total_normal_gap(hi) < 0 else 0.0
     scale = np.array([15.0, 25.0, 15.0, 25.0])
-    reg_scale = np.array([FIT_SCALES.get(n, FIT_SCALES.get(_base(n), 0.5 if n.startswith("speed:") else math.radians(5)))
-                          for n in names])
+    reg_scale = np.array([FIT_SCALES.get(n, 0.5 if n.startswith("speed:") else math.radians(5)) for n in names])
 
     # pelvis height: bounded and regularised around the bracketed height (a model shorter or
     # taller than the one the IK was computed with needs a large, legitimate offset)

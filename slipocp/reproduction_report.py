@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 from typing import Optional
 
+from .analysis import slip_onset_vs_rcof
 from .conventions import accept_max_text
 from .results import software_versions
 
@@ -182,6 +183,15 @@ def _dry_section(runs: dict, subjects: list, extra: list, notes: list) -> list[s
     return lines
 
 
+def _onset_cell(sweep: Optional[dict]) -> str:
+    """'0.15 (-0.002)': the sweep's slip onset μ and its gap to the braking-phase experimental RCOF, from
+    the trials (sweeps written before sweep.json had slip_onset_* still count)."""
+    if not sweep:
+        return "—"
+    mu, gap = slip_onset_vs_rcof(sweep["trials"], sweep.get("peak_rcof_experimental_braking"))
+    return "—" if mu is None else f"{mu:.2f}" + ("" if gap is None else f" ({gap:+.3f})")
+
+
 def _slip_section(runs: dict, subjects: list, extra: list, notes: list) -> list[str]:
     lines = ["## Passive slips: critical μ and Table 1 (paper §3, Fig. 5, Table 1)", ""] + _table_head("", subjects, extra)
     sweeps = {k: runs[k].get("sweep") for k in subjects + extra}
@@ -202,17 +212,10 @@ def _slip_section(runs: dict, subjects: list, extra: list, notes: list) -> list[
         row += [f"{PAPER[k]['critical_mu'] - PAPER[k]['peak_rcof_sim']:+.2f}", _v(gap, "{:+.3f}")]
     row += [_v(sweeps[k]["critical_minus_peak_rcof_sim"], "{:+.3f}") if sweeps[k] else "—" for k in extra]
     lines.append("| critical μ − simulated peak RCOF | " + " | ".join(row) + " |")
-
-    def onset(sw):
-        from .analysis import slip_onset_mu
-
-        mu = slip_onset_mu(sw["trials"]) if sw else None
-        brake = sw.get("peak_rcof_experimental_braking") if sw else None
-        return "—" if mu is None else f"{mu:.2f}" + ("" if brake is None else f" ({mu - brake:+.3f})")
     row = []
     for k in subjects:
-        row += ["—", onset(sweeps[k])]
-    row += [onset(sweeps[k]) for k in extra]
+        row += ["—", _onset_cell(sweeps[k])]
+    row += [_onset_cell(sweeps[k]) for k in extra]
     lines.append("| slip onset μ: heel > 1 cm beyond dry (− braking-phase experimental RCOF) | " + " | ".join(row) + " |")
     row = []
     for k in subjects:

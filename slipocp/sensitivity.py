@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Optional
 
-from .analysis import SLIP_ONSET_M, slip_onset_mu
+from .analysis import SLIP_ONSET_M, slip_onset_vs_rcof
 
 
 @dataclass(frozen=True)
@@ -77,15 +77,14 @@ def row_figures(row: Row) -> dict:
     at_minus = _trial_at(sw, crit - 0.02) if crit is not None else None
     at_low = _trial_at(sw, 0.05)
     realism = sw.get("realism") or {}
+    # from the trials, not sweep.json's slip_onset_* fields: sweeps written before those existed still count
+    onset, onset_gap = slip_onset_vs_rcof(sw["trials"], sw.get("peak_rcof_experimental_braking"))
     kf = sw.get("knee_diverges_before_hip") or {}
     out.update({
         "critical_mu": crit, "criterion_knee_rmse_deg": sw["criterion"]["critical_knee_rmse_deg"],
         "braking_rcof_exp": sw.get("peak_rcof_experimental_braking"),
         "critical_minus_braking": sw.get("critical_minus_peak_rcof_exp_braking"),
-        "slip_onset_mu": slip_onset_mu(sw["trials"]),
-        "onset_minus_braking": (None if slip_onset_mu(sw["trials"]) is None
-                                or sw.get("peak_rcof_experimental_braking") is None
-                                else slip_onset_mu(sw["trials"]) - sw["peak_rcof_experimental_braking"]),
+        "slip_onset_mu": onset, "onset_minus_braking": onset_gap,
         "direction_crit_minus_0.02": _direction(at_minus), "direction_0.05": _direction(at_low),
         "knee_hip_crit_minus_0.02": None if at_minus is None else (at_minus["knee_diff_end_deg"], at_minus["hip_diff_end_deg"]),
         "knee_hip_0.05": None if at_low is None else (at_low["knee_diff_end_deg"], at_low["hip_diff_end_deg"]),

@@ -133,6 +133,7 @@ def _summary(run_dir: Path, subject, plant: Plant, cfg: SlipSweep, mu_record: di
     tab = analysis.table1([r["mu"] for r in ok], [tr.q for tr in ok_trials], study.dry.q, plant.pm.idx_q, leg, crit)
     rho = analysis.spearman([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok]) if len(ok) > 2 else None
     peak = dry_summary.get("peak_rcof", {})
+    onset, onset_gap = analysis.slip_onset_vs_rcof(rows, peak.get("experimental_braking"))
     dry_vs_coll = analysis.consistency(study.dry.t, study.dry.q, sol["t"], sol["q"],
                                        [n for n in plant.pm.coordinate_names if n not in ("pelvis_tx", "pelvis_ty")],
                                        plant.pm.idx_q)
@@ -153,9 +154,8 @@ def _summary(run_dir: Path, subject, plant: Plant, cfg: SlipSweep, mu_record: di
         "peak_rcof_experimental_braking_time_s": peak.get("experimental_braking_time_s"),
         "critical_minus_peak_rcof_exp_braking": None if crit is None or peak.get("experimental_braking") is None
         else crit - peak["experimental_braking"],
-        "slip_onset_mu": analysis.slip_onset_mu(rows), "slip_onset_threshold_m": analysis.SLIP_ONSET_M,
-        "slip_onset_minus_peak_rcof_exp_braking": None if analysis.slip_onset_mu(rows) is None
-        or peak.get("experimental_braking") is None else analysis.slip_onset_mu(rows) - peak["experimental_braking"],
+        "slip_onset_mu": onset, "slip_onset_threshold_m": analysis.SLIP_ONSET_M,
+        "slip_onset_minus_peak_rcof_exp_braking": onset_gap,
         "realism": _realism(ok, plant.total_weight()),
         "spearman_mu_vs_knee_rmse": rho,
         "table1": tab,

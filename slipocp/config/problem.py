@@ -361,7 +361,7 @@ class InitialStateFit(_Strict):
     trailing MTP angle is needed because IK models with a welded MTP (like gait10dof18musc) cannot
     put the toes flat on the floor during heel-off.  The leading hip and knee speeds let the landing
     heel stop sliding at contact, as the measured shear (below mu N) says it does, although the
-    smoothed IK still moves it forward (guess._sticking_starts)."""
+    smoothed IK still moves it forward (guess._fit_with_sticking)."""
 
     fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "pelvis_tx", "mtp_angle_{trailing}",
                             "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}",

@@ -14,10 +14,10 @@ import casadi as ca
 import numpy as np
 
 from slipocp.config import ContactParams, Shoe, Smoothing
-from slipocp.contact import ContactModel
-from slipocp.dynamics import SymbolicDynamics
-from slipocp.model import assemble
-from slipocp.skeleton import anthropometric_skeleton
+from slipocp.model.contact import ContactModel
+from slipocp.model.dynamics import SymbolicDynamics
+from slipocp.model.planar import assemble
+from slipocp.model.skeleton import anthropometric_skeleton
 
 from common import per_call
 

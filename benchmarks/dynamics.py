@@ -13,9 +13,9 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from slipocp.dynamics import SymbolicDynamics
-from slipocp.model import assemble
-from slipocp.skeleton import anthropometric_skeleton
+from slipocp.model.dynamics import SymbolicDynamics
+from slipocp.model.planar import assemble
+from slipocp.model.skeleton import anthropometric_skeleton
 
 from common import per_call
 

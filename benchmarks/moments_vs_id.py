@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from slipocp.analysis import ID_JOINTS  # noqa: E402
-from slipocp.inverse_dynamics import RunInverseDynamics, compare, rms  # noqa: E402
+from slipocp.checks.inverse_dynamics import RunInverseDynamics, compare, rms  # noqa: E402
 
 CASES = ("data", "data_kin_fit_offsets", "solved_kin_plate_grf", "data_kin_solved_grf",
          "data_kin_solved_force_plate_cop", "solved", "solved_active", "data_static", "solved_static",

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from slipocp import osim_reference as R
-from slipocp.animate import sweep_motions
-from slipocp.formats.osim import _function_value
-from slipocp.osim_export import write_osim
+from slipocp.checks import opensim as R
+from slipocp.reports.animate import sweep_motions
+from slipocp.model.from_osim import _function_value
+from slipocp.model.to_osim import write_osim
 
 ROOT = Path(__file__).resolve().parents[1]
 SUBJECT01 = ROOT.parent / "shared" / "data" / "opensim_subject01" / "subject01.osim"

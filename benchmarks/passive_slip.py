@@ -69,9 +69,9 @@ def trace(run_dir: Path, mus: list) -> str:
     """Leading hip / knee difference from dry [deg] and total vertical GRF [N] at 80-190 ms."""
     import numpy as np
 
-    from slipocp.plant import Plant
+    from slipocp.model.plant import Plant
     from slipocp.results.load import load_run
-    from slipocp.slip_study import SlipStudy
+    from slipocp.slip.trials import SlipStudy
 
     subject, problem, sol, _ = load_run(run_dir)
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
@@ -100,7 +100,7 @@ def main() -> None:
     ap.add_argument("--trace", type=float, action="append", default=[], metavar="MU",
                     help="also print the hip/knee difference from dry over time at this mu (repeatable)")
     a = ap.parse_args()
-    from slipocp import sweep
+    from slipocp.slip import sweep
     from slipocp.results import read_summary
     from slipocp.jobs.solve import solve
 

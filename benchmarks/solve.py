@@ -39,24 +39,24 @@ import argparse  # noqa: E402
 import os  # noqa: E402
 import tempfile  # noqa: E402
 
-from slipocp import compiled  # noqa: E402
+from slipocp.codegen import compiled  # noqa: E402
 from slipocp.config import load_run_config, resolved_config  # noqa: E402
 from slipocp.data import extract_window, load_trial  # noqa: E402
-from slipocp.evaluate import dry_summary, evaluate_dry  # noqa: E402
-from slipocp.guess import fit_initial_state  # noqa: E402
-from slipocp.model import foot_x_function  # noqa: E402
-from slipocp.plant import Plant  # noqa: E402
-from slipocp.prepare import Prepared  # noqa: E402
+from slipocp.tracking.evaluate import dry_summary, evaluate_dry  # noqa: E402
+from slipocp.ocp.guess import fit_initial_state  # noqa: E402
+from slipocp.model.planar import foot_x_function  # noqa: E402
+from slipocp.model.plant import Plant  # noqa: E402
+from slipocp.tracking.prepare import Prepared  # noqa: E402
 from slipocp.results import RunFolder  # noqa: E402
 from slipocp.results.dry import save_solution, write_dry_results  # noqa: E402
-from slipocp.tracking import track  # noqa: E402
+from slipocp.tracking.track import track  # noqa: E402
 
 T_IMPORT = time.perf_counter() - T_IMPORT0
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def timed_prepare(subject_file, overrides) -> tuple[Prepared, dict]:
-    """slipocp.prepare.prepare, step by step, each step timed [s]."""
+    """slipocp.tracking.prepare.prepare, step by step, each step timed [s]."""
     t0 = time.perf_counter()
     subject, problem = load_run_config(subject_file, overrides)
     plant = Plant(subject, problem.controls.joints)

@@ -5,7 +5,7 @@ Modes (``--modes``, each a fresh swarm from the same seed, one after another in 
 
 * ``sequential``  the Nelder-Mead runs of a phase one after another (the code before issue 15's
   lockstep; same results);
-* ``lockstep``    the default: the runs of a phase evaluated together (:mod:`slipocp.swarm_nm`);
+* ``lockstep``    the default: the runs of a phase evaluated together (:mod:`slipocp.swarm.nelder_mead`);
   checked to give the same history as ``sequential`` bit for bit;
 * ``coarse``      lockstep + ``swarm.coarse_rtol`` (``--coarse-rtol``, default 1e-2) for every
   iteration measured; the projection assumes the coarse phase covers ``--coarse-fraction`` of
@@ -25,12 +25,12 @@ import time
 
 import numpy as np
 
-from slipocp import swarm as swarm_mod
-from slipocp import swarm_nm
-from slipocp.guess import data_guess
-from slipocp.prepare import prepare
-from slipocp.problem import TrackingProblem
-from slipocp.swarm import SwarmObjective, run_swarm
+from slipocp.swarm import pso as swarm_mod
+from slipocp.swarm import nelder_mead as swarm_nm
+from slipocp.ocp.guess import data_guess
+from slipocp.tracking.prepare import prepare
+from slipocp.ocp.problem import TrackingProblem
+from slipocp.swarm.pso import SwarmObjective, run_swarm
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -32,10 +32,10 @@ BEFORE = "8ec43c6"   # main before issue 15's sweep-command work
 
 def trials(run: Path) -> None:
     """One trial and the 96-trial sweep, VM vs JIT; the tolerance check."""
-    from slipocp.plant import Plant
+    from slipocp.model.plant import Plant
     from slipocp.results.load import load_run
-    from slipocp.slip_study import SlipStudy
-    from slipocp.sweep import mu_values
+    from slipocp.slip.trials import SlipStudy
+    from slipocp.slip.sweep import mu_values
 
     subject, problem, sol, _ = load_run(run)
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))

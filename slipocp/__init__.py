@@ -19,15 +19,14 @@ import os as _os
 _os.environ.setdefault("OMP_NUM_THREADS", "1")
 _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-__version__ = "0.1.0"
-
-from .errors import InputError  # noqa: E402
+from slipocp.errors import InputError  # noqa: E402
+from slipocp.version import __version__  # noqa: E402
 
 
 def load_model(subject_file):
     """Return the subject's planar 12-DOF ``pinocchio.Model`` (gravity along -y)."""
-    from .config import load_subject
-    from .model import build_model
+    from slipocp.config import load_subject
+    from slipocp.model.planar import build_model
 
     return build_model(load_subject(subject_file)).model
 

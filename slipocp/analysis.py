@@ -10,8 +10,8 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from .data import Window, peak_rcof, rcof
-from .conventions import ACCEPT_MAX, FEET, GRF_CHANNELS
+from slipocp.data import Window, peak_rcof, rcof
+from slipocp.conventions import ACCEPT_MAX, FEET, GRF_CHANNELS
 
 
 

@@ -1,6 +1,6 @@
 """Command line: argparse, dispatch to a job, exit codes.  Nothing else: the jobs live in
 :mod:`slipocp.jobs` (one module a sub-command, each with ``main(args) -> int``), their printed
-text in :mod:`slipocp.report`.
+text in :mod:`slipocp.reports.text`.
 
 Exit codes: 0 success / converged, 1 solver failed (results still saved, status 'failed'),
 2 bad input (one line on stderr, no traceback), 130 interrupted (SIGINT / Ctrl-C), 143 terminated
@@ -23,8 +23,8 @@ import tempfile
 from pathlib import Path
 from typing import Optional
 
-from .conventions import FEET
-from .errors import InputError
+from slipocp.conventions import FEET
+from slipocp.errors import InputError
 
 EPILOG = """\
 typical session:
@@ -334,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "subject-specific planar gait model, Neptune foot-floor contact, dry tracking by "
                     "direct collocation + IPOPT or particle swarm, and friction sweeps.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    from . import __version__
+    from slipocp.version import __version__
 
     parser.add_argument("--version", action="version", version=f"slipocp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -369,7 +369,7 @@ def main(argv=None) -> int:
     if not getattr(args, "job", None):
         parser.print_help()
         return 2
-    from . import interrupt
+    from slipocp import interrupt
 
     try:
         with interrupt.guard():

@@ -52,6 +52,17 @@ GRAVITY = 9.80665
 #: both feet; an experimental RCOF above it cannot be tracked without the foot sliding
 DRY_MU = 1.0
 
+# ----------------------------------------------------------------------------- collocation
+#: the collocation schemes a problem file may name (``mesh.scheme``) -> Radau IIA stages; the classes
+#: are in slipocp.ocp.transcription, the names here so that config validates them without the solver
+COLLOCATION_SCHEMES = {"radau": 2, "radau3": 3}
+WITHDRAWN_SCHEMES = {
+    "trapezoidal": "trapezoidal collocation is withdrawn: it is not L-stable and returned wrong solutions "
+                   "(forward simulation 8.6-19.6 deg away) on the stiff foot-floor friction; use 'radau' or 'radau3'",
+    "hermite_simpson": "Hermite-Simpson collocation is withdrawn: it is not L-stable and returned wrong solutions "
+                       "(forward simulation 6.5 deg away) on the stiff foot-floor friction; use 'radau' or 'radau3'",
+}
+
 # ----------------------------------------------------------------------------- acceptance
 #: the paper's acceptance criteria on the maximum instantaneous error (§2)
 ACCEPT_MAX = {"rotation_deg": 10.0, "shear_N": 25.0, "normal_N": 100.0}

@@ -34,9 +34,9 @@ def real_runs(shared_data, tmp_path_factory):
     """Dry solves of the real trial, cached per element count: ``real_runs(n) -> dict`` with the
     prepared problem, the solution, its evaluation and a written run folder."""
     from slipocp.results import RunFolder
-    from slipocp.tracking import track
-    from slipocp.evaluate import dry_summary, evaluate_dry
-    from slipocp.prepare import prepare
+    from slipocp.tracking.track import track
+    from slipocp.tracking.evaluate import dry_summary, evaluate_dry
+    from slipocp.tracking.prepare import prepare
     from slipocp.results.dry import save_solution, write_dry_results
     from slipocp.config import resolved_config
 

@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import pytest
 
-from slipocp.animate import animate, ffmpeg_exe, figure_points, load_scene
+from slipocp.reports.animate import animate, ffmpeg_exe, figure_points, load_scene
 from slipocp.errors import InputError
 
 N_FRAMES = 5
@@ -40,9 +40,9 @@ def _write_motion(folder, stem, t, q, plant, floor):
 def run_folder(root, tmp_path_factory):
     from slipocp.config import load_run_config, resolved_config
     from slipocp.data import extract_window, load_trial
-    from slipocp.model import foot_x_function
-    from slipocp.osim_reference import motion_of_window, stack
-    from slipocp.plant import Plant
+    from slipocp.model.planar import foot_x_function
+    from slipocp.checks.opensim import motion_of_window, stack
+    from slipocp.model.plant import Plant
     from slipocp.results import RunFolder
 
     subject, problem = load_run_config(root / "subjects" / "subject1.yaml", [])

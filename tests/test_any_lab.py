@@ -20,8 +20,8 @@ import yaml
 from slipocp.config import load_subject
 from slipocp.data import extract_window, load_trial, trial_warnings
 from slipocp.errors import InputError
-from slipocp.formats.osim import from_osim
-from slipocp.model import build_model, foot_x_function
+from slipocp.model.from_osim import from_osim
+from slipocp.model.planar import build_model, foot_x_function
 from slipocp.formats.sto import read_sto, write_sto
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -328,7 +328,7 @@ def test_other_lab_init_inspect_solve_sweep(shared_data, tmp_path):
 # ------------------------------------------------------------------------------------------ 6. figures
 def _keep_figure(monkeypatch):
     """Capture the figure a plots function draws (and still write the PNG)."""
-    from slipocp import plots
+    from slipocp.reports import plots
 
     kept = []
     real = plots._finish
@@ -348,7 +348,7 @@ def _inside_figure(fig, artist) -> bool:
 
 
 def test_figures_show_their_peaks_fit_their_titles_and_arrows(monkeypatch, tmp_path):
-    from slipocp import plots
+    from slipocp.reports import plots
 
     kept, _ = _keep_figure(monkeypatch)
     t = np.arange(20) / 100.0

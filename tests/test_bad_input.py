@@ -146,7 +146,7 @@ def test_rotation_weight_must_be_a_tracked_rotation(problem_data):
     _one_line(exc, "mtp_angle_l", "tracking.rotations")
     p = _problem(problem_data, "tracking.rotations=[mtp_angle_l]", "tracking.rotation_weight={mtp_angle_l: 2}")
     assert p.tracking.rotation_weight == {"mtp_angle_l": 2.0}
-    assert config.GRF_CHANNELS == __import__("slipocp.plant", fromlist=["GRF_CHANNELS"]).GRF_CHANNELS
+    assert config.GRF_CHANNELS == __import__("slipocp.model.plant", fromlist=["GRF_CHANNELS"]).GRF_CHANNELS
 
 
 @pytest.mark.parametrize("setting, where", [
@@ -412,8 +412,8 @@ def test_results_root_that_is_a_file(tmp_path, root, capsys):
 
 
 def test_unwritable_urdf(root, tmp_path):
-    from slipocp.formats.urdf import write_urdf
-    from slipocp.model import build_model
+    from slipocp.model.urdf import write_urdf
+    from slipocp.model.planar import build_model
 
     pm = build_model(load_subject(root / "subjects" / "subject1.yaml", check_files=False))
     f = tmp_path / "f"

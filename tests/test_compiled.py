@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from slipocp import compiled
+from slipocp.codegen import compiled
 from slipocp.errors import InputError
-from slipocp.structured import PointwiseNLP, point_derivatives
+from slipocp.codegen.structured import PointwiseNLP, point_derivatives
 
 needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler on the PATH")
 

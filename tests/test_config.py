@@ -79,7 +79,7 @@ def test_cli_model_writes_loadable_urdf(tmp_path, root):
     proc = subprocess.run([sys.executable, "-m", "slipocp", "model", str(root / "subjects" / "subject1.yaml"),
                            "--urdf", str(out)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    from slipocp.formats.urdf import load_urdf
+    from slipocp.model.urdf import load_urdf
 
     assert load_urdf(out).nq == 12
     again = subprocess.run([sys.executable, "-m", "slipocp", "model", str(root / "subjects" / "subject1.yaml"),

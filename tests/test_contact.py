@@ -18,11 +18,11 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from slipocp.config import ContactParams, Shoe, Smoothing
-from slipocp.contact import FEET, ContactModel, element_forces, element_law, foot_contacts
-from slipocp.dynamics import SymbolicDynamics
-from slipocp.model import GRAVITY, assemble
-from slipocp.skeleton import anthropometric_skeleton
-from slipocp.sole import element_rows, sole_elements, sole_height
+from slipocp.model.contact import FEET, ContactModel, element_forces, element_law, foot_contacts
+from slipocp.model.dynamics import SymbolicDynamics
+from slipocp.model.planar import GRAVITY, assemble
+from slipocp.model.skeleton import anthropometric_skeleton
+from slipocp.model.sole import element_rows, sole_elements, sole_height
 
 #: the smoothing widths these checks were written for (the code defaults before they were made equal to
 #: problems/paper_tracking.yaml's 0.5 N / 5 N): kept, so the numbers stay the same

@@ -11,9 +11,9 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from slipocp.dynamics import SymbolicDynamics
-from slipocp.model import assemble
-from slipocp.skeleton import anthropometric_skeleton
+from slipocp.model.dynamics import SymbolicDynamics
+from slipocp.model.planar import assemble
+from slipocp.model.skeleton import anthropometric_skeleton
 
 N_STATES = 100
 TOL = 1e-9

@@ -247,10 +247,10 @@ SWARM_SCRIPT = textwrap.dedent("""
     from pathlib import Path
     sys.path.insert(0, sys.argv[3])   # this worktree's slipocp, not an installed one
     from slipocp import interrupt
-    from slipocp.guess import data_guess
-    from slipocp.problem import TrackingProblem
-    from slipocp.swarm import run_swarm
-    from slipocp.prepare import prepare
+    from slipocp.ocp.guess import data_guess
+    from slipocp.ocp.problem import TrackingProblem
+    from slipocp.swarm.pso import run_swarm
+    from slipocp.tracking.prepare import prepare
 
     ckpt, resume = Path(sys.argv[1]), sys.argv[2] == "resume"
     over = ["swarm.particles=4", "swarm.nelder_mead_every=2", "swarm.nelder_mead_particles=1",
@@ -306,7 +306,7 @@ def test_swarm_interrupt_then_resume_is_bit_exact(swarm_script, uninterrupted, t
 
 
 def test_resume_missing_or_foreign_checkpoint_exits_2(tmp_path):
-    from slipocp.swarm_state import SwarmState
+    from slipocp.swarm.checkpoint import SwarmState
 
     def compare_resume(path):
         return subprocess.run([sys.executable, "-m", "slipocp", "compare", "subjects/subject2.yaml", *SHORT,

@@ -14,7 +14,7 @@ def _args(path):
 
 
 def test_helper_draws_the_same_png(tmp_path):
-    from slipocp import plots
+    from slipocp.reports import plots
 
     w = FigureWorker()
     assert w.proc is not None

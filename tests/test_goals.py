@@ -1,12 +1,12 @@
-"""slipocp.goals.MomentMagnitude (issue 12): the optional moment-size regulariser is the exact
+"""slipocp.ocp.goals.MomentMagnitude (issue 12): the optional moment-size regulariser is the exact
 integral of the piecewise-linear moments, and its Hessian is the one the NLP's quadratic cost uses;
 the tracking section of the code defaults equals problems/paper_tracking.yaml's."""
 from __future__ import annotations
 
 import numpy as np
 
-from slipocp.goals import MomentMagnitude
-from slipocp.transcription import interpolate_moments
+from slipocp.ocp.goals import MomentMagnitude
+from slipocp.model.controls import interpolate_moments
 
 
 def test_moment_magnitude_is_the_integral_of_the_interpolated_moments():
@@ -44,7 +44,7 @@ def test_moment_rate_joint_factors_weight_each_joint_and_resolve_the_legs(root):
 
     from slipocp.config import load_run_config
     from slipocp.errors import InputError
-    from slipocp.goals import MomentRate
+    from slipocp.ocp.goals import MomentRate
 
     u = np.random.default_rng(5).normal(0.0, 40.0, (3, 20))
     dt, T = 0.01, 0.19

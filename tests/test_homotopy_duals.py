@@ -1,4 +1,4 @@
-"""Moving a stage's multipliers onto the final mesh (slipocp.homotopy.interpolate_duals): the layout
+"""Moving a stage's multipliers onto the final mesh (slipocp.ocp.homotopy.interpolate_duals): the layout
 of the NLP's constraints and bounds, the identity on the same mesh, and exact transfer of a smooth
 multiplier density (each multiplier = density(t) x h, per stage index)."""
 from __future__ import annotations
@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipocp.guess import data_guess
-from slipocp.homotopy import interpolate_duals
-from slipocp.problem import TrackingProblem
+from slipocp.ocp.guess import data_guess
+from slipocp.ocp.homotopy import interpolate_duals
+from slipocp.ocp.problem import TrackingProblem
 
 
 @pytest.fixture(scope="module")
 def problems(shared_data, root):
-    from slipocp.prepare import prepare
+    from slipocp.tracking.prepare import prepare
 
     prep = prepare(root / "subjects" / "opensim_subject01.yaml",
                    ["contact.elements_per_foot=15", "contact.spacing_m=0.04"])
@@ -84,7 +84,7 @@ def test_stage_plan_and_coarse_tolerance():
     """The staged plan and homotopy.coarse_tol: looser IPOPT tolerances only before the final stage,
     never tighter than ipopt.tol, and the final stage always at ipopt.tol."""
     from slipocp.config import Problem
-    from slipocp.homotopy import _stage_options, stage_plan
+    from slipocp.ocp.homotopy import _stage_options, stage_plan
 
     cfg = Problem()
     assert [p[1:] for p in stage_plan(cfg)] == [(20, True), (20, False), (50, False)]

@@ -10,14 +10,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipocp.transcription import SCHEMES
+from slipocp.ocp.transcription import SCHEMES
 
 SHORT = ["mesh.intervals=20", "homotopy.coarse_intervals=20"]
 
 
 @pytest.fixture(scope="module")
 def prepared(root):
-    from slipocp.prepare import prepare
+    from slipocp.tracking.prepare import prepare
 
     return {name: prepare(root / "subjects" / "subject2.yaml", SHORT + [f"mesh.scheme={name}",
                                                                        "homotopy.rescue_swarm_iterations=0"])
@@ -26,7 +26,7 @@ def prepared(root):
 
 @pytest.fixture(scope="module")
 def tracked(prepared):
-    from slipocp.tracking import track
+    from slipocp.tracking.track import track
 
     return {name: track(prep, progress=False) for name, prep in prepared.items()}
 
@@ -34,7 +34,7 @@ def tracked(prepared):
 @pytest.mark.slow
 @pytest.mark.parametrize("scheme", sorted(SCHEMES))
 def test_every_offered_scheme_meets_the_same_acceptance(scheme, prepared, tracked):
-    from slipocp.evaluate import evaluate_dry
+    from slipocp.tracking.evaluate import evaluate_dry
 
     prep, res = prepared[scheme], tracked[scheme]
     assert res.status == "converged", (res.sol.status, res.check.get("worst"))
@@ -53,7 +53,7 @@ def test_wrong_moments_are_inconsistent_not_converged(prepared, tracked):
     produce the trajectory (here: the solved knee moments + 40 N m) is `inconsistent`."""
     from dataclasses import replace
 
-    from slipocp.tracking import consistency_check, status_of
+    from slipocp.tracking.track import consistency_check, status_of
 
     prep, res = prepared["radau"], tracked["radau"]
     u = res.sol.u.copy()
@@ -70,7 +70,7 @@ def test_wrong_moments_are_inconsistent_not_converged(prepared, tracked):
 def test_weight_rule_raises_the_worst_channel(prepared, tracked):
     """The paper's rule (§2), one round: the channel with the largest RMSE/target gets its weight
     doubled, the problem is re-solved, and the round is recorded."""
-    from slipocp.tracking import Tracked, _channel_ratios, _tune
+    from slipocp.tracking.track import Tracked, _channel_ratios, _tune
 
     prep, res = prepared["radau"], tracked["radau"]
     # targets 0.2 deg: the known-answer trial meets 2 deg everywhere, so demand more to force a round
@@ -94,8 +94,8 @@ def test_weight_rule_raises_the_worst_channel(prepared, tracked):
 def test_swarm_rescue_runs_when_the_first_solve_fails(root):
     """A solve that IPOPT cannot finish (3 iterations) triggers the swarm rescue; the rescue is
     recorded with the statuses before and after, and nothing is called converged."""
-    from slipocp.tracking import track
-    from slipocp.prepare import prepare
+    from slipocp.tracking.track import track
+    from slipocp.tracking.prepare import prepare
 
     prep = prepare(root / "subjects" / "subject2.yaml",
                    ["mesh.intervals=10", "homotopy.coarse_intervals=10", "ipopt.max_iter=3",
@@ -108,7 +108,7 @@ def test_swarm_rescue_runs_when_the_first_solve_fails(root):
 
 def test_sweep_refuses_a_run_that_is_not_converged(tmp_path):
     from slipocp.errors import InputError
-    from slipocp.sweep import require_good_run
+    from slipocp.slip.sweep import require_good_run
 
     bad = {"status": "inconsistent", "dynamic_consistency": {"worst": "knee_angle_l 3.2 deg RMS (limit 1)"}}
     with pytest.raises(InputError, match="--force") as exc:

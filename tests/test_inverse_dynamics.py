@@ -1,4 +1,4 @@
-"""slipocp.inverse_dynamics (issue 12): the rnea cases that explain a dry run's moments against ID.
+"""slipocp.checks.inverse_dynamics (issue 12): the rnea cases that explain a dry run's moments against ID.
 
 * Radau IIA accelerations recovered from the velocity defects are exact for a polynomial motion
   the scheme integrates exactly (v quadratic, 2 stages);
@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipocp.inverse_dynamics import RunInverseDynamics, compare, point_loads_fext, radau_accelerations
-from slipocp.osim_reference import pinocchio_id
-from slipocp.transcription import get_scheme
+from slipocp.checks.inverse_dynamics import RunInverseDynamics, compare, point_loads_fext, radau_accelerations
+from slipocp.checks.opensim import pinocchio_id
+from slipocp.ocp.transcription import get_scheme
 
 
 def test_radau_accelerations_are_exact_for_a_quadratic_velocity():
@@ -31,8 +31,8 @@ def test_radau_accelerations_are_exact_for_a_quadratic_velocity():
 @pytest.fixture(scope="module")
 def solved(root):
     """A short solve of the synthetic subject 2 (IPOPT success is all the constraint check needs)."""
-    from slipocp.prepare import prepare
-    from slipocp.tracking import track
+    from slipocp.tracking.prepare import prepare
+    from slipocp.tracking.track import track
 
     prep = prepare(root / "subjects" / "subject2.yaml",
                    ["mesh.intervals=10", "homotopy.coarse_intervals=10", "homotopy.rescue_swarm_iterations=0"])
@@ -66,7 +66,7 @@ def test_our_inverse_dynamics_of_the_data_matches_opensim(shared_data, root, win
     """Measured: RMSE 0.9-5.1 N m per joint (leading hip 3.0 left / 3.2 right), r 0.89-1.00 (lumbar
     0.76 / 0.92); the knee's tibia translation splines of subject01.osim, frozen in our model, and
     the filters (ours: 10 Hz kinematics, 20 Hz GRF splines) make up the rest."""
-    from slipocp.prepare import prepare
+    from slipocp.tracking.prepare import prepare
 
     prep = prepare(root / "subjects" / "opensim_subject01.yaml", window)
     R = RunInverseDynamics(prep.plant, prep.window, prep.problem, {"t": np.linspace(0.0, 0.19, 101)},

@@ -16,9 +16,9 @@ import pytest
 
 from slipocp.config import load_run_config, load_subject
 from slipocp.errors import InputError
-from slipocp.model import assemble, build_model, from_osim
-from slipocp.osim_export import write_osim
-from slipocp.osim_reference import ID_TOLERANCE_NM, opensim_available
+from slipocp.model.planar import assemble, build_model, from_osim
+from slipocp.model.to_osim import write_osim
+from slipocp.checks.opensim import ID_TOLERANCE_NM, opensim_available
 
 needs_opensim = pytest.mark.skipif(not opensim_available(), reason="opensim not installed (pip install 'slipocp[opensim]')")
 
@@ -26,8 +26,8 @@ needs_opensim = pytest.mark.skipif(not opensim_available(), reason="opensim not 
 @pytest.fixture(scope="module")
 def subject1(root):
     from slipocp.data import extract_window, load_trial
-    from slipocp.model import foot_x_function
-    from slipocp.plant import Plant
+    from slipocp.model.planar import foot_x_function
+    from slipocp.model.plant import Plant
 
     subject, problem = load_run_config(root / "subjects" / "subject1.yaml", [])
     plant = Plant(subject, problem.controls.joints)
@@ -92,7 +92,7 @@ def test_cli_writes_osim_and_refuses_bad_names(root, tmp_path):
 def test_opensim_loads_the_export_with_the_same_model(subject1, tmp_path):
     """OpenSim's total mass, coordinates and ranges, and its body origins and contact-element markers
     in ground at random poses (= segment lengths and element placement) equal slipocp's."""
-    from slipocp.osim_reference import round_trip
+    from slipocp.checks.opensim import round_trip
 
     plant, _ = subject1
     path = write_osim(plant.pm, tmp_path / "s1.osim", feet=plant.feet)
@@ -106,7 +106,7 @@ def test_opensim_loads_the_export_with_the_same_model(subject1, tmp_path):
 
 
 def _window_motion(plant, window, n=20):
-    from slipocp.osim_reference import motion_of_window, stack
+    from slipocp.checks.opensim import motion_of_window, stack
 
     t, *named = motion_of_window(window, n)
     return (t, *(stack(plant.pm, x, len(t)) for x in named))
@@ -117,7 +117,7 @@ def test_opensim_inverse_dynamics_matches_pinocchio_on_the_export(subject1, tmp_
     """OpenSim's InverseDynamicsSolver on the exported model with the contact GRF as grf.mot + grf.xml
     reproduces slipocp's RNEA on every joint to 1e-3 N m; the MTP joints differ exactly by the toe
     elements' forces, which grf.xml puts on calcn (agreement again when slipocp does the same)."""
-    from slipocp.osim_reference import compare_inverse_dynamics
+    from slipocp.checks.opensim import compare_inverse_dynamics
 
     plant, window = subject1
     t, q, v, a = _window_motion(plant, window)
@@ -140,9 +140,9 @@ def test_opensim_inverse_dynamics_on_shared_subject01(root, shared_data, tmp_pat
     1e-3 N m; the original model's splines move the tibia with knee flexion, so its moments differ,
     below the trunk only, and the difference is printed per joint."""
     from slipocp.data import extract_window, load_trial
-    from slipocp.model import foot_x_function
-    from slipocp.osim_reference import compare_inverse_dynamics, freeze_knee_translations
-    from slipocp.plant import Plant
+    from slipocp.model.planar import foot_x_function
+    from slipocp.checks.opensim import compare_inverse_dynamics, freeze_knee_translations
+    from slipocp.model.plant import Plant
 
     subject, problem = load_run_config(root / "subjects" / "opensim_subject01.yaml", [])
     plant = Plant(subject, problem.controls.joints)
@@ -170,7 +170,7 @@ def test_opensim_inverse_dynamics_tool_on_run_files(subject1, tmp_path):
     from slipocp.conventions import TRANSLATIONS
     from slipocp.formats.external_loads import grf_columns
     from slipocp.formats.sto import write_sto
-    from slipocp.osim_reference import compare_motion_files
+    from slipocp.checks.opensim import compare_motion_files
 
     plant, window = subject1
     t, q, v, _ = _window_motion(plant, window, n=191)

@@ -14,8 +14,8 @@ import pytest
 
 from slipocp import analysis
 from slipocp.config import Passive, load_subject
-from slipocp.model import build_model
-from slipocp.passive import double_exponential_np, exp_capped, passive_torques, ramp_c2
+from slipocp.model.planar import build_model
+from slipocp.model.passive import double_exponential_np, exp_capped, passive_torques, ramp_c2
 
 #: (k1, k2, k3, k4, theta1, theta2), M = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)), rad, N m
 PUBLISHED = {
@@ -208,7 +208,7 @@ def test_previous_model_is_unchanged(pm):
 
 def test_plant_applies_the_same_passive_moments(root, pm):
     """Dry solve and slip trials share Plant.applied_expr: with u = 0 it is passive_torques."""
-    from slipocp.plant import Plant
+    from slipocp.model.plant import Plant
 
     subject = load_subject(root / "subjects" / "opensim_subject01.yaml")
     plant = Plant(subject, pm=pm)
@@ -285,7 +285,7 @@ def test_real_trial_braking_peak_is_not_the_onset_transient(root, shared_data):
     """On the real left window the onset peak (50 N rule) is a contact transient with anterior shear;
     the braking-phase peak (posterior shear, normal > 10 % BW) comes later and is lower."""
     from slipocp.data import extract_window, load_trial
-    from slipocp.model import foot_x_function
+    from slipocp.model.planar import foot_x_function
 
     subject = load_subject(root / "subjects" / "opensim_subject01.yaml")
     pm = build_model(subject)

@@ -13,7 +13,7 @@ import pytest
 
 def test_effort_mass_matrix_is_exact():
     """int u^2 dt of a piecewise-linear u equals u' M u (checked against fine quadrature)."""
-    from slipocp.recover import effort
+    from slipocp.recovery.case import effort
 
     rng = np.random.default_rng(3)
     du = rng.normal(size=(2, 8)) * 50
@@ -41,8 +41,8 @@ def test_warm_start_from_a_shorter_latency_is_the_same_trajectory_later(scheme):
     grid gives None rather than a mismatched start."""
     from types import SimpleNamespace
 
-    from slipocp.recover import RecoveryCase
-    from slipocp.recover_ocp import _grid, shifted_warm
+    from slipocp.recovery.case import RecoveryCase
+    from slipocp.recovery.ocp import _grid, shifted_warm
 
     case = SimpleNamespace(t_nodes=0.01 * np.arange(31), dt=0.01, T=0.30, cfg=SimpleNamespace(mesh_step_s=0.005),
                            problem=SimpleNamespace(mesh=SimpleNamespace(scheme=scheme)))
@@ -65,7 +65,7 @@ def test_warm_start_from_a_shorter_latency_is_the_same_trajectory_later(scheme):
 @pytest.fixture(scope="module")
 def coarse(real_runs):
     """The 15-element dry run, its critical mu (passive sweep) and a recovery problem on a coarse mesh."""
-    from slipocp.sweep import load_run, run
+    from slipocp.slip.sweep import load_run, run
 
     dry = real_runs(15)["run"]
     _, summary = run(dry, quiet=True)
@@ -76,7 +76,7 @@ def coarse(real_runs):
 
 @pytest.mark.slow
 def test_no_correction_needed_above_critical_mu(coarse):
-    from slipocp.recover import recovery_cell
+    from slipocp.recovery.case import recovery_cell
 
     dry, crit, problem = coarse
     cell = recovery_cell(dry, round(crit + 0.05, 2), 0.05, problem)
@@ -87,7 +87,7 @@ def test_no_correction_needed_above_critical_mu(coarse):
 
 @pytest.mark.slow
 def test_correction_found_and_forward_verified_below_critical_mu(coarse):
-    from slipocp.recover import get_case, recovery_cell
+    from slipocp.recovery.case import get_case, recovery_cell
 
     dry, crit, problem = coarse
     mu = round(crit - 0.01, 2)

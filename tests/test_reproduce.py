@@ -48,7 +48,7 @@ def test_reduced_reproduction_reads_its_runs(tmp_path):
 
 def test_real_trial_columns_come_first_and_synthetic_subjects_are_labelled():
     """Issue 12 item 8: the real trial reads first; the paper subjects say they are synthetic known-answer cases."""
-    from slipocp.reproduction_report import _real_first, _table_head
+    from slipocp.reports.reproduction import _real_first, _table_head
 
     head = _table_head("quantity", ["subject1"], ["real"])
     rows = _real_first(head + ["| rmse | <6.0 | 0.65 | 1.87 |"], 1)
@@ -61,7 +61,7 @@ def test_real_trial_columns_come_first_and_synthetic_subjects_are_labelled():
 def test_sensitivity_row_reads_every_cell_from_the_run_files(tmp_path):
     """Issue 12 item 7: the sensitivity table's figures are the run files' numbers (critical mu, directions at
     critical - 0.02 and 0.05, knee max extension, heel slip), nothing recomputed."""
-    from slipocp.sensitivity import Row, row_figures, table_markdown
+    from slipocp.reports.sensitivity import Row, row_figures, table_markdown
 
     dry, sweep = tmp_path / "dry", tmp_path / "dry" / "sweep"
     sweep.mkdir(parents=True)
@@ -94,7 +94,7 @@ def test_sensitivity_row_reads_every_cell_from_the_run_files(tmp_path):
 def test_sensitivity_rows_come_from_a_study_table(tmp_path):
     """Issue 17: the sensitivity table can be produced through `slipocp study`: each sweep task of the study's
     table.csv is paired with the dry task it depends on; a dry task whose sweep did not finish has no sweep."""
-    from slipocp.sensitivity import rows_from_study
+    from slipocp.reports.sensitivity import rows_from_study
 
     for name in ("runs/dry-a", "runs/dry-a/sweep-x", "runs/dry-b"):
         (tmp_path / name).mkdir(parents=True)
@@ -111,7 +111,7 @@ def test_sensitivity_rows_come_from_a_study_table(tmp_path):
 
 def _fake_recover_study(out):
     """A study folder by hand: one dry task, four recover cells - passive, a solved correction, and
-    two not run yet - each cell's result.json as slipocp.study_tasks writes it."""
+    two not run yet - each cell's result.json as slipocp.study.tasks writes it."""
     from slipocp.config import Recovery
 
     rec = Recovery().model_dump(mode="json")
@@ -159,7 +159,7 @@ def test_recovery_section_reads_a_study_folder(tmp_path):
 def test_recovery_section_reads_old_and_new_counts(tmp_path):
     """recovery.json files written before the rename say fall_solver_trouble; both read as undecided."""
     from slipocp.jobs.reproduce import recovery_section
-    from slipocp.recovery_study import maps_from_study
+    from slipocp.study.recovery_maps import maps_from_study
 
     _fake_recover_study(tmp_path / "study")
     summary = next(iter(maps_from_study(tmp_path / "study").values()))
@@ -172,11 +172,11 @@ def test_recovery_section_reads_old_and_new_counts(tmp_path):
 
 
 def test_reproduce_runs_a_study_file_then_renders_it(tmp_path, monkeypatch):
-    """--recovery / --sensitivity STUDY.yaml: the study runs through slipocp.study.run (here a stand-in that
+    """--recovery / --sensitivity STUDY.yaml: the study runs through slipocp.study.run.run (here a stand-in that
     makes the folder; a real run resumes, skipping finished tasks) into <study root>/<name>, then renders."""
     import argparse
 
-    from slipocp import study
+    from slipocp.study import run as study
     from slipocp.jobs import reproduce
 
     calls = []

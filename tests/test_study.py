@@ -20,9 +20,9 @@ from pathlib import Path
 import pytest
 
 from slipocp.errors import InputError
-from slipocp.study import expand, owned, state, to_run
-from slipocp.study_config import load_study
-from slipocp.study_report import VOLATILE
+from slipocp.study.run import expand, owned, state, to_run
+from slipocp.study.config import load_study
+from slipocp.study.report import VOLATILE
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "studies" / "tiny.yaml"
@@ -241,7 +241,7 @@ def test_worker_side_runs_once_skips_and_respects_locks(tmp_path):
     call runs it (folder through .partial, completion logged), the second finds the result, a held
     lock makes it 'busy', and a stale .partial of a dead run is replaced."""
     from slipocp.results import dumps
-    from slipocp.study_tasks import KINDS, Task, cell_kind, execute, register, task_lock
+    from slipocp.study.tasks import KINDS, Task, cell_kind, execute, register, task_lock
 
     calls = []
 
@@ -302,9 +302,9 @@ def test_recover_cells_through_a_study(tmp_path):
     with the study's recovery budget, a re-run runs nothing, the study's cell equals
     recover.recovery_cell on the same dry folder, and the study draws the heat map."""
     from slipocp.config import Problem, apply_overrides, validate
-    from slipocp.recover import recovery_cell
+    from slipocp.recovery.case import recovery_cell
     from slipocp.results.load import load_run
-    from slipocp.study import run
+    from slipocp.study.run import run
 
     path = _write(tmp_path, RECOVER_STUDY.format(subject=ROOT / "subjects" / "subject1.yaml"))
     out = tmp_path / "o"
@@ -373,7 +373,7 @@ def test_submission_priorities_follow_the_study_order(tmp_path):
     started at its last cell): every dependent task outranks every root, each class in study order."""
     from types import SimpleNamespace
 
-    from slipocp.study import submit_all
+    from slipocp.study.run import submit_all
 
     path = _write(tmp_path, RECOVER_STUDY.format(subject=ROOT / "subjects" / "subject1.yaml").replace(
         "latency_s: [0.05]", "latency_s: [0.05, 0.1]"))

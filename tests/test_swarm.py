@@ -8,13 +8,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipocp.guess import data_guess
-from slipocp.problem import TrackingProblem
-from slipocp import swarm as swarm_mod
+from slipocp.ocp.guess import data_guess
+from slipocp.ocp.problem import TrackingProblem
+from slipocp.swarm import pso as swarm_mod
 from slipocp.errors import InputError
-from slipocp.swarm import acceptable, run_swarm
-from slipocp.swarm_state import SwarmState, fingerprint
-from slipocp.prepare import prepare
+from slipocp.swarm.pso import acceptable, run_swarm
+from slipocp.swarm.checkpoint import SwarmState, fingerprint
+from slipocp.tracking.prepare import prepare
 
 OVERRIDES = ["swarm.particles=6", "swarm.nelder_mead_every=2", "swarm.nelder_mead_particles=1",
              "swarm.nelder_mead_evals=150", "swarm.checkpoint_every=1", "swarm.seed=7"]
@@ -150,7 +150,7 @@ def _quadratic(calls):
 def test_lockstep_runs_equal_one_after_another():
     """Four downhill-simplex runs evaluated in lockstep give bit for bit the runs made one by one,
     in fewer objective calls (the point of lockstep: one batch per round)."""
-    from slipocp.swarm_nm import nelder_mead, nelder_mead_lockstep
+    from slipocp.swarm.nelder_mead import nelder_mead, nelder_mead_lockstep
 
     rng = np.random.default_rng(3)
     starts = [rng.uniform(-1, 1, 8) for _ in range(4)]
@@ -168,7 +168,7 @@ def test_lockstep_interrupt_releases_the_runs():
     """Ctrl-C inside the objective (the main thread) ends every run's thread and propagates."""
     import threading
 
-    from slipocp.swarm_nm import nelder_mead_lockstep
+    from slipocp.swarm.nelder_mead import nelder_mead_lockstep
 
     calls = []
     inner = _quadratic(calls)
@@ -188,7 +188,7 @@ def test_lockstep_interrupt_releases_the_runs():
 def test_nelder_mead_phase_lockstep_equals_sequential(setup):
     """The swarm's phase on the real objective (subject 2): lockstep = sequential, bit for bit,
     also when a random pick is the best particle (it must start from the updated global best)."""
-    from slipocp.swarm_nm import nelder_mead_phase
+    from slipocp.swarm.nelder_mead import nelder_mead_phase
 
     prep, u = setup
     sw = prep.problem.swarm.model_copy(update={"nelder_mead_particles": 2, "nelder_mead_evals": 144})

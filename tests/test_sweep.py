@@ -12,8 +12,8 @@ from slipocp import analysis
 from slipocp.config import SlipSweep
 from slipocp.errors import InputError
 from slipocp.results.load import load_run
-from slipocp.slip_study import SlipStudy
-from slipocp.sweep import check_mu, mu_values
+from slipocp.slip.trials import SlipStudy
+from slipocp.slip.sweep import check_mu, mu_values
 
 
 def test_mu_values_default_sweep():
@@ -45,7 +45,7 @@ def test_cli_bad_mu_exits_2(tmp_path, args, real_runs):
 
 @pytest.fixture(scope="module")
 def sweep(real_runs):
-    from slipocp.sweep import run
+    from slipocp.slip.sweep import run
 
     folder, summary = run(real_runs(89)["run"], quiet=True)
     return folder, summary
@@ -143,7 +143,7 @@ def test_slip_onset_mu_hand_cases():
 def test_tolerance_is_converged(real_runs):
     """Halving the integrator tolerance changes joint angles by < 0.05 deg (at mu = 1 and 0.1)."""
     subject, problem, sol, _ = load_run(real_runs(89)["run"])
-    from slipocp.plant import Plant
+    from slipocp.model.plant import Plant
 
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
     cfg = problem.slip

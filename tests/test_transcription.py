@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from slipocp.structured import PointwiseNLP
-from slipocp.transcription import SCHEMES, WITHDRAWN, get_scheme, interpolate_moments, linear_interpolation_matrix
+from slipocp.codegen.structured import PointwiseNLP
+from slipocp.ocp.transcription import SCHEMES, WITHDRAWN, get_scheme
+from slipocp.model.controls import interpolate_moments, linear_interpolation_matrix
 
 
 @pytest.mark.parametrize("name,order", [("radau", 3), ("radau3", 5)])

@@ -9,8 +9,8 @@ checked to exist at load time, so a typo fails before a long solve, not after.
 """
 from __future__ import annotations
 
-from ..conventions import ACTUATED_JOINTS, COORDINATES, GRF_CHANNELS, TRACKED_ROTATIONS  # noqa: F401 (re-exported)
-from .base import CutoffHz, Float, Int, SafeName, Side, _REPR, _SAFE_NAME, _Strict, _names, _not_bool, _safe_name, _short  # noqa: F401
-from .loading import MAX_YAML_BYTES, MAX_YAML_NODES, _BoundedLoader, _TYPE_TAGS, _YamlTooBig, _clean_loc, _expanded_size, _resolve, _validated, _validation_error, _with_paths, apply_overrides, finite, load_problem, load_run_config, load_subject, parse_yaml, read_yaml, resolved_config, split_overrides, validate  # noqa: F401
-from .problem import Acceptance, Controls, Homotopy, InitialStateFit, IpoptOptions, Mesh, Problem, Recovery, SlipSweep, Smoothing, Swarm, TrackingWeights, WeightTuning, _known_keys, _known_names, _model_rotations, linear_solver_available  # noqa: F401
-from .subject import ContactParams, GrfColumns, HeelContactPick, ModelSource, Passive, Shoe, Subject, Trial, _Offset, _range  # noqa: F401
+from slipocp.conventions import ACTUATED_JOINTS, COORDINATES, GRF_CHANNELS, TRACKED_ROTATIONS  # noqa: F401 (re-exported)
+from slipocp.config.base import CutoffHz, Float, Int, SafeName, Side, _REPR, _SAFE_NAME, _Strict, _names, _not_bool, _safe_name, _short  # noqa: F401
+from slipocp.config.loading import MAX_YAML_BYTES, MAX_YAML_NODES, _BoundedLoader, _TYPE_TAGS, _YamlTooBig, _clean_loc, _expanded_size, _resolve, _validated, _validation_error, _with_paths, apply_overrides, finite, load_problem, load_run_config, load_subject, parse_yaml, read_yaml, resolved_config, split_overrides, validate  # noqa: F401
+from slipocp.config.problem import Acceptance, Controls, Homotopy, InitialStateFit, IpoptOptions, Mesh, Problem, Recovery, SlipSweep, Smoothing, Swarm, TrackingWeights, WeightTuning, _known_keys, _known_names, _model_rotations, linear_solver_available  # noqa: F401
+from slipocp.config.subject import ContactParams, GrfColumns, HeelContactPick, ModelSource, Passive, Shoe, Subject, Trial, _Offset, _range  # noqa: F401

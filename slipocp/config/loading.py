@@ -9,10 +9,10 @@ from typing import Any, Optional
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from ..errors import InputError
-from .base import _short
-from .problem import Problem
-from .subject import Subject
+from slipocp.errors import InputError
+from slipocp.config.base import _short
+from slipocp.config.problem import Problem
+from slipocp.config.subject import Subject
 
 
 # ----------------------------------------------------------------------------------------- loading

@@ -8,8 +8,9 @@ from typing import Annotated, Literal, Optional, Union
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from ..conventions import ACTUATED_JOINTS, COORDINATES, GRF_CHANNELS, TRACKED_ROTATIONS
-from .base import Float, Int, _Strict, _names, _short
+from slipocp.conventions import (ACTUATED_JOINTS, COLLOCATION_SCHEMES, COORDINATES, GRF_CHANNELS, TRACKED_ROTATIONS,
+                                 WITHDRAWN_SCHEMES)
+from slipocp.config.base import Float, Int, _Strict, _names, _short
 
 
 # ----------------------------------------------------------------------------------------- problem
@@ -135,30 +136,28 @@ class Controls(_Strict):
     def _joints(cls, value):
         if not value:
             raise ValueError("at least one actuated joint is needed")
-        # the pelvis coordinates are the floating base: never actuated (slipocp.plant refuses them)
+        # the pelvis coordinates are the floating base: never actuated (slipocp.model.plant refuses them)
         return _known_names(value, tuple(c for c in COORDINATES if not c.startswith("pelvis")),
                             "actuated joint")
 
 
 class Mesh(_Strict):
     intervals: Int = Field(50, ge=2, le=2000)
-    #: collocation scheme, see slipocp.transcription (Radau IIA, 2 or 3 stages; both L-stable)
-    scheme: Literal["radau", "radau3"] = "radau"
+    #: collocation scheme, see slipocp.ocp.transcription (Radau IIA, 2 or 3 stages; both L-stable)
+    scheme: Literal[tuple(COLLOCATION_SCHEMES)] = "radau"
 
     @field_validator("scheme", mode="before")
     @classmethod
     def _withdrawn(cls, v):
-        from ..transcription import WITHDRAWN
-
-        if isinstance(v, str) and v in WITHDRAWN:
-            raise ValueError(WITHDRAWN[v])
+        if isinstance(v, str) and v in WITHDRAWN_SCHEMES:
+            raise ValueError(WITHDRAWN_SCHEMES[v])
         return v
 
 
 class Smoothing(_Strict):
     """Widths of the smoothed contact model used by the optimiser (forward sims use exact contact).
 
-    ``slipocp.contact`` uses them per element (all exactly zero out of contact):
+    ``slipocp.model.contact`` uses them per element (all exactly zero out of contact):
 
     * ``force_width_N``: the F_V >= 0 clamp is a C2 quintic on [0, w] (0 below, F above);
     * ``depth_width_m``: v^a4 of the damping term is a C1 cubic on [0, w] (exact beyond);
@@ -202,7 +201,7 @@ class Homotopy(_Strict):
     #: moments (dynamically consistent states), ``interpolate`` = its trajectory resampled (real trial:
     #: 670+ iterations and a worse objective - kept only for experiments)
     final_start: Literal["forward", "interpolate"] = "forward"
-    #: also move the previous stage's multipliers onto the final mesh (slipocp.homotopy.interpolate_duals)
+    #: also move the previous stage's multipliers onto the final mesh (slipocp.ocp.homotopy.interpolate_duals)
     #: and warm-start IPOPT from them (warm_start_init_point) instead of a low-barrier cold start.
     #: Off: on the real trial it cuts the final stage from 110 to 85 iterations (same objective to 4e-13)
     #: but each warm-started iteration costs ~30 % more CPU (the adaptive barrier update's extra solves),
@@ -386,7 +385,7 @@ class InitialStateFit(_Strict):
 
 
 class Recovery(_Strict):
-    """Active slip recovery (``slipocp recover``, :mod:`slipocp.recover`): corrective moments added to
+    """Active slip recovery (``slipocp recover``, :mod:`slipocp.recovery.case`): corrective moments added to
     the dry ones after a reaction latency, the least effort int sum dU^2 dt that meets a no-fall
     criterion.  Every criterion is relative to the dry replay (mu = 1, the same dry moments, exact
     contact) at the same instant, so a trial that does not slip meets it with dU = 0.  Thresholds
@@ -407,7 +406,7 @@ class Recovery(_Strict):
     slip_max_m: Float = Field(0.10, gt=0)
     pelvis_drop_max_m: Float = Field(0.05, gt=0)
     #: terminal limits at the horizon: extra forward heel velocity (slip arrested; mean over the last 20 ms
-    #: in the forward run, slipocp.recover.ARREST_WINDOW_S), extrapolated CoM (Hof 2005)
+    #: in the forward run, slipocp.recovery.case.ARREST_WINDOW_S), extrapolated CoM (Hof 2005)
     #: relative to the leading heel no further behind the dry step's than this
     slip_velocity_max_m_s: Float = Field(0.10, gt=0)
     xcom_margin_m: Float = Field(0.05, gt=0)

@@ -6,7 +6,7 @@ from typing import Annotated, Literal, Optional, Union
 
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
-from .base import CutoffHz, Float, Int, SafeName, Side, _Strict
+from slipocp.config.base import CutoffHz, Float, Int, SafeName, Side, _Strict
 
 
 # ----------------------------------------------------------------------------------------- subject
@@ -34,7 +34,7 @@ class Shoe(_Strict):
     All lengths in metres.  The sole is described in a shoe frame with x forward from the most
     posterior point of the heel, y up from the lowest point of the sole, z lateral; the frame is
     fixed to the rear-foot (translated into it, not rotated, as the paper translated its scan).
-    ``slipocp.contact`` turns it into contact elements: outline (plan view) = rounded heel of
+    ``slipocp.model.contact`` turns it into contact elements: outline (plan view) = rounded heel of
     ``heel_width_m`` -> ``ball_width_m`` at ``toe_spring_start * length_m`` -> elliptic toe;
     contour y(x) = heel rounding, heel-to-ball drop, toe spring.
     """
@@ -72,7 +72,7 @@ class Shoe(_Strict):
 
     def for_side(self, side: str) -> "Shoe":
         """The sole worn on one foot: length_m - :attr:`heel_shift_m` (the origin shift itself is
-        applied by :func:`slipocp.contact.foot_contacts`)."""
+        applied by :func:`slipocp.model.contact.foot_contacts`)."""
         dx = float(self.heel_shift_m.get(side, 0.0))
         return self if dx == 0.0 else self.model_copy(update={"length_m": self.length_m - dx, "heel_shift_m": {}})
 
@@ -96,9 +96,9 @@ def _range(ok, span: str, typical: float) -> AfterValidator:
 
 
 class ContactParams(_Strict):
-    """Neptune et al. (2000) spring elements, paper eqs. 1-2 (``slipocp.contact``).
+    """Neptune et al. (2000) spring elements, paper eqs. 1-2 (``slipocp.model.contact``).
 
-    Units (settled in ``slipocp.contact``; the source paper is not at hand): penetration depth v in
+    Units (settled in ``slipocp.model.contact``; the source paper is not at hand): penetration depth v in
     m, velocities in m/s, forces in N **per element**:
     F_V = a0 (a1 v^a2 + a3 v^a4 sign(ydot)|ydot|^a5) >= 0 (ydot the element's vertical velocity,
     < 0 while compressing, so a3 < 0 adds force), F_H = -a0 a6 xdot clipped to +-mu F_V.
@@ -110,7 +110,7 @@ class ContactParams(_Strict):
     # Neptune et al. (2000) and the paper use a2 = 2.2, a4 = 0.8, a5 = 1.5.  a2 >= 1: the elastic
     # force must not stiffen without bound at first contact (v^a2 with a2 < 1 has an infinite
     # slope at v = 0; Hertz contact is 1.5).  0 < a4 < 3: damping must vanish at zero depth (a4 > 0,
-    # so the force is continuous at touch-down) and the C1 regularisation of v^a4 in slipocp.contact
+    # so the force is continuous at touch-down) and the C1 regularisation of v^a4 in slipocp.model.contact
     # holds for 0 < a4 < 3.  0 < a5 <= 3: damping grows with speed.  a3 <= 0: damping dissipates
     # (a3 > 0 would add energy while compressing).  a0, a6 > 0: no scale, no friction otherwise.
     a0: Annotated[Float, _range(lambda x: x > 0, "> 0", 0.0684)] = 0.0684            # [-] scale
@@ -130,7 +130,7 @@ class ContactParams(_Strict):
 
 
 class Passive(_Strict):
-    """Passive joint elements, the same in the dry solve and in slip trials (:mod:`slipocp.passive`).
+    """Passive joint elements, the same in the dry solve and in slip trials (:mod:`slipocp.model.passive`).
 
     ``model: anderson1999`` (default): Anderson (1999, PhD thesis, UT Austin) eq. 4.4 double
     exponentials with Table G.2 parameters at hips, knees, ankles and lumbar + linear damping,
@@ -254,7 +254,7 @@ class Subject(_Strict):
     age_yr: Optional[Float] = Field(None, gt=0, lt=120)
     #: body mass [kg]: scales the anthropometric model; with an .osim model optional - when given,
     #: every segment mass and inertia is scaled by mass_kg / (the model's total mass), as OpenSim's
-    #: scale tool does (slipocp.model.build_model)
+    #: scale tool does (slipocp.model.planar.build_model)
     mass_kg: Optional[Float] = Field(None, gt=10, lt=250)
     #: height [m]: scales the anthropometric model's lengths; with an .osim model optional and only
     #: checked (an .osim model's lengths are already the subject's: a disagreeing height is refused)

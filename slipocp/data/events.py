@@ -6,8 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..errors import InputError
-from .trial import MIN_PHASE_S, STANCE_FRACTION, TrialData
+from slipocp.errors import InputError
+from slipocp.data.trial import MIN_PHASE_S, STANCE_FRACTION, TrialData
 
 
 # ----------------------------------------------------------------------------------------- gait events

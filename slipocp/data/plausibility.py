@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..conventions import FEET, SIDE_NAME
-from .trial import MIN_OVERLAP_FRACTION
-from .window import Window
+from slipocp.conventions import FEET, SIDE_NAME
+from slipocp.data.trial import MIN_OVERLAP_FRACTION
+from slipocp.data.window import Window
 
 
 # ----------------------------------------------------------------------------------------- plausibility
@@ -42,7 +42,7 @@ def trial_warnings(window: Window, body_weight_N: float, mass_kg: float, rcof_th
     them in summary.json["warnings"]): the pipeline's own assumptions (``window.notes``), an
     experimental RCOF above the dry floor's mu, an all-zero CoP, files that barely overlap in time,
     and vertical forces that do not match body weight and the pelvis's motion.  A foot that leaves
-    the floor in a slip is flagged by the sweep (slipocp.sweep, ``leading_foot_lifted``)."""
+    the floor in a slip is flagged by the sweep (slipocp.slip.sweep, ``leading_foot_lifted``)."""
     out = list(window.notes)
     leg = window.leading_leg
     peak, t_peak = window.peak_rcof(leg, rcof_threshold_N)

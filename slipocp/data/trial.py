@@ -10,12 +10,12 @@ from typing import Callable, Mapping, Optional
 
 import numpy as np
 
-from ..config import GrfColumns, Side, Subject, Trial
-from ..conventions import FEET, OPTIONAL_COORDINATES, REQUIRED_COORDINATES, SIDE_NAME
-from ..errors import InputError
-from ..formats.external_loads import read_external_loads, side_of_body
-from ..formats.kinematics import coordinate_columns, kinematics_to_si, select_columns
-from ..formats.sto import Table, read_sto
+from slipocp.config import GrfColumns, Side, Subject, Trial
+from slipocp.conventions import FEET, OPTIONAL_COORDINATES, REQUIRED_COORDINATES, SIDE_NAME
+from slipocp.errors import InputError
+from slipocp.formats.external_loads import read_external_loads, side_of_body
+from slipocp.formats.kinematics import coordinate_columns, kinematics_to_si, select_columns
+from slipocp.formats.sto import Table, read_sto
 
 #: the IK coordinates the trial keeps, in this order (CONVENTIONS names; not the model's q order)
 COORDINATES = REQUIRED_COORDINATES + OPTIONAL_COORDINATES
@@ -139,10 +139,10 @@ def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
 
 def model_coordinate_names(subject: Subject) -> dict[str, str]:
     """Our coordinate -> the .osim model's own name for it (``lumbar`` for ``lumbar_extension``),
-    read by :func:`slipocp.formats.osim.from_osim` from the joint each coordinate moves; {} without a model file."""
+    read by :func:`slipocp.model.from_osim.from_osim` from the joint each coordinate moves; {} without a model file."""
     if subject.model.source != "osim" or subject.model.osim_file is None:
         return {}
-    from ..formats.osim import from_osim  # the .osim reader owns that mapping
+    from slipocp.model.from_osim import from_osim  # the .osim reader owns that mapping
 
     return {ours: coord for ours, (_, coord) in from_osim(subject.model.osim_file).osim_coordinates.items()}
 

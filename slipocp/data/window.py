@@ -9,11 +9,11 @@ from typing import Mapping, Optional
 import numpy as np
 from scipy.interpolate import BSpline, make_smoothing_spline
 
-from ..config import Side, Subject, Trial
-from ..conventions import FEET, SIDE_NAME
-from ..errors import InputError
-from .trial import FootGRF, FootX, MIN_PHASE_S, SPLINE_PAD_S, TrialData, _foot_x
-from .events import _crossing, detect_heel_contacts, detect_toe_offs, estimate_belt_speed, peak_rcof, to_overground
+from slipocp.config import Side, Subject, Trial
+from slipocp.conventions import FEET, SIDE_NAME
+from slipocp.errors import InputError
+from slipocp.data.trial import FootGRF, FootX, MIN_PHASE_S, SPLINE_PAD_S, TrialData, _foot_x
+from slipocp.data.events import _crossing, detect_heel_contacts, detect_toe_offs, estimate_belt_speed, peak_rcof, to_overground
 
 
 # ----------------------------------------------------------------------------------------- window

@@ -6,6 +6,6 @@
 * :mod:`.external_loads` - OpenSim ExternalLoads ``.xml``: read, write, and the GRF ``.mot`` column
   layout it points at.
 * :mod:`.osim` - the ``.osim`` model reader (segments, joints, coordinate names) -> a
-  :class:`slipocp.skeleton.Skeleton`.
+  :class:`slipocp.model.skeleton.Skeleton`.
 * :mod:`.urdf` - URDF export of the built model and its loader (gravity restored).
 """

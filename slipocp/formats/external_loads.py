@@ -10,8 +10,8 @@ from typing import Literal, Optional
 
 import numpy as np
 
-from ..conventions import FEET
-from ..errors import InputError
+from slipocp.conventions import FEET
+from slipocp.errors import InputError
 
 
 @dataclass(frozen=True)

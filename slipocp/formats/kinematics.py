@@ -15,9 +15,9 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from ..conventions import TRANSLATIONS
-from ..errors import InputError
-from .sto import Table, read_sto
+from slipocp.conventions import TRANSLATIONS
+from slipocp.errors import InputError
+from slipocp.formats.sto import Table, read_sto
 
 #: OpenSim 4 state labels: /jointset/<joint>/<coordinate>/value (also /speed, /acceleration)
 _STATE_LABEL = re.compile(r"^/jointset/([^/]+)/([^/]+)/(value|speed|acceleration)$")

@@ -26,7 +26,7 @@ from typing import Iterable, Mapping, Optional
 
 import numpy as np
 
-from ..errors import InputError
+from slipocp.errors import InputError
 
 
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")

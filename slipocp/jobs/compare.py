@@ -3,7 +3,7 @@ Nelder-Mead on the same problem, judged by one yardstick.
 
 Both final moment sets are re-evaluated with the *same* forward simulation (CVODES, exact
 contact, the slip study's tolerance) and the *same* eq. 3 on the data samples
-(:class:`slipocp.problem.SampleCost`) - neither is judged by its own surrogate (IPOPT's
+(:class:`slipocp.ocp.problem.SampleCost`) - neither is judged by its own surrogate (IPOPT's
 collocation objective, the swarm's looser-tolerance shooting).  Reported: cost, per-channel
 RMSE and max errors, wall time, objective evaluations, moment smoothness (mean squared second
 difference of the nodes - the paper expected gradient-based moments to be smoother, §4), and the
@@ -25,23 +25,24 @@ from typing import Optional
 import numpy as np
 from tqdm import tqdm
 
-from .. import analysis, plots
-from ..config import resolved_config
-from ..errors import InputError
-from ..homotopy import solve_tracking
-from ..guess import data_guess, forward_guess
-from ..problem import SampleCost, TrackingProblem
-from ..results import RunFolder
-from ..simulate import Simulator
-from ..solution import DrySolution
-from ..slip_study import SlipStudy
-from ..sweep import mu_values
-from ..swarm import run_swarm
-from ..swarm_state import load_checkpoint
-from ..tracking import consistency_check, status_of
-from ..prepare import Prepared, prepare
-from ..report import compare_markdown, stderr_log
-from ..results.dry import save_solution
+from slipocp import analysis
+from slipocp.reports import plots
+from slipocp.config import resolved_config
+from slipocp.errors import InputError
+from slipocp.ocp.homotopy import solve_tracking
+from slipocp.ocp.guess import data_guess, forward_guess
+from slipocp.ocp.problem import SampleCost, TrackingProblem
+from slipocp.results import RunFolder
+from slipocp.model.simulate import Simulator
+from slipocp.ocp.solution import DrySolution
+from slipocp.slip.trials import SlipStudy
+from slipocp.slip.sweep import mu_values
+from slipocp.swarm.pso import run_swarm
+from slipocp.swarm.checkpoint import load_checkpoint
+from slipocp.tracking.track import consistency_check, status_of
+from slipocp.tracking.prepare import Prepared, prepare
+from slipocp.reports.text import compare_markdown, stderr_log
+from slipocp.results.dry import save_solution
 
 
 def judge(prep: Prepared, sim: Simulator, cost: SampleCost, sol: DrySolution, sample_idx: np.ndarray) -> dict:

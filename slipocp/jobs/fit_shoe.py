@@ -3,14 +3,14 @@ from __future__ import annotations
 
 import json
 
-from ..conventions import FEET
-from ..prepare import prepare
-from ..report import fit_shoe_text
-from ..shoefit import fit_shoe_offset
+from slipocp.conventions import FEET
+from slipocp.tracking.prepare import prepare
+from slipocp.reports.text import fit_shoe_text
+from slipocp.ocp.shoefit import fit_shoe_offset
 
 
 def fit_shoe(subject_file, overrides=None, feet: str = "leading") -> dict:
-    """The `fit-shoe` job: :func:`slipocp.shoefit.fit_shoe_offset` on the subject's window, gated at
+    """The `fit-shoe` job: :func:`slipocp.ocp.shoefit.fit_shoe_offset` on the subject's window, gated at
     the CoP goal's threshold (``tracking.cop_threshold_fraction_bw`` of body weight)."""
     prep = prepare(subject_file, overrides)
     thr = prep.problem.tracking.cop_threshold_fraction_bw * prep.plant.total_weight()

@@ -5,10 +5,10 @@ import json
 
 import numpy as np
 
-from ..conventions import FEET, GRF_CHANNELS
-from ..data import vertical_impulse
-from ..prepare import prepare, warnings_of
-from ..report import inspect_text
+from slipocp.conventions import FEET, GRF_CHANNELS
+from slipocp.data import vertical_impulse
+from slipocp.tracking.prepare import prepare, warnings_of
+from slipocp.reports.text import inspect_text
 
 
 def inspect(subject_file, overrides=None) -> dict:

@@ -5,11 +5,11 @@ import json
 from pathlib import Path
 from typing import Optional
 
-from ..config import load_subject, split_overrides
-from ..errors import InputError
-from ..formats.urdf import write_urdf
-from ..model import build_model
-from ..report import model_text
+from slipocp.config import load_subject, split_overrides
+from slipocp.errors import InputError
+from slipocp.model.urdf import write_urdf
+from slipocp.model.planar import build_model
+from slipocp.reports.text import model_text
 
 
 def model_summary(subject_file, urdf: Optional[Path] = None, force: bool = False, osim: Optional[Path] = None,
@@ -42,8 +42,8 @@ def model_summary(subject_file, urdf: Optional[Path] = None, force: bool = False
     if urdf:
         summary["urdf"] = str(write_urdf(pm, urdf, overwrite=force))
     if osim:
-        from ..contact import foot_contacts
-        from ..osim_export import write_osim
+        from slipocp.model.contact import foot_contacts
+        from slipocp.model.to_osim import write_osim
 
         feet = foot_contacts(pm, subject.shoe, subject.contact)
         summary["osim"] = str(write_osim(pm, osim, feet=feet, overwrite=force))

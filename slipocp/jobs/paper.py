@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import sys
 
-from ..report import error_table, status_line, sweep_text
-from ..sweep import run as sweep
-from .solve import solve
+from slipocp.reports.text import error_table, status_line, sweep_text
+from slipocp.slip.sweep import run as sweep
+from slipocp.jobs.solve import solve
 
 
 def main(args) -> int:

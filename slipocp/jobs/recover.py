@@ -1,17 +1,17 @@
 """`slipocp recover`: the least corrective moment after a reaction latency that arrests a slip
-(beyond the paper; slipocp.recover / recovery_map), one cell or the mu x latency map."""
+(beyond the paper; slipocp.recovery.case / recovery_map), one cell or the mu x latency map."""
 from __future__ import annotations
 
 import sys
 
-from ..config import Problem, apply_overrides, validate
-from ..results.load import load_run
-from ..sweep import check_mu
+from slipocp.config import Problem, apply_overrides, validate
+from slipocp.results.load import load_run
+from slipocp.slip.sweep import check_mu
 
 
 def main(args) -> int:
-    from ..recovery_map import default_mus, refine, run_map
-    from ..recovery_report import recovery_table
+    from slipocp.recovery.map import default_mus, refine, run_map
+    from slipocp.reports.recovery import recovery_table
 
     _, problem, _, _ = load_run(args.run)
     overrides = list(args.overrides) + ([f"recovery.horizon_s={args.horizon}"] if args.horizon is not None else [])

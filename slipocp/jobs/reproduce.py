@@ -14,10 +14,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from ..errors import InputError
-from ..reproduction_report import PAPER, write_report  # noqa: F401 (PAPER re-exported)
-from ..results import RESULTS_ROOT
-from ..sweep import check_mu
+from slipocp.errors import InputError
+from slipocp.reports.reproduction import PAPER, write_report  # noqa: F401 (PAPER re-exported)
+from slipocp.results import RESULTS_ROOT
+from slipocp.slip.sweep import check_mu
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "data" / "opensim_subject01" / "subject01_walk_IK.mot"
@@ -48,9 +48,9 @@ def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_
         mu_floor: Optional[float] = None, only: Optional[list[str]] = None, compare: bool = True,
         report: Optional[Path] = None, log=print, sections: tuple = ()) -> Path:
     """Run everything, then write the report.  ``only``: case keys to run (a reduced reproduction)."""
-    from . import compare as compare_mod
-    from .. import sweep
-    from .solve import solve
+    from slipocp.jobs import compare as compare_mod
+    from slipocp.slip import sweep
+    from slipocp.jobs.solve import solve
 
     root = Path(results_root) if results_root else RESULTS_ROOT
     include_real = SHARED.exists()
@@ -108,11 +108,11 @@ def sensitivity_section(rows_file: Path) -> str:
     file); every cell is read from those folders."""
     import json
 
-    from ..sensitivity import Row, section_markdown
+    from slipocp.reports.sensitivity import Row, section_markdown
 
     rows_file = Path(rows_file)
     if rows_file.is_dir():   # a `slipocp study` folder: its table.csv names the runs
-        from ..sensitivity import rows_from_study
+        from slipocp.reports.sensitivity import rows_from_study
 
         if not (rows_file / "table.csv").exists():
             raise InputError("a study folder needs its table.csv (run `slipocp study` first)", rows_file)
@@ -134,10 +134,10 @@ def is_study_file(path: Path) -> bool:
 
 
 def run_study(study_file: Path, root: Optional[Path] = None, workers: int = 1, log=print) -> Path:
-    """Run (or resume: finished tasks are read, not run) a study through :func:`slipocp.study.run`;
+    """Run (or resume: finished tasks are read, not run) a study through :func:`slipocp.study.run.run`;
     its folder is ``<root>/<study name>`` (default ``results/studies/<name>``).  Returns the folder."""
-    from .. import study
-    from ..study_config import load_study
+    from slipocp.study import run as study
+    from slipocp.study.config import load_study
 
     study_file = Path(study_file)
     if not study_file.is_file():
@@ -150,18 +150,18 @@ def run_study(study_file: Path, root: Optional[Path] = None, workers: int = 1, l
 
 
 def recovery_section(source: Path, report: Path) -> str:
-    """The recovery map's 'beyond the paper' section (slipocp.recovery_report) from a `slipocp recover`
+    """The recovery map's 'beyond the paper' section (slipocp.reports.recovery) from a `slipocp recover`
     map's recovery.json or from a `slipocp study` folder (its recover tasks, read from their files);
     the heat map goes next to the report (figures/recovery_map[-<group>].png)."""
     import json
     import shutil
 
-    from ..recovery_report import recovery_figure, recovery_markdown
+    from slipocp.reports.recovery import recovery_figure, recovery_markdown
 
     source = Path(source)
     figs = Path(report).parent / "figures"
     if source.is_dir():
-        from ..recovery_study import maps_from_study
+        from slipocp.study.recovery_maps import maps_from_study
 
         maps = maps_from_study(source)
         if not maps:

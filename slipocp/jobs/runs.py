@@ -4,8 +4,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..report import runs_text
-from ..results import list_runs, remove_partial
+from slipocp.reports.text import runs_text
+from slipocp.results import list_runs, remove_partial
 
 
 def main(args) -> int:

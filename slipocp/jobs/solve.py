@@ -1,9 +1,9 @@
 """`slipocp solve`: dry tracking by collocation + IPOPT (paper eq. 3), evaluated, written to a new run folder.
 
-From the CLI to the results folder: :func:`slipocp.prepare.prepare` (config, model, plant, trial
-window, initial state) -> :func:`slipocp.tracking.track` (homotopy stages of IPOPT solves, the
-forward-simulation verdict, the swarm rescue, the weight rule) -> :func:`slipocp.evaluate.evaluate_dry`
-and :func:`~slipocp.evaluate.dry_summary` -> :mod:`slipocp.results.dry` writes the files ->
+From the CLI to the results folder: :func:`slipocp.tracking.prepare.prepare` (config, model, plant, trial
+window, initial state) -> :func:`slipocp.tracking.track.track` (homotopy stages of IPOPT solves, the
+forward-simulation verdict, the swarm rescue, the weight rule) -> :func:`slipocp.tracking.evaluate.evaluate_dry`
+and :func:`~slipocp.tracking.evaluate.dry_summary` -> :mod:`slipocp.results.dry` writes the files ->
 summary.json -> :meth:`RunFolder.finish` gives the folder its final name.
 """
 from __future__ import annotations
@@ -11,14 +11,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-from ..config import resolved_config
-from ..errors import InputError
-from ..evaluate import dry_summary, evaluate_dry
-from ..prepare import Prepared, prepare
-from ..report import error_table, status_line, stderr_log
-from ..results import RunFolder
-from ..results.dry import save_solution, write_dry_results
-from ..tracking import track
+from slipocp.config import resolved_config
+from slipocp.errors import InputError
+from slipocp.tracking.evaluate import dry_summary, evaluate_dry
+from slipocp.tracking.prepare import Prepared, prepare
+from slipocp.reports.text import error_table, status_line, stderr_log
+from slipocp.results import RunFolder
+from slipocp.results.dry import save_solution, write_dry_results
+from slipocp.tracking.track import track
 
 
 def solve(subject_file, overrides=None, quiet=False, verbose=False, results_root=None,

@@ -1,18 +1,18 @@
 """`slipocp study`: a study file (subjects x windows x variants x seeds) expanded into dry solves and
-their sweeps, run on Dask distributed (slipocp.study); resumable, one run folder per task."""
+their sweeps, run on Dask distributed (slipocp.study.run); resumable, one run folder per task."""
 from __future__ import annotations
 
 import sys
 
-from ..errors import InputError
-from ..report import study_text
+from slipocp.errors import InputError
+from slipocp.reports.text import study_text
 
 #: task statuses that count as a good end (exit 0); a recovery cell "undecided" (solver trouble) is not
 GOOD_TASK_STATUS = {"converged", "complete", "recovered", "fall"}   # a fall (infeasible) is a verdict
 
 
 def main(args) -> int:
-    from ..study import run
+    from slipocp.study.run import run
 
     if args.scheduler is not None and args.workers is not None:
         raise InputError("--workers sizes the LocalCluster; an existing cluster (--scheduler) has its own workers",

@@ -1,20 +1,20 @@
-"""`slipocp sweep`: passive slip trials on an existing `converged` dry run (:func:`slipocp.sweep.run`).
+"""`slipocp sweep`: passive slip trials on an existing `converged` dry run (:func:`slipocp.slip.sweep.run`).
 
 The figure helper process starts first, before this process imports CasADi, Pinocchio and SciPy
-(:mod:`slipocp.sweep` is imported after it): its matplotlib import then runs beside those imports
+(:mod:`slipocp.slip.sweep` is imported after it): its matplotlib import then runs beside those imports
 on the other core instead of beside the trials (issue 15)."""
 from __future__ import annotations
 
 import sys
 
-from ..errors import InputError
-from ..results.figure_worker import FigureWorker
+from slipocp.errors import InputError
+from slipocp.results.figure_worker import FigureWorker
 
 
 def mu_overrides(args) -> dict:
     """``--mu-start/--mu-step/--mu-floor`` as overrides of the problem file's ``slip`` section,
-    each checked by :func:`slipocp.sweep.check_mu`; ``--mu`` excludes them."""
-    from ..sweep import check_mu
+    each checked by :func:`slipocp.slip.sweep.check_mu`; ``--mu`` excludes them."""
+    from slipocp.slip.sweep import check_mu
 
     out = {}
     for key in ("mu_start", "mu_step", "mu_floor"):
@@ -29,8 +29,8 @@ def mu_overrides(args) -> dict:
 def main(args) -> int:
     figures = FigureWorker()
     try:
-        from ..report import sweep_text
-        from ..sweep import run
+        from slipocp.reports.text import sweep_text
+        from slipocp.slip.sweep import run
 
         folder, summary = run(args.run, mu_overrides(args), single_mu=args.mu, quiet=args.quiet,
                               log=lambda m: print(m, file=sys.stderr), force=args.force, figures=figures)

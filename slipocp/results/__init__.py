@@ -10,6 +10,6 @@
 
 Every name of :mod:`.folder` is re-exported here: ``from slipocp.results import RunFolder``.
 """
-from .folder import (GOOD_STATUS, NONFINITE, OWNER, PARTIAL, RESULTS_ROOT, PartialDir, RunFolder,  # noqa: F401
-                     dumps, git_commit, list_runs, open_run, owner_of, partial_state, read_summary, remove_partial,
-                     software_versions, status_suffix)
+from slipocp.results.folder import (GOOD_STATUS, NONFINITE, OWNER, PARTIAL, RESULTS_ROOT, PartialDir, RunFolder,  # noqa: F401
+                     dumps, list_runs, open_run, owner_of, partial_state, read_summary, remove_partial,
+                     status_suffix)

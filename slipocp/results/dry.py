@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import analysis, plots
-from ..conventions import FEET, SIDE_NAME, TRANSLATIONS
-from ..data import rcof
-from ..evaluate import channel_series, cop_evaluation
-from ..formats.external_loads import external_loads_xml, grf_columns
-from ..prepare import Prepared
-from ..solution import DrySolution
-from .folder import RunFolder
+from slipocp import analysis
+from slipocp.reports import plots
+from slipocp.conventions import FEET, SIDE_NAME, TRANSLATIONS
+from slipocp.data import rcof
+from slipocp.tracking.evaluate import channel_series, cop_evaluation
+from slipocp.formats.external_loads import external_loads_xml, grf_columns
+from slipocp.tracking.prepare import Prepared
+from slipocp.ocp.solution import DrySolution
+from slipocp.results.folder import RunFolder
 
 
 def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict) -> None:
@@ -37,7 +38,7 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
                   comments=comments + ["ground reaction forces of the contact model (right: ground_force_*, "
                                        "left: 1_ground_force_*)"])
     run.file("grf.xml").write_text(external_loads_xml("grf.mot"))
-    from ..osim_export import write_osim
+    from slipocp.model.to_osim import write_osim
 
     write_osim(pl.pm, run.file("model.osim"), feet=pl.feet)  # the run opens in OpenSim on its own (README)
     fwd = ev["forward"]

@@ -2,9 +2,9 @@
 of its wall time importing matplotlib and drawing two PNGs, on one core while the other idled).
 
 :class:`FigureWorker` starts ``python -c 'serve()'`` at once (a fresh interpreter: no fork of a
-process that may hold CasADi's or Dask's threads); it imports :mod:`slipocp.plots` (matplotlib,
+process that may hold CasADi's or Dask's threads); it imports :mod:`slipocp.reports.plots` (matplotlib,
 Agg) while the caller loads, integrates and writes, then draws each :meth:`FigureWorker.draw` job
-(a :mod:`slipocp.plots` function name and its arguments, pickled over the pipe) in order.
+(a :mod:`slipocp.reports.plots` function name and its arguments, pickled over the pipe) in order.
 :meth:`FigureWorker.finish` waits for it and raises :class:`FigureError` naming the first figure
 that failed, so a figure error still fails the run as it did in-process.  The helper ignores
 SIGINT (Ctrl-C reaches the whole process group; the caller decides) and exits when its pipe closes.
@@ -26,7 +26,7 @@ class FigureError(RuntimeError):
 
 
 class FigureWorker:
-    """A helper process drawing :mod:`slipocp.plots` figures in order; ``finish`` waits for them."""
+    """A helper process drawing :mod:`slipocp.reports.plots` figures in order; ``finish`` waits for them."""
 
     def __init__(self, enabled: bool = True):
         self.proc: Optional[subprocess.Popen] = None
@@ -41,7 +41,7 @@ class FigureWorker:
                 self.proc = None
 
     def draw(self, name: str, *args, **kwargs) -> None:
-        """Queue ``slipocp.plots.<name>(*args, **kwargs)``."""
+        """Queue ``slipocp.reports.plots.<name>(*args, **kwargs)``."""
         job = (name, args, kwargs)
         if self.proc is None:
             self._jobs.append(job)
@@ -79,7 +79,7 @@ class FigureWorker:
 def _draw_all(jobs) -> list[str]:
     if not jobs:   # nothing queued here: do not import matplotlib for nothing
         return []
-    from .. import plots
+    from slipocp.reports import plots
 
     errors = []
     for name, args, kwargs in jobs:
@@ -99,7 +99,7 @@ def serve() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     result = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
-    from .. import plots  # noqa: F401  (the import is the point: done while the caller works)
+    from slipocp.reports import plots  # noqa: F401  (the import is the point: done while the caller works)
 
     errors: list[str] = []
     while True:

@@ -23,11 +23,9 @@ import datetime as _dt
 import json
 import math
 import os
-import platform
 import re
 import shutil
 import socket
-import subprocess
 import sys
 from pathlib import Path
 from typing import Any, Optional
@@ -35,42 +33,12 @@ from typing import Any, Optional
 import numpy as np
 import yaml
 
-from .. import interrupt
-from ..errors import InputError
-from ..formats.sto import write_sto
+from slipocp import interrupt
+from slipocp.errors import InputError
+from slipocp.config.provenance import software_versions
+from slipocp.formats.sto import write_sto
 
 RESULTS_ROOT = Path(__file__).resolve().parents[2] / "results"
-
-
-def software_versions() -> dict[str, str]:
-    import casadi
-    import pinocchio
-    import scipy
-
-    from .. import __version__
-
-    return {
-        "slipocp": __version__,
-        "git_commit": git_commit(),
-        "python": platform.python_version(),
-        "casadi": casadi.__version__,
-        "pinocchio": pinocchio.__version__,
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-    }
-
-
-def git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, timeout=5)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                               text=True, cwd=Path(__file__).resolve().parent, timeout=5)
-        if out.returncode == 0:
-            return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return "unknown"
 
 
 NONFINITE = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}

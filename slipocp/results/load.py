@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Problem, Subject, read_yaml, validate
-from ..conventions import COORDINATES
-from ..errors import InputError
-from .folder import open_run
+from slipocp.config import Problem, Subject, read_yaml, validate
+from slipocp.conventions import COORDINATES
+from slipocp.errors import InputError
+from slipocp.results.folder import open_run
 
 
 def load_run(run_dir: Path) -> tuple[Subject, Problem, dict, dict]:

@@ -2,7 +2,7 @@
 ``fig5_slip_family.png``, ``heel_slip.png``, ``fig6_experimental_slip.png`` (when the subject
 has an experimental slip trial) and ``motions/`` (each trial as OpenSim files).  The folder itself
 (``<run>/sweep[-n].partial`` -> ``<run>/sweep[-n]``) is a :class:`~slipocp.results.folder.PartialDir`
-made by :func:`slipocp.sweep.run`.
+made by :func:`slipocp.slip.sweep.run`.
 """
 from __future__ import annotations
 
@@ -12,17 +12,17 @@ from typing import Optional
 
 import numpy as np
 
-from ..config import Subject
-from ..conventions import TRANSLATIONS
-from ..data import COORDINATES as IK_COORDINATES
-from ..formats.external_loads import grf_columns
-from ..formats.kinematics import kinematics_to_si
-from ..formats.sto import read_sto, write_sto
-from ..plant import Plant
-from ..report import table1_csv, table1_markdown
-from ..simulate import Trajectory
-from .figure_worker import FigureWorker
-from .folder import dumps
+from slipocp.config import Subject
+from slipocp.conventions import TRANSLATIONS
+from slipocp.data import COORDINATES as IK_COORDINATES
+from slipocp.formats.external_loads import grf_columns
+from slipocp.formats.kinematics import kinematics_to_si
+from slipocp.formats.sto import read_sto, write_sto
+from slipocp.model.plant import Plant
+from slipocp.reports.text import table1_csv, table1_markdown
+from slipocp.model.simulate import Trajectory
+from slipocp.results.figure_worker import FigureWorker
+from slipocp.results.folder import dumps
 
 
 def write_sweep(out: Path, summary: dict, rows: list, study, trials, mus, crit, subject: Subject, plant: Plant,

@@ -1,0 +1,1 @@
+"""slipocp.study.run."""

@@ -1,0 +1,1 @@
+"""slipocp.tracking.track."""

@@ -1,0 +1,51 @@
+"""The pipeline up to the first optimisation, shared by every job that solves: subject file ->
+config -> model/plant -> trial window (heel contact, belt speed, splines) -> initial-state fit.
+
+The data flow runs one way: subject YAML -> config -> data + model -> plant (dynamics + contact)
+-> problem -> solver -> results -> analysis/report; this module is its first half.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from slipocp.config import Problem, Subject, load_run_config
+from slipocp.conventions import DRY_MU, SIDE_NAME
+from slipocp.data import Window, extract_window, load_trial, trial_warnings
+from slipocp.ocp.guess import InitialState, fit_initial_state
+from slipocp.model.planar import foot_x_function
+from slipocp.model.plant import Plant
+
+
+@dataclass
+class Prepared:
+    """Everything built from the subject file before any optimisation."""
+
+    subject: Subject
+    problem: Problem
+    plant: Plant
+    window: Window
+    init: InitialState
+    seconds: float
+
+
+def prepare(subject_file, overrides=None, log=None) -> Prepared:
+    """Config -> model/plant -> trial window (heel contact, belt speed, splines) -> initial state."""
+    log = log or (lambda m: None)
+    t0 = time.perf_counter()
+    subject, problem = load_run_config(subject_file, overrides)
+    plant = Plant(subject, problem.controls.joints)
+    foot_x = foot_x_function(plant.pm)
+    trial = load_trial(subject, foot_x)
+    window = extract_window(trial, subject, foot_x)
+    log(f"{subject.name}: heel contact of the {SIDE_NAME[subject.leading_leg]} leg at {window.heel_contact_s:.3f} s, "
+        f"belt {window.belt_speed_m_s:.3f} m/s, {plant.elements_per_foot()[subject.leading_leg]} elements per foot")
+    init = fit_initial_state(plant, window, problem.smoothing, problem.initial_state.fit,
+                             problem.initial_state.regularization, problem.initial_state.leading_foot_x_scale_m)
+    return Prepared(subject, problem, plant, window, init, time.perf_counter() - t0)
+
+
+def warnings_of(prep: Prepared) -> list[str]:
+    """The trial's plausibility warnings (slipocp.data.trial_warnings) for this model's weight."""
+    pl, s = prep.plant, prep.subject
+    return trial_warnings(prep.window, pl.total_weight(), pl.pm.total_mass, s.trial.rcof_threshold_N, DRY_MU)

@@ -12,14 +12,13 @@ import time
 
 import casadi as ca
 import numpy as np
+from common import per_call
 
 from slipocp.config import ContactParams, Shoe, Smoothing
 from slipocp.model.contact import ContactModel
 from slipocp.model.dynamics import SymbolicDynamics
 from slipocp.model.planar import assemble
 from slipocp.model.skeleton import anthropometric_skeleton
-
-from common import per_call
 
 #: the smoothing widths these checks were written for (the code defaults before they were made equal to
 #: problems/paper_tracking.yaml's 0.5 N / 5 N): kept, so the numbers stay the same

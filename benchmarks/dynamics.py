@@ -12,12 +12,11 @@ import argparse
 import casadi as ca
 import numpy as np
 import pinocchio as pin
+from common import per_call
 
 from slipocp.model.dynamics import SymbolicDynamics
 from slipocp.model.planar import assemble
 from slipocp.model.skeleton import anthropometric_skeleton
-
-from common import per_call
 
 
 def main() -> None:

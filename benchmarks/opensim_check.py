@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from slipocp.checks import opensim as R
-from slipocp.reports.animate import sweep_motions
 from slipocp.model.from_osim import _function_value
 from slipocp.model.to_osim import write_osim
+from slipocp.reports.animate import sweep_motions
 
 ROOT = Path(__file__).resolve().parents[1]
 SUBJECT01 = ROOT.parent / "shared" / "data" / "opensim_subject01" / "subject01.osim"

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from slipocp.tracking.track import track
 from slipocp.tracking.evaluate import evaluate_dry
 from slipocp.tracking.prepare import prepare
+from slipocp.tracking.track import track
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT / "subjects" / "opensim_subject01.yaml"

@@ -100,13 +100,14 @@ def main() -> None:
     ap.add_argument("--trace", type=float, action="append", default=[], metavar="MU",
                     help="also print the hip/knee difference from dry over time at this mu (repeatable)")
     a = ap.parse_args()
-    from slipocp.slip import sweep
+    from slipocp.pipelines import solve_dry
     from slipocp.results import read_summary
-    from slipocp.jobs.solve import solve
+    from slipocp.slip import sweep
 
     if a.run is None:
         root = a.results or Path(tempfile.mkdtemp(prefix="passive_slip_"))
-        run_dir, dry = solve(a.subject, a.overrides or None, quiet=True, results_root=root)
+        r = solve_dry(a.subject, a.overrides or None, results_root=root)
+        run_dir, dry = r.folder, r.summary
     else:
         run_dir, dry = a.run, read_summary(a.run)
     _, sw = sweep.run(run_dir, quiet=True)

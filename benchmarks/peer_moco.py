@@ -182,9 +182,9 @@ def run_moco(ref: dict, intervals: int) -> dict:
 
 
 def run_slipocp(subject: str, intervals: int) -> dict:
-    from slipocp.tracking.track import track
     from slipocp.tracking.evaluate import evaluate_dry
     from slipocp.tracking.prepare import prepare
+    from slipocp.tracking.track import track
 
     prep = prepare(subject, ["contact.elements_per_foot=89", f"mesh.intervals={intervals}"])
     t0 = time.perf_counter()

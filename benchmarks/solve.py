@@ -42,13 +42,13 @@ import tempfile  # noqa: E402
 from slipocp.codegen import compiled  # noqa: E402
 from slipocp.config import load_run_config, resolved_config  # noqa: E402
 from slipocp.data import extract_window, load_trial  # noqa: E402
-from slipocp.tracking.evaluate import dry_summary, evaluate_dry  # noqa: E402
-from slipocp.ocp.guess import fit_initial_state  # noqa: E402
 from slipocp.model.planar import foot_x_function  # noqa: E402
 from slipocp.model.plant import Plant  # noqa: E402
-from slipocp.tracking.prepare import Prepared  # noqa: E402
+from slipocp.ocp.guess import fit_initial_state  # noqa: E402
 from slipocp.results import RunFolder  # noqa: E402
 from slipocp.results.dry import save_solution, write_dry_results  # noqa: E402
+from slipocp.tracking.evaluate import dry_summary, evaluate_dry  # noqa: E402
+from slipocp.tracking.prepare import Prepared  # noqa: E402
 from slipocp.tracking.track import track  # noqa: E402
 
 T_IMPORT = time.perf_counter() - T_IMPORT0

@@ -25,12 +25,12 @@ import time
 
 import numpy as np
 
-from slipocp.swarm import pso as swarm_mod
-from slipocp.swarm import nelder_mead as swarm_nm
 from slipocp.ocp.guess import data_guess
-from slipocp.tracking.prepare import prepare
 from slipocp.ocp.problem import TrackingProblem
+from slipocp.swarm import nelder_mead as swarm_nm
+from slipocp.swarm import pso as swarm_mod
 from slipocp.swarm.pso import SwarmObjective, run_swarm
+from slipocp.tracking.prepare import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
 

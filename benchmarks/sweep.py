@@ -34,8 +34,8 @@ def trials(run: Path) -> None:
     """One trial and the 96-trial sweep, VM vs JIT; the tolerance check."""
     from slipocp.model.plant import Plant
     from slipocp.results.load import load_run
-    from slipocp.slip.trials import SlipStudy
     from slipocp.slip.sweep import mu_values
+    from slipocp.slip.trials import SlipStudy
 
     subject, problem, sol, _ = load_run(run)
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
@@ -150,9 +150,9 @@ def main() -> None:
     args = ap.parse_args()
     run = args.run
     if run is None:
-        from slipocp.jobs.solve import solve
+        from slipocp.pipelines import solve_dry
 
-        run, _ = solve(ROOT / "subjects" / "opensim_subject01.yaml", quiet=True)
+        run = solve_dry(ROOT / "subjects" / "opensim_subject01.yaml").folder
     if not args.command_only:
         trials(run)
     command(Path(run), args.before, args.repeat)

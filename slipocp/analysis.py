@@ -9,15 +9,14 @@ import math
 from typing import Mapping, Optional, Sequence
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 
-from slipocp.data import Window, peak_rcof, rcof
 from slipocp.conventions import ACCEPT_MAX, FEET, GRF_CHANNELS
-
+from slipocp.data import Window, peak_rcof, rcof
 
 
 def interpolate(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Rows of ``values`` (m, n) sampled at t_src, evaluated at t (piecewise cubic, C^1)."""
-    from scipy.interpolate import PchipInterpolator
 
     return PchipInterpolator(t_src, values, axis=1)(t)
 

@@ -23,8 +23,10 @@ import tempfile
 from pathlib import Path
 from typing import Optional
 
+from slipocp import interrupt
 from slipocp.conventions import FEET
 from slipocp.errors import InputError
+from slipocp.version import __version__
 
 EPILOG = """\
 typical session:
@@ -334,8 +336,6 @@ def build_parser() -> argparse.ArgumentParser:
                     "subject-specific planar gait model, Neptune foot-floor contact, dry tracking by "
                     "direct collocation + IPOPT or particle swarm, and friction sweeps.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    from slipocp.version import __version__
-
     parser.add_argument("--version", action="version", version=f"slipocp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in SUBCOMMANDS:
@@ -369,8 +369,6 @@ def main(argv=None) -> int:
     if not getattr(args, "job", None):
         parser.print_help()
         return 2
-    from slipocp import interrupt
-
     try:
         with interrupt.guard():
             try:

@@ -33,12 +33,7 @@ def shared_data() -> Path:
 def real_runs(shared_data, tmp_path_factory):
     """Dry solves of the real trial, cached per element count: ``real_runs(n) -> dict`` with the
     prepared problem, the solution, its evaluation and a written run folder."""
-    from slipocp.results import RunFolder
-    from slipocp.tracking.track import track
-    from slipocp.tracking.evaluate import dry_summary, evaluate_dry
-    from slipocp.tracking.prepare import prepare
-    from slipocp.results.dry import save_solution, write_dry_results
-    from slipocp.config import resolved_config
+    from slipocp.pipelines import solve_dry
 
     cache = {}
     root = tmp_path_factory.mktemp("real_runs")
@@ -48,18 +43,8 @@ def real_runs(shared_data, tmp_path_factory):
             # the paper's coarse variant is 15 elements 4 cm apart (paper §4); the tool's own solve
             # (staged IPOPT, forward-simulation verdict, swarm rescue when not converged)
             over = [f"contact.elements_per_foot={n}"] + (["contact.spacing_m=0.04"] if n < 30 else [])
-            prep = prepare(ROOT / "subjects" / "opensim_subject01.yaml", over)
-            tracked = track(prep, progress=False)
-            sol = tracked.sol
-            ev = evaluate_dry(prep, sol, tracked.check)
-            with RunFolder(prep.subject.name, f"dry-N{n}", root) as run:
-                run.write_config(resolved_config(prep.subject, prep.problem))
-                write_dry_results(run, prep, sol, ev)
-                save_solution(run, sol)
-                summary = dry_summary(prep, sol, ev, run.run_id, tracked)
-                run.write_json("summary.json", summary)
-                run.finish(summary["status"])
-            cache[n] = {"prep": prep, "sol": sol, "ev": ev, "run": run.final}
+            run = solve_dry(ROOT / "subjects" / "opensim_subject01.yaml", over, results_root=root, kind=f"dry-N{n}")
+            cache[n] = {"prep": run.prep, "sol": run.sol, "ev": run.evaluation, "run": run.folder}
         return cache[n]
 
     return get

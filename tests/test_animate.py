@@ -15,8 +15,8 @@ import sys
 import numpy as np
 import pytest
 
-from slipocp.reports.animate import animate, ffmpeg_exe, figure_points, load_scene
 from slipocp.errors import InputError
+from slipocp.reports.animate import animate, ffmpeg_exe, figure_points, load_scene
 
 N_FRAMES = 5
 
@@ -38,10 +38,10 @@ def _write_motion(folder, stem, t, q, plant, floor):
 
 @pytest.fixture(scope="module")
 def run_folder(root, tmp_path_factory):
+    from slipocp.checks.opensim import motion_of_window, stack
     from slipocp.config import load_run_config, resolved_config
     from slipocp.data import extract_window, load_trial
     from slipocp.model.planar import foot_x_function
-    from slipocp.checks.opensim import motion_of_window, stack
     from slipocp.model.plant import Plant
     from slipocp.results import RunFolder
 

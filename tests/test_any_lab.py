@@ -20,9 +20,9 @@ import yaml
 from slipocp.config import load_subject
 from slipocp.data import extract_window, load_trial, trial_warnings
 from slipocp.errors import InputError
+from slipocp.formats.sto import read_sto, write_sto
 from slipocp.model.from_osim import from_osim
 from slipocp.model.planar import build_model, foot_x_function
-from slipocp.formats.sto import read_sto, write_sto
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "subjects" / "opensim_subject01.yaml"

@@ -16,8 +16,16 @@ import yaml
 from pydantic import BaseModel
 
 from slipocp import config
-from slipocp.config import (Problem, Subject, apply_overrides, load_problem, load_subject, parse_yaml, read_yaml,
-                            split_overrides, validate)
+from slipocp.config import (
+    Problem,
+    Subject,
+    apply_overrides,
+    load_subject,
+    parse_yaml,
+    read_yaml,
+    split_overrides,
+    validate,
+)
 from slipocp.errors import MAX_MESSAGE, InputError
 from slipocp.formats.kinematics import kinematics_to_si
 from slipocp.formats.sto import header_line, read_sto, write_sto
@@ -412,8 +420,8 @@ def test_results_root_that_is_a_file(tmp_path, root, capsys):
 
 
 def test_unwritable_urdf(root, tmp_path):
-    from slipocp.model.urdf import write_urdf
     from slipocp.model.planar import build_model
+    from slipocp.model.urdf import write_urdf
 
     pm = build_model(load_subject(root / "subjects" / "subject1.yaml", check_files=False))
     f = tmp_path / "f"

@@ -11,8 +11,8 @@ import pytest
 import scipy.sparse as sp
 
 from slipocp.codegen import compiled
-from slipocp.errors import InputError
 from slipocp.codegen.structured import PointwiseNLP, point_derivatives
+from slipocp.errors import InputError
 
 needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler on the PATH")
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from slipocp import analysis
-from slipocp.ocp import goals as G
 from slipocp.errors import InputError
 from slipocp.formats.kinematics import read_inverse_dynamics
 from slipocp.formats.sto import write_sto
+from slipocp.ocp import goals as G
 
 BW = 712.0
 

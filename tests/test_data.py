@@ -8,9 +8,18 @@ import pytest
 import yaml
 
 from slipocp.config import load_subject
-from slipocp.data import (REQUIRED_COORDINATES, detect_heel_contacts, detect_toe_offs,
-                          estimate_belt_speed, extract_window, grf_mapping, load_trial, peak_rcof,
-                          rcof, to_overground)
+from slipocp.data import (
+    REQUIRED_COORDINATES,
+    detect_heel_contacts,
+    detect_toe_offs,
+    estimate_belt_speed,
+    extract_window,
+    grf_mapping,
+    load_trial,
+    peak_rcof,
+    rcof,
+    to_overground,
+)
 from slipocp.errors import InputError
 from slipocp.formats.sto import read_sto, write_sto
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from slipocp.ocp.goals import MomentMagnitude
 from slipocp.model.controls import interpolate_moments
+from slipocp.ocp.goals import MomentMagnitude
 
 
 def test_moment_magnitude_is_the_integral_of_the_interpolated_moments():

@@ -94,8 +94,8 @@ def test_weight_rule_raises_the_worst_channel(prepared, tracked):
 def test_swarm_rescue_runs_when_the_first_solve_fails(root):
     """A solve that IPOPT cannot finish (3 iterations) triggers the swarm rescue; the rescue is
     recorded with the statuses before and after, and nothing is called converged."""
-    from slipocp.tracking.track import track
     from slipocp.tracking.prepare import prepare
+    from slipocp.tracking.track import track
 
     prep = prepare(root / "subjects" / "subject2.yaml",
                    ["mesh.intervals=10", "homotopy.coarse_intervals=10", "ipopt.max_iter=3",

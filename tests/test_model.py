@@ -6,12 +6,12 @@ import pinocchio as pin
 import pytest
 
 from slipocp.config import load_subject
-from slipocp.model.dynamics import SymbolicDynamics
 from slipocp.conventions import COORDINATES
+from slipocp.model.dynamics import SymbolicDynamics
 from slipocp.model.from_osim import from_osim
-from slipocp.model.urdf import load_urdf, to_urdf
 from slipocp.model.planar import assemble, build_model
 from slipocp.model.skeleton import GENERIC_MASS_KG, anthropometric_skeleton
+from slipocp.model.urdf import load_urdf, to_urdf
 
 
 def test_coordinates_and_joint_types():

@@ -14,11 +14,11 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
+from slipocp.checks.opensim import ID_TOLERANCE_NM, opensim_available
 from slipocp.config import load_run_config, load_subject
 from slipocp.errors import InputError
 from slipocp.model.planar import assemble, build_model, from_osim
 from slipocp.model.to_osim import write_osim
-from slipocp.checks.opensim import ID_TOLERANCE_NM, opensim_available
 
 needs_opensim = pytest.mark.skipif(not opensim_available(), reason="opensim not installed (pip install 'slipocp[opensim]')")
 
@@ -139,9 +139,9 @@ def test_opensim_inverse_dynamics_on_shared_subject01(root, shared_data, tmp_pat
     translation splines frozen at 0 deg - our model's one simplification of it - OpenSim agrees to
     1e-3 N m; the original model's splines move the tibia with knee flexion, so its moments differ,
     below the trunk only, and the difference is printed per joint."""
+    from slipocp.checks.opensim import compare_inverse_dynamics, freeze_knee_translations
     from slipocp.data import extract_window, load_trial
     from slipocp.model.planar import foot_x_function
-    from slipocp.checks.opensim import compare_inverse_dynamics, freeze_knee_translations
     from slipocp.model.plant import Plant
 
     subject, problem = load_run_config(root / "subjects" / "opensim_subject01.yaml", [])
@@ -167,10 +167,10 @@ def test_opensim_inverse_dynamics_tool_on_run_files(subject1, tmp_path):
     grf.mot through grf.xml (the files a run folder and a sweep's motions/ hold) gives slipocp's RNEA on
     the same files within 2 N m (N for the pelvis translations) away from the spline ends: what remains
     is the difference of the two splines' second derivatives (OpenSim: quintic GCV; slipocp: cubic)."""
+    from slipocp.checks.opensim import compare_motion_files
     from slipocp.conventions import TRANSLATIONS
     from slipocp.formats.external_loads import grf_columns
     from slipocp.formats.sto import write_sto
-    from slipocp.checks.opensim import compare_motion_files
 
     plant, window = subject1
     t, q, v, _ = _window_motion(plant, window, n=191)

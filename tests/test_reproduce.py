@@ -176,8 +176,8 @@ def test_reproduce_runs_a_study_file_then_renders_it(tmp_path, monkeypatch):
     makes the folder; a real run resumes, skipping finished tasks) into <study root>/<name>, then renders."""
     import argparse
 
-    from slipocp.study import run as study
     from slipocp.jobs import reproduce
+    from slipocp.study import run as study
 
     calls = []
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipocp.ocp.guess import data_guess
-from slipocp.tracking.prepare import prepare
-from slipocp.ocp.problem import TrackingProblem
 from slipocp.model.simulate import Simulator, compiler_available
+from slipocp.ocp.guess import data_guess
+from slipocp.ocp.problem import TrackingProblem
+from slipocp.tracking.prepare import prepare
 
 
 @pytest.fixture(scope="module")

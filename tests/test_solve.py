@@ -9,7 +9,6 @@ import sys
 import pytest
 
 
-
 @pytest.fixture(scope="module", params=[89, 15], ids=["N89", "N15"])
 def real_solution(request, real_runs):
     r = real_runs(request.param)

@@ -20,9 +20,10 @@ from pathlib import Path
 import pytest
 
 from slipocp.errors import InputError
-from slipocp.study.run import expand, owned, state, to_run
 from slipocp.study.config import load_study
 from slipocp.study.report import VOLATILE
+from slipocp.study.run import expand, owned
+from slipocp.study.tasks import state, to_run
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "studies" / "tiny.yaml"

@@ -8,12 +8,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from slipocp.errors import InputError
 from slipocp.ocp.guess import data_guess
 from slipocp.ocp.problem import TrackingProblem
 from slipocp.swarm import pso as swarm_mod
-from slipocp.errors import InputError
-from slipocp.swarm.pso import acceptable, run_swarm
 from slipocp.swarm.checkpoint import SwarmState, fingerprint
+from slipocp.swarm.pso import acceptable, run_swarm
 from slipocp.tracking.prepare import prepare
 
 OVERRIDES = ["swarm.particles=6", "swarm.nelder_mead_every=2", "swarm.nelder_mead_particles=1",

@@ -12,8 +12,8 @@ from slipocp import analysis
 from slipocp.config import SlipSweep
 from slipocp.errors import InputError
 from slipocp.results.load import load_run
-from slipocp.slip.trials import SlipStudy
 from slipocp.slip.sweep import check_mu, mu_values
+from slipocp.slip.trials import SlipStudy
 
 
 def test_mu_values_default_sweep():

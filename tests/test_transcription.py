@@ -7,8 +7,8 @@ import pytest
 import scipy.sparse as sp
 
 from slipocp.codegen.structured import PointwiseNLP
-from slipocp.ocp.transcription import SCHEMES, WITHDRAWN, get_scheme
 from slipocp.model.controls import interpolate_moments, linear_interpolation_matrix
+from slipocp.ocp.transcription import SCHEMES, WITHDRAWN, get_scheme
 
 
 @pytest.mark.parametrize("name,order", [("radau", 3), ("radau3", 5)])

@@ -26,11 +26,16 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from slipocp.conventions import FEET
 from slipocp.checks.opensim import pinocchio_id
-from slipocp.model.passive import passive_torques
-from slipocp.ocp.transcription import get_scheme
+from slipocp.conventions import FEET
+from slipocp.data import extract_window, load_trial
+from slipocp.formats.kinematics import read_inverse_dynamics
 from slipocp.model.controls import interpolate_moments
+from slipocp.model.passive import passive_torques
+from slipocp.model.planar import foot_x_function
+from slipocp.model.plant import Plant
+from slipocp.ocp.transcription import get_scheme
+from slipocp.results.load import load_run
 
 
 def radau_accelerations(t: np.ndarray, v: np.ndarray, scheme_name: str) -> np.ndarray:
@@ -77,10 +82,6 @@ class RunInverseDynamics:
 
     @classmethod
     def from_run(cls, run_dir: Path) -> "RunInverseDynamics":
-        from slipocp.data import extract_window, load_trial
-        from slipocp.model.planar import foot_x_function
-        from slipocp.model.plant import Plant
-        from slipocp.results.load import load_run
 
         subject, problem, sol, _ = load_run(Path(run_dir))
         plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
@@ -152,7 +153,6 @@ class RunInverseDynamics:
         return self.plant.B @ u
 
     def opensim_id(self) -> dict:
-        from slipocp.formats.kinematics import read_inverse_dynamics
         t_file = self.window.heel_contact_s + self.t
         t_id, moments, _ = read_inverse_dynamics(self.id_file, self.plant.actuated, window=(t_file[0], t_file[-1]))
         return {n: np.interp(t_file, t_id, m) for n, m in moments.items()}

@@ -26,13 +26,21 @@ import os
 import subprocess
 import sys
 import tempfile
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
 import pinocchio as pin
+from scipy.interpolate import CubicSpline
 
 from slipocp.errors import InputError
+from slipocp.formats.external_loads import external_loads_xml, grf_columns
+from slipocp.formats.kinematics import kinematics_to_si
+from slipocp.formats.sto import read_sto, write_sto
+from slipocp.model.from_osim import _function_value
+from slipocp.model.plant import Plant
+from slipocp.results.load import load_run
 
 #: the tolerances the tests hold the agreement to [N m] (exact accelerations on both sides)
 ID_TOLERANCE_NM = 1e-3
@@ -140,8 +148,6 @@ def pinocchio_id(pm, q: np.ndarray, v: np.ndarray, a: np.ndarray, fext: Optional
 
 def write_external_loads(folder: Path, t: np.ndarray, grf: np.ndarray, cop: np.ndarray, floor: float) -> Path:
     """``grf.mot`` + ``grf.xml`` exactly as a run folder holds them; returns the xml."""
-    from slipocp.formats.external_loads import external_loads_xml, grf_columns
-    from slipocp.formats.sto import write_sto
 
     write_sto(folder / "grf.mot", t, grf_columns(grf, cop, floor), name="grf", in_degrees=False,
               comments=["slipocp contact-model GRF (OpenSim check)"])
@@ -213,9 +219,7 @@ def freeze_knee_translations(src: Path, dst: Path) -> Path:
     """A copy of a gait2392-family ``.osim`` whose knee translation functions are replaced by their
     value at 0 deg - the simplification :func:`slipocp.model.planar.from_osim` makes - to show that it alone
     explains the moment differences on the original model."""
-    import xml.etree.ElementTree as ET
 
-    from slipocp.model.from_osim import _function_value
 
     tree = ET.parse(src)
     for joint in tree.getroot().iter("CustomJoint"):
@@ -258,10 +262,7 @@ def motion_of_run(run_dir: Path) -> tuple:
     """(plant, t, q, v, a) of a dry run folder's solved motion: q, v at the collocation points of
     ``solution.npz``; a = the derivative of a cubic spline through v (any C1 a will do: both sides of
     the comparison get the same one)."""
-    from scipy.interpolate import CubicSpline
 
-    from slipocp.model.plant import Plant
-    from slipocp.results.load import load_run
 
     subject, _, sol, _ = load_run(Path(run_dir))
     plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
@@ -286,7 +287,6 @@ def zero_coordinates(pm, arrays: Sequence[np.ndarray], names: Sequence[str]) -> 
 def grf_file_fext(pm, q: np.ndarray, t: np.ndarray, grf_mot: Path) -> np.ndarray:
     """Local-frame external forces for RNEA from a GRF .mot as grf.xml applies it: each foot's force
     at its CoP (ground frame) on calcn_*, plus the free torque columns (zero in slipocp's files)."""
-    from slipocp.formats.sto import read_sto
 
     g = read_sto(grf_mot)
     model, data = pm.model, pm.model.createData()
@@ -313,11 +313,7 @@ def compare_motion_files(plant, osim_file: Path, kinematics: Path, grf_mot: Path
     the .mot at its CoP on calcn_*.  The two sides differ only by how they differentiate q (OpenSim: its
     quintic GCV spline), so use a densely sampled smooth motion (a slip trial's 1 kHz .mot); the first
     and last ``edge`` samples (spline end conditions) are reported apart."""
-    from scipy.interpolate import CubicSpline
 
-    from slipocp.formats.kinematics import kinematics_to_si
-    from slipocp.formats.sto import read_sto
-    from slipocp.formats.external_loads import external_loads_xml
 
     pm = plant.pm
     table = read_sto(kinematics)

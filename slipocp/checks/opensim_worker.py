@@ -18,6 +18,7 @@ Requests (``kind``):
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 
@@ -113,7 +114,6 @@ def id_tool(req: dict) -> dict:
     """OpenSim's InverseDynamicsTool on files, as a user runs it in the GUI: the model, a coordinates
     .mot (its accelerations from OpenSim's own splines, no low-pass filter) and an ExternalLoads .xml;
     forces of the model's ForceSet (muscles) excluded."""
-    import os
 
     import opensim as osim
 

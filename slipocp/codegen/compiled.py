@@ -26,6 +26,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 import warnings
@@ -267,7 +268,6 @@ def _compile_in_background(functions, with_jacobian, cc: str, target: Path, tag:
     ends first leaves it running) and takes only idle CPU.  A failed compile leaves ``<key>.failed``
     (its compiler error) so later runs do not retry it; ``SLIPOCP_NO_COMPILE=0`` compiles in the
     foreground and reports the error.  Returns whether a compile was started."""
-    import sys
 
     root = target.parent
     root.mkdir(parents=True, exist_ok=True)

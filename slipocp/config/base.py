@@ -7,7 +7,6 @@ from typing import Annotated, Literal, Union
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field
 
-
 Side = Literal["l", "r"]
 
 

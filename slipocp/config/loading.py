@@ -9,11 +9,10 @@ from typing import Any, Optional
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from slipocp.errors import InputError
 from slipocp.config.base import _short
 from slipocp.config.problem import Problem
 from slipocp.config.subject import Subject
-
+from slipocp.errors import InputError
 
 # ----------------------------------------------------------------------------------------- loading
 #: a subject or problem file is a few kB; anything above this is not one (and is refused unread)

@@ -6,11 +6,18 @@ import functools
 from pathlib import Path
 from typing import Annotated, Literal, Optional, Union
 
+import casadi as ca
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from slipocp.conventions import (ACTUATED_JOINTS, COLLOCATION_SCHEMES, COORDINATES, GRF_CHANNELS, TRACKED_ROTATIONS,
-                                 WITHDRAWN_SCHEMES)
-from slipocp.config.base import Float, Int, _Strict, _names, _short
+from slipocp.config.base import Float, Int, _names, _short, _Strict
+from slipocp.conventions import (
+    ACTUATED_JOINTS,
+    COLLOCATION_SCHEMES,
+    COORDINATES,
+    GRF_CHANNELS,
+    TRACKED_ROTATIONS,
+    WITHDRAWN_SCHEMES,
+)
 
 
 # ----------------------------------------------------------------------------------------- problem
@@ -266,7 +273,6 @@ class IpoptOptions(_Strict):
 @functools.lru_cache(maxsize=None)
 def linear_solver_available(name: str) -> bool:
     """Whether IPOPT can use ``name``: solve a 1-variable NLP once per process (a few ms)."""
-    import casadi as ca
 
     x = ca.SX.sym("x")
     try:

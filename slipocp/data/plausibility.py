@@ -8,7 +8,6 @@ from slipocp.conventions import FEET, SIDE_NAME
 from slipocp.data.trial import MIN_OVERLAP_FRACTION
 from slipocp.data.window import Window
 
-
 # ----------------------------------------------------------------------------------------- plausibility
 #: the COM's vertical velocity change implied by the GRF impulse and the pelvis's from IK may differ
 #: by this much [m/s] before the trial is flagged (the pelvis is not the COM: ~0.1 m/s is normal)

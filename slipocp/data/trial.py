@@ -3,7 +3,6 @@ the model's own names), each foot's GRF and CoP from the plates the subject file
 from __future__ import annotations
 
 import difflib
-
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Mapping, Optional
@@ -16,6 +15,7 @@ from slipocp.errors import InputError
 from slipocp.formats.external_loads import read_external_loads, side_of_body
 from slipocp.formats.kinematics import coordinate_columns, kinematics_to_si, select_columns
 from slipocp.formats.sto import Table, read_sto
+from slipocp.model.from_osim import from_osim
 
 #: the IK coordinates the trial keeps, in this order (CONVENTIONS names; not the model's q order)
 COORDINATES = REQUIRED_COORDINATES + OPTIONAL_COORDINATES
@@ -142,7 +142,6 @@ def model_coordinate_names(subject: Subject) -> dict[str, str]:
     read by :func:`slipocp.model.from_osim.from_osim` from the joint each coordinate moves; {} without a model file."""
     if subject.model.source != "osim" or subject.model.osim_file is None:
         return {}
-    from slipocp.model.from_osim import from_osim  # the .osim reader owns that mapping
 
     return {ours: coord for ours, (_, coord) in from_osim(subject.model.osim_file).osim_coordinates.items()}
 

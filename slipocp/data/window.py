@@ -11,9 +11,16 @@ from scipy.interpolate import BSpline, make_smoothing_spline
 
 from slipocp.config import Side, Subject, Trial
 from slipocp.conventions import FEET, SIDE_NAME
+from slipocp.data.events import (
+    _crossing,
+    detect_heel_contacts,
+    detect_toe_offs,
+    estimate_belt_speed,
+    peak_rcof,
+    to_overground,
+)
+from slipocp.data.trial import MIN_PHASE_S, SPLINE_PAD_S, FootGRF, FootX, TrialData, _foot_x
 from slipocp.errors import InputError
-from slipocp.data.trial import FootGRF, FootX, MIN_PHASE_S, SPLINE_PAD_S, TrialData, _foot_x
-from slipocp.data.events import _crossing, detect_heel_contacts, detect_toe_offs, estimate_belt_speed, peak_rcof, to_overground
 
 
 # ----------------------------------------------------------------------------------------- window

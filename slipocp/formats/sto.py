@@ -28,7 +28,6 @@ import numpy as np
 
 from slipocp.errors import InputError
 
-
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
 _YES_NO = {"yes": True, "true": True, "no": False, "false": False}
 #: header keys that state the table size, in OpenSim 4 and in older (version 0) files

@@ -4,9 +4,9 @@ from __future__ import annotations
 import json
 
 from slipocp.conventions import FEET
-from slipocp.tracking.prepare import prepare
-from slipocp.reports.text import fit_shoe_text
 from slipocp.ocp.shoefit import fit_shoe_offset
+from slipocp.reports.text import fit_shoe_text
+from slipocp.tracking.prepare import prepare
 
 
 def fit_shoe(subject_file, overrides=None, feet: str = "leading") -> dict:

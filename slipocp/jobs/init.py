@@ -22,8 +22,16 @@ from typing import Optional
 
 import numpy as np
 
-from slipocp.conventions import FEET, SIDE_NAME
+from slipocp.config import load_subject
+from slipocp.conventions import FEET, REQUIRED_COORDINATES, SIDE_NAME
+from slipocp.data import COORDINATES, _close_columns, detect_heel_contacts, extract_window, load_trial
 from slipocp.errors import InputError
+from slipocp.formats.kinematics import coordinate_columns, kinematics_to_si, select_columns
+from slipocp.formats.sto import read_sto
+from slipocp.model.from_osim import from_osim
+from slipocp.model.planar import assemble, foot_x_function
+from slipocp.model.skeleton import stature_estimate
+from slipocp.reports.text import init_text
 
 #: the repository's paper problem file, which a generated subject points to
 PROBLEM_FILE = Path(__file__).resolve().parents[2] / "problems" / "paper_tracking.yaml"
@@ -77,8 +85,6 @@ def _plates_in(grf_table) -> list[tuple[str, str]]:
 def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: Path) -> Plates:
     """Which plate is which foot when there is no ExternalLoads file: at each plate's heel contacts,
     its CoP lies under the foot that strikes - the foot whose heel (calcaneus) is nearest in x."""
-    from slipocp.data import detect_heel_contacts
-    from slipocp.model.planar import foot_x_function
 
     plates = _plates_in(grf_table)
     if len(plates) != 2:
@@ -118,9 +124,6 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
 
 def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
     """(our name -> IK column, for every column not labelled with our own name; our names found)."""
-    from slipocp.conventions import REQUIRED_COORDINATES
-    from slipocp.data import COORDINATES, _close_columns
-    from slipocp.formats.kinematics import coordinate_columns
 
     by_coord = coordinate_columns(ik_table)
     own = {ours: coord for ours, (_, coord) in skel.osim_coordinates.items()}
@@ -215,13 +218,6 @@ def render(*, name: str, osim: Path, ik: Path, grf: Path, xml: Optional[Path], p
 def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path] = None, leg: str = "l",
                  out: Optional[Path] = None, force: bool = False) -> tuple[Path, dict]:
     """Write a subject YAML for these files and return (path, what was found)."""
-    from slipocp.config import load_subject
-    from slipocp.data import extract_window, load_trial
-    from slipocp.model.from_osim import from_osim
-    from slipocp.model.planar import assemble, foot_x_function
-    from slipocp.model.skeleton import stature_estimate
-    from slipocp.formats.kinematics import kinematics_to_si, select_columns
-    from slipocp.formats.sto import read_sto
 
     for what, p in (("--osim", osim), ("--ik", ik), ("--grf", grf), ("--external-loads", external_loads)):
         if p is not None and not Path(p).is_file():
@@ -245,7 +241,6 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
         coords = kinematics_to_si(select_columns(ik_table, labels), found)
         coords.update({c: np.zeros_like(ik_table.time) for c in pm.coordinate_names if c not in coords})
         plates = _plates_by_heel(read_sto(grf), pm, np.array(ik_table.time), coords, 20.0, grf)
-    from slipocp.data import COORDINATES
 
     zero_filled = [c for c in COORDINATES if c not in found]
     mass = float(sum(seg.mass for seg in skel.segments.values()))
@@ -304,7 +299,6 @@ def _write(out: Path, text: str, force: bool) -> None:
 
 
 def main(args) -> int:
-    from slipocp.reports.text import init_text
 
     out, found = init_subject(args.osim, args.ik, args.grf, args.external_loads, args.leg, args.out, args.force)
     print(init_text(out, found))

@@ -7,8 +7,8 @@ import numpy as np
 
 from slipocp.conventions import FEET, GRF_CHANNELS
 from slipocp.data import vertical_impulse
-from slipocp.tracking.prepare import prepare, warnings_of
 from slipocp.reports.text import inspect_text
+from slipocp.tracking.prepare import prepare, warnings_of
 
 
 def inspect(subject_file, overrides=None) -> dict:

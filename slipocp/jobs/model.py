@@ -7,8 +7,10 @@ from typing import Optional
 
 from slipocp.config import load_subject, split_overrides
 from slipocp.errors import InputError
-from slipocp.model.urdf import write_urdf
+from slipocp.model.contact import foot_contacts
 from slipocp.model.planar import build_model
+from slipocp.model.to_osim import write_osim
+from slipocp.model.urdf import write_urdf
 from slipocp.reports.text import model_text
 
 
@@ -42,8 +44,6 @@ def model_summary(subject_file, urdf: Optional[Path] = None, force: bool = False
     if urdf:
         summary["urdf"] = str(write_urdf(pm, urdf, overwrite=force))
     if osim:
-        from slipocp.model.contact import foot_contacts
-        from slipocp.model.to_osim import write_osim
 
         feet = foot_contacts(pm, subject.shoe, subject.contact)
         summary["osim"] = str(write_osim(pm, osim, feet=feet, overwrite=force))

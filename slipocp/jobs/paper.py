@@ -3,19 +3,20 @@ from __future__ import annotations
 
 import sys
 
-from slipocp.reports.text import error_table, status_line, sweep_text
+from slipocp.pipelines import solve_dry
+from slipocp.reports.text import error_table, status_line, stderr_log, sweep_text
 from slipocp.slip.sweep import run as sweep
-from slipocp.jobs.solve import solve
 
 
 def main(args) -> int:
-    folder, summary = solve(args.subject, args.overrides, quiet=args.quiet, results_root=args.results)
+    run = solve_dry(args.subject, args.overrides, results_root=args.results, progress=not args.quiet,
+                    log=stderr_log(args.quiet))
     if not args.quiet:
-        print(error_table(summary))
-    if summary["status"] != "converged":
-        print(status_line(summary, folder) + "; no slip sweep on it")
+        print(error_table(run.summary))
+    if run.status != "converged":
+        print(status_line(run.summary, run.folder) + "; no slip sweep on it")
         return 1
-    _, swept = sweep(folder, quiet=args.quiet, log=lambda m: print(m, file=sys.stderr))
+    _, swept = sweep(run.folder, quiet=args.quiet, log=lambda m: print(m, file=sys.stderr))
     print(sweep_text(swept))
-    print(f"-> {folder}")
+    print(f"-> {run.folder}")
     return 0

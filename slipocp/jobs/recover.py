@@ -5,13 +5,13 @@ from __future__ import annotations
 import sys
 
 from slipocp.config import Problem, apply_overrides, validate
+from slipocp.recovery.map import default_mus, refine, run_map
+from slipocp.reports.recovery import recovery_table
 from slipocp.results.load import load_run
 from slipocp.slip.sweep import check_mu
 
 
 def main(args) -> int:
-    from slipocp.recovery.map import default_mus, refine, run_map
-    from slipocp.reports.recovery import recovery_table
 
     _, problem, _, _ = load_run(args.run)
     overrides = list(args.overrides) + ([f"recovery.horizon_s={args.horizon}"] if args.horizon is not None else [])

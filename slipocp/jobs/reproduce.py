@@ -8,6 +8,9 @@ differs from the paper by more than its tolerance gets one line of explanation.
 """
 from __future__ import annotations
 
+import json
+import re
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -15,9 +18,16 @@ from pathlib import Path
 from typing import Optional
 
 from slipocp.errors import InputError
+from slipocp.pipelines import compare, solve_dry
+from slipocp.reports.recovery import recovery_figure, recovery_markdown
 from slipocp.reports.reproduction import PAPER, write_report  # noqa: F401 (PAPER re-exported)
+from slipocp.reports.sensitivity import Row, rows_from_study, section_markdown
 from slipocp.results import RESULTS_ROOT
+from slipocp.slip import sweep
 from slipocp.slip.sweep import check_mu
+from slipocp.study import run as study
+from slipocp.study.config import load_study
+from slipocp.study.recovery_maps import maps_from_study
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "data" / "opensim_subject01" / "subject01_walk_IK.mot"
@@ -45,12 +55,9 @@ def cases(include_real: bool) -> list[Case]:
 
 
 def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_budget: bool = False,
-        mu_floor: Optional[float] = None, only: Optional[list[str]] = None, compare: bool = True,
+        mu_floor: Optional[float] = None, only: Optional[list[str]] = None, with_compare: bool = True,
         report: Optional[Path] = None, log=print, sections: tuple = ()) -> Path:
     """Run everything, then write the report.  ``only``: case keys to run (a reduced reproduction)."""
-    from slipocp.jobs import compare as compare_mod
-    from slipocp.slip import sweep
-    from slipocp.jobs.solve import solve
 
     root = Path(results_root) if results_root else RESULTS_ROOT
     include_real = SHARED.exists()
@@ -60,8 +67,8 @@ def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_
     t0 = time.perf_counter()
     for c in todo:
         log(f"[{time.perf_counter() - t0:6.0f} s] {c.label}: dry solve")
-        folder, summary = solve(ROOT / "subjects" / f"{c.subject}.yaml", list(c.overrides), quiet=True,
-                                results_root=root)
+        dry = solve_dry(ROOT / "subjects" / f"{c.subject}.yaml", list(c.overrides), results_root=root)
+        folder, summary = dry.folder, dry.summary
         entry = {"dry": summary, "folder": str(folder)}
         if summary["status"] == "converged":
             log(f"[{time.perf_counter() - t0:6.0f} s] {c.label}: slip sweep")
@@ -72,12 +79,12 @@ def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_
                                 "fig4": folder / "figures" / "fig4_rcof.png",
                                 "fig5": sdir / "fig5_slip_family.png"}
         runs[c.key] = entry
-    if compare:
+    if with_compare:
         for c in todo:
             if c.key.endswith("coarse") or "sweep" not in runs.get(c.key, {}):
                 continue
             log(f"[{time.perf_counter() - t0:6.0f} s] {c.label}: deterministic vs stochastic (swarm {iters} iterations)")
-            cdir, cs = compare_mod.run(ROOT / "subjects" / f"{c.subject}.yaml", list(c.overrides), iters, root,
+            cdir, cs = compare(ROOT / "subjects" / f"{c.subject}.yaml", list(c.overrides), iters, root,
                                        quiet=True)
             runs[c.key]["compare"] = cs
             runs[c.key]["compare_folder"] = str(cdir)
@@ -106,13 +113,10 @@ def sensitivity_section(rows_file: Path) -> str:
     """The sensitivity table (issue 12 item 7) from a `slipocp study` folder (its table.csv) or a rows
     file: a JSON list of {window, variant, dry, sweep} (run folder paths; relative ones relative to the
     file); every cell is read from those folders."""
-    import json
 
-    from slipocp.reports.sensitivity import Row, section_markdown
 
     rows_file = Path(rows_file)
     if rows_file.is_dir():   # a `slipocp study` folder: its table.csv names the runs
-        from slipocp.reports.sensitivity import rows_from_study
 
         if not (rows_file / "table.csv").exists():
             raise InputError("a study folder needs its table.csv (run `slipocp study` first)", rows_file)
@@ -136,8 +140,6 @@ def is_study_file(path: Path) -> bool:
 def run_study(study_file: Path, root: Optional[Path] = None, workers: int = 1, log=print) -> Path:
     """Run (or resume: finished tasks are read, not run) a study through :func:`slipocp.study.run.run`;
     its folder is ``<root>/<study name>`` (default ``results/studies/<name>``).  Returns the folder."""
-    from slipocp.study import run as study
-    from slipocp.study.config import load_study
 
     study_file = Path(study_file)
     if not study_file.is_file():
@@ -153,15 +155,11 @@ def recovery_section(source: Path, report: Path) -> str:
     """The recovery map's 'beyond the paper' section (slipocp.reports.recovery) from a `slipocp recover`
     map's recovery.json or from a `slipocp study` folder (its recover tasks, read from their files);
     the heat map goes next to the report (figures/recovery_map[-<group>].png)."""
-    import json
-    import shutil
 
-    from slipocp.reports.recovery import recovery_figure, recovery_markdown
 
     source = Path(source)
     figs = Path(report).parent / "figures"
     if source.is_dir():
-        from slipocp.study.recovery_maps import maps_from_study
 
         maps = maps_from_study(source)
         if not maps:
@@ -189,7 +187,6 @@ def recovery_section(source: Path, report: Path) -> str:
 
 def rebuild(runs_json: Path, report: Path, sections: tuple = (), swarm_iterations: int = 200) -> Path:
     """Rewrite the report from a previous reproduction's REPRODUCTION.json (no solve), with extra sections."""
-    import json
 
     try:
         runs = json.loads(Path(runs_json).read_text())
@@ -197,7 +194,6 @@ def rebuild(runs_json: Path, report: Path, sections: tuple = (), swarm_iteration
         raise InputError(f"cannot read a reproduction's runs ({exc})", runs_json) from None
     for entry in runs.values():
         entry["figures"] = _figures_of(entry)
-    import re
 
     old = Path(runs_json).with_suffix(".md")
     made = re.search(r"git commit `([0-9a-f]+)`", old.read_text()) if old.exists() else None

@@ -6,13 +6,13 @@ import sys
 
 from slipocp.errors import InputError
 from slipocp.reports.text import study_text
+from slipocp.study.run import run
 
 #: task statuses that count as a good end (exit 0); a recovery cell "undecided" (solver trouble) is not
 GOOD_TASK_STATUS = {"converged", "complete", "recovered", "fall"}   # a fall (infeasible) is a verdict
 
 
 def main(args) -> int:
-    from slipocp.study.run import run
 
     if args.scheduler is not None and args.workers is not None:
         raise InputError("--workers sizes the LocalCluster; an existing cluster (--scheduler) has its own workers",

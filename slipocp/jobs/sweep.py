@@ -8,13 +8,14 @@ from __future__ import annotations
 import sys
 
 from slipocp.errors import InputError
+from slipocp.reports.text import sweep_text
 from slipocp.results.figure_worker import FigureWorker
+from slipocp.slip.sweep import check_mu, run
 
 
 def mu_overrides(args) -> dict:
     """``--mu-start/--mu-step/--mu-floor`` as overrides of the problem file's ``slip`` section,
     each checked by :func:`slipocp.slip.sweep.check_mu`; ``--mu`` excludes them."""
-    from slipocp.slip.sweep import check_mu
 
     out = {}
     for key in ("mu_start", "mu_step", "mu_floor"):
@@ -29,8 +30,6 @@ def mu_overrides(args) -> dict:
 def main(args) -> int:
     figures = FigureWorker()
     try:
-        from slipocp.reports.text import sweep_text
-        from slipocp.slip.sweep import run
 
         folder, summary = run(args.run, mu_overrides(args), single_mu=args.mu, quiet=args.quiet,
                               log=lambda m: print(m, file=sys.stderr), force=args.force, figures=figures)

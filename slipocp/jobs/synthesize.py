@@ -22,13 +22,15 @@ from typing import Optional
 import numpy as np
 
 from slipocp.config import load_problem, load_subject
+from slipocp.conventions import FEET, TRANSLATIONS
 from slipocp.data import extract_window, load_trial, scale_grf
 from slipocp.errors import InputError
-from slipocp.model.planar import foot_x_function
-from slipocp.conventions import FEET, TRANSLATIONS
 from slipocp.formats.sto import write_sto
+from slipocp.model.planar import foot_x_function
 from slipocp.model.plant import Plant
+from slipocp.model.simulate import Simulator
 from slipocp.ocp.guess import fit_initial_state
+from slipocp.ocp.homotopy import solve_tracking
 
 MOTION_HZ = 120.0   # paper: Vicon at 120 Hz
 FORCE_HZ = 1080.0   # paper: force plates at 1080 Hz
@@ -81,8 +83,6 @@ def _tracked_motion(subject, source, source_file: Path, after_s: float, hold_s: 
     """The source trial's window [0, after_s] tracked with the subject's model (forces scaled by the
     mass ratio, uniform weights) and forward-simulated with exact contact, the last moments held
     ``hold_s`` longer: (plant, window, initial state, solution, trajectory, CoP (2, n), mass ratio)."""
-    from slipocp.ocp.homotopy import solve_tracking
-    from slipocp.model.simulate import Simulator
 
     # the real trial's window, read with its own model (belt speed from its own kinematics)
     src_plant = Plant(source)

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Optional
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from slipocp.conventions import MODEL_SIDES
 from slipocp.errors import InputError
@@ -39,7 +40,6 @@ def _body_fixed_xyz(angles: np.ndarray) -> np.ndarray:
 
 
 def _natural_spline_at(xs: np.ndarray, ys: np.ndarray, x: float) -> float:
-    from scipy.interpolate import CubicSpline
 
     return float(CubicSpline(xs, ys, bc_type="natural")(x))
 

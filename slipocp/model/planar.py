@@ -43,8 +43,14 @@ import pinocchio as pin
 from slipocp.conventions import COORDINATES, GRAVITY, MODEL_SIDES  # noqa: F401 (COORDINATES re-exported)
 from slipocp.errors import InputError
 from slipocp.model.from_osim import from_osim
-from slipocp.model.skeleton import (GENERIC_MASS_KG, Segment, Skeleton, anthropometric_skeleton, scale_mass,  # noqa: F401 (re-exported)
-                       stature_estimate)
+from slipocp.model.skeleton import (  # noqa: F401 (re-exported)
+    GENERIC_MASS_KG,
+    Segment,
+    Skeleton,
+    anthropometric_skeleton,
+    scale_mass,
+    stature_estimate,
+)
 
 
 @dataclass(frozen=True)

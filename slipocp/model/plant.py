@@ -21,12 +21,11 @@ import casadi as ca
 import numpy as np
 
 from slipocp.config import Smoothing, Subject
-from slipocp.model.contact import ContactModel, foot_contacts
 from slipocp.conventions import ACTUATED_JOINTS, FEET, GRAVITY, GRF_CHANNELS  # noqa: F401  (re-exported for callers)
+from slipocp.model.contact import ContactModel, foot_contacts
 from slipocp.model.dynamics import SymbolicDynamics
-from slipocp.model.planar import PlanarModel, build_model
 from slipocp.model.passive import passive_torques
-
+from slipocp.model.planar import PlanarModel, build_model
 
 
 class Plant:

@@ -26,8 +26,8 @@ import numpy as np
 from slipocp import interrupt
 from slipocp.codegen import compiled
 from slipocp.config import Smoothing
-from slipocp.model.plant import Plant
 from slipocp.model.controls import interpolate_moments
+from slipocp.model.plant import Plant
 
 
 @dataclass(frozen=True)

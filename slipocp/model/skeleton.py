@@ -13,6 +13,7 @@ import numpy as np
 
 from slipocp.conventions import MODEL_SIDES
 
+
 @dataclass(frozen=True)
 class Segment:
     """Inertial parameters in the segment's own frame. mass [kg], com [m] (3,), inertia [kg m^2]

@@ -33,8 +33,8 @@ from typing import Optional
 
 import numpy as np
 
-from slipocp.errors import InputError
 from slipocp.conventions import MODEL_SIDES as SIDES
+from slipocp.errors import InputError
 from slipocp.model.planar import PlanarModel
 from slipocp.model.skeleton import GENERIC_JOINTS as _GENERIC_JOINTS
 

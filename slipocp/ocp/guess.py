@@ -17,14 +17,16 @@ from typing import Optional
 
 import numpy as np
 import pinocchio as pin
+from scipy.interpolate import CubicHermiteSpline, make_smoothing_spline
 from scipy.optimize import brentq, least_squares
 
 from slipocp.config import Smoothing
 from slipocp.conventions import FEET
 from slipocp.data import Window
-from slipocp.model.plant import Plant
 from slipocp.data.targets import targets_at
 from slipocp.model.controls import interpolate_moments
+from slipocp.model.plant import Plant
+from slipocp.model.simulate import Simulator
 
 
 def data_state(plant: Plant, window: Window, t, offsets: Optional[dict] = None):
@@ -134,7 +136,6 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
 
     foot_terms = []
     if leading_foot_x_scale_m is not None:
-        import pinocchio as pin
 
         model, pdata = plant.pm.model, plant.pm.model.createData()
         jid, origin = plant.pm.joint_of[f"calcn_{lead}"], np.asarray(plant.pm.calcn_origin[lead], float)
@@ -281,7 +282,6 @@ def data_guess(plant: Plant, window: Window, t_points: np.ndarray, t_nodes: np.n
     """The data as a first guess: kinematics from the splines (with the initial fit's offsets and a
     smooth pelvis-height correction so the contact carries the measured load), moments and pelvis
     residuals from inverse dynamics with the measured GRF."""
-    from scipy.interpolate import make_smoothing_spline
 
     t_fine = np.linspace(0.0, window.window_s, 39)
     dy = pelvis_height_offsets(plant, window, t_fine, init, smoothing)
@@ -306,7 +306,6 @@ def data_guess(plant: Plant, window: Window, t_points: np.ndarray, t_nodes: np.n
 def resample_guess(guess: Guess, t_new: np.ndarray, source: str) -> Guess:
     """A guess on other collocation points (mesh refinement): cubic Hermite for q (with v) and v
     (with a), linear for a and residuals; the moment nodes do not depend on the mesh."""
-    from scipy.interpolate import CubicHermiteSpline
 
     q = CubicHermiteSpline(guess.t, guess.q, guess.v, axis=1)(t_new)
     v = CubicHermiteSpline(guess.t, guess.v, guess.a, axis=1)(t_new)
@@ -321,7 +320,6 @@ def forward_guess(plant: Plant, t_points: np.ndarray, t_nodes: np.ndarray, u: np
     nodes u (the contact model the NLP uses), then sample states and accelerations at the points.
     Used to move a solution onto a finer mesh (the stiff contact makes interpolated states
     inconsistent) and to warm-start IPOPT from a swarm's best moments."""
-    from slipocp.model.simulate import Simulator
 
     sim = Simulator(plant, t_nodes, smoothing, rtol=1e-7, atol=1e-9, substeps=20, jit="auto")  # cached C (issue 15)
     tr = sim.run(q0, v0, u, (1.0, 1.0))
@@ -331,7 +329,6 @@ def forward_guess(plant: Plant, t_points: np.ndarray, t_nodes: np.ndarray, u: np
     U = interpolate_moments(t_nodes, u, tr.t)
     xdot = np.asarray(ode.map(len(tr.t))(np.vstack([tr.q, tr.v]), U, np.ones((2, len(tr.t))))[0])
     acc = xdot[plant.nq:]
-    from scipy.interpolate import CubicHermiteSpline
 
     q = CubicHermiteSpline(tr.t, tr.q, tr.v, axis=1)(t_points)
     v = CubicHermiteSpline(tr.t, tr.v, acc, axis=1)(t_points)

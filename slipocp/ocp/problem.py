@@ -28,15 +28,17 @@ from typing import Optional
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sps
 
-from slipocp.ocp import goals as G
+from slipocp.codegen.structured import PointwiseNLP, _dm
 from slipocp.config import Problem, Smoothing
 from slipocp.data import Window
-from slipocp.ocp.guess import Guess, InitialState
-from slipocp.model.plant import Plant
 from slipocp.data.targets import targets_at
-from slipocp.ocp.transcription import Scheme, get_scheme
 from slipocp.model.controls import linear_interpolation_matrix
+from slipocp.model.plant import Plant
+from slipocp.ocp import goals as G
+from slipocp.ocp.guess import Guess, InitialState
+from slipocp.ocp.transcription import Scheme, get_scheme
 
 SCALE_A = 10.0        # rad/s^2, m/s^2
 SCALE_U = 100.0       # N m
@@ -161,7 +163,6 @@ class TrackingProblem:
 
     def _input_matrix(self, blocks: dict, n_x: int, with_residuals: bool):
         """W (nw Pd, n_x): per dynamics point, the interpolated moments (scaled like u) and residuals."""
-        import scipy.sparse as sps
 
         nu, nw = self.plant.nu, self.plant.nu + 3
         iu = self._index(blocks, "u")
@@ -189,7 +190,6 @@ class TrackingProblem:
 
     def _quadratic_cost(self, blocks: dict, n_x: int, with_residuals: bool):
         """Q (n_x, n_x): the moment-rate goal's and the residual goal's exact Hessian in scaled variables."""
-        import scipy.sparse as sps
 
         M = self.cfg.controls.nodes
         Hu = self.moment_rate.hessian(M, self.dt_nodes, self.T) * SCALE_U ** 2
@@ -228,7 +228,6 @@ class TrackingProblem:
 
     def build(self, smoothing: Smoothing, with_residuals: bool, guess: Guess) -> NLP:
         """The NLP of one stage, started from ``guess``."""
-        from slipocp.codegen.structured import PointwiseNLP, _dm
 
         nq, Pd, di = self.plant.nq, self.Pd, self.dyn_idx
         blocks = self._layout(with_residuals)
@@ -323,7 +322,6 @@ def cop_threshold_N(cfg: Problem, body_weight_N: float) -> float:
 
 def _sx_to_sparse(J: ca.SX):
     """A constant SX matrix as a scipy sparse matrix."""
-    import scipy.sparse as sps
 
     Jd = ca.evalf(J)
     r, c = Jd.sparsity().get_triplet()

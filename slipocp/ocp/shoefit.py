@@ -34,8 +34,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import brentq
 
-from slipocp.model.contact import foot_contacts
 from slipocp.conventions import FEET
+from slipocp.model.contact import foot_contacts
+from slipocp.ocp.guess import data_state
 
 #: candidate changes of the heel shift from the subject's value [m]
 DEFAULT_SHIFTS = tuple(np.round(np.arange(-0.08, 0.0301, 0.0025), 4))
@@ -86,7 +87,6 @@ def fit_shoe_offset(plant, window, threshold_N: float, shifts: Sequence[float] =
     one the slip study loads; the trailing foot is in push-off, where the toe's shape rather than
     the shoe's placement sets the CoP).  Returns the curve (shift, per-foot RMS / mean error) and the
     best value."""
-    from slipocp.ocp.guess import data_state
 
     pm, shoe, params = plant.pm, plant.subject.shoe, plant.contact_params
     feet = tuple(feet or (window.leading_leg,))

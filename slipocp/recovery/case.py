@@ -67,10 +67,12 @@ from slipocp.analysis import heel_point
 from slipocp.config import Problem
 from slipocp.conventions import GRAVITY
 from slipocp.errors import InputError
-from slipocp.model.plant import Plant
-from slipocp.recovery.ocp import mass_matrix, solve_correction
-from slipocp.model.simulate import Simulator, Trajectory
 from slipocp.model.controls import interpolate_moments
+from slipocp.model.plant import Plant
+from slipocp.model.simulate import Simulator, Trajectory
+from slipocp.recovery.ocp import mass_matrix, solve_correction
+from slipocp.results.load import load_run
+from slipocp.slip.sweep import require_good_run
 
 #: the slip-arrest test of the forward run uses the *mean* extra heel velocity over the last 20 ms
 #: (extra travel / 20 ms): the exact-contact heel chatters (stick-slip, +-0.2-1.5 m/s within a few ms
@@ -89,8 +91,6 @@ class RecoveryCase:
     """One dry run prepared for recovery cells: plant, extended moment grid, dry replay to the horizon."""
 
     def __init__(self, run_dir: Path, problem: Optional[Problem] = None, force: bool = False):
-        from slipocp.results.load import load_run
-        from slipocp.slip.sweep import require_good_run
 
         subject, run_problem, sol, summary = load_run(Path(run_dir))
         self.forced = require_good_run(summary, Path(run_dir), force)

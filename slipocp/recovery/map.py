@@ -22,10 +22,15 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
+from tqdm import tqdm
 
 from slipocp.config import Problem
+from slipocp.conventions import TRANSLATIONS
 from slipocp.errors import InputError
+from slipocp.formats.external_loads import grf_columns
+from slipocp.formats.sto import write_sto
 from slipocp.recovery.case import CRITERION_VERSION, get_case, recovery_cell, rejudge
+from slipocp.reports.recovery import recovery_figure, recovery_markdown, recovery_table
 from slipocp.results import PartialDir, dumps
 
 BULKY = ("motion", "solution")
@@ -68,7 +73,6 @@ def _tag(mu: float, latency: float) -> str:
 def run_map(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], problem: Optional[Problem] = None,
             force: bool = False, quiet: bool = False, log=None, resume: bool = True) -> tuple[Path, dict]:
     """All cells (cached ones reused when ``resume``), then the run folder; returns (folder, summary)."""
-    from tqdm import tqdm
 
     log = log or (lambda m: None)
     run_dir = Path(run_dir)
@@ -155,7 +159,6 @@ def try_critical(run_dir: Path) -> Optional[float]:
 
 
 def _write(out: Path, case, summary: dict, cells: dict) -> None:
-    from slipocp.reports.recovery import recovery_figure, recovery_markdown, recovery_table
 
     (out / "cells").mkdir()
     for (mu, L), cell in cells.items():
@@ -169,9 +172,6 @@ def _write(out: Path, case, summary: dict, cells: dict) -> None:
 
 def write_motions(out: Path, case, cells: dict) -> list:
     """Each cell's judged forward run (the passive one where no correction was solved) for OpenSim."""
-    from slipocp.conventions import TRANSLATIONS
-    from slipocp.formats.external_loads import grf_columns
-    from slipocp.formats.sto import write_sto
 
     folder = out / "motions"
     folder.mkdir()
@@ -207,7 +207,6 @@ def refine(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], prob
     replaced by the new verdict with ``refined`` = {max_iter, the previous status/reason/detail}.
     Returns the tags refined.  (The map's own budget is ``recovery.max_iter``; on a loaded machine
     a first pass with a small budget and a refinement of the hard cells fits a deadline.)"""
-    from tqdm import tqdm
 
     case = get_case(run_dir, problem, force)
     cache = _cache_dir(Path(run_dir), case.problem)

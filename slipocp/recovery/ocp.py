@@ -19,11 +19,11 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
+from slipocp.codegen.structured import PointwiseNLP
+from slipocp.model.controls import interpolate_moments, linear_interpolation_matrix
 from slipocp.ocp import ipopt as ip
 from slipocp.ocp.problem import NLP, SCALE_A, SCALE_RES, SCALE_U, _sx_to_sparse
-from slipocp.codegen.structured import PointwiseNLP
 from slipocp.ocp.transcription import get_scheme
-from slipocp.model.controls import interpolate_moments, linear_interpolation_matrix
 
 #: the effort's normalisation in the NLP objective: (100 N m)^2 over 0.1 s costs one unit
 EFFORT_SCALE = SCALE_U ** 2 * 0.1

@@ -25,8 +25,15 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
+import pinocchio as pin
+from tqdm import tqdm
 
+from slipocp.config import Subject, read_yaml, validate
 from slipocp.errors import InputError
+from slipocp.formats.kinematics import kinematics_to_si
+from slipocp.formats.sto import read_sto
+from slipocp.model.contact import foot_contacts
+from slipocp.model.planar import build_model
 
 #: GRF arrow length per body weight [m]
 ARROW_M_PER_BW = 0.5
@@ -57,8 +64,6 @@ class Motion:
 def read_motion(kin: Path, grf: Path, pm, label: str, colour: str) -> Motion:
     """A kinematics .mot (degrees or radians per its header) + its GRF .mot in the run-folder layout
     (right ``ground_force_*``, left ``1_ground_force_*``)."""
-    from slipocp.formats.kinematics import kinematics_to_si
-    from slipocp.formats.sto import read_sto
 
     for f in (kin, grf):
         if not f.is_file():
@@ -97,9 +102,6 @@ def sweep_motions(run: Path) -> dict[float, tuple[Path, Path]]:
 def load_scene(run: Path, mus: Sequence[float] = ()):
     """(subject, PlanarModel, feet, motions): the run's dry motion first, then one per requested μ.
     ``run``: a dry run folder (the job checks it with :func:`slipocp.results.open_run` first)."""
-    from slipocp.config import Subject, read_yaml, validate
-    from slipocp.model.contact import foot_contacts
-    from slipocp.model.planar import build_model
     for name in ("kinematics.mot", "grf.mot"):
         if not (run / name).is_file():
             raise InputError(f"no dry motion: {name} not found (expected a dry run folder of `slipocp solve`)", run)
@@ -126,7 +128,6 @@ def load_scene(run: Path, mus: Sequence[float] = ()):
 def figure_points(pm, feet, q: np.ndarray) -> dict:
     """Sagittal points [m] (x, y) of one pose, by Pinocchio forward kinematics: ``lines`` (list of
     (2, k) polylines: trunk, pelvis, legs, feet) and ``elements`` side -> (2, K) contact elements."""
-    import pinocchio as pin
 
     model, data = pm.model, pm.model.createData()
     pin.forwardKinematics(model, data, q)
@@ -261,9 +262,8 @@ def animate(run: Path, mus: Sequence[float] = (), out: Optional[Path] = None, fr
     """Render the run's dry motion and the slip trials at ``mus`` to ``out`` (default
     ``<run>/animation.mp4``, ``.gif`` without ffmpeg); ``.png`` draws one frame at ``time_s``.
     The frame is 6 x 6 in at ``dpi`` (600 x 600 pixels at 100)."""
-    from matplotlib import animation
     import matplotlib.pyplot as plt
-    from tqdm import tqdm
+    from matplotlib import animation
 
     out = Path(out) if out is not None else default_output(run)
     kind = check_output(out)

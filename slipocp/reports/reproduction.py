@@ -10,8 +10,8 @@ from pathlib import Path
 from typing import Optional
 
 from slipocp.analysis import slip_onset_vs_rcof
-from slipocp.conventions import accept_max_text
 from slipocp.config.provenance import software_versions
+from slipocp.conventions import accept_max_text
 
 #: the paper's numbers (Mahboobin, Cham & Piazza 2010, §3, Table 1, Fig. 8 text); "<" = upper bound
 PAPER = {

@@ -16,6 +16,7 @@ The paper's conclusions tested (Mahboobin et al. 2010, §3–4):
 """
 from __future__ import annotations
 
+import csv
 import json
 import math
 from dataclasses import dataclass
@@ -172,7 +173,6 @@ def rows_from_study(study_dir: Path) -> list[Row]:
     """The rows of a finished ``slipocp study`` folder (its ``table.csv``): each sweep task with the dry
     run it depends on, labelled by the study's window and variant names (issue 17: the sensitivity
     study runs through the study path).  A dry task without a finished sweep gives a row without one."""
-    import csv
 
     study_dir = Path(study_dir)
     with open(study_dir / "table.csv", newline="") as fh:

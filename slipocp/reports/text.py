@@ -9,6 +9,7 @@ from typing import Callable, Optional
 
 from slipocp.conventions import FEET, SIDE_NAME, accept_max_text
 
+
 def _n(x: Optional[float], fmt: str = "{:.2f}") -> str:
     return "n/a" if x is None else fmt.format(x)
 

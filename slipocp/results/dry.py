@@ -9,14 +9,15 @@ from __future__ import annotations
 import numpy as np
 
 from slipocp import analysis
-from slipocp.reports import plots
 from slipocp.conventions import FEET, SIDE_NAME, TRANSLATIONS
 from slipocp.data import rcof
-from slipocp.tracking.evaluate import channel_series, cop_evaluation
 from slipocp.formats.external_loads import external_loads_xml, grf_columns
-from slipocp.tracking.prepare import Prepared
+from slipocp.model.to_osim import write_osim
 from slipocp.ocp.solution import DrySolution
+from slipocp.reports import plots
 from slipocp.results.folder import RunFolder
+from slipocp.tracking.evaluate import channel_series, cop_evaluation
+from slipocp.tracking.prepare import Prepared
 
 
 def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict) -> None:
@@ -38,7 +39,6 @@ def write_dry_results(run: RunFolder, prep: Prepared, sol: DrySolution, ev: dict
                   comments=comments + ["ground reaction forces of the contact model (right: ground_force_*, "
                                        "left: 1_ground_force_*)"])
     run.file("grf.xml").write_text(external_loads_xml("grf.mot"))
-    from slipocp.model.to_osim import write_osim
 
     write_osim(pl.pm, run.file("model.osim"), feet=pl.feet)  # the run opens in OpenSim on its own (README)
     fwd = ev["forward"]

@@ -12,11 +12,15 @@ When the helper cannot start, figures are drawn in-process (same files).
 """
 from __future__ import annotations
 
+import os
 import pickle
+import signal
 import subprocess
 import sys
 from pathlib import Path
 from typing import Optional
+
+from slipocp.reports import plots
 
 _ROOT = str(Path(__file__).resolve().parents[2])   # the folder holding this slipocp package
 
@@ -79,7 +83,6 @@ class FigureWorker:
 def _draw_all(jobs) -> list[str]:
     if not jobs:   # nothing queued here: do not import matplotlib for nothing
         return []
-    from slipocp.reports import plots
 
     errors = []
     for name, args, kwargs in jobs:
@@ -93,13 +96,10 @@ def _draw_all(jobs) -> list[str]:
 def serve() -> None:
     """The helper's loop: import matplotlib now, then draw each job read from stdin until EOF;
     write the list of error messages to the original stdout (anything printed goes to stderr)."""
-    import os
-    import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     result = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
-    from slipocp.reports import plots  # noqa: F401  (the import is the point: done while the caller works)
 
     errors: list[str] = []
     while True:

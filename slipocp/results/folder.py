@@ -34,8 +34,8 @@ import numpy as np
 import yaml
 
 from slipocp import interrupt
-from slipocp.errors import InputError
 from slipocp.config.provenance import software_versions
+from slipocp.errors import InputError
 from slipocp.formats.sto import write_sto
 
 RESULTS_ROOT = Path(__file__).resolve().parents[2] / "results"

@@ -7,6 +7,7 @@ made by :func:`slipocp.slip.sweep.run`.
 from __future__ import annotations
 
 import csv
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Optional
 
@@ -19,8 +20,8 @@ from slipocp.formats.external_loads import grf_columns
 from slipocp.formats.kinematics import kinematics_to_si
 from slipocp.formats.sto import read_sto, write_sto
 from slipocp.model.plant import Plant
-from slipocp.reports.text import table1_csv, table1_markdown
 from slipocp.model.simulate import Trajectory
+from slipocp.reports.text import table1_csv, table1_markdown
 from slipocp.results.figure_worker import FigureWorker
 from slipocp.results.folder import dumps
 
@@ -71,7 +72,6 @@ def _write_motions(out: Path, plant: Plant, subject: Subject, trials, mus) -> di
 
     Written by a few threads: each file is fsync'ed (write_sto is atomic and durable, ~2 ms a file
     here), and the waits overlap while another file is formatted (issue 15: 192 files took ~1.3 s)."""
-    from concurrent.futures import ThreadPoolExecutor
 
     folder = out / "motions"
     folder.mkdir(exist_ok=True)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
+from tqdm import tqdm
 
 from slipocp import analysis
 from slipocp.config import SlipSweep
@@ -23,8 +24,8 @@ from slipocp.errors import InputError
 from slipocp.model.plant import Plant
 from slipocp.reports.text import sweep_log_line
 from slipocp.results import PartialDir
-from slipocp.results.load import load_run
 from slipocp.results.figure_worker import FigureWorker
+from slipocp.results.load import load_run
 from slipocp.results.sweep_files import write_sweep
 from slipocp.slip.trials import SlipStudy
 
@@ -73,7 +74,6 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     (a study's; critical mu as for the default sweep); ``folder_name``: instead of ``sweep`` (a
     study names the folder by its task id); ``figures``: a figure helper started by the caller
     (the CLI starts it before its heavy imports), else one is started here; stopped on return."""
-    from tqdm import tqdm
 
     log = log or (lambda m: None)
     run_dir = Path(run_dir)

@@ -32,6 +32,7 @@ from pydantic import Field, field_validator, model_validator
 
 from slipocp.config import Float, Int, SafeName, SlipSweep, _Strict, read_yaml, validate
 from slipocp.errors import InputError
+from slipocp.slip.sweep import mu_values
 
 Side = Literal["l", "r"]
 
@@ -214,7 +215,6 @@ def load_study(path: Union[str, Path]) -> Study:
 
 def mu_list(study: Study, slip: SlipSweep, source: str) -> list[float]:
     """The mu values of a sweep task: the study's list, or the (overridden) default sweep."""
-    from slipocp.slip.sweep import mu_values
 
     if study.sweep.mu is not None:
         return [float(m) for m in study.sweep.mu]

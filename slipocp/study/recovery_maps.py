@@ -18,13 +18,14 @@ import numpy as np
 
 from slipocp.errors import InputError
 from slipocp.recovery.map import cell_counts, try_critical
-from slipocp.results import read_summary
+from slipocp.reports.recovery import recovery_figure, recovery_markdown, recovery_table
+from slipocp.results import dumps, read_summary
+from slipocp.study.tasks import Task, state
 
 BULKY = ("solution", "t_nodes", "motion", "du_nodes")
 
 
 def _tasks(out: Path) -> list:
-    from slipocp.study.tasks import Task
 
     path = Path(out) / "tasks.json"
     try:
@@ -40,7 +41,6 @@ def group_name(labels: dict) -> str:
 
 def maps_from_study(out: Path, tasks: Optional[list] = None, recs: Optional[dict] = None) -> dict[str, dict]:
     """{group name: recovery-map summary} for every dry run of the study that has recover tasks."""
-    from slipocp.study.run import state
 
     out = Path(out)
     tasks = tasks if tasks is not None else _tasks(out)
@@ -101,8 +101,6 @@ def _beyond(run: Optional[Path]) -> str:
 def write_maps(out: Path, tasks: Optional[list] = None, recs: Optional[dict] = None) -> list[Path]:
     """``<study>/recovery/<group>/{recovery.json, recovery_table.md, recovery_map.png, RECOVERY.md}``
     per dry run with recover tasks (the heat map is recovery_report's figure); returns the files."""
-    from slipocp.reports.recovery import recovery_figure, recovery_markdown, recovery_table
-    from slipocp.results import dumps
 
     written = []
     for name, summary in maps_from_study(out, tasks, recs).items():

@@ -11,6 +11,9 @@ import math
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
+
+from slipocp.study.recovery_maps import write_maps
 from slipocp.study.tasks import KINDS, Task
 
 #: columns that differ between runs of the same inputs (timing, who ran it) - not results
@@ -88,7 +91,6 @@ def critical_mu_figure(table: list[dict], path: Path, title: str) -> Optional[Pa
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     sweeps = [r for r in table if r["kind"] == "sweep" and r.get("folder")]
     if not sweeps:
@@ -133,7 +135,6 @@ def write_outputs(tasks: list[Task], recs: dict, out: Path, info: dict) -> list[
     fig = critical_mu_figure(table, out / "figures" / "critical_mu.png", info.get("study", ""))
     paths += [fig] if fig else []
     if any(t.kind == "recover" for t in tasks):   # the recovery maps: recovery_report's table and heat map
-        from slipocp.study.recovery_maps import write_maps
 
         paths += write_maps(out, tasks, recs)
     return paths

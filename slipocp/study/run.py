@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import fcntl
-import json
+import logging
 import os
 import socket
 import time
@@ -34,12 +34,14 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator, Optional
 
-from slipocp.config import load_run_config, resolved_config
+from tqdm import tqdm
+
+from slipocp.config import Recovery, apply_overrides, load_run_config, resolved_config, validate
 from slipocp.errors import InputError
-from slipocp.results import PARTIAL, RESULTS_ROOT, dumps, partial_state
+from slipocp.results import RESULTS_ROOT, dumps
 from slipocp.study.config import Study, load_study, mu_list
-from slipocp.study.tasks import (KINDS, RETRY_STATUS, Task, execute, file_digest, folder_status, locate, record,
-                          task_id)
+from slipocp.study.report import write_outputs
+from slipocp.study.tasks import Task, execute, file_digest, state, task_id, to_run
 
 
 # ----------------------------------------------------------------------------- expansion
@@ -102,8 +104,6 @@ def expand(study: Study) -> list[Task]:
 def _recovery_settings(study: Study, problem) -> dict:
     """The cells' ``recovery:`` section: the dry run's (problem file + study overrides) with
     ``recover.set`` on top, validated (a bad key or value: one line naming the study field)."""
-    from slipocp.config import Recovery, apply_overrides, validate
-
     data = apply_overrides({"recovery": problem.recovery.model_dump()}, list(study.recover.set), study.source_file)
     return validate(Recovery, data["recovery"], study.source_file, "recover.set").model_dump(mode="json")
 
@@ -111,11 +111,6 @@ def _recovery_settings(study: Study, problem) -> dict:
 def _add_recover(study: Study, dry: Task, problem, add: Callable[[Task], None]) -> None:
     """One ``recover`` task per mu x latency on the dry run; with ``warm_start: shorter_latency`` each
     also depends on the same mu's cell at the next shorter latency (its warm start)."""
-    try:
-        import slipocp.recovery.case  # noqa: F401
-    except ImportError:
-        raise InputError("this slipocp has no recovery module (slipocp/recover.py)", study.source_file,
-                         "recover") from None
     rc = study.recover
     recovery = _recovery_settings(study, problem)
     ids: dict = {}
@@ -158,61 +153,9 @@ def owned(out: Path) -> Iterator[Path]:
         os.close(fd)
 
 
-def state(tasks: list[Task], out: Path) -> dict[str, dict]:
-    """Every task's record from the file system alone (topological order): finished folder and
-    status, or ``error`` (errors/<id>.json), ``interrupted`` (a .partial whose process is gone) or
-    ``running`` (alive), ``blocked`` (an input failed or forbids it), ``pending`` (not run yet)."""
-    recs: dict[str, dict] = {}
-    for t in tasks:
-        deps = {d: recs[d] for d in t.deps}
-        needed = KINDS[t.kind].required_deps(t)
-        missing = [deps[d] for d in needed if not deps[d].get("folder")]
-        # an optional input (a warm start) still to come is waited for; a failed one is not needed
-        missing += [r for d, r in deps.items() if d not in needed and not r.get("folder")
-                    and r["status"] in ("pending", "interrupted", "running")]
-        if missing:
-            m = missing[0]
-            waits = m["status"] in ("pending", "interrupted", "running")
-            recs[t.id] = record(t, "pending" if waits else "blocked", None, out,
-                                note=f"{'waits for' if waits else 'input'} {m['id']} ({m['status']})")
-            continue
-        folder = locate(t, deps, out)
-        if folder is not None:
-            recs[t.id] = record(t, folder_status(folder), folder, out)
-            continue
-        why = KINDS[t.kind].ready(t, deps)
-        base = KINDS[t.kind].base(t, deps, out)
-        if why:
-            recs[t.id] = record(t, "blocked", None, out, note=why)
-        elif (out / "errors" / f"{t.id}.json").is_file():
-            note = json.loads((out / "errors" / f"{t.id}.json").read_text()).get("error")
-            recs[t.id] = record(t, "error", None, out, note=note)
-        elif base is not None and (base / f"{t.id}{PARTIAL}").exists():
-            live = partial_state(base / f"{t.id}{PARTIAL}") == "running"   # a worker of a live study
-            recs[t.id] = record(t, "running" if live else "interrupted", None, out)
-        else:
-            recs[t.id] = record(t, "pending", None, out)
-    return recs
-
-
-def to_run(tasks: list[Task], recs: dict, retry_failed: bool) -> list[Task]:
-    """Tasks without a result (never run, or interrupted), failed ones only on request, and
-    everything downstream of a task that runs.  A task blocked by a finished input (a sweep of a
-    dry run that is not `converged`) is not run: that would not change."""
-    chosen: set[str] = set()
-    for t in tasks:
-        st = recs[t.id]["status"]
-        if (any(d in chosen for d in t.deps) or st in ("pending", "interrupted", "running")
-                or (retry_failed and st in RETRY_STATUS)):
-            chosen.add(t.id)
-    return [t for t in tasks if t.id in chosen]
-
-
 # ----------------------------------------------------------------------------- running
 @contextmanager
 def dask_client(scheduler: Optional[str], workers: Optional[int]) -> Iterator:
-    import logging
-
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -262,8 +205,6 @@ def submit_all(client, todo: list[Task], recs: dict, out: Path, retry_failed: bo
 def collect(futures: dict, got: dict, progress: bool) -> dict:
     """Records into ``got`` as the futures complete (filled in place: an interrupt keeps what came)."""
     from distributed import as_completed
-    from tqdm import tqdm
-
     by_future = {f.key: tid for tid, f in futures.items()}
     bar = tqdm(total=len(futures), desc="study tasks", unit="task", disable=not progress)
     try:
@@ -284,8 +225,6 @@ def collect(futures: dict, got: dict, progress: bool) -> dict:
 def run(study_file, scheduler: Optional[str] = None, workers: Optional[int] = None, retry_failed: bool = False,
         out: Optional[Path] = None, progress: bool = True, log: Callable[[str], None] = lambda m: None) -> dict:
     """The `study` job: expand, skip what is done, run the rest on Dask, write table and figures."""
-    from slipocp.study.report import write_outputs
-
     if workers is not None and workers < 1:
         raise InputError(f"must be >= 1, got {workers}", field="--workers")
     study = load_study(study_file)

@@ -34,11 +34,19 @@ import socket
 import time
 import traceback
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Optional
 
-from slipocp.results import PARTIAL, PartialDir, dumps, read_summary
+from slipocp.analysis import critical_mu
+from slipocp.config import Recovery
+from slipocp.pipelines import solve_dry
+from slipocp.recovery.case import get_case, recovery_cell
+from slipocp.recovery.map import slip_at_latency, write_motions
+from slipocp.results import PARTIAL, PartialDir, dumps, partial_state, read_summary
+from slipocp.results.load import load_run
+from slipocp.slip.sweep import run
+from slipocp.version import __version__
 
 #: final statuses that --retry-failed runs again (a crash / exception is "error")
 RETRY_STATUS = {"failed", "trials_failed", "error"}
@@ -80,7 +88,6 @@ def file_digest(path: Path, _cache: dict = {}) -> str:
 
 
 def task_id(kind: str, inputs: dict) -> str:
-    from slipocp.version import __version__
 
     return f"{kind}-{digest({'kind': kind, 'code_version': __version__, **inputs})[:12]}"
 
@@ -136,6 +143,57 @@ def register(kind: Kind) -> Kind:
 def locate(task: Task, deps: dict, out: Path) -> Optional[Path]:
     base = KINDS[task.kind].base(task, deps, Path(out))
     return None if base is None else finished_folder(base, task.id)
+
+
+# ----------------------------------------------------------------------------- a study's state
+def state(tasks: list[Task], out: Path) -> dict[str, dict]:
+    """Every task's record from the file system alone (topological order): finished folder and
+    status, or ``error`` (errors/<id>.json), ``interrupted`` (a .partial whose process is gone) or
+    ``running`` (alive), ``blocked`` (an input failed or forbids it), ``pending`` (not run yet)."""
+    recs: dict[str, dict] = {}
+    for t in tasks:
+        deps = {d: recs[d] for d in t.deps}
+        needed = KINDS[t.kind].required_deps(t)
+        missing = [deps[d] for d in needed if not deps[d].get("folder")]
+        # an optional input (a warm start) still to come is waited for; a failed one is not needed
+        missing += [r for d, r in deps.items() if d not in needed and not r.get("folder")
+                    and r["status"] in ("pending", "interrupted", "running")]
+        if missing:
+            m = missing[0]
+            waits = m["status"] in ("pending", "interrupted", "running")
+            recs[t.id] = record(t, "pending" if waits else "blocked", None, out,
+                                note=f"{'waits for' if waits else 'input'} {m['id']} ({m['status']})")
+            continue
+        folder = locate(t, deps, out)
+        if folder is not None:
+            recs[t.id] = record(t, folder_status(folder), folder, out)
+            continue
+        why = KINDS[t.kind].ready(t, deps)
+        base = KINDS[t.kind].base(t, deps, out)
+        if why:
+            recs[t.id] = record(t, "blocked", None, out, note=why)
+        elif (out / "errors" / f"{t.id}.json").is_file():
+            note = json.loads((out / "errors" / f"{t.id}.json").read_text()).get("error")
+            recs[t.id] = record(t, "error", None, out, note=note)
+        elif base is not None and (base / f"{t.id}{PARTIAL}").exists():
+            live = partial_state(base / f"{t.id}{PARTIAL}") == "running"   # a worker of a live study
+            recs[t.id] = record(t, "running" if live else "interrupted", None, out)
+        else:
+            recs[t.id] = record(t, "pending", None, out)
+    return recs
+
+
+def to_run(tasks: list[Task], recs: dict, retry_failed: bool) -> list[Task]:
+    """Tasks without a result (never run, or interrupted), failed ones only on request, and
+    everything downstream of a task that runs.  A task blocked by a finished input (a sweep of a
+    dry run that is not `converged`) is not run: that would not change."""
+    chosen: set[str] = set()
+    for t in tasks:
+        st = recs[t.id]["status"]
+        if (any(d in chosen for d in t.deps) or st in ("pending", "interrupted", "running")
+                or (retry_failed and st in RETRY_STATUS)):
+            chosen.add(t.id)
+    return [t for t in tasks if t.id in chosen]
 
 
 # ----------------------------------------------------------------------------- the worker side
@@ -231,11 +289,9 @@ def _dry_base(task: Task, deps: dict, out: Path) -> Path:
 
 
 def _dry_run(task: Task, deps: dict, out: Path) -> Path:
-    from slipocp.jobs.solve import solve
 
-    folder, _ = solve(task.params["subject_file"], list(task.params["overrides"]), quiet=True,
-                      results_root=out / task.base, run_id=task.id)
-    return folder
+    return solve_dry(task.params["subject_file"], list(task.params["overrides"]), results_root=out / task.base,
+                     run_id=task.id).folder
 
 
 def _dry_figures(folder: Path, task: Task) -> dict:
@@ -272,7 +328,6 @@ def _sweep_ready(task: Task, deps: dict) -> Optional[str]:
 
 
 def _sweep_run(task: Task, deps: dict, out: Path) -> Path:
-    from slipocp.slip.sweep import run
 
     p = task.params
     folder, _ = run(_dep_folder(task, deps, out), dict(p["slip"]), quiet=True, force=p["force"],
@@ -281,7 +336,6 @@ def _sweep_run(task: Task, deps: dict, out: Path) -> Path:
 
 
 def _sweep_figures(folder: Path, task: Task) -> dict:
-    from slipocp.analysis import critical_mu
 
     s = read_summary(folder, "sweep.json")
     ok = [r for r in s.get("trials", []) if r.get("success")]
@@ -332,8 +386,6 @@ def cell_kind(name: str, func: Callable[..., dict], figures: Optional[Callable[[
 # ----------------------------------------------------------------------------- recovery cells
 def recover_problem(dry: Path, recovery: dict):
     """The dry run's problem with the cell's ``recovery:`` section (the study's resolved settings)."""
-    from slipocp.config import Recovery
-    from slipocp.results.load import load_run
 
     _, problem, _, _ = load_run(dry)
     return problem.model_copy(update={"recovery": Recovery.model_validate(recovery)})
@@ -356,8 +408,6 @@ def recover_cell(dry: Path, mu: float, latency_s: float, force: bool, recovery: 
     """One recovery cell as a study runs it: :func:`slipocp.recovery.case.recovery_cell` with the study's
     recovery settings, then (``refine_max_iter``) one refinement of a solver-trouble verdict, warm-
     started from the cell's own last iterate, exactly as :func:`slipocp.recovery.map.refine`."""
-    from slipocp.recovery.case import get_case, recovery_cell
-    from slipocp.recovery.map import slip_at_latency
 
     problem = recover_problem(dry, recovery)
     res = recovery_cell(dry, mu, latency_s, problem, force=force, warm=warm)
@@ -374,8 +424,6 @@ def recover_cell(dry: Path, mu: float, latency_s: float, force: bool, recovery: 
 def _recover_run(task: Task, deps: dict, out: Path) -> Path:
     dry = _dep_folder(task, deps, out)
     warm, warm_id = _warm(task, deps, out)
-    from slipocp.recovery.case import get_case
-    from slipocp.recovery.map import write_motions
 
     args = task.params["args"]
     res = recover_cell(dry, **args, warm=warm)

@@ -25,9 +25,8 @@ import numpy as np
 from slipocp.config import Problem
 from slipocp.data import Window
 from slipocp.errors import InputError
-from slipocp.ocp.guess import InitialState
 from slipocp.model.plant import Plant
-
+from slipocp.ocp.guess import InitialState
 
 CHECKPOINT_FILE = "state.npz"
 CHECKPOINT_VERSION = 2

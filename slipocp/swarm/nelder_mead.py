@@ -19,6 +19,7 @@ import threading
 from typing import Callable, Sequence
 
 import numpy as np
+from scipy.optimize import minimize
 
 #: objective(P (n, dim)) -> (costs (n,), worst errors [n dicts])
 Objective = Callable[[np.ndarray], tuple]
@@ -31,7 +32,6 @@ class _Aborted(Exception):
 def nelder_mead(objective: Objective, x0: np.ndarray, lb: np.ndarray, ub: np.ndarray, step: np.ndarray,
                 max_evals: int) -> tuple[np.ndarray, float, dict]:
     """Bounded Nelder-Mead from x0 (scipy); the initial simplex is evaluated as one batch."""
-    from scipy.optimize import minimize
 
     n = len(x0)
     simplex = np.vstack([x0] + [np.clip(x0 + step[i] * np.eye(n)[i], lb, ub) for i in range(n)])

@@ -34,12 +34,12 @@ from slipocp.conventions import ACCEPT_MAX
 from slipocp.data import Window
 from slipocp.errors import InputError
 from slipocp.model.plant import Plant
+from slipocp.model.simulate import Simulator
 from slipocp.ocp.guess import InitialState
 from slipocp.ocp.problem import SampleCost
-from slipocp.model.simulate import Simulator
 from slipocp.ocp.solution import DrySolution
-from slipocp.swarm.nelder_mead import nelder_mead_phase
 from slipocp.swarm.checkpoint import SwarmState, fingerprint, load_checkpoint
+from slipocp.swarm.nelder_mead import nelder_mead_phase
 
 
 class SwarmObjective:

@@ -13,9 +13,11 @@ import numpy as np
 
 from slipocp import analysis
 from slipocp.conventions import FEET, GRF_CHANNELS
+from slipocp.formats.kinematics import read_inverse_dynamics
+from slipocp.model.controls import interpolate_moments
 from slipocp.model.plant import Plant
-from slipocp.tracking.prepare import Prepared, warnings_of
 from slipocp.ocp.solution import DrySolution
+from slipocp.tracking.prepare import Prepared, warnings_of
 from slipocp.tracking.track import consistency_check, status_of
 
 
@@ -81,8 +83,6 @@ def moments_vs_id(prep: Prepared, sol: DrySolution) -> Optional[dict]:
     """Solved moments (linear between the nodes) against the subject's inverse-dynamics file at the
     data's samples (t = 0 at heel contact = ``window.heel_contact_s`` in file time; the treadmill ->
     overground shift leaves forces and moments unchanged); None when the subject names no ID file."""
-    from slipocp.formats.kinematics import read_inverse_dynamics
-    from slipocp.model.controls import interpolate_moments
 
     id_file = prep.subject.trial.id_file
     if id_file is None:

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from slipocp.config import Problem, Subject, load_run_config
 from slipocp.conventions import DRY_MU, SIDE_NAME
 from slipocp.data import Window, extract_window, load_trial, trial_warnings
-from slipocp.ocp.guess import InitialState, fit_initial_state
 from slipocp.model.planar import foot_x_function
 from slipocp.model.plant import Plant
+from slipocp.ocp.guess import InitialState, fit_initial_state
 
 
 @dataclass

@@ -26,14 +26,17 @@ import numpy as np
 from slipocp import analysis
 from slipocp.config import Problem
 from slipocp.conventions import GRF_CHANNELS
+from slipocp.model.simulate import Simulator
+from slipocp.ocp.guess import data_guess, forward_guess
 from slipocp.ocp.homotopy import solve_tracking
+from slipocp.ocp.problem import TrackingProblem
 from slipocp.ocp.solution import DrySolution
+from slipocp.swarm.pso import run_swarm
 
 
 def consistency_check(plant, problem: Problem, sol: DrySolution) -> dict:
     """Forward simulation (exact contact, mu = 1) of a solution's moments from its initial state,
     compared with the solver's own trajectory: RMS per joint [deg], per GRF channel [N], verdict."""
-    from slipocp.model.simulate import Simulator
 
     sim = Simulator(plant, sol.t_nodes, None, rtol=problem.slip.rtol, atol=problem.slip.atol, jit=problem.slip.jit)
     fwd = sim.run(sol.q0, sol.v0, sol.u, (1.0, 1.0))
@@ -83,9 +86,6 @@ class Tracked:
 
 def _rescue(prep, problem: Problem, progress: bool, verbose: bool, log) -> tuple[Optional[DrySolution], dict]:
     """The swarm from the data's moments, then IPOPT from the swarm's best moments."""
-    from slipocp.ocp.guess import data_guess, forward_guess
-    from slipocp.ocp.problem import TrackingProblem
-    from slipocp.swarm.pso import run_swarm
 
     K = problem.homotopy.rescue_swarm_iterations
     tp = TrackingProblem(prep.plant, prep.window, problem, prep.init, problem.homotopy.coarse_intervals or None)

@@ -11,7 +11,7 @@ from typing import Mapping, Optional, Sequence
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from slipocp.conventions import ACCEPT_MAX, FEET, GRF_CHANNELS
+from slipocp.conventions import ACCEPT_MAX, FEET, GRF_CHANNELS, grf_rows, other
 from slipocp.data import Window, peak_rcof, rcof
 
 
@@ -64,13 +64,13 @@ def tracking_errors(window: Window, rotations: Sequence[str], idx_q: Mapping[str
 
 def rcof_series(grf: np.ndarray, side: str, threshold: float = 50.0) -> np.ndarray:
     """RCOF(t) of one foot from grf (4, n): |shear| / normal where normal > threshold, else NaN."""
-    k = FEET.index(side) * 2
-    return rcof(grf[k], grf[k + 1], threshold)
+    shear, normal = grf_rows(side)
+    return rcof(grf[shear], grf[normal], threshold)
 
 
 def peak_rcof_sim(t: np.ndarray, grf: np.ndarray, side: str, threshold: float = 50.0) -> tuple[float, float]:
-    k = FEET.index(side) * 2
-    return peak_rcof(t, grf[k], grf[k + 1], threshold)
+    shear, normal = grf_rows(side)
+    return peak_rcof(t, grf[shear], grf[normal], threshold)
 
 
 def braking_peak_rcof(t: np.ndarray, fx: np.ndarray, fy: np.ndarray, min_normal_N: float) -> tuple[float, float]:
@@ -158,9 +158,8 @@ def slip_realism(t: np.ndarray, q: np.ndarray, grf: np.ndarray, idx_q: Mapping[s
     established, then below ``lift_threshold_N``: the heel travel is then "lift", not "slip"), and
     the leading knee's maximum extension max(knee_angle) [deg] (positive = hyperextension).
     grf (4, n) [N]."""
-    k = FEET.index(leg) * 2
     total = grf[1] + grf[3]
-    normal = grf[k + 1]
+    normal = grf[grf_rows(leg)[1]]
     i = int(np.argmin(total))
     on = np.flatnonzero(normal > max(loaded_N, lift_threshold_N))
     lift_s, min_after = float("nan"), float("nan")
@@ -298,7 +297,7 @@ def moments_vs_id(t: np.ndarray, sim: Mapping[str, np.ndarray], id_moments: Mapp
     CONVENTIONS; OpenSim's ID uses the same sign).  A joint missing from either set is listed under
     ``skipped`` with the reason.  Per joint: rmse_Nm, the signed peak (largest |M|) of each set,
     min / max of each, and Pearson's r (the shape, independent of an offset)."""
-    trail = "r" if lead == "l" else "l"
+    trail = other(lead)
     out: dict = {"joints": {}, "skipped": dict(skipped or {})}
     for role, pattern in ID_JOINTS:
         name = pattern.format(lead=lead, trail=trail)

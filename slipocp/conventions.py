@@ -13,6 +13,11 @@ from __future__ import annotations
 #: feet, in the order used by every (l, r) vector
 FEET = ("l", "r")
 SIDE_NAME = {"l": "left", "r": "right"}
+
+
+def other(side: str) -> str:
+    """The other foot: the trailing leg of a leading leg, and back."""
+    return {"l": "r", "r": "l"}[side]
 #: legs in the order the model's joints (and so q and v) are laid out: gait2392's, right leg first
 MODEL_SIDES = ("r", "l")
 
@@ -46,11 +51,28 @@ ACTUATED_JOINTS = (
 # ----------------------------------------------------------------------------- forces, physics
 #: the four GRF components of eq. 3: shear (x, anterior +) and normal (y, up +) per foot [N]
 GRF_CHANNELS = ("shear_l", "normal_l", "shear_r", "normal_r")
+#: rows of a (4, ...) GRF array holding the shear / normal forces of both feet (l, r)
+SHEAR_ROWS = [0, 2]
+NORMAL_ROWS = [1, 3]
+
+
+def grf_rows(side: str) -> tuple[int, int]:
+    """(shear row, normal row) of one foot in a (4, ...) GRF array ordered as GRF_CHANNELS."""
+    k = 2 * FEET.index(side)
+    return k, k + 1
 #: standard gravity [m/s^2], along -y
 GRAVITY = 9.80665
 #: friction coefficient of the dry floor: the dry solve and its forward simulation use mu = 1 for
 #: both feet; an experimental RCOF above it cannot be tracked without the foot sliding
 DRY_MU = 1.0
+#: the friction vector (mu_l, mu_r) of the dry floor: the dry solve, its verdict and every dry replay
+DRY = (DRY_MU, DRY_MU)
+
+
+def mu_vector(leading: str, mu: float) -> tuple[float, float]:
+    """(mu_l, mu_r) of a passive slip (paper §2): the leading (slipping) foot at ``mu``, the trailing
+    foot on the dry floor."""
+    return (float(mu), DRY_MU) if leading == "l" else (DRY_MU, float(mu))
 
 # ----------------------------------------------------------------------------- collocation
 #: the collocation schemes a problem file may name (``mesh.scheme``) -> Radau IIA stages; the classes

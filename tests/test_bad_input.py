@@ -302,7 +302,9 @@ def test_joint_names_are_the_models(problem_data):
 
     p = _problem(problem_data, "initial_state.fit=['speed:mtp_angle_{leading}', pelvis_tx]")
     assert p.initial_state.fit[0] == "speed:mtp_angle_{leading}"
-    assert set(config._model_rotations()) == set(COORDINATES) - {"pelvis_tx", "pelvis_ty"}
+    from slipocp.config.problem import _model_rotations
+
+    assert set(_model_rotations()) == set(COORDINATES) - {"pelvis_tx", "pelvis_ty"}
 
 
 def test_unavailable_linear_solver(problem_data):

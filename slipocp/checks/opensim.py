@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
+from slipocp.conventions import DRY, NORMAL_ROWS
 from slipocp.errors import InputError
 from slipocp.formats.external_loads import external_loads_xml, grf_columns
 from slipocp.formats.kinematics import kinematics_to_si
@@ -119,7 +120,7 @@ def round_trip(pm, osim_file: Path, feet=None, n_poses: int = 5, seed: int = 0) 
 
 
 # ------------------------------------------------------------------------- inverse dynamics
-def contact_loads(plant, q: np.ndarray, v: np.ndarray, mu=(1.0, 1.0)) -> dict:
+def contact_loads(plant, q: np.ndarray, v: np.ndarray, mu=DRY) -> dict:
     """slipocp's exact contact on a motion: fext (6, njoints-1, n) local-frame forces for RNEA,
     grf (4, n) [shear_l, normal_l, shear_r, normal_r], cop_x (2, n)."""
     n = q.shape[1]
@@ -156,7 +157,7 @@ def write_external_loads(folder: Path, t: np.ndarray, grf: np.ndarray, cop: np.n
     return xml
 
 
-def compare_inverse_dynamics(plant, osim_file: Path, t, q, v, a, mu=(1.0, 1.0),
+def compare_inverse_dynamics(plant, osim_file: Path, t, q, v, a, mu=DRY,
                              coordinates: Optional[Sequence[str]] = None, loads_from: Optional[tuple] = None) -> dict:
     """slipocp's RNEA vs OpenSim's InverseDynamicsSolver on ``osim_file`` for one motion (t (n,), q, v,
     a (nv, n) SI), GRF from slipocp's exact contact passed to OpenSim as grf.mot + grf.xml.
@@ -190,7 +191,7 @@ def compare_inverse_dynamics(plant, osim_file: Path, t, q, v, a, mu=(1.0, 1.0),
                      "max_abs_diff_grf_on_calcn": float(np.max(np.abs(np.asarray(theirs[n]) - on_calcn[pm.idx_q[n]]))),
                      "rms_diff_grf_on_calcn": float(np.sqrt(np.mean((np.asarray(theirs[n]) - on_calcn[pm.idx_q[n]]) ** 2)))}
     return {"osim": str(osim_file), "samples": len(t), "joints": joints,
-            "peak_normal_N": float(np.max(loads["grf"][[1, 3]])),
+            "peak_normal_N": float(np.max(loads["grf"][NORMAL_ROWS])),
             "missing_in_opensim": [n for n in names if n not in theirs]}
 
 

@@ -58,7 +58,7 @@ def _short(value) -> str:
 
 
 
-class _Strict(BaseModel):
+class StrictModel(BaseModel):
     # allow_inf_nan=False: a NaN or inf in any float field (YAML .nan / .inf) is refused at load
     # time; unchecked, it surfaced as "residuals are not finite" deep in the solver or passed silently
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)

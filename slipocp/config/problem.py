@@ -9,7 +9,7 @@ from typing import Annotated, Literal, Optional, Union
 import casadi as ca
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from slipocp.config.base import Float, Int, _names, _short, _Strict
+from slipocp.config.base import Float, Int, _names, _short, StrictModel
 from slipocp.conventions import (
     ACTUATED_JOINTS,
     COLLOCATION_SCHEMES,
@@ -17,11 +17,12 @@ from slipocp.conventions import (
     GRF_CHANNELS,
     TRACKED_ROTATIONS,
     WITHDRAWN_SCHEMES,
+    other,
 )
 
 
 # ----------------------------------------------------------------------------------------- problem
-class TrackingWeights(_Strict):
+class TrackingWeights(StrictModel):
     """Eq. 3 of the paper as a sum of goals: each channel's error is divided by its scale,
     squared and weighted.  Scales default to the acceptance RMSE targets, which balances radians
     against newtons without the paper's hand-tuned 1e5 / 0.08-5.12 weights."""
@@ -73,7 +74,7 @@ class TrackingWeights(_Strict):
 
     def moment_rate_factors(self, actuated, leading: str) -> tuple[float, ...]:
         """The factor of each actuated joint (in order) for a window led by ``leading``."""
-        trail = "r" if leading == "l" else "l"
+        trail = other(leading)
         named = {k.format(leading=leading, trailing=trail): v for k, v in self.moment_rate_joint_factor.items()}
         return tuple(float(named.get(j, 1.0)) for j in actuated)
 
@@ -131,7 +132,7 @@ def _known_keys(weights: dict, valid, among: str) -> None:
 
 
 
-class Controls(_Strict):
+class Controls(StrictModel):
     joints: tuple[str, ...] = ACTUATED_JOINTS
     #: 20 nodes evenly spaced over 0-0.19 s, linear interpolation (paper §2: 140 parameters)
     nodes: Int = Field(20, ge=2, le=400)
@@ -148,7 +149,7 @@ class Controls(_Strict):
                             "actuated joint")
 
 
-class Mesh(_Strict):
+class Mesh(StrictModel):
     intervals: Int = Field(50, ge=2, le=2000)
     #: collocation scheme, see slipocp.ocp.transcription (Radau IIA, 2 or 3 stages; both L-stable)
     scheme: Literal[tuple(COLLOCATION_SCHEMES)] = "radau"
@@ -161,7 +162,7 @@ class Mesh(_Strict):
         return v
 
 
-class Smoothing(_Strict):
+class Smoothing(StrictModel):
     """Widths of the smoothed contact model used by the optimiser (forward sims use exact contact).
 
     ``slipocp.model.contact`` uses them per element (all exactly zero out of contact):
@@ -191,7 +192,7 @@ class Smoothing(_Strict):
         })
 
 
-class Homotopy(_Strict):
+class Homotopy(StrictModel):
     """Pelvis residual forces as a first stage (they must be absent from the final solution)."""
 
     pelvis_residuals: bool = True
@@ -222,7 +223,7 @@ class Homotopy(_Strict):
     coarse_tol: Float = Field(0.0, ge=0)
 
 
-class Acceptance(_Strict):
+class Acceptance(StrictModel):
     """When a dry solution counts as `converged`: IPOPT succeeded *and* the forward simulation with
     exact contact, driven by the solved moments from the solved initial state, reproduces the
     collocation trajectory within these limits (RMS over the window, every tracked rotation and
@@ -232,7 +233,7 @@ class Acceptance(_Strict):
     consistency_grf_rms_fraction_bw: Float = Field(0.10, gt=0)
 
 
-class WeightTuning(_Strict):
+class WeightTuning(StrictModel):
     """The paper's weight rule (§2: weights "adjusted by trial and error, between parameter
     optimization runs, depending on which simulated joint rotation or ground reaction force
     component differed most"), automated: after a solve, the channel whose RMSE exceeds its target
@@ -243,7 +244,7 @@ class WeightTuning(_Strict):
     factor: Float = Field(2.0, gt=1)
 
 
-class IpoptOptions(_Strict):
+class IpoptOptions(StrictModel):
     max_iter: Int = Field(1000, ge=1)
     tol: Float = Field(1e-6, gt=0)
     constr_viol_tol: Float = Field(1e-6, gt=0)
@@ -285,7 +286,7 @@ def linear_solver_available(name: str) -> bool:
     return bool(solver.stats()["success"])
 
 
-class SlipSweep(_Strict):
+class SlipSweep(StrictModel):
     mu_start: Float = Field(1.0, gt=0, le=2)
     mu_step: Float = Field(0.01, gt=0, le=1)
     mu_floor: Float = Field(0.05, gt=0, le=2)
@@ -309,7 +310,7 @@ class SlipSweep(_Strict):
         return self
 
 
-class Swarm(_Strict):
+class Swarm(StrictModel):
     """The paper's stochastic optimiser: particle swarm (Kennedy & Eberhart 1995) with the
     constriction coefficients of Clerc & Kennedy (2002), plus Nelder-Mead refinements."""
 
@@ -360,7 +361,7 @@ class Swarm(_Strict):
         return self
 
 
-class InitialStateFit(_Strict):
+class InitialStateFit(StrictModel):
     """Paper §2's preliminary optimisation: which coordinates of the data pose at t = 0 are adjusted
     so the contact forces match the measured GRF ({leading}/{trailing} stand for the legs).  The
     trailing MTP angle is needed because IK models with a welded MTP (like gait10dof18musc) cannot
@@ -390,7 +391,7 @@ class InitialStateFit(_Strict):
         return value
 
 
-class Recovery(_Strict):
+class Recovery(StrictModel):
     """Active slip recovery (``slipocp recover``, :mod:`slipocp.recovery.case`): corrective moments added to
     the dry ones after a reaction latency, the least effort int sum dU^2 dt that meets a no-fall
     criterion.  Every criterion is relative to the dry replay (mu = 1, the same dry moments, exact
@@ -442,7 +443,7 @@ class Recovery(_Strict):
         return value
 
 
-class Problem(_Strict):
+class Problem(StrictModel):
     name: str = "paper_tracking"
     description: str = ""
     tracking: TrackingWeights = TrackingWeights()

@@ -6,11 +6,12 @@ from typing import Annotated, Literal, Optional, Union
 
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
-from slipocp.config.base import CutoffHz, Float, Int, SafeName, Side, _Strict
+from slipocp.config.base import CutoffHz, Float, Int, SafeName, Side, StrictModel
+from slipocp.conventions import other
 
 
 # ----------------------------------------------------------------------------------------- subject
-class ModelSource(_Strict):
+class ModelSource(StrictModel):
     """Where the segment parameters come from."""
 
     source: Literal["anthropometric", "osim"] = "anthropometric"
@@ -28,7 +29,7 @@ class ModelSource(_Strict):
 _Offset = Annotated[Float, Field(ge=-0.2, le=0.2)]
 
 
-class Shoe(_Strict):
+class Shoe(StrictModel):
     """Parametric hard-sole shoe: outline and sole contour (paper §2, the 'scanned shoe', Fig. 2).
 
     All lengths in metres.  The sole is described in a shoe frame with x forward from the most
@@ -95,7 +96,7 @@ def _range(ok, span: str, typical: float) -> AfterValidator:
     return AfterValidator(check)
 
 
-class ContactParams(_Strict):
+class ContactParams(StrictModel):
     """Neptune et al. (2000) spring elements, paper eqs. 1-2 (``slipocp.model.contact``).
 
     Units (settled in ``slipocp.model.contact``; the source paper is not at hand): penetration depth v in
@@ -129,7 +130,7 @@ class ContactParams(_Strict):
     floor_height_m: Float = Field(0.0, ge=-5, le=5)
 
 
-class Passive(_Strict):
+class Passive(StrictModel):
     """Passive joint elements, the same in the dry solve and in slip trials (:mod:`slipocp.model.passive`).
 
     ``model: anderson1999`` (default): Anderson (1999, PhD thesis, UT Austin) eq. 4.4 double
@@ -178,14 +179,14 @@ class Passive(_Strict):
         return value
 
 
-class GrfColumns(_Strict):
+class GrfColumns(StrictModel):
     """Column prefixes of one foot's force and point (CoP) vectors, e.g. ``1_ground_force_v``."""
 
     force: str
     point: str
 
 
-class HeelContactPick(_Strict):
+class HeelContactPick(StrictModel):
     """Which detected heel contact is t = 0: the ``index``-th (0 = first usable) rising crossing of
     ``leg``'s vertical GRF.  Why by leg and index: a trial with several strides has several
     candidates, and naming one survives re-cutting the file, where a time in seconds does not."""
@@ -194,7 +195,7 @@ class HeelContactPick(_Strict):
     index: Int = Field(0, ge=0, le=1000)
 
 
-class Trial(_Strict):
+class Trial(StrictModel):
     """The dry (non-slip) trial to track and, optionally, an experimental slip trial."""
 
     ik_file: Path
@@ -247,7 +248,7 @@ class Trial(_Strict):
         return self
 
 
-class Subject(_Strict):
+class Subject(StrictModel):
     name: SafeName
     description: str = ""
     sex: Optional[Literal["male", "female"]] = None
@@ -283,6 +284,6 @@ class Subject(_Strict):
 
     @property
     def trailing_leg(self) -> Side:
-        return "r" if self.leading_leg == "l" else "l"
+        return other(self.leading_leg)
 
 

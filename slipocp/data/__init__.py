@@ -27,11 +27,76 @@ velocities and accelerations at t=0 seed the optimiser.  The splines are therefo
 from ``pad_s`` (default 0.1 s) before heel contact to ``pad_s`` after truncation, where the file has
 them, and evaluated only inside [0, truncate_s].  ``pad_s=0`` is the paper's literal truncation.
 """
+
 from __future__ import annotations
 
-from slipocp.conventions import FEET, OPTIONAL_COORDINATES, REQUIRED_COORDINATES, SIDE_NAME  # noqa: F401 (re-exported)
+from slipocp.conventions import FEET, OPTIONAL_COORDINATES, REQUIRED_COORDINATES, SIDE_NAME
+from slipocp.data.events import (
+    detect_heel_contacts,
+    detect_toe_offs,
+    estimate_belt_speed,
+    peak_rcof,
+    rcof,
+    to_overground,
+)
+from slipocp.data.plausibility import MAX_VERTICAL_VELOCITY_MISMATCH_M_S, trial_warnings, vertical_impulse
+from slipocp.data.trial import (
+    COORDINATES,
+    MIN_OVERLAP_FRACTION,
+    MIN_PHASE_S,
+    SPLINE_PAD_S,
+    STANCE_FRACTION,
+    FootGRF,
+    FootX,
+    TrialData,
+    close_columns,
+    coordinate_columns_of,
+    grf_mapping,
+    load_trial,
+    model_coordinate_names,
+)
+from slipocp.data.window import (
+    HEEL_CONTACT_TOLERANCE_SAMPLES,
+    OVERGROUND_SPEED_M_S,
+    STARTED_LOADED_MAX_FRACTION,
+    Window,
+    extract_window,
+    scale_grf,
+    started_loaded,
+)
 
-from slipocp.data.events import _crossing, _loaded_runs, _min_gap, _prev_ends, _runs, _span, detect_heel_contacts, detect_toe_offs, estimate_belt_speed, peak_rcof, rcof, to_overground  # noqa: F401
-from slipocp.data.plausibility import MAX_VERTICAL_VELOCITY_MISMATCH_M_S, trial_warnings, vertical_impulse  # noqa: F401
-from slipocp.data.trial import COORDINATES, FootGRF, FootX, MIN_OVERLAP_FRACTION, MIN_PHASE_S, SPLINE_PAD_S, STANCE_FRACTION, TrialData, _check_overlap, _check_plausible, _close_columns, _foot_grf, _foot_x, _mapping_from_xml, coordinate_columns_of, grf_mapping, load_trial, model_coordinate_names  # noqa: F401
-from slipocp.data.window import HEEL_CONTACT_TOLERANCE_SAMPLES, OVERGROUND_SPEED_M_S, STARTED_LOADED_MAX_FRACTION, Window, _belt_speed, _bracket, _check_given_contact, _check_times, _contact_rule, _cop_eval, _data_range, _eval_coordinates, _eval_grf, _grf_splines, _heel_contact, _partial_stance, _rising_crossings, _sample_times, _smooth, _stance_near, _truncate, extract_window, scale_grf, started_loaded  # noqa: F401
+__all__ = [
+    "COORDINATES",
+    "FEET",
+    "FootGRF",
+    "FootX",
+    "HEEL_CONTACT_TOLERANCE_SAMPLES",
+    "MAX_VERTICAL_VELOCITY_MISMATCH_M_S",
+    "MIN_OVERLAP_FRACTION",
+    "MIN_PHASE_S",
+    "OPTIONAL_COORDINATES",
+    "OVERGROUND_SPEED_M_S",
+    "REQUIRED_COORDINATES",
+    "SIDE_NAME",
+    "SPLINE_PAD_S",
+    "STANCE_FRACTION",
+    "STARTED_LOADED_MAX_FRACTION",
+    "TrialData",
+    "Window",
+    "close_columns",
+    "coordinate_columns_of",
+    "detect_heel_contacts",
+    "detect_toe_offs",
+    "estimate_belt_speed",
+    "extract_window",
+    "grf_mapping",
+    "load_trial",
+    "model_coordinate_names",
+    "peak_rcof",
+    "rcof",
+    "scale_grf",
+    "started_loaded",
+    "to_overground",
+    "trial_warnings",
+    "vertical_impulse",
+]

@@ -171,7 +171,7 @@ def coordinate_columns_of(ik: Table, subject: Subject) -> dict[str, str]:
             label = given if given in ik.columns else by_coord.get(given)
             if label is None:
                 raise InputError(f"'{ours}: {given}' names no column of {cfg.ik_file}"
-                                 + _close_columns(given, ik.columns), subject.source_file, "trial.coordinate_map")
+                                 + close_columns(given, ik.columns), subject.source_file, "trial.coordinate_map")
             out[ours] = label
             continue
         for candidate in (own.get(ours), ours):
@@ -183,12 +183,12 @@ def coordinate_columns_of(ik: Table, subject: Subject) -> dict[str, str]:
         first = missing[0]
         guess = own.get(first, first)
         raise InputError(f"no column for coordinate{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
-                         "(needed by the model)" + _close_columns(guess, ik.columns)
+                         "(needed by the model)" + close_columns(guess, ik.columns)
                          + f"; map it in the subject file: trial.coordinate_map: {{{first}: <column>}}", cfg.ik_file)
     return out
 
 
-def _close_columns(name: str, columns) -> str:
+def close_columns(name: str, columns) -> str:
     """' (closest columns: a, b)' by difflib on the coordinate part of each label, or ''."""
     short = {}
     for col in columns:

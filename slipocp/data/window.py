@@ -10,7 +10,7 @@ import numpy as np
 from scipy.interpolate import BSpline, make_smoothing_spline
 
 from slipocp.config import Side, Subject, Trial
-from slipocp.conventions import FEET, SIDE_NAME
+from slipocp.conventions import FEET, SIDE_NAME, other
 from slipocp.data.events import (
     _crossing,
     detect_heel_contacts,
@@ -251,11 +251,11 @@ def _check_given_contact(trial: TrialData, cfg: Trial, leg: Side, t: float, subj
         rises = np.concatenate(([start["time_s"]], rises))
     if rises.size and np.min(np.abs(rises - t)) <= tol:
         return
-    other: Side = "r" if leg == "l" else "l"
-    other_rises = _rising_crossings(tg, trial.grf[other].fy, cfg.contact_threshold_N)
+    trail: Side = other(leg)
+    other_rises = _rising_crossings(tg, trial.grf[trail].fy, cfg.contact_threshold_N)
     hint = ""
     if other_rises.size and np.min(np.abs(other_rises - t)) <= tol:
-        hint = f" ({t:g} s is the {SIDE_NAME[other]} foot's contact: set leading_leg: {other}?)"
+        hint = f" ({t:g} s is the {SIDE_NAME[trail]} foot's contact: set leading_leg: {trail}?)"
     k = int(np.clip(np.searchsorted(tg, t), 0, len(tg) - 1))
     listed = ", ".join(f"{x:.3f}" for x in rises[:8]) or "none"
     raise InputError(f"{t:g} s is not a heel contact of the leading ({SIDE_NAME[leg]}) foot: its vertical GRF is "
@@ -320,10 +320,10 @@ def _stance_near(t_hc: float, leg: Side, heel, toe) -> Optional[tuple[Side, floa
     after = toe[leg][toe[leg] > t_hc]
     if after.size:
         return leg, t_hc, float(after[0])
-    other: Side = "r" if leg == "l" else "l"
-    on, off = heel[other][heel[other] < t_hc], toe[other][toe[other] > t_hc]
+    trail: Side = other(leg)
+    on, off = heel[trail][heel[trail] < t_hc], toe[trail][toe[trail] > t_hc]
     if on.size and off.size:
-        return other, float(on[-1]), float(off[0])
+        return trail, float(on[-1]), float(off[0])
     return None
 
 

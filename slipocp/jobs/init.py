@@ -24,7 +24,7 @@ import numpy as np
 
 from slipocp.config import load_subject
 from slipocp.conventions import FEET, REQUIRED_COORDINATES, SIDE_NAME
-from slipocp.data import COORDINATES, _close_columns, detect_heel_contacts, extract_window, load_trial
+from slipocp.data import COORDINATES, close_columns, detect_heel_contacts, extract_window, load_trial
 from slipocp.errors import InputError
 from slipocp.formats.kinematics import coordinate_columns, kinematics_to_si, select_columns
 from slipocp.formats.sto import read_sto
@@ -137,7 +137,7 @@ def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
                 break
     missing = [c for c in REQUIRED_COORDINATES if c not in found]
     if missing:
-        raise InputError(f"no column for coordinate {missing[0]}" + _close_columns(own.get(missing[0], missing[0]),
+        raise InputError(f"no column for coordinate {missing[0]}" + close_columns(own.get(missing[0], missing[0]),
                                                                                       ik_table.columns)
                          + "; add it to trial.coordinate_map by hand", ik_file)
     return mapping, found

@@ -22,7 +22,7 @@ from typing import Optional
 import numpy as np
 
 from slipocp.config import load_problem, load_subject
-from slipocp.conventions import FEET, TRANSLATIONS
+from slipocp.conventions import DRY, FEET, TRANSLATIONS, other
 from slipocp.data import extract_window, load_trial, scale_grf
 from slipocp.errors import InputError
 from slipocp.formats.sto import write_sto
@@ -114,7 +114,7 @@ def _tracked_motion(subject, source, source_file: Path, after_s: float, hold_s: 
     t_nodes = np.concatenate([sol.t_nodes, sol.t_nodes[-1] + dt * np.arange(1, extra + 1)])
     u_nodes = np.hstack([sol.u, np.repeat(sol.u[:, -1:], extra, axis=1)])
     sim = Simulator(plant, t_nodes, None, rtol=1e-8, atol=1e-10, substeps=40)
-    tr = sim.run(sol.q0, sol.v0, u_nodes, (1.0, 1.0))
+    tr = sim.run(sol.q0, sol.v0, u_nodes, DRY)
     if not tr.success:
         raise RuntimeError("forward simulation of the synthetic trial failed")
     _, cop = plant.contact_at(tr.q, tr.v)
@@ -136,7 +136,7 @@ def _join_swing(plant, window, init, source, tr, cop, ratio: float, lead_in_s: f
             q_pre[plant.idx(n)] = vals[keep] + init.pose_offsets.get(n, 0.0)
     g_pre_t = raw.grf_time - window.heel_contact_s
     gkeep = (g_pre_t >= -lead_in_s) & (g_pre_t < 0)
-    trail = "r" if source.leading_leg == "l" else "l"
+    trail = other(source.leading_leg)
     t_all = np.concatenate([t_pre, tr.t])
     q_all = np.hstack([q_pre, tr.q])
     grf_all = {}

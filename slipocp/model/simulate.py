@@ -26,6 +26,7 @@ import numpy as np
 from slipocp import interrupt
 from slipocp.codegen import compiled
 from slipocp.config import Smoothing
+from slipocp.conventions import DRY
 from slipocp.model.controls import interpolate_moments
 from slipocp.model.plant import Plant
 
@@ -121,7 +122,7 @@ class Simulator:
         grf, cop = contact or self._contact(X, np.repeat(np.asarray(mu, float).reshape(2, 1), len(t), 1))
         return Trajectory(t, X[:nq], X[nq:], grf, self._moments_at(u_nodes), np.asarray(mu, float), ok, cop)
 
-    def run(self, q0, v0, u_nodes, mu=(1.0, 1.0)) -> Trajectory:
+    def run(self, q0, v0, u_nodes, mu=DRY) -> Trajectory:
         """One trial from (q0, v0) with moment nodes u_nodes (nu, M) and mu (l, r)."""
         x0 = np.concatenate([q0, v0])
         with interrupt.deferred():  # Ctrl-C inside CVODES: recorded, raised after the call
@@ -132,7 +133,7 @@ class Simulator:
                 X, ok = np.full((2 * self.plant.nq, len(self.times)), np.nan), False
         return self._trajectory(X, u_nodes, mu, ok)
 
-    def run_batch(self, q0, v0, u_list: Sequence[np.ndarray], mu=(1.0, 1.0)) -> np.ndarray:
+    def run_batch(self, q0, v0, u_list: Sequence[np.ndarray], mu=DRY) -> np.ndarray:
         """States (n, 2 nq, n_t) for several moment sets at one mu, in one multi-threaded call."""
         n = len(u_list)
         key = ("batch", n)
@@ -144,7 +145,7 @@ class Simulator:
                                              np.repeat(np.asarray(mu, float).reshape(2, 1), n, 1)))
         return np.stack(np.split(out, n, axis=1))
 
-    def grf_of(self, X: np.ndarray, mu=(1.0, 1.0)) -> np.ndarray:
+    def grf_of(self, X: np.ndarray, mu=DRY) -> np.ndarray:
         """grf (4, n_t) along states X (2 nq, n_t)."""
         return self._contact(X, np.repeat(np.asarray(mu, float).reshape(2, 1), X.shape[1], 1))[0]
 

@@ -21,7 +21,7 @@ from scipy.interpolate import CubicHermiteSpline, make_smoothing_spline
 from scipy.optimize import brentq, least_squares
 
 from slipocp.config import Smoothing
-from slipocp.conventions import FEET
+from slipocp.conventions import DRY, FEET, other
 from slipocp.data import Window
 from slipocp.data.targets import targets_at
 from slipocp.model.controls import interpolate_moments
@@ -97,7 +97,7 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
     (About 75 lines: one bounded least-squares problem set up in place; its steps share the data state,
     the offsets' layout and the residual, and read best in one piece; solved by _fit_with_sticking.)"""
     lead = window.leading_leg
-    trail = "r" if lead == "l" else "l"
+    trail = other(lead)
     names = tuple(n.format(leading=lead, trailing=trail) for n in fit)
     unknown = [n for n in names if n.removeprefix("speed:") not in plant.pm.idx_q]
     if unknown:
@@ -105,7 +105,7 @@ def fit_initial_state(plant: Plant, window: Window, smoothing: Optional[Smoothin
     q_data, v_data, _ = (x[:, 0] for x in data_state(plant, window, [0.0]))
     exp = targets_at(window, ("pelvis_tilt",), np.array([0.0])).grf[:, 0]
     forces = plant.contact(smoothing).forces
-    mu = np.ones(2)
+    mu = np.asarray(DRY)
     iy = plant.idx("pelvis_ty")
     is_speed = np.array([n.startswith("speed:") for n in names])
     idx = np.array([plant.idx(n.removeprefix("speed:")) for n in names])
@@ -205,7 +205,7 @@ def _landing_heel_vx(plant: Plant, lead: str):
     side = np.flatnonzero(contact.side_of == lead)
 
     def heel_vx(q, v):
-        pos, vel = (np.asarray(x) for x in contact.elements(q, v, np.ones(2))[:2])
+        pos, vel = (np.asarray(x) for x in contact.elements(q, v, DRY)[:2])
         return float(vel[0, side[np.argmin(pos[1, side])]])
 
     return heel_vx
@@ -269,7 +269,7 @@ def pelvis_height_offsets(plant: Plant, window: Window, t: np.ndarray, init: Ini
         def gap(dy):
             qq = q[:, k].copy()
             qq[iy] += dy
-            g = np.asarray(forces(qq, v[:, k], np.ones(2))[1]).ravel()
+            g = np.asarray(forces(qq, v[:, k], DRY)[1]).ravel()
             return g[1] + g[3] - target
 
         out[k] = brentq(gap, -0.1, 0.1, xtol=1e-6) if gap(-0.1) * gap(0.1) < 0 else (out[k - 1] if k else 0.0)
@@ -322,7 +322,7 @@ def forward_guess(plant: Plant, t_points: np.ndarray, t_nodes: np.ndarray, u: np
     inconsistent) and to warm-start IPOPT from a swarm's best moments."""
 
     sim = Simulator(plant, t_nodes, smoothing, rtol=1e-7, atol=1e-9, substeps=20, jit="auto")  # cached C (issue 15)
-    tr = sim.run(q0, v0, u, (1.0, 1.0))
+    tr = sim.run(q0, v0, u, DRY)
     if not tr.success:
         raise RuntimeError("forward simulation for the guess failed")
     ode = plant.ode(smoothing)

@@ -32,6 +32,7 @@ import scipy.sparse as sps
 
 from slipocp.codegen.structured import PointwiseNLP, _dm
 from slipocp.config import Problem, Smoothing
+from slipocp.conventions import DRY, NORMAL_ROWS, SHEAR_ROWS
 from slipocp.data import Window
 from slipocp.data.targets import targets_at
 from slipocp.model.controls import linear_interpolation_matrix
@@ -138,7 +139,7 @@ class TrackingProblem:
         th = ca.SX.sym("theta", sum(sizes) + 1)
         q, v, a = z[:nq], z[nq:2 * nq], z[2 * nq:] * SCALE_A
         u, r = w[:nu] * SCALE_U, w[nu:] * SCALE_R
-        out = pl.residual_expr(q, v, a, u, ca.DM.ones(2), smoothing, r)
+        out = pl.residual_expr(q, v, a, u, ca.DM(DRY), smoothing, r)
         offsets = np.concatenate([[0], np.cumsum(sizes)])
         targets = [th[int(o):int(o) + n] for o, n in zip(offsets[:-1], sizes)]
         cost = th[-1] * G.total(self.goals, q, out["grf"], targets, out["cop_x"])
@@ -266,7 +267,7 @@ class TrackingProblem:
         grf = np.asarray(nlp.outputs(x)[0])
         if self.Pd < self.P:
             vals = nlp.unpack(x)
-            g0 = np.asarray(self.plant.contact(smoothing).forces(vals["q"][:, 0], vals["v"][:, 0], np.ones(2))[1])
+            g0 = np.asarray(self.plant.contact(smoothing).forces(vals["q"][:, 0], vals["v"][:, 0], DRY)[1])
             grf = np.hstack([g0.reshape(4, 1), grf])
         return grf
 
@@ -311,7 +312,7 @@ def goal_targets_at(goals, window: Window, t: np.ndarray, pelvis_ty_offset: floa
     if any(g.name == "cop" for g in goals):
         if cop_threshold_N is None:
             raise ValueError("the CoP goal needs cop_threshold_N")
-        cop = G.cop_targets(tg.cop_x, tg.grf[[1, 3]], cop_threshold_N)
+        cop = G.cop_targets(tg.cop_x, tg.grf[NORMAL_ROWS], cop_threshold_N)
     return [G.goal_targets(g, tg.rotations, tg.grf, pelvis, cop) for g in goals]
 
 
@@ -355,5 +356,5 @@ class SampleCost:
         e_rot = q[self.rot_idx] - self.rot_target
         e_grf = grf - self.grf_target
         worst = {"rotation_deg": float(np.degrees(np.abs(e_rot).max())),
-                 "shear_N": float(np.abs(e_grf[[0, 2]]).max()), "normal_N": float(np.abs(e_grf[[1, 3]]).max())}
+                 "shear_N": float(np.abs(e_grf[SHEAR_ROWS]).max()), "normal_N": float(np.abs(e_grf[NORMAL_ROWS]).max())}
         return cost, worst

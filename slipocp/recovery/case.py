@@ -65,7 +65,7 @@ import numpy as np
 
 from slipocp.analysis import heel_point
 from slipocp.config import Problem
-from slipocp.conventions import GRAVITY
+from slipocp.conventions import DRY, GRAVITY, mu_vector, other
 from slipocp.errors import InputError
 from slipocp.model.controls import interpolate_moments
 from slipocp.model.plant import Plant
@@ -99,8 +99,7 @@ class RecoveryCase:
         self.cfg = self.problem.recovery
         self.plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
         self.leg = subject.leading_leg
-        other = "r" if self.leg == "l" else "l"
-        self.joints = tuple(j.format(leading=self.leg, trailing=other) for j in self.cfg.joints)
+        self.joints = tuple(j.format(leading=self.leg, trailing=other(self.leg)) for j in self.cfg.joints)
         missing = [j for j in self.joints if j not in self.plant.actuated]
         if missing:
             raise InputError(f"joints {missing} are not actuated in this run ({list(self.plant.actuated)})",
@@ -120,7 +119,7 @@ class RecoveryCase:
         self.sim = Simulator(self.plant, self.t_nodes, None, rtol=slip.rtol, atol=slip.atol, jit=slip.jit)
         self.smoothing = self.problem.smoothing.scaled(self.cfg.smoothing_factor)
         self._kinematics()
-        self.dry = self.sim.run(sol["q0"], sol["v0"], self.u_dry, (1.0, 1.0))
+        self.dry = self.sim.run(sol["q0"], sol["v0"], self.u_dry, DRY)
         if not self.dry.success:
             raise RuntimeError("the dry replay to the recovery horizon failed to integrate")
         self.dry_raw = self.raw(self.dry)
@@ -185,12 +184,9 @@ class RecoveryCase:
         out["met"] = not bad
         return out
 
-    def mu_pair(self, mu: float) -> tuple[float, float]:
-        return (mu, 1.0) if self.leg == "l" else (1.0, mu)
-
     def forward(self, mu: float, du_nodes: np.ndarray) -> Trajectory:
         """Exact-contact forward run over [0, T] with the dry moments + S dU (nodes (nj, M))."""
-        return self.sim.run(self.sol["q0"], self.sol["v0"], self.u_dry + self.S @ du_nodes, self.mu_pair(mu))
+        return self.sim.run(self.sol["q0"], self.sol["v0"], self.u_dry + self.S @ du_nodes, mu_vector(self.leg, mu))
 
     def latency_index(self, latency: float) -> int:
         k = int(round(latency / self.dt))

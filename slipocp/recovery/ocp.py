@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from slipocp.codegen.structured import PointwiseNLP
+from slipocp.conventions import mu_vector
 from slipocp.model.controls import interpolate_moments, linear_interpolation_matrix
 from slipocp.ocp import ipopt as ip
 from slipocp.ocp.problem import NLP, SCALE_A, SCALE_RES, SCALE_U, _sx_to_sparse
@@ -77,7 +78,7 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     W = _du_interpolation(Lm, di, idu, n_x)
     u_dry = interpolate_moments(case.t_nodes, case.u_dry, t_pts[di])
     ref = np.vstack([np.interp(t_pts[di], case.dry.t, r) for r in case.dry_raw])
-    theta = np.vstack([u_dry, np.repeat(np.asarray(case.mu_pair(mu), float).reshape(2, 1), Pd, 1), ref])
+    theta = np.vstack([u_dry, np.repeat(np.asarray(mu_vector(case.leg, mu), float).reshape(2, 1), Pd, 1), ref])
     D = _defects(scheme, blocks, n_x, To, N)
     Q = _effort_hessian(_free_mass(K, case.dt), idu, n_x)
     point = _point_function(case, case.smoothing)

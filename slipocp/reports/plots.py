@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from slipocp.conventions import FEET, SIDE_NAME  # noqa: E402
+from slipocp.conventions import FEET, SIDE_NAME, other
 
 EXP = dict(color="k", marker="D", ms=4, ls="none", mfc="white", label="experiment")
 SIM = dict(color="tab:red", marker="s", ms=3.5, lw=1.2, label="simulation")
@@ -239,7 +239,7 @@ def cop_figure(path: Path, t: np.ndarray, cop_sim: np.ndarray, normal_sim: np.nd
     each drawn only where that foot carries more than ``threshold_N`` (the CoP error's gate).
     cop_* (2, n) [m], normal_* (2, n) [N], ordered (l, r)."""
     side = SIDE_NAME
-    order = [leg, "r" if leg == "l" else "l"]
+    order = [leg, other(leg)]
     fig, axes = plt.subplots(2, 1, figsize=(4.8, 5.5), sharex=True)
     panels = []
     for ax, s in zip(axes, order):
@@ -264,7 +264,7 @@ def moments_vs_id_figure(path: Path, t: np.ndarray, sim: Mapping[str, np.ndarray
     """Leading / trailing hip, knee and ankle moments (N m, positive drives the coordinate positive:
     hip flexion, knee extension, ankle dorsiflexion), solved vs inverse dynamics; a joint missing from
     the ID set is drawn without its reference."""
-    trail = "r" if leg == "l" else "l"
+    trail = other(leg)
     fig, axes = plt.subplots(3, 2, figsize=(8.0, 7.0), sharex=True)
     labels = {"hip_flexion": "hip (N m, + flexion)", "knee_angle": "knee (N m, + extension)",
               "ankle_angle": "ankle (N m, + dorsiflexion)"}

@@ -13,7 +13,7 @@ import numpy as np
 
 from slipocp import analysis
 from slipocp.config import SlipSweep
-from slipocp.conventions import FEET
+from slipocp.conventions import grf_rows, mu_vector
 from slipocp.model.plant import Plant
 from slipocp.model.simulate import Simulator, Trajectory
 
@@ -31,18 +31,15 @@ class SlipStudy:
         self.dry = self.trial(1.0)
         self._dry_heel = self.heel_xv(self.dry)
 
-    def mu_pair(self, mu: float) -> tuple[float, float]:
-        return (mu, 1.0) if self.leg == "l" else (1.0, mu)
-
     def trial(self, mu: float) -> Trajectory:
-        return self.sim.run(self.sol["q0"], self.sol["v0"], self.sol["u"], self.mu_pair(mu))
+        return self.sim.run(self.sol["q0"], self.sol["v0"], self.sol["u"], mu_vector(self.leg, mu))
 
     def trials(self, mus: Sequence[float], progress=None) -> list[Trajectory]:
         """Trials in chunks (one mapped, multi-threaded call per chunk) with a progress callback."""
         out = []
         chunk = max(2, 2 * self.sim.threads)
         for i in range(0, len(mus), chunk):
-            part = [self.mu_pair(m) for m in mus[i:i + chunk]]
+            part = [mu_vector(self.leg, m) for m in mus[i:i + chunk]]
             out += self.sim.run_many(self.sol["q0"], self.sol["v0"], self.sol["u"], part)
             if progress:
                 progress(len(part))
@@ -65,8 +62,8 @@ class SlipStudy:
         dx, dv = self.heel_xv(self.dry)
         m = analysis.slip_metrics(tr.t, tr.q, self.dry.q, hx, dx, hv, dv, self.plant.pm.idx_q, self.leg,
                                   self.cfg.onset_threshold_deg)
-        k = FEET.index(self.leg) * 2
-        m["peak_rcof_leading"] = analysis.optional(analysis.peak_rcof(tr.t, tr.grf[k], tr.grf[k + 1])[0])
+        shear, normal = grf_rows(self.leg)
+        m["peak_rcof_leading"] = analysis.optional(analysis.peak_rcof(tr.t, tr.grf[shear], tr.grf[normal])[0])
         m.update(analysis.slip_realism(tr.t, tr.q, tr.grf, self.plant.pm.idx_q, self.leg))
         m["success"] = True
         return m

@@ -30,14 +30,14 @@ from typing import Annotated, Literal, Optional, Union
 
 from pydantic import Field, field_validator, model_validator
 
-from slipocp.config import Float, Int, SafeName, SlipSweep, _Strict, read_yaml, validate
+from slipocp.config import Float, Int, SafeName, SlipSweep, StrictModel, read_yaml, validate
 from slipocp.errors import InputError
 from slipocp.slip.sweep import mu_values
 
 Side = Literal["l", "r"]
 
 
-class Window(_Strict):
+class Window(StrictModel):
     """One analysis window: leading leg + heel contact (file time, or the index-th detected one)."""
 
     name: SafeName
@@ -75,7 +75,7 @@ def _overrides_ok(items: list[str]) -> list[str]:
 SetList = Annotated[list[str], Field(default_factory=list)]
 
 
-class SolveSettings(_Strict):
+class SolveSettings(StrictModel):
     """Settings of every dry solve: ``--set`` overrides (problem fields, or ``subject.*``)."""
 
     set: SetList
@@ -86,7 +86,7 @@ class SolveSettings(_Strict):
         return _overrides_ok(value)
 
 
-class SweepSettings(_Strict):
+class SweepSettings(StrictModel):
     """The slip trials on every dry run: a mu list, or the default sweep of the problem file
     (``slip.mu_start``/``mu_step``/``mu_floor``, each overridable here)."""
 
@@ -112,7 +112,7 @@ class SweepSettings(_Strict):
         return {k: getattr(self, k) for k in ("mu_start", "mu_step", "mu_floor") if getattr(self, k) is not None}
 
 
-class RecoverSettings(_Strict):
+class RecoverSettings(StrictModel):
     """Recovery cells (:mod:`slipocp.recovery.case`) on every dry run: mu x reaction latency.
 
     The cells use the dry run's own ``recovery:`` section (the problem file's, after the study's
@@ -148,7 +148,7 @@ class RecoverSettings(_Strict):
         return value
 
 
-class Study(_Strict):
+class Study(StrictModel):
     name: SafeName
     description: str = ""
     subjects: list[str] = Field(min_length=1)

@@ -16,6 +16,7 @@ from typing import Optional
 
 import numpy as np
 
+from slipocp.conventions import other
 from slipocp.errors import InputError
 from slipocp.recovery.map import cell_counts, try_critical
 from slipocp.reports.recovery import recovery_figure, recovery_markdown, recovery_table
@@ -72,7 +73,7 @@ def _summary(out: Path, dry, tasks: list, recs: dict) -> dict:
         cells.append(cell)
     criterion = tasks[0].params["args"]["recovery"]
     leg = dry.labels["leg"]
-    joints = joints or [j.format(leading=leg, trailing="r" if leg == "l" else "l") for j in criterion["joints"]]
+    joints = joints or [j.format(leading=leg, trailing=other(leg)) for j in criterion["joints"]]
     for c in cells:
         if c["status"] == "missing":
             c["peaks"] = {j: {"peak_abs_Nm": 0.0, "peak_time_s": 0.0, "sign_at_peak": 0, "mean_Nm": 0.0}

@@ -12,7 +12,7 @@ from typing import Optional
 import numpy as np
 
 from slipocp import analysis
-from slipocp.conventions import FEET, GRF_CHANNELS
+from slipocp.conventions import FEET, GRF_CHANNELS, NORMAL_ROWS, grf_rows
 from slipocp.formats.kinematics import read_inverse_dynamics
 from slipocp.model.controls import interpolate_moments
 from slipocp.model.plant import Plant
@@ -23,10 +23,10 @@ from slipocp.tracking.track import consistency_check, status_of
 
 def channel_series(plant: Plant, leg: str, q: np.ndarray, grf: np.ndarray) -> dict:
     """Leading-leg channels of the paper's figures in display units (deg, N)."""
-    k = FEET.index(leg) * 2
+    shear, normal = grf_rows(leg)
     return {f"hip_flexion_{leg}": np.degrees(q[plant.idx(f"hip_flexion_{leg}")]),
             f"knee_flexion_{leg}": -np.degrees(q[plant.idx(f"knee_angle_{leg}")]),
-            f"shear_{leg}": grf[k], f"normal_{leg}": grf[k + 1]}
+            f"shear_{leg}": grf[shear], f"normal_{leg}": grf[normal]}
 
 
 def evaluate_dry(prep: Prepared, sol: DrySolution, check: Optional[dict] = None) -> dict:
@@ -41,9 +41,9 @@ def evaluate_dry(prep: Prepared, sol: DrySolution, check: Optional[dict] = None)
     grf_fine = analysis.interpolate(sol.t, sol.grf, t_fine)
     peak_sim, t_sim = analysis.peak_rcof_sim(t_fine, grf_fine, lead, s.trial.rcof_threshold_N)
     braking_N = s.trial.rcof_braking_threshold_fraction_bw * pl.total_weight()
-    g_exp, k = w.grf_at(lead, t_fine), FEET.index(lead) * 2
+    g_exp, (shear, normal) = w.grf_at(lead, t_fine), grf_rows(lead)
     brake_exp, t_brake_exp = analysis.braking_peak_rcof(t_fine, g_exp.fx, g_exp.fy, braking_N)
-    brake_sim, t_brake_sim = analysis.braking_peak_rcof(t_fine, grf_fine[k], grf_fine[k + 1], braking_N)
+    brake_sim, t_brake_sim = analysis.braking_peak_rcof(t_fine, grf_fine[shear], grf_fine[normal], braking_N)
     check = check if check is not None else consistency_check(pl, cfg, sol)
     return {
         "errors": errors,
@@ -75,7 +75,7 @@ def cop_evaluation(prep: Prepared, sol: DrySolution, t: Optional[np.ndarray] = N
     cop_exp, normal_exp = np.vstack([g.cop_x for g in exp]), np.vstack([g.fy for g in exp])
     errors = analysis.cop_errors(cop, cop_exp, normal_exp, thr)
     errors["threshold_N"] = thr
-    return {"t": ts, "cop_sim": cop, "normal_sim": grf[[1, 3]], "cop_exp": cop_exp, "normal_exp": normal_exp,
+    return {"t": ts, "cop_sim": cop, "normal_sim": grf[NORMAL_ROWS], "cop_exp": cop_exp, "normal_exp": normal_exp,
             "errors": errors}
 
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from slipocp import analysis
 from slipocp.config import Problem
-from slipocp.conventions import GRF_CHANNELS
+from slipocp.conventions import DRY, GRF_CHANNELS
 from slipocp.model.simulate import Simulator
 from slipocp.ocp.guess import data_guess, forward_guess
 from slipocp.ocp.homotopy import solve_tracking
@@ -39,7 +39,7 @@ def consistency_check(plant, problem: Problem, sol: DrySolution) -> dict:
     compared with the solver's own trajectory: RMS per joint [deg], per GRF channel [N], verdict."""
 
     sim = Simulator(plant, sol.t_nodes, None, rtol=problem.slip.rtol, atol=problem.slip.atol, jit=problem.slip.jit)
-    fwd = sim.run(sol.q0, sol.v0, sol.u, (1.0, 1.0))
+    fwd = sim.run(sol.q0, sol.v0, sol.u, DRY)
     lim = problem.acceptance
     bw = plant.total_weight()
     out = {"forward_success": bool(fwd.success), "limits": {"rotation_rms_deg": lim.consistency_rotation_rms_deg,

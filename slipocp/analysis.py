@@ -189,7 +189,7 @@ def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg:
     return max(bad) if bad else None
 
 
-def critical_mu_of(rows: Sequence[dict], threshold_deg: float) -> Optional[float]:
+def critical_mu_of_trials(rows: Sequence[dict], threshold_deg: float) -> Optional[float]:
     """:func:`critical_mu` over a sweep's trial rows (``mu``, ``success``, ``knee_rmse_deg``), failed
     trials left out: the one place a sweep and a comparison compute the critical mu."""
     ok = [r for r in rows if r.get("success")]

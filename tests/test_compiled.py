@@ -103,7 +103,7 @@ def test_assembled_nlp_derivatives_compiled_vs_vm(monkeypatch):
 @needs_cc
 def test_cache_hit_and_miss_keys(private_cache, monkeypatch):
     pt = toy_point()
-    compiled.compile_functions([pt])
+    compiled.cached([pt], lambda: [pt], "functions")
     assert len(compiled.compile_log) == 1 and len(list(private_cache.glob("*.so"))) == 1
     monkeypatch.setattr(compiled, "_loaded", {})          # a new process: the library is on disk
     calls = []
@@ -124,7 +124,7 @@ def test_no_compiler_falls_back_with_one_warning(monkeypatch, private_cache):
     monkeypatch.setattr(compiled, "compiler", lambda: None)
     pt = toy_point()
     with pytest.warns(RuntimeWarning, match="no C compiler"):
-        f = compiled.compile_functions([pt])
+        f = compiled.cached([pt], lambda: [pt], "functions")
     assert f[0] is pt
     with warnings.catch_warnings():
         warnings.simplefilter("error")                    # the second time: silent
@@ -137,7 +137,7 @@ def test_disabled_by_environment(monkeypatch, private_cache):
     pt = toy_point()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert compiled.compile_functions([pt])[0] is pt
+        assert compiled.cached([pt], lambda: [pt], "functions")[0] is pt
     assert not private_cache.exists()
 
 
@@ -146,7 +146,7 @@ def test_failing_compile_falls_back(monkeypatch):
     monkeypatch.setattr(compiled, "FLAGS", ("-O1", "-fPIC", "-shared", "--no-such-flag"))
     pt = toy_point()
     with pytest.warns(RuntimeWarning, match="failed"):
-        assert compiled.compile_functions([pt])[0] is pt
+        assert compiled.cached([pt], lambda: [pt], "functions")[0] is pt
 
 
 def _oscillator(extra: dict) -> ca.Function:
@@ -177,7 +177,7 @@ def test_disable_one_kind(monkeypatch):
     monkeypatch.setenv("SLIPOCP_NO_COMPILE", "nlp")
     assert not compiled.enabled("nlp") and compiled.enabled("simulator")
     pt = toy_point()
-    assert compiled.compile_functions([pt])[0] is pt
+    assert compiled.cached([pt], lambda: [pt], "functions")[0] is pt
     monkeypatch.setenv("SLIPOCP_NO_COMPILE", "1")
     assert not compiled.enabled("nlp") and not compiled.enabled("simulator")
     monkeypatch.setenv("SLIPOCP_NO_COMPILE", "0")

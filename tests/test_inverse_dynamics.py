@@ -15,16 +15,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipocp.checks.inverse_dynamics import RunInverseDynamics, compare, point_loads_fext, radau_accelerations
+from slipocp.checks.inverse_dynamics import RunInverseDynamics, compare, point_loads_fext, collocation_accelerations
 from slipocp.checks.opensim import pinocchio_id
 from slipocp.ocp.transcription import get_scheme
 
 
-def test_radau_accelerations_are_exact_for_a_quadratic_velocity():
+def test_collocation_accelerations_are_exact_for_a_quadratic_velocity():
     scheme = get_scheme("radau")
     t = scheme.times(0.19, 7)
     v = np.vstack([3 * t ** 2, 1.0 - 2.0 * t ** 2])            # q = t^3, t - 2 t^3 / 3
-    a = radau_accelerations(t, v, "radau")
+    a = collocation_accelerations(t, v, "radau")
     np.testing.assert_allclose(a, np.vstack([6 * t[1:], -4 * t[1:]]), rtol=0, atol=1e-10)
 
 

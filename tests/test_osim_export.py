@@ -17,7 +17,8 @@ import pytest
 from slipocp.checks.opensim import ID_TOLERANCE_NM, opensim_available
 from slipocp.config import load_run_config, load_subject
 from slipocp.errors import InputError
-from slipocp.model.planar import assemble, build_model, from_osim
+from slipocp.model.from_osim import from_osim
+from slipocp.model.planar import assemble, build_model
 from slipocp.model.to_osim import write_osim
 
 needs_opensim = pytest.mark.skipif(not opensim_available(), reason="opensim not installed (pip install 'slipocp[opensim]')")

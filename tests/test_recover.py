@@ -42,22 +42,25 @@ def test_warm_start_from_a_shorter_latency_is_the_same_trajectory_later(scheme):
     from types import SimpleNamespace
 
     from slipocp.recovery.case import RecoveryCase
-    from slipocp.recovery.ocp import _grid, shifted_warm
+    from slipocp.recovery.ocp import cell_mesh, shifted_warm
 
     case = SimpleNamespace(t_nodes=0.01 * np.arange(31), dt=0.01, T=0.30, cfg=SimpleNamespace(mesh_step_s=0.005),
-                           problem=SimpleNamespace(mesh=SimpleNamespace(scheme=scheme)))
+                           problem=SimpleNamespace(mesh=SimpleNamespace(scheme=scheme)), plant=SimpleNamespace(nq=3))
     case.latency_index = lambda L: RecoveryCase.latency_index(case, L)
     f = lambda t: np.vstack([np.sin(7 * t), t ** 2, np.cos(3 * t)])   # noqa: E731 - 3 "coordinates"
-    _, _, _, _, t_old, di_old = _grid(case, 5)
+    m = cell_mesh(case, 5)
+    t_old, di_old = m.t_points, m.dyn_idx
     nodes_old = case.t_nodes[6:]
     sol = {"q": f(t_old), "v": 2 * f(t_old), "a": f(t_old[di_old]), "du": f(nodes_old)[:2]}
     warm = shifted_warm(case, sol, 0.05, 12)
-    _, _, _, _, t_new, di_new = _grid(case, 12)
+    m = cell_mesh(case, 12)
+    t_new, di_new = m.t_points, m.dyn_idx
     assert np.allclose(warm["q"], f(t_new)) and np.allclose(warm["v"], 2 * f(t_new))
     assert np.allclose(warm["a"], f(t_new[di_new])) and np.allclose(warm["du"], f(case.t_nodes[13:])[:2])
     assert warm["q"].shape == (3, len(t_new)) and warm["du"].shape == (2, 30 - 12)
     case.cfg.mesh_step_s = 0.004   # 250 / 4 and 180 / 4 ms round to different interval lengths: no shared points
-    _, _, _, _, t_old, di_old = _grid(case, 5)
+    m = cell_mesh(case, 5)
+    t_old, di_old = m.t_points, m.dyn_idx
     sol = {"q": f(t_old), "v": f(t_old), "a": f(t_old[di_old]), "du": f(nodes_old)[:2]}
     assert shifted_warm(case, sol, 0.05, 12) is None
 

@@ -5,7 +5,7 @@ only in what is put in:
 
 * kinematics - the data's (the window's smoothing splines and their derivatives, as
   :mod:`slipocp.tracking.prepare` gives them) or the solved ones (q, v at the collocation points of
-  ``solution.npz``, a recovered from the Radau IIA velocity defects, :func:`radau_accelerations`);
+  ``solution.npz``, a recovered from the Radau IIA velocity defects, :func:`collocation_accelerations`);
 * foot loads - the force plates' (smoothed) GRF at the plate CoP on the foot in contact, as
   OpenSim's ExternalLoads apply them (``calcn_*``), or the solved contact model's: its element
   forces, or their resultant at the model's CoP on the floor.
@@ -38,19 +38,10 @@ from slipocp.ocp.transcription import get_scheme
 from slipocp.results.load import load_run
 
 
-def radau_accelerations(t: np.ndarray, v: np.ndarray, scheme_name: str) -> np.ndarray:
-    """Accelerations (nv, P-1) at the dynamics points t[1:] of a Radau IIA solution: per interval,
-    (v_ki - v_k) / h = sum_j A_ij a_kj (:class:`slipocp.ocp.transcription.RadauIIA`) solved for a."""
-    scheme = get_scheme(scheme_name)
-    _, A, _ = scheme.tableau
-    s = scheme.stages
-    N = (len(t) - 1) // s
-    h = (t[-1] - t[0]) / N
-    a = np.empty((v.shape[0], N * s))
-    for k in range(N):
-        r = (v[:, s * k + 1: s * k + 1 + s] - v[:, [s * k]]) / h     # (nv, s)
-        a[:, s * k: s * k + s] = np.linalg.solve(A, r.T).T
-    return a
+def collocation_accelerations(t: np.ndarray, v: np.ndarray, scheme_name: str) -> np.ndarray:
+    """Accelerations (nv, Pd) at the dynamics points of a collocation solution, recovered from its
+    velocities by the scheme's own velocity defects (:meth:`slipocp.ocp.transcription.Scheme.accelerations`)."""
+    return get_scheme(scheme_name).accelerations(t, v)
 
 
 def point_loads_fext(pm, q: np.ndarray, loads: dict) -> np.ndarray:
@@ -96,7 +87,7 @@ class RunInverseDynamics:
 
     def solved_kinematics(self) -> tuple:
         s = self.sol
-        return s["q"][:, 1:], s["v"][:, 1:], radau_accelerations(s["t"], s["v"], self.problem.mesh.scheme)
+        return s["q"][:, 1:], s["v"][:, 1:], collocation_accelerations(s["t"], s["v"], self.problem.mesh.scheme)
 
     def data_kinematics(self) -> tuple:
         names = self.plant.pm.coordinate_names

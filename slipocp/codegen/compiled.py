@@ -324,13 +324,6 @@ def _background_main(build_dir: str, target: str, cc: str, lock: str) -> int:
         lock_p.unlink(missing_ok=True)
 
 
-def compile_functions(functions: Sequence[ca.Function], with_jacobian: Sequence[str] = (),
-                      use: Optional[bool] = None) -> list[ca.Function]:
-    """``functions`` as compiled externals (cached, keyed by their own graphs)."""
-    functions = list(functions)
-    return cached(functions, lambda: functions, "functions", with_jacobian, use)
-
-
 @contextlib.contextmanager
 def _cwd(d: Path, remove: bool):
     """Run in directory ``d``: CasADi's JIT writes ``jit_tmp*.c`` and ``tmp_casadi_compiler_shell*``

@@ -112,11 +112,11 @@ class PointwiseNLP:
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", n_g)
         Z = ca.reshape(x[self.zidx.ravel(order="F").tolist()], nz, P)
-        Wx = ca.reshape(ca.mtimes(_dm(self.W), x), nw, P)
+        Wx = ca.reshape(ca.mtimes(dm(self.W), x), nw, P)
         TH = ca.DM(self.theta)
         G_pts, PHI = f_point.map(P, *par)(Z, Wx, TH)
-        Dm = _dm(self.D)
-        Qm = _dm(self.Q)
+        Dm = dm(self.D)
+        Qm = dm(self.Q)
         cm = ca.DM(self.c)
         f_expr = ca.sum2(PHI) + 0.5 * ca.dot(x, ca.mtimes(Qm, x)) + ca.dot(cm, x)
         g_expr = ca.vertcat(ca.vec(G_pts), ca.mtimes(Dm, x))
@@ -212,7 +212,7 @@ def _derivatives_of(pt: ca.Function) -> list:
     return list(fns)
 
 
-def _dm(M: sp.spmatrix) -> ca.DM:
+def dm(M: sp.spmatrix) -> ca.DM:
     """scipy sparse -> CasADi DM with the same sparsity (CCS, so nonzeros keep their order)."""
     M = sp.csc_matrix(M)
     M.sort_indices()

@@ -3,6 +3,7 @@ IPOPT, slip sweep, swarm, initial-state fit, active recovery, the problem."""
 from __future__ import annotations
 
 import functools
+import math
 from pathlib import Path
 from typing import Annotated, Literal, Optional, Union
 
@@ -286,6 +287,11 @@ def linear_solver_available(name: str) -> bool:
     return bool(solver.stats()["success"])
 
 
+#: the most slip trials one sweep may hold (0.01 steps over 0.05-1 is 96; a typo of mu_step = 1e-9
+#: would otherwise ask for a billion trials)
+MAX_SLIP_TRIALS = 2000
+
+
 class SlipSweep(StrictModel):
     mu_start: Float = Field(1.0, gt=0, le=2)
     mu_step: Float = Field(0.01, gt=0, le=1)
@@ -307,7 +313,15 @@ class SlipSweep(StrictModel):
     def _range(self):
         if self.mu_floor > self.mu_start:
             raise ValueError(f"mu_floor ({self.mu_floor}) is above mu_start ({self.mu_start})")
+        n = (self.mu_start - self.mu_floor) / self.mu_step + 1
+        if n > MAX_SLIP_TRIALS:
+            raise ValueError(f"mu_start {self.mu_start:g} to mu_floor {self.mu_floor:g} in steps of {self.mu_step:g} "
+                             f"is {n:.3g} trials; at most {MAX_SLIP_TRIALS} (use a larger mu_step)")
         return self
+
+    def n_trials(self) -> int:
+        """How many mu the range holds (mu_start, mu_start - step, ..., down to mu_floor inclusive)."""
+        return int(math.floor((self.mu_start - self.mu_floor) / self.mu_step + 1e-9)) + 1
 
 
 class Swarm(StrictModel):

@@ -1,8 +1,7 @@
 """`slipocp sweep`: passive slip trials on an existing `converged` dry run (:func:`slipocp.slip.sweep.run`).
 
-The figure helper process starts first, before this process imports CasADi, Pinocchio and SciPy
-(:mod:`slipocp.slip.sweep` is imported after it): its matplotlib import then runs beside those imports
-on the other core instead of beside the trials (issue 15)."""
+The figure helper process starts first: its matplotlib import runs beside this process's loading of
+the run on the other core instead of beside the trials (issue 15)."""
 from __future__ import annotations
 
 import sys
@@ -30,7 +29,6 @@ def mu_overrides(args) -> dict:
 def main(args) -> int:
     figures = FigureWorker()
     try:
-
         folder, summary = run(args.run, mu_overrides(args), single_mu=args.mu, quiet=args.quiet,
                               log=lambda m: print(m, file=sys.stderr), force=args.force, figures=figures)
     finally:

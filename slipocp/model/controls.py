@@ -9,6 +9,11 @@ from __future__ import annotations
 import numpy as np
 
 
+def moment_nodes(T: float, M: int) -> np.ndarray:
+    """The M moment nodes (M,) evenly spaced over [0, T] [s] (paper: 20 over 0-0.19 s)."""
+    return np.linspace(0.0, float(T), int(M))
+
+
 def linear_interpolation_matrix(t_nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
     """L (len(t), len(t_nodes)) with u(t) = L @ u_nodes for piecewise-linear interpolation
     (the paper's 20 moment nodes, Pandy et al. 1995); t outside the nodes is clamped.

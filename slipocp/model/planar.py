@@ -40,11 +40,10 @@ from typing import Optional
 import numpy as np
 import pinocchio as pin
 
-from slipocp.conventions import COORDINATES, GRAVITY, MODEL_SIDES  # noqa: F401 (COORDINATES re-exported)
+from slipocp.conventions import GRAVITY, MODEL_SIDES
 from slipocp.errors import InputError
 from slipocp.model.from_osim import from_osim
-from slipocp.model.skeleton import (  # noqa: F401 (re-exported)
-    GENERIC_MASS_KG,
+from slipocp.model.skeleton import (
     Segment,
     Skeleton,
     anthropometric_skeleton,

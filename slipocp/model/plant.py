@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from slipocp.config import Smoothing, Subject
-from slipocp.conventions import ACTUATED_JOINTS, FEET, GRAVITY, GRF_CHANNELS  # noqa: F401  (re-exported for callers)
+from slipocp.conventions import ACTUATED_JOINTS, FEET, GRAVITY
 from slipocp.model.contact import ContactModel, foot_contacts
 from slipocp.model.dynamics import SymbolicDynamics
 from slipocp.model.passive import passive_torques

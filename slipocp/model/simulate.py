@@ -105,6 +105,14 @@ class Simulator:
         self.trial = ca.Function("trial", [X0, UM, MU], [ca.horzcat(X0, xf)], ["x0", "u", "mu"], ["x"])
         self._maps: dict = {}
 
+    @classmethod
+    def exact(cls, plant: Plant, t_nodes: np.ndarray, slip, threads: Optional[int] = None) -> "Simulator":
+        """The exact-contact replay (paper eq. 2, no smoothing) at the slip trials' tolerances
+        (``slip``: the problem's :class:`slipocp.config.SlipSweep` section).  One plant for the slip
+        trials, the dry run's forward-simulation verdict, the comparison's yardstick and the recovery
+        verdict: the integrator that judges a dry solution is the one that slips it."""
+        return cls(plant, t_nodes, None, rtol=slip.rtol, atol=slip.atol, threads=threads, jit=slip.jit)
+
     @property
     def times(self) -> np.ndarray:
         """Output times (n,): 0, then ``substeps`` points per control interval."""

@@ -146,59 +146,15 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
         stages=stages, history=history, iterate_u=iterate_u, guess=g)
 
 
-def _per_stage(values: np.ndarray, h_old: float, h_new: float, c: np.ndarray, n_new: int) -> np.ndarray:
-    """Multipliers (rows, N_old * s) at the stage points (abscissae ``c``), column k s + i = stage i
-    of interval k, onto N_new intervals: each stage index interpolated on its own in time as a
-    density (/ h), then times the new step (a multiplier of a constraint integrated over one interval
-    scales with h).  Radau's stages have unequal weights, so their multipliers are not one curve."""
-    s = len(c)
-    rows, n_old = values.shape[0], values.shape[1] // s
-    out = np.zeros((rows, n_new * s))
-    for i in range(s):
-        t_old = (np.arange(n_old) + c[i]) * h_old
-        t_new = (np.arange(n_new) + c[i]) * h_new
-        dens = values[:, i::s] / h_old
-        out[:, i::s] = np.vstack([np.interp(t_new, t_old, r) for r in dens]) * h_new
-    return out
-
-
 def interpolate_duals(tp_old: TrackingProblem, nlp_old, lam_x: np.ndarray, lam_g: np.ndarray,
                       tp_new: TrackingProblem, nlp_new) -> tuple[np.ndarray, np.ndarray]:
-    """The multipliers of a solution on ``tp_old``'s mesh moved onto ``tp_new``'s (same scheme,
-    same variables but the residuals): dynamics and defect multipliers per stage index and
-    coordinate (:func:`_per_stage`), the fixed initial state's and the moment nodes' bound
-    multipliers as they are.  Layout of g: (ng, Pd) point residuals then the scheme's defects
-    [positions (s nq, N), velocities (s nq, N)], as built by :class:`slipocp.codegen.structured.PointwiseNLP`."""
-    s = tp_new.scheme.per_interval
-    if tp_old.scheme.per_interval != s or tp_old.Pd != tp_old.N * s or tp_new.Pd != tp_new.N * s:
-        raise ValueError("dual interpolation needs the same scheme with s points per interval and none at t = 0")
-    nq, c = tp_new.plant.nq, tp_new.scheme.tableau[0]
-    h_old, h_new = tp_old.T / tp_old.N, tp_new.T / tp_new.N
-    ng = (lam_g.size - 2 * s * nq * tp_old.N) // tp_old.Pd
-    parts = []
-    dyn = lam_g[:ng * tp_old.Pd].reshape(tp_old.Pd, ng).T
-    parts.append(_per_stage(dyn, h_old, h_new, c, tp_new.N).T.ravel())
-    off = ng * tp_old.Pd
-    for _ in range(2):  # position, velocity defects: (s nq, N) column-major
-        blk = lam_g[off:off + s * nq * tp_old.N].reshape(tp_old.N, s, nq)      # [k, i, c]
-        off += s * nq * tp_old.N
-        stage_cols = blk.transpose(2, 0, 1).reshape(nq, tp_old.N * s)          # column k s + i
-        new = _per_stage(stage_cols, h_old, h_new, c, tp_new.N).reshape(nq, tp_new.N, s)
-        parts.append(new.transpose(1, 2, 0).ravel())
-    lam_g_new = np.concatenate(parts)
+    """The multipliers of a solution on ``tp_old``'s mesh moved onto ``tp_new``'s (same scheme, same
+    variables but the residuals): :meth:`slipocp.ocp.transcription.Transcription.transfer_multipliers`
+    with the point rows of the dry problem (the dynamics residuals) and the moment nodes carried."""
+    if nlp_old.with_residuals or nlp_new.with_residuals:
+        raise ValueError("multipliers move between stages without residual forces")
+    n_rows = (lam_g.size - nlp_old.layout.scheme.per_interval * 2 * tp_old.plant.nq * tp_old.N) // tp_old.Pd
+    lam_x_new, lam_g_new = nlp_old.layout.transfer_multipliers(nlp_new.layout, lam_x, lam_g, n_rows, carried=("u",))
     if lam_g_new.size != nlp_new.lbg.size:
         raise ValueError("constraint layout differs from the expected one")
-    def raw(nlp, x, name):  # a block of a multiplier vector (unscaled: as IPOPT sees it)
-        start, shape, _ = nlp.blocks[name]
-        return x[start:start + shape[0] * shape[1]].reshape(shape, order="F")
-
-    new = {}
-    for name in ("q", "v"):
-        vals = raw(nlp_old, lam_x, name)
-        new[name] = np.hstack([vals[:, :1], _per_stage(vals[:, 1:], h_old, h_new, c, tp_new.N)])
-    new["a"] = _per_stage(raw(nlp_old, lam_x, "a"), h_old, h_new, c, tp_new.N)
-    new["u"] = raw(nlp_old, lam_x, "u")
-    lam_x_new = np.zeros(nlp_new.x0.size)
-    for name, (start, shape, _) in nlp_new.blocks.items():
-        lam_x_new[start:start + shape[0] * shape[1]] = new[name].reshape(-1, order="F")
     return lam_x_new, lam_g_new

@@ -30,18 +30,17 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
-from slipocp.codegen.structured import PointwiseNLP, _dm
+from slipocp.codegen.structured import PointwiseNLP, dm
 from slipocp.config import Problem, Smoothing
 from slipocp.conventions import DRY, NORMAL_ROWS, SHEAR_ROWS
 from slipocp.data import Window
 from slipocp.data.targets import targets_at
-from slipocp.model.controls import linear_interpolation_matrix
+from slipocp.model.controls import linear_interpolation_matrix, moment_nodes
 from slipocp.model.plant import Plant
 from slipocp.ocp import goals as G
 from slipocp.ocp.guess import Guess, InitialState
-from slipocp.ocp.transcription import Scheme, get_scheme
+from slipocp.ocp.transcription import SCALE_A, Scheme, Transcription, get_scheme
 
-SCALE_A = 10.0        # rad/s^2, m/s^2
 SCALE_U = 100.0       # N m
 SCALE_R = 100.0       # N
 SCALE_RES = 100.0     # N, N m (dynamics residual)
@@ -53,8 +52,8 @@ _POINT_MEMO: dict = {}
 # ------------------------------------------------------------------------------ the NLP
 @dataclass
 class NLP:
-    """A built NLP: CasADi nlp dict + custom derivative functions, bounds, and how to (un)pack
-    its scaled decision vector (block name -> (start, shape, scale))."""
+    """A built NLP: CasADi nlp dict + custom derivative functions, bounds, and the transcription
+    whose layout (un)packs its scaled decision vector."""
 
     nlp: dict
     derivatives: dict
@@ -63,24 +62,21 @@ class NLP:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
-    blocks: dict
-    outputs: ca.Function  # x -> (grf (4, Pd), residual (nv, Pd)) at the dynamics points
+    layout: Transcription
+    outputs: Optional[ca.Function]  # x -> (grf (4, Pd), residual (nv, Pd)) at the dynamics points
     with_residuals: bool
     info: dict = field(default_factory=dict)
 
+    @property
+    def blocks(self) -> dict:
+        """block name -> (start, shape, scale) of the decision vector."""
+        return self.layout.blocks
+
     def unpack(self, x: np.ndarray) -> dict:
-        out = {}
-        for name, (start, shape, scale) in self.blocks.items():
-            n = shape[0] * shape[1]
-            out[name] = np.asarray(x[start:start + n]).reshape(shape, order="F") * scale
-        return out
+        return self.layout.unpack(x)
 
     def pack(self, values: dict) -> np.ndarray:
-        x = np.zeros(self.x0.shape)
-        for name, (start, shape, scale) in self.blocks.items():
-            n = shape[0] * shape[1]
-            x[start:start + n] = (np.asarray(values[name], float) / scale).reshape(-1, order="F")
-        return x
+        return self.layout.pack(values)
 
 
 class TrackingProblem:
@@ -92,14 +88,12 @@ class TrackingProblem:
         self.scheme: Scheme = get_scheme(cfg.mesh.scheme)
         self.T = window.window_s
         self.N = intervals or cfg.mesh.intervals
-        self.t_points = self.scheme.times(self.T, self.N)
-        self.P = len(self.t_points)
-        self.dyn_idx = self.scheme.dynamics_points(self.N)
-        self.Pd = len(self.dyn_idx)
-        self.t_nodes = np.linspace(0.0, self.T, cfg.controls.nodes)
+        self.mesh = Transcription(self.scheme, self.T, self.N, plant.nq)
+        self.t_points, self.P, self.dyn_idx, self.Pd = self.mesh.t_points, self.mesh.P, self.mesh.dyn_idx, self.mesh.Pd
+        self.t_nodes = moment_nodes(self.T, cfg.controls.nodes)
         self.dt_nodes = float(self.t_nodes[1] - self.t_nodes[0])
         self.L = linear_interpolation_matrix(self.t_nodes, self.t_points)
-        self.w_quad = self.scheme.quadrature(self.T, self.N)
+        self.w_quad = self.mesh.w_quad
         if np.any(np.delete(self.w_quad, self.dyn_idx) != 0):
             raise ValueError("the cost must live on the dynamics points")
         self.goals = G.tracking_goals(cfg.tracking, plant.pm.idx_q, plant.total_weight())
@@ -148,110 +142,64 @@ class TrackingProblem:
                               ["residual", "grf", "cop_x"])
         return point, outputs
 
-    def _layout(self, with_residuals: bool) -> dict:
-        nq, nu, P, Pd, M = self.plant.nq, self.plant.nu, self.P, self.Pd, self.cfg.controls.nodes
-        blocks, offset = {}, 0
-        for name, shape, scale in (("q", (nq, P), 1.0), ("v", (nq, P), 1.0), ("a", (nq, Pd), SCALE_A),
-                                   ("u", (nu, M), SCALE_U)) + ((("r", (3, Pd), SCALE_R),) if with_residuals else ()):
-            blocks[name] = (offset, shape, scale)
-            offset += shape[0] * shape[1]
-        return blocks
+    def transcription(self, with_residuals: bool) -> Transcription:
+        """The stage's decision vector: q, v, a (the transcription's) + the 140 moment nodes u
+        [+ the pelvis residual forces r at the dynamics points]."""
+        extra = [("u", (self.plant.nu, self.cfg.controls.nodes), SCALE_U)]
+        if with_residuals:
+            extra.append(("r", (3, self.Pd), SCALE_R))
+        return Transcription(self.scheme, self.T, self.N, self.plant.nq, extra)
 
-    @staticmethod
-    def _index(blocks: dict, name: str) -> np.ndarray:
-        start, shape, _ = blocks[name]
-        return start + np.arange(shape[0] * shape[1]).reshape(shape, order="F")
-
-    def _input_matrix(self, blocks: dict, n_x: int, with_residuals: bool):
-        """W (nw Pd, n_x): per dynamics point, the interpolated moments (scaled like u) and residuals."""
-
-        nu, nw = self.plant.nu, self.plant.nu + 3
-        iu = self._index(blocks, "u")
-        rows, cols, vals = [], [], []
-        for j, pj in enumerate(self.dyn_idx):
-            for k in np.flatnonzero(self.L[pj]):
-                rows += [j * nw + m for m in range(nu)]
-                cols += list(iu[:, k])
-                vals += [self.L[pj, k]] * nu
-            if with_residuals:
-                rows += [j * nw + nu + m for m in range(3)]
-                cols += list(self._index(blocks, "r")[:, j])
-                vals += [1.0] * 3
-        return sps.coo_matrix((vals, (rows, cols)), shape=(nw * self.Pd, n_x)).tocsr()
-
-    def _defect_matrix(self, blocks: dict, n_x: int):
-        """The scheme's defects are linear in the scaled variables: their constant Jacobian D."""
-        xs = ca.SX.sym("x", n_x)
-
-        def blk(name):
-            start, shape, scale = blocks[name]
-            return ca.reshape(xs[start:start + shape[0] * shape[1]], *shape) * scale
-
-        return _sx_to_sparse(ca.jacobian(self.scheme.defects(blk("q"), blk("v"), blk("a"), self.T, self.N), xs))
-
-    def _quadratic_cost(self, blocks: dict, n_x: int, with_residuals: bool):
+    def _quadratic_cost(self, tx: Transcription, with_residuals: bool):
         """Q (n_x, n_x): the moment-rate goal's and the residual goal's exact Hessian in scaled variables."""
-
         M = self.cfg.controls.nodes
         Hu = self.moment_rate.hessian(M, self.dt_nodes, self.T) * SCALE_U ** 2
-        iu = self._index(blocks, "u")
-        Q = sps.lil_matrix((n_x, n_x))
+        iu = tx.index("u")
+        Q = sps.lil_matrix((tx.n_x, tx.n_x))
         factors = self.moment_rate.factors(self.plant.nu)
         Hs = self.moment_size.hessian(M, self.dt_nodes, self.T) * SCALE_U ** 2 if self.moment_size.weight > 0 else 0.0
         for m in range(self.plant.nu):
             Q[np.ix_(iu[m], iu[m])] = factors[m] * Hu + Hs
         if with_residuals:
-            ir = self._index(blocks, "r")
+            ir = tx.index("r")
             wr = self.residual_goal.hessian_diagonal(self.w_quad[self.dyn_idx], self.T) * SCALE_R ** 2
             for m in range(3):
                 for j in range(self.Pd):
                     Q[ir[m, j], ir[m, j]] = wr[j]
         return Q.tocsr()
 
-    def _bounds(self, blocks: dict, n_x: int) -> tuple[np.ndarray, np.ndarray]:
-        lbx, ubx = np.full(n_x, -np.inf), np.full(n_x, np.inf)
+    def _bounds(self, tx: Transcription) -> tuple[np.ndarray, np.ndarray]:
+        """Ranges of motion on q, |v| <= 50, |u| <= bound_Nm; the initial state pinned to the fit's."""
         model = self.plant.pm.model
-
-        def set_bounds(name, lo, hi, cols=slice(None)):
-            idx = self._index(blocks, name)[:, cols]
-            scale = blocks[name][2]
-            lo_arr = np.broadcast_to(np.asarray(lo, float).reshape(-1, 1) if np.ndim(lo) else lo, idx.shape)
-            hi_arr = np.broadcast_to(np.asarray(hi, float).reshape(-1, 1) if np.ndim(hi) else hi, idx.shape)
-            lbx[idx] = lo_arr / scale
-            ubx[idx] = hi_arr / scale
-
-        set_bounds("q", model.lowerPositionLimit, model.upperPositionLimit)
-        set_bounds("v", -50.0, 50.0)
-        set_bounds("u", -self.cfg.controls.bound_Nm, self.cfg.controls.bound_Nm)
-        set_bounds("q", self.init.q, self.init.q, cols=slice(0, 1))
-        set_bounds("v", self.init.v, self.init.v, cols=slice(0, 1))
-        return lbx, ubx
+        return (tx.bounds().set("q", model.lowerPositionLimit, model.upperPositionLimit).set("v", -50.0, 50.0)
+                .set("u", -self.cfg.controls.bound_Nm, self.cfg.controls.bound_Nm)
+                .pin_initial_state(self.init.q, self.init.v).arrays())
 
     def build(self, smoothing: Smoothing, with_residuals: bool, guess: Guess) -> NLP:
         """The NLP of one stage, started from ``guess``."""
 
         nq, Pd, di = self.plant.nq, self.Pd, self.dyn_idx
-        blocks = self._layout(with_residuals)
-        n_x = sum(shape[0] * shape[1] for _, shape, _ in blocks.values())
-        iq, iv, ia = (self._index(blocks, b) for b in ("q", "v", "a"))
-        zidx = np.vstack([iq[:, di], iv[:, di], ia])                       # (3 nq, Pd)
-        W = self._input_matrix(blocks, n_x, with_residuals)
+        tx = self.transcription(with_residuals)
+        n_x = tx.n_x
+        zidx = tx.point_states()                                           # (3 nq, Pd)
+        parts = [("u", self.L[di])] + ([("r", np.eye(Pd))] if with_residuals else [])
+        W = tx.point_inputs(parts, width=self.plant.nu + 3)          # the point function's (u, r) inputs
         theta = np.vstack([t[:, di] for t in self.goal_targets] + [(self.w_quad[di] / self.T)[None, :]])
         point, outputs = self._point_functions(smoothing)
-        structured = PointwiseNLP(point, zidx, W, theta, self._defect_matrix(blocks, n_x),
-                                  self._quadratic_cost(blocks, n_x, with_residuals), np.zeros(n_x), n_x)
+        structured = PointwiseNLP(point, zidx, W, theta, tx.defect_matrix(), self._quadratic_cost(tx, with_residuals),
+                                  np.zeros(n_x), n_x)
         nlp_dict, derivatives = structured.build()
 
         # outputs at the dynamics points (for reports)
         x = nlp_dict["x"]
         Z = ca.reshape(x[zidx.ravel(order="F").tolist()], 3 * nq, Pd)
-        Wx = ca.reshape(ca.mtimes(_dm(W), x), self.plant.nu + 3, Pd)
+        Wx = ca.reshape(ca.mtimes(dm(W), x), self.plant.nu + 3, Pd)
         res_o, grf_o, cop_o = outputs.map(Pd, "serial")(Z, Wx, ca.DM(theta))
         out_fn = ca.Function("outputs", [x], [grf_o, res_o, cop_o], ["x"], ["grf", "residual", "cop_x"])
 
-        lbx, ubx = self._bounds(blocks, n_x)
+        lbx, ubx = self._bounds(tx)
         n_g = nlp_dict["g"].shape[0]
-        nlp = NLP(nlp_dict, derivatives, np.zeros(n_x), lbx, ubx, np.zeros(n_g), np.zeros(n_g), blocks, out_fn,
+        nlp = NLP(nlp_dict, derivatives, np.zeros(n_x), lbx, ubx, np.zeros(n_g), np.zeros(n_g), tx, out_fn,
                   with_residuals)
         values = {"q": guess.q, "v": guess.v, "a": guess.a[:, di], "u": guess.u}
         if with_residuals:
@@ -299,6 +247,12 @@ class TrackingProblem:
         return Guess(self.t_points, vals["q"], vals["v"], a, vals["u"], r, source)
 
 
+def mesh_times(cfg: Problem, T: float, intervals: Optional[int] = None) -> tuple[np.ndarray, np.ndarray]:
+    """(collocation point times (P,), moment node times (M,)) of a stage's mesh, without building
+    its problem: what a start on that mesh (a data or forward-simulated guess) needs."""
+    return get_scheme(cfg.mesh.scheme).times(T, intervals or cfg.mesh.intervals), moment_nodes(T, cfg.controls.nodes)
+
+
 def goal_targets_at(goals, window: Window, t: np.ndarray, pelvis_ty_offset: float = 0.0,
                     cop_threshold_N: Optional[float] = None) -> list[np.ndarray]:
     """Each goal's target rows at times t, from the data splines (pelvis height shifted by the
@@ -319,14 +273,6 @@ def goal_targets_at(goals, window: Window, t: np.ndarray, pelvis_ty_offset: floa
 def cop_threshold_N(cfg: Problem, body_weight_N: float) -> float:
     """The CoP goal's gate [N]: ``tracking.cop_threshold_fraction_bw`` of body weight."""
     return cfg.tracking.cop_threshold_fraction_bw * body_weight_N
-
-
-def _sx_to_sparse(J: ca.SX):
-    """A constant SX matrix as a scipy sparse matrix."""
-
-    Jd = ca.evalf(J)
-    r, c = Jd.sparsity().get_triplet()
-    return sps.csr_matrix((np.asarray(Jd.nonzeros(), float), (r, c)), shape=Jd.shape)
 
 
 class SampleCost:

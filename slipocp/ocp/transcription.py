@@ -29,9 +29,11 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from functools import cached_property
+from typing import Optional
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sps
 
 from slipocp.conventions import COLLOCATION_SCHEMES, WITHDRAWN_SCHEMES
 
@@ -71,6 +73,25 @@ class Scheme(ABC):
 
     def n_points(self, N: int) -> int:
         return self.per_interval * N + 1
+
+    @abstractmethod
+    def abscissae(self) -> np.ndarray:
+        """Where the points of one interval lie, as fractions (per_interval,) of the step."""
+
+    @abstractmethod
+    def defect_rows(self, lam: np.ndarray, nq: int, N: int) -> list[np.ndarray]:
+        """A vector over the defect rows (e.g. their multipliers) as one (nq, N per_interval) array
+        per kind of defect (column k per_interval + i = point i of interval k): the row layout of
+        :meth:`defects`, known only to the scheme."""
+
+    @abstractmethod
+    def defect_vector(self, parts: list[np.ndarray], nq: int, N: int) -> np.ndarray:
+        """Inverse of :meth:`defect_rows`."""
+
+    @abstractmethod
+    def accelerations(self, t: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Accelerations (n, Pd) at the dynamics points implied by velocities v (n, P) at the points t
+        (P,): the velocity defects solved for a (a solution's accelerations from its states)."""
 
     def dynamics_points(self, N: int) -> np.ndarray:
         """Indices of the points that carry a and the dynamics residual."""
@@ -133,6 +154,33 @@ class RadauIIA(Scheme):
         w[1:] = np.tile(b * (T / N), N)
         return w
 
+    def abscissae(self) -> np.ndarray:
+        return self.tableau[0]
+
+    def defect_rows(self, lam: np.ndarray, nq: int, N: int) -> list[np.ndarray]:
+        s = self.stages
+        out = []
+        for blk in np.split(np.asarray(lam, float), 2):        # positions, velocities: (s nq, N) column-major
+            cols = blk.reshape(N, s, nq)                         # [interval, stage, coordinate]
+            out.append(cols.transpose(2, 0, 1).reshape(nq, N * s))
+        return out
+
+    def defect_vector(self, parts: list[np.ndarray], nq: int, N: int) -> np.ndarray:
+        s = self.stages
+        return np.concatenate([np.asarray(p, float).reshape(nq, N, s).transpose(1, 2, 0).ravel() for p in parts])
+
+    def accelerations(self, t: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Per interval (v_ki - v_k) / h = sum_j A_ij a_kj solved for a (Radau IIA has no dynamics at t = 0)."""
+        _, A, _ = self.tableau
+        s = self.stages
+        N = (len(t) - 1) // s
+        h = (t[-1] - t[0]) / N
+        a = np.empty((v.shape[0], N * s))
+        for k in range(N):
+            r = (v[:, s * k + 1: s * k + 1 + s] - v[:, [s * k]]) / h     # (n, s)
+            a[:, s * k: s * k + s] = np.linalg.solve(A, r.T).T
+        return a
+
     def defects(self, q, v, a, T: float, N: int):
         _, A, _ = self.tableau
         s, h = self.stages, T / N
@@ -172,3 +220,175 @@ def get_scheme(name: str) -> Scheme:
         return SCHEMES[name]
     except KeyError:
         raise ValueError(f"unknown collocation scheme {name!r}; choose from {sorted(SCHEMES)}") from None
+
+
+#: accelerations are decision variables x this (rad/s^2, m/s^2 ~ 10: O(1) for IPOPT, STYLE 5)
+SCALE_A = 10.0
+
+
+class Transcription:
+    """One direct-collocation transcription of a second-order system x = (q, v) on [t0, t0 + T]:
+    the mesh (N intervals of a :class:`Scheme`), the decision vector's layout, the scheme's defect
+    rows, bounds, and the transfer of a solution's multipliers onto another mesh.  Problem-agnostic
+    (like rockit's method class, which owns variables, constraints and the initial guess): the dry
+    tracking problem (:mod:`slipocp.ocp.problem`) and the recovery NLP (:mod:`slipocp.recovery.ocp`)
+    write none of this themselves.
+
+    Layout: blocks ``q`` (nq, P) and ``v`` (nq, P) at every point, ``a`` (nq, Pd) at the dynamics
+    points, then the problem's own ``extra`` blocks ``(name, shape, scale)`` (moment nodes, residual
+    forces, corrections), each stored column-major and divided by its scale.  Every position in the
+    decision vector is read from :meth:`index`, so another ordering (stage by stage, for a structure-
+    exploiting solver) would change this class alone."""
+
+    def __init__(self, scheme: Scheme, T: float, N: int, nq: int, extra=(), t0: float = 0.0):
+        self.scheme, self.T, self.N, self.nq, self.t0 = scheme, float(T), int(N), int(nq), float(t0)
+        self.h = self.T / self.N
+        self.t_points = self.t0 + scheme.times(self.T, self.N)
+        self.P = len(self.t_points)
+        self.dyn_idx = scheme.dynamics_points(self.N)
+        self.Pd = len(self.dyn_idx)
+        #: quadrature weights (P,) of an integral over the window (sum T), zero off the dynamics points
+        self.w_quad = scheme.quadrature(self.T, self.N)
+        self.blocks, offset = {}, 0
+        for name, shape, scale in (("q", (nq, self.P), 1.0), ("v", (nq, self.P), 1.0),
+                                   ("a", (nq, self.Pd), SCALE_A), *extra):
+            self.blocks[name] = (offset, tuple(shape), float(scale))
+            offset += shape[0] * shape[1]
+        self.n_x = offset
+
+    # ------------------------------------------------------------------------------ layout
+    def index(self, name: str) -> np.ndarray:
+        """Positions (shape of the block) of a block's entries in the decision vector."""
+        start, shape, _ = self.blocks[name]
+        return start + np.arange(shape[0] * shape[1]).reshape(shape, order="F")
+
+    def unpack(self, x: np.ndarray) -> dict:
+        """Scaled decision vector -> {block: values in SI units}."""
+        x = np.asarray(x, float)
+        return {name: x[self.index(name)] * scale for name, (_, _, scale) in self.blocks.items()}
+
+    def pack(self, values: dict) -> np.ndarray:
+        """{block: values in SI units} -> scaled decision vector (every block required)."""
+        x = np.zeros(self.n_x)
+        for name, (_, shape, scale) in self.blocks.items():
+            x[self.index(name)] = np.asarray(values[name], float).reshape(shape) / scale
+        return x
+
+    def raw(self, x: np.ndarray, name: str) -> np.ndarray:
+        """A block of a vector over the decision variables as the solver sees it (no scaling): for
+        multipliers and bound values."""
+        return np.asarray(x)[self.index(name)]
+
+    def symbolic(self, xs, name: str):
+        """A block of a symbolic decision vector, in SI units (SX/MX (rows, cols))."""
+        start, shape, scale = self.blocks[name]
+        return ca.reshape(xs[start:start + shape[0] * shape[1]], *shape) * scale
+
+    def point_states(self) -> np.ndarray:
+        """Indices (3 nq, Pd) of each dynamics point's scaled (q, v, a)."""
+        return np.vstack([self.index("q")[:, self.dyn_idx], self.index("v")[:, self.dyn_idx], self.index("a")])
+
+    def point_inputs(self, parts, width: Optional[int] = None) -> sps.csr_matrix:
+        """W (nw Pd, n_x): each dynamics point's linear inputs, stacked per point in the order of
+        ``parts`` = [(block, weights (Pd, block columns)), ...] - e.g. moment nodes through the
+        interpolation matrix, residual forces through the identity; ``width`` = nw when the point
+        function takes more inputs than the parts fill (the rest stay zero)."""
+
+        nw = width if width is not None else sum(self.blocks[b][1][0] for b, _ in parts)
+        rows, cols, vals = [], [], []
+        for j in range(self.Pd):
+            r0 = j * nw
+            for block, weights in parts:
+                idx = self.index(block)
+                for k in np.flatnonzero(weights[j]):
+                    rows += list(range(r0, r0 + idx.shape[0]))
+                    cols += list(idx[:, k])
+                    vals += [float(weights[j, k])] * idx.shape[0]
+                r0 += idx.shape[0]
+        return sps.coo_matrix((vals, (rows, cols)), shape=(nw * self.Pd, self.n_x)).tocsr()
+
+    # ------------------------------------------------------------------------------ constraints
+    def defect_matrix(self) -> sps.csr_matrix:
+        """D: the scheme's defects are linear in the scaled variables; their constant Jacobian."""
+
+        xs = ca.SX.sym("x", self.n_x)
+        J = ca.evalf(ca.jacobian(self.scheme.defects(self.symbolic(xs, "q"), self.symbolic(xs, "v"),
+                                                     self.symbolic(xs, "a"), self.T, self.N), xs))
+        r, c = J.sparsity().get_triplet()
+        return sps.csr_matrix((np.asarray(J.nonzeros(), float), (r, c)), shape=J.shape)
+
+    def bounds(self) -> "Bounds":
+        return Bounds(self)
+
+    # ------------------------------------------------------------------------------ warm starts
+    def transfer_multipliers(self, new: "Transcription", lam_x: np.ndarray, lam_g: np.ndarray, n_point_rows: int,
+                             carried: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
+        """A solution's multipliers on this mesh moved onto ``new``'s (same scheme, no dynamics at
+        t = 0): per-point rows (``n_point_rows`` per dynamics point, then the defects - the layout of
+        :class:`slipocp.codegen.structured.PointwiseNLP`) and the q, v, a bound multipliers
+        interpolated per stage index as densities (:func:`transfer_point_values`), the pinned initial
+        state's as they are, and the ``carried`` blocks (e.g. moment nodes, the same on both meshes)
+        copied."""
+        sc, s = self.scheme, self.scheme.per_interval
+        if new.scheme is not sc or self.Pd != self.N * s or new.Pd != new.N * s:
+            raise ValueError("multipliers move between meshes of one scheme with s points per interval and none at t = 0")
+        c = sc.abscissae()
+
+        def move(values):
+            return transfer_point_values(values, self.h, new.h, c, new.N)
+
+        n_dyn = n_point_rows * self.Pd
+        dyn = np.asarray(lam_g[:n_dyn]).reshape(self.Pd, n_point_rows).T
+        defects = sc.defect_rows(np.asarray(lam_g[n_dyn:]), self.nq, self.N)
+        lam_g_new = np.concatenate([move(dyn).T.ravel(),
+                                    sc.defect_vector([move(d) for d in defects], new.nq, new.N)])
+        blocks = {name: np.hstack([self.raw(lam_x, name)[:, :1], move(self.raw(lam_x, name)[:, 1:])])
+                  for name in ("q", "v")}
+        blocks["a"] = move(self.raw(lam_x, "a"))
+        blocks.update({name: self.raw(lam_x, name) for name in carried})
+        lam_x_new = np.zeros(new.n_x)
+        for name, values in blocks.items():
+            lam_x_new[new.index(name)] = values
+        return lam_x_new, lam_g_new
+
+
+def transfer_point_values(values: np.ndarray, h_old: float, h_new: float, c: np.ndarray, n_new: int) -> np.ndarray:
+    """Values (rows, N_old s) at a mesh's stage points (abscissae ``c``, column k s + i = stage i of
+    interval k) onto N_new intervals: each stage index interpolated on its own in time as a density
+    (/ h), then times the new step - a multiplier of a constraint integrated over one interval scales
+    with h, and stages with unequal quadrature weights (Radau) do not lie on one curve."""
+    s = len(c)
+    rows, n_old = values.shape[0], values.shape[1] // s
+    out = np.zeros((rows, n_new * s))
+    for i in range(s):
+        t_old = (np.arange(n_old) + c[i]) * h_old
+        t_new = (np.arange(n_new) + c[i]) * h_new
+        out[:, i::s] = np.vstack([np.interp(t_new, t_old, r) for r in values[:, i::s] / h_old]) * h_new
+    return out
+
+
+class Bounds:
+    """Simple bounds on a transcription's decision vector, set per block in SI units."""
+
+    def __init__(self, tx: Transcription):
+        self.tx = tx
+        self.lbx, self.ubx = np.full(tx.n_x, -np.inf), np.full(tx.n_x, np.inf)
+
+    def set(self, name: str, lo, hi, cols=slice(None)) -> "Bounds":
+        """lo, hi: scalars or (rows,) per row of the block, on the columns ``cols`` (all by default)."""
+        idx = self.tx.index(name)[:, cols]
+        scale = self.tx.blocks[name][2]
+
+        def full(x):
+            return np.broadcast_to(np.reshape(x, (-1, 1)) if np.ndim(x) else x, idx.shape)
+
+        self.lbx[idx] = full(np.asarray(lo, float)) / scale
+        self.ubx[idx] = full(np.asarray(hi, float)) / scale
+        return self
+
+    def pin_initial_state(self, q0, v0) -> "Bounds":
+        """The state at the first point fixed (the preliminary fit's, or the passive run's at L)."""
+        return self.set("q", q0, q0, cols=slice(0, 1)).set("v", v0, v0, cols=slice(0, 1))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.lbx, self.ubx

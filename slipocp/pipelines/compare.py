@@ -31,7 +31,7 @@ from slipocp.errors import InputError
 from slipocp.model.simulate import Simulator
 from slipocp.ocp.guess import data_guess, forward_guess
 from slipocp.ocp.homotopy import solve_tracking
-from slipocp.ocp.problem import SampleCost, TrackingProblem
+from slipocp.ocp.problem import SampleCost, mesh_times
 from slipocp.ocp.solution import DrySolution
 from slipocp.reports import plots
 from slipocp.reports.text import compare_markdown, stderr_log
@@ -64,7 +64,7 @@ def critical_of(prep: Prepared, sol: DrySolution) -> Optional[float]:
                       prep.subject.leading_leg, cfg)
     mus = list(mu_values(cfg))
     rows = [{"mu": m, **study.metrics(tr)} for m, tr in zip(mus, study.trials(mus))]
-    return analysis.critical_mu_of(rows, cfg.critical_knee_rmse_deg)
+    return analysis.critical_mu_of_trials(rows, cfg.critical_knee_rmse_deg)
 
 
 def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, results_root=None, quiet=False,
@@ -77,8 +77,8 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
     K = cfg.swarm.warm_start_iterations
     iters = swarm_iterations or cfg.swarm.iterations
     context = json.dumps(resolved_config(prep.subject, prep.problem), sort_keys=True, default=str)
-    tp_coarse = TrackingProblem(prep.plant, prep.window, cfg, prep.init, cfg.homotopy.coarse_intervals or None)
-    guess = data_guess(prep.plant, prep.window, tp_coarse.t_points, tp_coarse.t_nodes, prep.init, cfg.smoothing)
+    coarse = mesh_times(cfg, prep.window.window_s, cfg.homotopy.coarse_intervals or None)   # (points, nodes)
+    guess = data_guess(prep.plant, prep.window, *coarse, prep.init, cfg.smoothing)
     if resume is not None:  # a missing or foreign checkpoint fails before any work is done (exit 2)
         load_checkpoint(resume, prep.plant, prep.window, cfg, prep.init, guess.u, context)
     run_dir = RunFolder(prep.subject.name, "compare", results_root)
@@ -97,9 +97,9 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
             f"{cfg.swarm.nelder_mead_every})")
         swarm_sol, at_K = _swarm(prep, guess.u, iters, run_dir, resume, context, quiet)
         # 3. IPOPT warm-started from the swarm after K iterations
-        warm = _warm_start(prep, tp_coarse, at_K, quiet, log)
+        warm = _warm_start(prep, coarse, at_K, quiet, log)
         # 4. one yardstick
-        sim = Simulator(prep.plant, ip.t_nodes, None, rtol=cfg.slip.rtol, atol=cfg.slip.atol, jit=cfg.slip.jit)
+        sim = Simulator.exact(prep.plant, ip.t_nodes, cfg.slip)
         cost = SampleCost(prep.plant, prep.window, cfg)
         idx = np.array([int(np.argmin(np.abs(sim.times - t))) for t in prep.window.times])
         judged = {"ipopt": judge(prep, sim, cost, ip, idx), "swarm": judge(prep, sim, cost, swarm_sol, idx)}
@@ -145,7 +145,7 @@ def _swarm(prep: Prepared, u_guess, iters: int, run_dir: RunFolder, resume, cont
     return sol, at_K
 
 
-def _warm_start(prep: Prepared, tp_coarse: TrackingProblem, at_K: dict, quiet: bool, log) -> Optional[DrySolution]:
+def _warm_start(prep: Prepared, coarse: tuple, at_K: dict, quiet: bool, log) -> Optional[DrySolution]:
     """IPOPT started from the forward simulation of the swarm's best after K iterations (None when
     the swarm never got there or that start cannot be simulated)."""
     if "u" not in at_K:
@@ -154,7 +154,7 @@ def _warm_start(prep: Prepared, tp_coarse: TrackingProblem, at_K: dict, quiet: b
     log(f"IPOPT (warm start from the swarm after {K} iterations)")
     u_K = np.asarray(at_K["u"]).reshape(prep.plant.nu, -1)
     try:
-        g = forward_guess(prep.plant, tp_coarse.t_points, tp_coarse.t_nodes, u_K, prep.init.q, prep.init.v,
+        g = forward_guess(prep.plant, *coarse, u_K, prep.init.q, prep.init.v,
                           cfg.smoothing, f"swarm after {K} iterations")
         return solve_tracking(prep.plant, prep.window, cfg, prep.init, progress=not quiet, guess=g)
     except RuntimeError as exc:

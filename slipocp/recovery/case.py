@@ -116,7 +116,7 @@ class RecoveryCase:
         self.t_nodes = self.dt * np.arange(n + 1)
         self.u_dry = interpolate_moments(sol["t_nodes"], sol["u"], self.t_nodes)   # clamped: held beyond
         slip = self.problem.slip
-        self.sim = Simulator(self.plant, self.t_nodes, None, rtol=slip.rtol, atol=slip.atol, jit=slip.jit)
+        self.sim = Simulator.exact(self.plant, self.t_nodes, slip)
         self.smoothing = self.problem.smoothing.scaled(self.cfg.smoothing_factor)
         self._kinematics()
         self.dry = self.sim.run(sol["q0"], sol["v0"], self.u_dry, DRY)

@@ -30,13 +30,13 @@ from slipocp.errors import InputError
 from slipocp.formats.external_loads import grf_columns
 from slipocp.formats.sto import write_sto
 from slipocp.recovery.case import CRITERION_VERSION, get_case, recovery_cell, rejudge
-from slipocp.reports.recovery import recovery_figure, recovery_markdown, recovery_table
-from slipocp.results import PartialDir, dumps
+from slipocp.results import dumps
+from slipocp.results.recovery_files import write_recovery_map
 
 BULKY = ("motion", "solution")
 
 
-def critical_mu_of(run_dir: Path) -> float:
+def swept_critical_mu(run_dir: Path) -> float:
     """The critical mu of the run's latest complete full sweep (``<run>/sweep*/sweep.json``)."""
     found = []
     for p in sorted(Path(run_dir).glob("sweep*/sweep.json")):
@@ -55,7 +55,7 @@ def critical_mu_of(run_dir: Path) -> float:
 def default_mus(run_dir: Path, problem: Problem) -> list[float]:
     """``recovery.mu_points`` values from the critical mu down to ``recovery.mu_floor`` (0.01 grid)."""
     cfg = problem.recovery
-    crit = critical_mu_of(run_dir)
+    crit = swept_critical_mu(run_dir)
     if crit < cfg.mu_floor:
         raise InputError(f"critical mu {crit} is below mu_floor {cfg.mu_floor}", field="recovery.mu_floor")
     return sorted({round(float(m), 2) for m in np.linspace(crit, cfg.mu_floor, cfg.mu_points)}, reverse=True)
@@ -105,9 +105,7 @@ def run_map(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], pro
             bar.update()
     bar.close()
     summary = _summary(case, run_dir, mus, latencies, cells, time.perf_counter() - t0)
-    folder = PartialDir(run_dir, "recovery")
-    _write(folder.path, case, summary, cells)
-    out = folder.finish(summary["status"])
+    out = write_recovery_map(run_dir, "recovery", summary, lambda folder: _write_cells(folder, case, summary, cells))
     log(f"recovery map: {summary['counts']} in {summary['wall_time_s']:.0f} s -> {out}")
     return out, summary
 
@@ -153,21 +151,17 @@ def cell_counts(cells: list) -> dict:
 
 def try_critical(run_dir: Path) -> Optional[float]:
     try:
-        return critical_mu_of(run_dir)
+        return swept_critical_mu(run_dir)
     except InputError:
         return None
 
 
-def _write(out: Path, case, summary: dict, cells: dict) -> None:
-
+def _write_cells(out: Path, case, summary: dict, cells: dict) -> None:
+    """The map folder's own part: every cell's JSON and its motions (listed in the summary)."""
     (out / "cells").mkdir()
     for (mu, L), cell in cells.items():
         (out / "cells" / f"{_tag(mu, L)}.json").write_text(dumps(cell))
     summary["motions"] = write_motions(out, case, cells)
-    (out / "recovery_table.md").write_text(recovery_table(summary))
-    recovery_figure(out / "recovery_map.png", summary)
-    (out / "RECOVERY.md").write_text(recovery_markdown(summary))
-    (out / "recovery.json").write_text(dumps(summary))
 
 
 def write_motions(out: Path, case, cells: dict) -> list:

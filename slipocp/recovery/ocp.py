@@ -23,8 +23,8 @@ from slipocp.codegen.structured import PointwiseNLP
 from slipocp.conventions import mu_vector
 from slipocp.model.controls import interpolate_moments, linear_interpolation_matrix
 from slipocp.ocp import ipopt as ip
-from slipocp.ocp.problem import NLP, SCALE_A, SCALE_RES, SCALE_U, _sx_to_sparse
-from slipocp.ocp.transcription import get_scheme
+from slipocp.ocp.problem import NLP, SCALE_RES, SCALE_U
+from slipocp.ocp.transcription import SCALE_A, Transcription, get_scheme
 
 #: the effort's normalisation in the NLP objective: (100 N m)^2 over 0.1 s costs one unit
 EFFORT_SCALE = SCALE_U ** 2 * 0.1
@@ -59,33 +59,25 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     ``warm``: variables of a solved cell of the same latency (its q, v, a, du), else the passive run.
     ``offsets`` (4,): shift each criterion limit of the collocation by this (the forward run's excess
     over the collocation's on a previous attempt, see :func:`slipocp.recovery.case.recovery_cell`)."""
-    cfg, pl = case.cfg, case.plant
-    nq, nj = pl.nq, len(case.joints)
-    L, To, N, scheme, t_pts, di = _grid(case, k_lat)
-    P = len(t_pts)
-    Pd = len(di)
+    cfg = case.cfg
+    nj = len(case.joints)
     nodes = case.t_nodes[k_lat:]
     K = len(nodes) - 1                                       # free dU nodes (after L)
+    tx = cell_mesh(case, k_lat, extra=[("du", (nj, K), SCALE_U)])
+    L, N, t_pts, di, P, Pd, n_x = tx.t0, tx.N, tx.t_points, tx.dyn_idx, tx.P, tx.Pd, tx.n_x
     Lm = linear_interpolation_matrix(nodes, t_pts)[:, 1:]    # (P, K): dU(L) = 0
-    blocks, n_x = _layout(nq, nj, P, Pd, K)
-
-    def index(name):
-        start, shape, _ = blocks[name]
-        return start + np.arange(shape[0] * shape[1]).reshape(shape, order="F")
-
-    iq, iv, ia, idu = (index(b) for b in ("q", "v", "a", "du"))
-    zidx = np.vstack([iq[:, di], iv[:, di], ia])
-    W = _du_interpolation(Lm, di, idu, n_x)
+    zidx = tx.point_states()
+    W = tx.point_inputs([("du", Lm[di])])
     u_dry = interpolate_moments(case.t_nodes, case.u_dry, t_pts[di])
     ref = np.vstack([np.interp(t_pts[di], case.dry.t, r) for r in case.dry_raw])
     theta = np.vstack([u_dry, np.repeat(np.asarray(mu_vector(case.leg, mu), float).reshape(2, 1), Pd, 1), ref])
-    D = _defects(scheme, blocks, n_x, To, N)
-    Q = _effort_hessian(_free_mass(K, case.dt), idu, n_x)
+    D = tx.defect_matrix()
+    Q = _effort_hessian(_free_mass(K, case.dt), tx.index("du"), n_x)
     point = _point_function(case, case.smoothing)
     nlp_dict, derivs = PointwiseNLP(point, zidx, W, theta, D, Q, np.zeros(n_x), n_x).build()
-    lbx, ubx = _bounds(case, blocks, index, passive, k_lat, n_x)
+    lbx, ubx = _bounds(case, tx, passive, k_lat)
     lbg, ubg = _constraint_bounds(case, Pd, D.shape[0], np.zeros(4) if offsets is None else offsets)
-    nlp = NLP(nlp_dict, {**derivs, **EXTRA_IPOPT}, np.zeros(n_x), lbx, ubx, lbg, ubg, blocks, None, False)
+    nlp = NLP(nlp_dict, {**derivs, **EXTRA_IPOPT}, np.zeros(n_x), lbx, ubx, lbg, ubg, tx, None, False)
     start = _guess(passive, t_pts, di, nj, K)
     if warm is not None and "solution" in warm:        # a shorter latency's solution
         warm = shifted_warm(case, warm["solution"], warm["latency_s"], k_lat)
@@ -99,21 +91,19 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     du = np.zeros((nj, len(case.t_nodes)))
     du[:, k_lat + 1:] = vals["du"]
     dev_end = _deviation_at_end(case, vals, theta)
-    report = {"intervals": N, "points": P, "n_x": n_x, "scheme": scheme.name,
+    report = {"intervals": N, "points": P, "n_x": n_x, "scheme": tx.scheme.name,
               "effort_N2m2s": float(res.objective * EFFORT_SCALE), "end_deviations": dev_end,
               "margin": cfg.collocation_margin, "warm_start": warm_used}
     return res, du, report, vals
 
 
 
-def _grid(case, k_lat: int):
-    """(L, T - L, intervals N, scheme, point times (P,), dynamics-point indices) of a cell's mesh:
-    ``recovery.mesh_step_s`` intervals from L to the horizon."""
+def cell_mesh(case, k_lat: int, extra=()) -> Transcription:
+    """A cell's transcription: ``recovery.mesh_step_s`` intervals of the problem's scheme from the
+    latency L = t_nodes[k_lat] to the horizon, with the problem's ``extra`` blocks."""
     L = float(case.t_nodes[k_lat])
-    To = case.T - L
-    N = max(2, int(round(To / case.cfg.mesh_step_s)))
-    scheme = get_scheme(case.problem.mesh.scheme)
-    return L, To, N, scheme, L + scheme.times(To, N), scheme.dynamics_points(N)
+    N = max(2, int(round((case.T - L) / case.cfg.mesh_step_s)))
+    return Transcription(get_scheme(case.problem.mesh.scheme), case.T - L, N, case.plant.nq, extra, t0=L)
 
 
 def shifted_warm(case, solution: dict, latency: float, k_lat: int) -> dict | None:
@@ -121,8 +111,8 @@ def shifted_warm(case, solution: dict, latency: float, k_lat: int) -> dict | Non
     the points / nodes of this cell's mesh (which are a subset of the shorter latency's when both
     latencies fall on the mesh grid), else None.  The state at L is then re-pinned to the passive
     run's by the bounds (the neighbour's correction was already acting there)."""
-    _, _, _, _, t_new, di_new = _grid(case, k_lat)
-    _, _, _, _, t_old, di_old = _grid(case, case.latency_index(latency))
+    new, old = cell_mesh(case, k_lat), cell_mesh(case, case.latency_index(latency))
+    t_new, di_new, t_old, di_old = new.t_points, new.dyn_idx, old.t_points, old.dyn_idx
 
     def pick(t_from, t_to):
         k = np.searchsorted(t_from, t_to - 1e-9)
@@ -138,29 +128,6 @@ def shifted_warm(case, solution: dict, latency: float, k_lat: int) -> dict | Non
     if kp is None or ka is None or kn is None or q.shape[1] != len(t_old) or du.shape[1] <= int(kn.max()):
         return None
     return {"q": q[:, kp], "v": v[:, kp], "a": a[:, ka], "du": du[:, kn]}
-
-
-def _layout(nq: int, nj: int, P: int, Pd: int, K: int) -> tuple[dict, int]:
-    """The decision vector's blocks ``name -> (offset, shape, scale)``: q and v at every point, a at
-    the dynamics points, the K free dU nodes; and its length."""
-    blocks, off = {}, 0
-    for name, shape, scale in (("q", (nq, P), 1.0), ("v", (nq, P), 1.0), ("a", (nq, Pd), SCALE_A),
-                               ("du", (nj, K), SCALE_U)):
-        blocks[name] = (off, shape, scale)
-        off += shape[0] * shape[1]
-    return blocks, off
-
-
-def _du_interpolation(Lm: np.ndarray, di: np.ndarray, idu: np.ndarray, n_x: int) -> sps.csr_matrix:
-    """W (nj * Pd, n_x): dU at each dynamics point, linear in the free dU nodes (rows ``Lm``)."""
-    nj = idu.shape[0]
-    rows, cols, vals = [], [], []
-    for j, pj in enumerate(di):
-        for k in np.flatnonzero(Lm[pj]):
-            rows += [j * nj + m for m in range(nj)]
-            cols += list(idu[:, k])
-            vals += [Lm[pj, k]] * nj
-    return sps.coo_matrix((vals, (rows, cols)), shape=(nj * len(di), n_x)).tocsr()
 
 
 def _effort_hessian(Mk: np.ndarray, idu: np.ndarray, n_x: int) -> sps.csr_matrix:
@@ -182,35 +149,13 @@ def _free_mass(K: int, dt: float) -> np.ndarray:
     return mass_matrix(K + 1, dt)[1:, 1:]
 
 
-def _defects(scheme, blocks: dict, n_x: int, T: float, N: int):
-    xs = ca.SX.sym("x", n_x)
-
-    def blk(name):
-        start, shape, scale = blocks[name]
-        return ca.reshape(xs[start:start + shape[0] * shape[1]], *shape) * scale
-
-    return _sx_to_sparse(ca.jacobian(scheme.defects(blk("q"), blk("v"), blk("a"), T, N), xs))
-
-
-def _bounds(case, blocks, index, passive, k_lat: int, n_x: int):
+def _bounds(case, tx: Transcription, passive, k_lat: int):
     """Ranges of motion on q, |v| <= 50, |dU| <= bound_Nm; the state at L pinned to the passive run's."""
-    lbx, ubx = np.full(n_x, -np.inf), np.full(n_x, np.inf)
     model = case.plant.pm.model
     i_L = int(np.argmin(np.abs(passive.t - case.t_nodes[k_lat])))
-
-    def put(name, lo, hi, cols=slice(None)):
-        idx = index(name)[:, cols]
-        scale = blocks[name][2]
-        lbx[idx] = np.broadcast_to(np.reshape(lo, (-1, 1)) if np.ndim(lo) else lo, idx.shape) / scale
-        ubx[idx] = np.broadcast_to(np.reshape(hi, (-1, 1)) if np.ndim(hi) else hi, idx.shape) / scale
-
-    put("q", model.lowerPositionLimit, model.upperPositionLimit)
-    put("v", -50.0, 50.0)
-    put("du", -case.cfg.bound_Nm, case.cfg.bound_Nm)
-    put("q", passive.q[:, i_L], passive.q[:, i_L], cols=slice(0, 1))
-    put("v", passive.v[:, i_L], passive.v[:, i_L], cols=slice(0, 1))
-    return lbx, ubx
-
+    return (tx.bounds().set("q", model.lowerPositionLimit, model.upperPositionLimit).set("v", -50.0, 50.0)
+            .set("du", -case.cfg.bound_Nm, case.cfg.bound_Nm).pin_initial_state(passive.q[:, i_L], passive.v[:, i_L])
+            .arrays())
 
 def _constraint_bounds(case, Pd: int, n_lin: int, offsets: np.ndarray):
     """Per dynamics point: nv residuals = 0, then the 4 deviations (path rows everywhere, terminal rows

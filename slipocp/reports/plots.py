@@ -1,7 +1,9 @@
 """Figures in the paper's style (Figs. 3-8).  Plots read arrays and write PNGs; they never solve.
 
 Angles are plotted in degrees, knee *flexion* as -knee_angle (CONVENTIONS), time in ms after heel
-contact of the leading leg.  matplotlib runs with the non-interactive Agg backend.
+contact of the leading leg.  matplotlib runs with the non-interactive Agg backend, imported on the
+first figure (:func:`pyplot`): a run imports this module at once, and only the process that draws
+pays for matplotlib (the sweep's figure helper, :mod:`slipocp.results.figure_worker`).
 """
 from __future__ import annotations
 
@@ -9,13 +11,19 @@ import textwrap
 from pathlib import Path
 from typing import Mapping, Optional, Sequence
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
 
 from slipocp.conventions import FEET, SIDE_NAME, other
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (imported once, on first use)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
 
 EXP = dict(color="k", marker="D", ms=4, ls="none", mfc="white", label="experiment")
 SIM = dict(color="tab:red", marker="s", ms=3.5, lw=1.2, label="simulation")
@@ -46,6 +54,7 @@ def _fit_titles(fig) -> bool:
 
 
 def _finish(fig, path: Path) -> Path:
+    plt = pyplot()
     fig.tight_layout()
     if _fit_titles(fig):
         fig.tight_layout()
@@ -70,6 +79,7 @@ def _panel_labels(leg: str) -> list[tuple[str, str, float]]:
 def _hip_knee_panels(leg: str, keys=("hip_flexion", "knee_flexion"),
                      labels=("hip flexion (deg)", "knee flexion (deg)"), size=(4.6, 5.5)):
     """Two stacked panels (leading hip, leading knee) sharing the time axis: fig, [(ax, key, label)]."""
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=size, sharex=True)
     return fig, [(ax, f"{k}_{leg}", lab) for ax, k, lab in zip(axes, keys, labels)]
 
@@ -91,6 +101,7 @@ def tracking_figure(path: Path, leg: str, t_exp: np.ndarray, exp: Mapping[str, n
     """Paper Fig. 3 / Fig. 8: leading-leg hip and knee flexion, shear and normal GRF, experiment
     (diamonds) vs simulation (line, squares at the data times).  Channel keys: ``hip_flexion_l``,
     ``knee_flexion_l`` (degrees, = -knee_angle), ``shear_l``, ``normal_l`` (N)."""
+    plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(4.2, 8.0), sharex=True)
     for ax, (key, label, _) in zip(axes, _panel_labels(leg)):
         ax.plot(np.asarray(t_sim) * 1e3, sim[key], color=SIM["color"], lw=SIM["lw"])
@@ -116,6 +127,7 @@ def rcof_figure(path: Path, t_exp, rcof_exp, t_sim, rcof_sim, peak_exp: float, p
     samples: the smoothed experimental curve (``t_exp_fine``, ``rcof_exp_fine``) is drawn under the
     sample markers and each peak is marked where it is (``*_time_s``), so the legend's numbers are
     on the figure."""
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.0, 3.2))
     ax.plot(np.asarray(t_sim) * 1e3, rcof_sim, color=SIM["color"], lw=1.2, label=f"simulation (peak {peak_sim:.3f})")
     if t_exp_fine is not None and rcof_exp_fine is not None:
@@ -144,6 +156,7 @@ def slip_family_figure(path: Path, leg: str, t: np.ndarray, dry: Mapping[str, np
     """Paper Fig. 5: leading hip and knee flexion for a family of mu with the dry curve (dash-dot);
     arrows mark divergence onsets when given; trials whose leading foot left the floor (``lifted``)
     are dashed and labelled "lift"."""
+    plt = pyplot()
     fig, panels = _hip_knee_panels(leg, size=(4.6, 6.0))
     cmap = plt.get_cmap("viridis")
     mus = [mu for mu, _ in trials]
@@ -179,6 +192,7 @@ def _onset_arrows(ax, arrows) -> None:
 
 def heel_slip_figure(path: Path, t: np.ndarray, trials: Sequence[tuple[float, np.ndarray]], title: str = "") -> Path:
     """Heel slip distance of the leading foot vs time for a family of mu."""
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.0, 3.2))
     cmap = plt.get_cmap("viridis")
     mus = [mu for mu, _ in trials]
@@ -219,6 +233,7 @@ def moments_figure(path: Path, leg: str, t: np.ndarray, sets: Mapping[str, Mappi
 
 def cost_history_figure(path: Path, histories: Mapping[str, tuple[np.ndarray, np.ndarray]], title: str = "") -> Path:
     """Cost vs wall time for several optimisers on one log plot."""
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.0, 3.4))
     for name, (t, cost) in histories.items():
         ax.semilogy(np.maximum(np.asarray(t), 1e-3), cost, lw=1.3, label=name)
@@ -238,6 +253,7 @@ def cop_figure(path: Path, t: np.ndarray, cop_sim: np.ndarray, normal_sim: np.nd
     """Centre of pressure x (cm, lab frame) of both feet, model vs force plate, leading foot on top,
     each drawn only where that foot carries more than ``threshold_N`` (the CoP error's gate).
     cop_* (2, n) [m], normal_* (2, n) [N], ordered (l, r)."""
+    plt = pyplot()
     side = SIDE_NAME
     order = [leg, other(leg)]
     fig, axes = plt.subplots(2, 1, figsize=(4.8, 5.5), sharex=True)
@@ -264,6 +280,7 @@ def moments_vs_id_figure(path: Path, t: np.ndarray, sim: Mapping[str, np.ndarray
     """Leading / trailing hip, knee and ankle moments (N m, positive drives the coordinate positive:
     hip flexion, knee extension, ankle dorsiflexion), solved vs inverse dynamics; a joint missing from
     the ID set is drawn without its reference."""
+    plt = pyplot()
     trail = other(leg)
     fig, axes = plt.subplots(3, 2, figsize=(8.0, 7.0), sharex=True)
     labels = {"hip_flexion": "hip (N m, + flexion)", "knee_angle": "knee (N m, + extension)",

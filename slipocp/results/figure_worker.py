@@ -98,6 +98,7 @@ def serve() -> None:
     write the list of error messages to the original stdout (anything printed goes to stderr)."""
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    plots.pyplot()   # matplotlib's import, beside the caller's work
     result = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
 

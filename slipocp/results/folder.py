@@ -181,12 +181,27 @@ class PartialDir:
     def final_name(self, status: str) -> str:
         return self.run_id if status in self.good else f"{self.run_id}-{status_suffix(status)}"
 
-    def finish(self, status: str) -> Path:
+    def finish(self, status: str, replace: bool = False) -> Path:
         """Give the folder its final name; call after everything, summary included, is written.
-        A pending Ctrl-C / SIGTERM wins: the folder then stays ``.partial``."""
+        A pending Ctrl-C / SIGTERM wins: the folder then stays ``.partial``.  ``replace``: for a
+        folder that is derived data re-made from files (a study's recovery maps): a finished folder
+        of the same final name is swapped out (renamed aside, then removed) instead of numbered."""
         if self.finished:
             return self.final
         interrupt.check()
+        if replace:
+            target = self.base / self.final_name(status)
+            old = None
+            if target.exists():
+                old = self.base / f"{target.name}.replaced-{os.getpid()}"
+                os.rename(target, old)
+            (self.path / OWNER).unlink(missing_ok=True)
+            os.rename(self.path, target)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+            self.path = self.final = target
+            self.finished, self.status = True, status
+            return target
         target = self.base / self.final_name(status)
         k = 1
         while True:

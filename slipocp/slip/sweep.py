@@ -19,7 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from slipocp import analysis
-from slipocp.config import SlipSweep
+from slipocp.config import SlipSweep, validate
 from slipocp.errors import InputError
 from slipocp.model.plant import Plant
 from slipocp.reports.text import sweep_log_line
@@ -30,17 +30,16 @@ from slipocp.results.sweep_files import write_sweep
 from slipocp.slip.trials import SlipStudy
 
 
-def mu_values(cfg: SlipSweep, source: Optional[str] = None) -> np.ndarray:
-    """mu_start, mu_start - step, ..., down to mu_floor (inclusive), validated."""
-    for name in ("mu_start", "mu_step", "mu_floor"):
-        x = getattr(cfg, name)
-        if not (isinstance(x, (int, float)) and math.isfinite(x)):
-            raise InputError(f"must be a finite number, got {x!r}", source, f"slip.{name}")
-    if not 0 < cfg.mu_floor <= cfg.mu_start <= 2:
-        raise InputError(f"need 0 < mu_floor <= mu_start <= 2, got mu_start={cfg.mu_start}, "
-                         f"mu_floor={cfg.mu_floor}", source, "slip")
-    n = int(math.floor((cfg.mu_start - cfg.mu_floor) / cfg.mu_step + 1e-9)) + 1
-    return np.round(cfg.mu_start - cfg.mu_step * np.arange(n), 10)
+def mu_values(cfg: SlipSweep) -> np.ndarray:
+    """mu_start, mu_start - step, ..., down to mu_floor (inclusive); ``cfg`` is validated (its range
+    rule lives in :class:`slipocp.config.SlipSweep`)."""
+    return np.round(cfg.mu_start - cfg.mu_step * np.arange(cfg.n_trials()), 10)
+
+
+def slip_settings(problem_slip: SlipSweep, overrides: Optional[dict], source=None) -> SlipSweep:
+    """The problem file's ``slip`` section with ``overrides`` (e.g. the command line's range),
+    validated as a whole (``model_copy(update=...)`` would skip the range rule)."""
+    return validate(SlipSweep, {**problem_slip.model_dump(), **(overrides or {})}, source, "slip")
 
 
 def check_mu(mu: float, field: str = "--mu", upper: float = 2.0) -> float:
@@ -81,7 +80,7 @@ def run(run_dir: Path, overrides: Optional[dict] = None, single_mu: Optional[flo
     forced = require_good_run(dry_summary, run_dir, force)
     if forced:
         log(f"WARNING: sweeping a dry run whose status is '{forced}' (--force); the output is marked as forced")
-    cfg = problem.slip.model_copy(update=overrides or {})
+    cfg = slip_settings(problem.slip, overrides)
     mus, mu_record = _mu_choice(cfg, run_dir, single_mu, mus)
     figures = figures or FigureWorker()   # a helper process: imports matplotlib meanwhile, then draws
     try:
@@ -117,7 +116,7 @@ def _mu_choice(cfg: SlipSweep, run_dir: Path, single_mu: Optional[float],
     elif mus is not None:
         mus = np.array(sorted({check_mu(float(m)) for m in mus}, reverse=True))
     else:
-        mus = mu_values(cfg, str(run_dir / "config.yaml"))
+        mus = mu_values(cfg)
     return mus, {"start": cfg.mu_start, "step": cfg.mu_step, "floor": cfg.mu_floor, "n_trials": len(mus),
                  "single": single_mu, "list": [float(m) for m in mus] if listed else None}
 
@@ -128,7 +127,7 @@ def _summary(run_dir: Path, subject, plant: Plant, cfg: SlipSweep, mu_record: di
     simulated and experimental peak RCOF of the dry run, Table 1, realism, knee-before-hip onsets."""
     leg = subject.leading_leg
     ok = [r for r in rows if r.get("success")]
-    crit = analysis.critical_mu_of(rows, cfg.critical_knee_rmse_deg) if mu_record["single"] is None else None
+    crit = analysis.critical_mu_of_trials(rows, cfg.critical_knee_rmse_deg) if mu_record["single"] is None else None
     ok_trials = [tr for tr in trials if tr.success]
     tab = analysis.table1([r["mu"] for r in ok], [tr.q for tr in ok_trials], study.dry.q, plant.pm.idx_q, leg, crit)
     rho = analysis.spearman([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok]) if len(ok) > 2 else None

@@ -23,7 +23,7 @@ class SlipStudy:
 
     def __init__(self, plant: Plant, sol: dict, leg: str, cfg: SlipSweep, threads: Optional[int] = None):
         self.plant, self.sol, self.leg, self.cfg = plant, sol, leg, cfg
-        self.sim = Simulator(plant, sol["t_nodes"], None, rtol=cfg.rtol, atol=cfg.atol, threads=threads, jit=cfg.jit)
+        self.sim = Simulator.exact(plant, sol["t_nodes"], cfg, threads=threads)
         jid, point = analysis.heel_point(plant, leg)
         self.heel = plant.dyn.point_kinematics([jid], point.reshape(3, 1), name="heel")
         self._heel_maps: dict = {}

@@ -219,4 +219,4 @@ def mu_list(study: Study, slip: SlipSweep, source: str) -> list[float]:
     if study.sweep.mu is not None:
         return [float(m) for m in study.sweep.mu]
     cfg = validate(SlipSweep, {**slip.model_dump(), **study.sweep.range_overrides()}, Path(source), "sweep")
-    return [float(m) for m in mu_values(cfg, source)]
+    return [float(m) for m in mu_values(cfg)]

@@ -19,8 +19,8 @@ import numpy as np
 from slipocp.conventions import other
 from slipocp.errors import InputError
 from slipocp.recovery.map import cell_counts, try_critical
-from slipocp.reports.recovery import recovery_figure, recovery_markdown, recovery_table
-from slipocp.results import dumps, read_summary
+from slipocp.results import read_summary
+from slipocp.results.recovery_files import write_recovery_map
 from slipocp.study.tasks import Task, state
 
 BULKY = ("solution", "t_nodes", "motion", "du_nodes")
@@ -100,16 +100,11 @@ def _beyond(run: Optional[Path]) -> str:
 
 
 def write_maps(out: Path, tasks: Optional[list] = None, recs: Optional[dict] = None) -> list[Path]:
-    """``<study>/recovery/<group>/{recovery.json, recovery_table.md, recovery_map.png, RECOVERY.md}``
-    per dry run with recover tasks (the heat map is recovery_report's figure); returns the files."""
-
+    """``<study>/recovery/<group>/`` per dry run with recover tasks, through
+    :func:`slipocp.results.recovery_files.write_recovery_map` (re-made from the cells' files on every
+    study run: the previous map of a group is replaced); returns the folders' key files."""
     written = []
     for name, summary in maps_from_study(out, tasks, recs).items():
-        d = Path(out) / "recovery" / name
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "recovery.json").write_text(dumps(summary))
-        (d / "recovery_table.md").write_text(recovery_table(summary))
-        recovery_figure(d / "recovery_map.png", summary)
-        (d / "RECOVERY.md").write_text(recovery_markdown(summary))
-        written += [d / "recovery.json", d / "recovery_map.png"]
+        folder = write_recovery_map(Path(out) / "recovery", name, summary, replace=True)
+        written += [folder / "recovery.json", folder / "recovery_map.png"]
     return written

@@ -14,6 +14,7 @@ from typing import Optional
 import numpy as np
 
 from slipocp.study.recovery_maps import write_maps
+from slipocp.results import dumps
 from slipocp.study.tasks import KINDS, Task
 
 #: columns that differ between runs of the same inputs (timing, who ran it) - not results
@@ -79,11 +80,6 @@ def _parquet(v):
     return v if isinstance(v, (int, float, bool)) or v is None else str(v)
 
 
-def read_table(path: Path) -> list[dict]:
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
-
-
 def critical_mu_figure(table: list[dict], path: Path, title: str) -> Optional[Path]:
     """Critical mu by variant (x) for each subject/window (bars), with the braking-phase
     experimental peak RCOF of the same dry run as a tick: the paper's claim is that the two agree."""
@@ -130,11 +126,16 @@ def critical_mu_figure(table: list[dict], path: Path, title: str) -> Optional[Pa
 
 
 def write_outputs(tasks: list[Task], recs: dict, out: Path, info: dict) -> list[Path]:
+    """The study folder's outputs, all from the task folders' files (so a resumed study and an
+    uninterrupted one write the same): ``table.csv`` [``table.parquet``], ``figures/critical_mu.png``,
+    the recovery maps, and ``study.json`` (the run's timing and statuses) last."""
     table = rows(tasks, recs, out)
     paths = write_table(table, out)
     fig = critical_mu_figure(table, out / "figures" / "critical_mu.png", info.get("study", ""))
     paths += [fig] if fig else []
     if any(t.kind == "recover" for t in tasks):   # the recovery maps: recovery_report's table and heat map
-
         paths += write_maps(out, tasks, recs)
-    return paths
+    tmp = out / "study.json.tmp"
+    tmp.write_text(dumps(info))
+    tmp.replace(out / "study.json")
+    return paths + [out / "study.json"]

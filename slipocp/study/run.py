@@ -259,5 +259,4 @@ def run(study_file, scheduler: Optional[str] = None, workers: Optional[int] = No
             info["statuses"] = {s: sum(1 for r in final.values() if r["status"] == s) for s in
                                 sorted({r["status"] for r in final.values()})}
             paths = write_outputs(tasks, final, out, info)
-            (out / "study.json").write_text(dumps(info))
     return {"out": out, "info": info, "records": final, "paths": paths}

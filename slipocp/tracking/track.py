@@ -29,7 +29,7 @@ from slipocp.conventions import DRY, GRF_CHANNELS
 from slipocp.model.simulate import Simulator
 from slipocp.ocp.guess import data_guess, forward_guess
 from slipocp.ocp.homotopy import solve_tracking
-from slipocp.ocp.problem import TrackingProblem
+from slipocp.ocp.problem import mesh_times
 from slipocp.ocp.solution import DrySolution
 from slipocp.swarm.pso import run_swarm
 
@@ -38,7 +38,7 @@ def consistency_check(plant, problem: Problem, sol: DrySolution) -> dict:
     """Forward simulation (exact contact, mu = 1) of a solution's moments from its initial state,
     compared with the solver's own trajectory: RMS per joint [deg], per GRF channel [N], verdict."""
 
-    sim = Simulator(plant, sol.t_nodes, None, rtol=problem.slip.rtol, atol=problem.slip.atol, jit=problem.slip.jit)
+    sim = Simulator.exact(plant, sol.t_nodes, problem.slip)
     fwd = sim.run(sol.q0, sol.v0, sol.u, DRY)
     lim = problem.acceptance
     bw = plant.total_weight()
@@ -88,15 +88,15 @@ def _rescue(prep, problem: Problem, progress: bool, verbose: bool, log) -> tuple
     """The swarm from the data's moments, then IPOPT from the swarm's best moments."""
 
     K = problem.homotopy.rescue_swarm_iterations
-    tp = TrackingProblem(prep.plant, prep.window, problem, prep.init, problem.homotopy.coarse_intervals or None)
-    g0 = data_guess(prep.plant, prep.window, tp.t_points, tp.t_nodes, prep.init, problem.smoothing)
+    t_points, t_nodes = mesh_times(problem, prep.window.window_s, problem.homotopy.coarse_intervals or None)
+    g0 = data_guess(prep.plant, prep.window, t_points, t_nodes, prep.init, problem.smoothing)
     log(f"rescue: {K} swarm iterations ({problem.swarm.particles} particles) from the data's moments")
     t0 = time.perf_counter()
     sw = run_swarm(prep.plant, prep.window, problem, prep.init, g0.u, iterations=K)
     info = {"needed": True, "swarm_iterations": sw.iterations, "swarm_cost": sw.objective,
             "swarm_wall_time_s": time.perf_counter() - t0}
     try:
-        g = forward_guess(prep.plant, tp.t_points, tp.t_nodes, sw.u, prep.init.q, prep.init.v, problem.smoothing,
+        g = forward_guess(prep.plant, t_points, t_nodes, sw.u, prep.init.q, prep.init.v, problem.smoothing,
                           f"swarm ({sw.iterations} iterations)")
     except RuntimeError as exc:
         return None, {**info, "error": str(exc)}

@@ -18,9 +18,15 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from slipocp.config import ContactParams, Shoe, Smoothing
-from slipocp.model.contact import FEET, ContactModel, element_forces, element_law, foot_contacts
-from slipocp.model.dynamics import SymbolicDynamics
 from slipocp.conventions import GRAVITY
+from slipocp.model.contact import (
+    FEET,
+    ContactModel,
+    element_forces,
+    element_law,
+    foot_contacts,
+)
+from slipocp.model.dynamics import SymbolicDynamics
 from slipocp.model.planar import assemble
 from slipocp.model.skeleton import anthropometric_skeleton
 from slipocp.model.sole import element_rows, sole_elements, sole_height

@@ -15,7 +15,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slipocp.checks.inverse_dynamics import RunInverseDynamics, compare, point_loads_fext, collocation_accelerations
+from slipocp.checks.inverse_dynamics import (
+    RunInverseDynamics,
+    collocation_accelerations,
+    compare,
+    point_loads_fext,
+)
 from slipocp.checks.opensim import pinocchio_id
 from slipocp.ocp.transcription import get_scheme
 

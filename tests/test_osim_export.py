@@ -140,7 +140,10 @@ def test_opensim_inverse_dynamics_on_shared_subject01(root, shared_data, tmp_pat
     translation splines frozen at 0 deg - our model's one simplification of it - OpenSim agrees to
     1e-3 N m; the original model's splines move the tibia with knee flexion, so its moments differ,
     below the trunk only, and the difference is printed per joint."""
-    from slipocp.checks.opensim import compare_inverse_dynamics, freeze_knee_translations
+    from slipocp.checks.opensim import (
+        compare_inverse_dynamics,
+        freeze_knee_translations,
+    )
     from slipocp.data import extract_window, load_trial
     from slipocp.model.planar import foot_x_function
     from slipocp.model.plant import Plant

@@ -14,7 +14,12 @@ import pytest
 
 from slipocp import analysis
 from slipocp.config import Passive, load_subject
-from slipocp.model.passive import double_exponential_np, exp_capped, passive_torques, ramp_c2
+from slipocp.model.passive import (
+    double_exponential_np,
+    exp_capped,
+    passive_torques,
+    ramp_c2,
+)
 from slipocp.model.planar import build_model
 
 #: (k1, k2, k3, k4, theta1, theta2), M = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)), rad, N m

@@ -21,7 +21,15 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
-from slipocp.config import Problem, Subject, apply_overrides, load_problem, read_yaml, split_overrides, validate
+from slipocp.config import (
+    Problem,
+    Subject,
+    apply_overrides,
+    load_problem,
+    read_yaml,
+    split_overrides,
+    validate,
+)
 from slipocp.errors import MAX_MESSAGE, InputError
 from slipocp.formats.sto import header_line, read_sto, write_sto
 

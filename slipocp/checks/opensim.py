@@ -38,8 +38,8 @@ from slipocp.conventions import DRY, NORMAL_ROWS
 from slipocp.errors import InputError
 from slipocp.formats.external_loads import external_loads_xml, grf_columns
 from slipocp.formats.kinematics import kinematics_to_si
+from slipocp.formats.osim import function_value
 from slipocp.formats.sto import read_sto, write_sto
-from slipocp.model.from_osim import _function_value
 from slipocp.model.plant import Plant
 from slipocp.results.load import load_run
 
@@ -231,7 +231,7 @@ def freeze_knee_translations(src: Path, dst: Path) -> Path:
             if not (ax.get("name") or "").startswith("translation"):
                 continue
             fn = next((e for e in ax if e.get("name") == "function"), None)
-            value = _function_value(fn, 0.0, f"joint {joint.get('name')}", Path(src))
+            value = function_value(fn, 0.0, f"joint {joint.get('name')}", Path(src))
             for e in list(ax):
                 if e.tag == "coordinates":
                     e.text = ""

@@ -10,7 +10,7 @@ from typing import Annotated, Literal, Optional, Union
 import casadi as ca
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from slipocp.config.base import Float, Int, _names, _short, StrictModel
+from slipocp.config.base import Float, Int, StrictModel, _names, _short
 from slipocp.conventions import (
     ACTUATED_JOINTS,
     COLLOCATION_SCHEMES,

@@ -100,7 +100,9 @@ def estimate_belt_speed(time: np.ndarray, foot_x: np.ndarray, t_on: float, t_off
     if inside.sum() < 3:
         raise InputError(f"only {int(inside.sum())} samples in mid-stance {lo:.3f}-{hi:.3f} s: "
                          "too few to estimate the belt speed", source)
-    from scipy.stats import theilslopes  # here: scipy.stats takes ~1 s to import (a sweep never needs it)
+    from scipy.stats import (
+        theilslopes,  # here: scipy.stats takes ~1 s to import (a sweep never needs it)
+    )
 
     return -float(theilslopes(foot_x[inside], time[inside]).slope)
 

@@ -10,10 +10,19 @@ from typing import Callable, Mapping, Optional
 import numpy as np
 
 from slipocp.config import GrfColumns, Side, Subject, Trial
-from slipocp.conventions import FEET, OPTIONAL_COORDINATES, REQUIRED_COORDINATES, SIDE_NAME
+from slipocp.conventions import (
+    FEET,
+    OPTIONAL_COORDINATES,
+    REQUIRED_COORDINATES,
+    SIDE_NAME,
+)
 from slipocp.errors import InputError
 from slipocp.formats.external_loads import read_external_loads, side_of_body
-from slipocp.formats.kinematics import coordinate_columns, kinematics_to_si, select_columns
+from slipocp.formats.kinematics import (
+    coordinate_columns,
+    kinematics_to_si,
+    select_columns,
+)
 from slipocp.formats.sto import Table, read_sto
 from slipocp.model.from_osim import from_osim
 

@@ -19,7 +19,14 @@ from slipocp.data.events import (
     peak_rcof,
     to_overground,
 )
-from slipocp.data.trial import MIN_PHASE_S, SPLINE_PAD_S, FootGRF, FootX, TrialData, _foot_x
+from slipocp.data.trial import (
+    MIN_PHASE_S,
+    SPLINE_PAD_S,
+    FootGRF,
+    FootX,
+    TrialData,
+    _foot_x,
+)
 from slipocp.errors import InputError
 
 

@@ -24,9 +24,19 @@ import numpy as np
 
 from slipocp.config import load_subject
 from slipocp.conventions import FEET, REQUIRED_COORDINATES, SIDE_NAME
-from slipocp.data import COORDINATES, close_columns, detect_heel_contacts, extract_window, load_trial
+from slipocp.data import (
+    COORDINATES,
+    close_columns,
+    detect_heel_contacts,
+    extract_window,
+    load_trial,
+)
 from slipocp.errors import InputError
-from slipocp.formats.kinematics import coordinate_columns, kinematics_to_si, select_columns
+from slipocp.formats.kinematics import (
+    coordinate_columns,
+    kinematics_to_si,
+    select_columns,
+)
 from slipocp.formats.sto import read_sto
 from slipocp.model.from_osim import from_osim
 from slipocp.model.planar import assemble, foot_x_function

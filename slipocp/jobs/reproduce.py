@@ -22,7 +22,7 @@ from slipocp.pipelines import compare, solve_dry
 from slipocp.reports.recovery import recovery_figure, recovery_markdown
 from slipocp.reports.reproduction import PAPER, write_report  # noqa: F401 (PAPER re-exported)
 from slipocp.reports.sensitivity import Row, rows_from_study, section_markdown
-from slipocp.results import RESULTS_ROOT
+from slipocp.results import results_root
 from slipocp.slip import sweep
 from slipocp.slip.sweep import check_mu
 from slipocp.study import run as study
@@ -54,12 +54,12 @@ def cases(include_real: bool) -> list[Case]:
     return out
 
 
-def run(results_root: Optional[Path] = None, swarm_iterations: int = 200, paper_budget: bool = False,
+def run(root_dir: Optional[Path] = None, swarm_iterations: int = 200, paper_budget: bool = False,
         mu_floor: Optional[float] = None, only: Optional[list[str]] = None, with_compare: bool = True,
         report: Optional[Path] = None, log=print, sections: tuple = ()) -> Path:
     """Run everything, then write the report.  ``only``: case keys to run (a reduced reproduction)."""
 
-    root = Path(results_root) if results_root else RESULTS_ROOT
+    root = results_root(root_dir)
     include_real = SHARED.exists()
     todo = [c for c in cases(include_real) if only is None or c.key in only]
     iters = 5000 if paper_budget else swarm_iterations
@@ -144,7 +144,7 @@ def run_study(study_file: Path, root: Optional[Path] = None, workers: int = 1, l
     study_file = Path(study_file)
     if not study_file.is_file():
         raise InputError("study file not found", study_file)
-    out = (Path(root) if root else RESULTS_ROOT / "studies") / load_study(study_file).name
+    out = (Path(root) if root else results_root() / "studies") / load_study(study_file).name
     log(f"study {study_file} -> {out} (finished tasks are skipped)")
     res = study.run(study_file, workers=workers, out=out, progress=False, log=log)
     log(f"study {study_file}: {res['info']['statuses']}")
@@ -217,7 +217,7 @@ def main(args) -> int:
     if args.paper_budget:
         print("paper budget: 5000 swarm iterations per subject, projected ~20-25 min each on 2 cores "
               "(benchmarks/swarm.py measures it)", file=sys.stderr)
-    report = args.report or (Path(args.results) if args.results else RESULTS_ROOT) / "REPRODUCTION.md"
+    report = args.report or results_root(args.results) / "REPRODUCTION.md"
     log = lambda m: print(m, file=sys.stderr)   # noqa: E731
     if args.study_workers < 1:
         raise InputError(f"must be >= 1, got {args.study_workers}", field="--study-workers")

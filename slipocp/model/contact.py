@@ -46,7 +46,9 @@ import casadi as ca
 import numpy as np
 
 from slipocp.config import ContactParams, Shoe, Smoothing
-from slipocp.conventions import FEET  # the order of the ``mu`` input, the ``grf`` and ``cop_x`` outputs
+from slipocp.conventions import (
+    FEET,  # the order of the ``mu`` input, the ``grf`` and ``cop_x`` outputs
+)
 from slipocp.model.sole import sole_elements
 
 #: guard of the CoP denominator [N]: an unloaded foot reports the mean x of its elements

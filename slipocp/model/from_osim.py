@@ -7,82 +7,20 @@ at the weld location.
 """
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from slipocp.conventions import MODEL_SIDES
 from slipocp.errors import InputError
+from slipocp.formats.osim import (
+    floats,
+    frames_of,
+    function_value,
+    offset_frame,
+)
 from slipocp.model.skeleton import GENERIC_JOINTS, Segment, Skeleton, merge_segments
-
-
-def _floats(text: Optional[str], n: int, where: str, path: Path) -> np.ndarray:
-    try:
-        vals = np.array([float(t) for t in (text or "").split()])
-    except ValueError:
-        raise InputError(f"{where}: expected {n} numbers, got {text!r}", path) from None
-    if vals.size != n:
-        raise InputError(f"{where}: expected {n} numbers, got {text!r}", path)
-    return vals
-
-
-def _body_fixed_xyz(angles: np.ndarray) -> np.ndarray:
-    """OpenSim's frame orientation: body-fixed X-Y-Z rotation sequence."""
-    a, b, c = angles
-    rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
-    ry = np.array([[math.cos(b), 0, math.sin(b)], [0, 1, 0], [-math.sin(b), 0, math.cos(b)]])
-    rz = np.array([[math.cos(c), -math.sin(c), 0], [math.sin(c), math.cos(c), 0], [0, 0, 1]])
-    return rx @ ry @ rz
-
-
-def _natural_spline_at(xs: np.ndarray, ys: np.ndarray, x: float) -> float:
-
-    return float(CubicSpline(xs, ys, bc_type="natural")(x))
-
-
-def _function_value(fn: Optional[ET.Element], x: float, where: str, path: Path) -> float:
-    """Value of an OpenSim function element (Constant, LinearFunction, SimmSpline, NaturalCubicSpline,
-    MultiplierFunction) at x."""
-    if fn is None:
-        return 0.0
-    tag = fn.tag
-    if tag in ("function", "TransformAxis"):
-        kids = list(fn)
-        return _function_value(kids[0] if kids else None, x, where, path)
-    if tag == "Constant":
-        return float(fn.findtext("value", "0"))
-    if tag == "LinearFunction":
-        slope, icpt = _floats(fn.findtext("coefficients"), 2, where, path)
-        return slope * x + icpt
-    if tag in ("SimmSpline", "NaturalCubicSpline", "GCVSpline"):
-        xs = np.array(fn.findtext("x").split(), float)
-        ys = np.array(fn.findtext("y").split(), float)
-        return _natural_spline_at(xs, ys, x)
-    if tag == "MultiplierFunction":
-        inner = fn.find("function")
-        scale = float(fn.findtext("scale", "1"))
-        return scale * _function_value(list(inner)[0] if inner is not None else None, x, where, path)
-    raise InputError(f"{where}: unsupported OpenSim function type {tag!r}", path)
-
-
-def _frames_of(joint: ET.Element):
-    frames = {f.get("name"): f for f in joint.iter("PhysicalOffsetFrame")}
-    parent = frames.get(joint.findtext("socket_parent_frame"))
-    child = frames.get(joint.findtext("socket_child_frame"))
-    return parent, child
-
-
-def _offset(frame: Optional[ET.Element], where: str, path: Path) -> tuple[str, np.ndarray, np.ndarray]:
-    if frame is None:
-        raise InputError(f"{where}: joint frames not found (only OpenSim 4 models are supported)", path)
-    body = (frame.findtext("socket_parent") or "").split("/")[-1]
-    t = _floats(frame.findtext("translation"), 3, where + " translation", path)
-    r = _body_fixed_xyz(_floats(frame.findtext("orientation"), 3, where + " orientation", path))
-    return body, t, r
 
 
 def from_osim(path: str | Path) -> Skeleton:
@@ -117,8 +55,8 @@ def _read_bodies(root: ET.Element, path: Path) -> dict[str, Segment]:
     for b in root.iter("Body"):
         name = b.get("name")
         mass = float(b.findtext("mass", "nan"))
-        com = _floats(b.findtext("mass_center"), 3, f"body {name} mass_center", path)
-        ixx, iyy, izz, ixy, ixz, iyz = _floats(b.findtext("inertia"), 6, f"body {name} inertia", path)
+        com = floats(b.findtext("mass_center"), 3, f"body {name} mass_center", path)
+        ixx, iyy, izz, ixy, ixz, iyz = floats(b.findtext("inertia"), 6, f"body {name} inertia", path)
         inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         if not (mass >= 0):
             raise InputError(f"body {name}: mass must be >= 0, got {mass}", path)
@@ -134,10 +72,10 @@ def _read_joint(j: ET.Element, limits: dict, path: Path) -> tuple[str, tuple, di
     """One joint: (child body, (tag, parent body, location in the parent [m], coordinates), its axis
     coordinates); coordinate ranges are added to ``limits``.  The knee's translation functions are
     evaluated at 0 deg and added to its location (simplification 1 of :func:`from_osim`)."""
-    parent, child = _frames_of(j)
+    parent, child = frames_of(j)
     where = f"joint {j.get('name')}"
-    pbody, pt, pr = _offset(parent, where, path)
-    cbody, ct, cr = _offset(child, where, path)
+    pbody, pt, pr = offset_frame(parent, where, path)
+    cbody, ct, cr = offset_frame(child, where, path)
     if not (np.allclose(pr, np.eye(3)) and np.allclose(cr, np.eye(3))):
         raise InputError(f"{where}: rotated joint frames are not supported by the planar model", path)
     coords = [c.get("name") for c in j.iter("Coordinate")]
@@ -152,8 +90,8 @@ def _read_joint(j: ET.Element, limits: dict, path: Path) -> tuple[str, tuple, di
         for ax in j.iter("TransformAxis"):
             if not (ax.get("name") or "").startswith("translation"):
                 continue
-            axis = _floats(ax.findtext("axis"), 3, where + " axis", path)
-            trans += axis * _function_value(ax.find("*[@name='function']") or ax.find("function")
+            axis = floats(ax.findtext("axis"), 3, where + " axis", path)
+            trans += axis * function_value(ax.find("*[@name='function']") or ax.find("function")
                                             or next((e for e in ax if e.tag.endswith("Function")), None),
                                             0.0, where, path)
         location = location + trans

@@ -15,6 +15,7 @@ import numpy as np
 
 from slipocp.conventions import FEET, SIDE_NAME, other
 
+
 def pyplot():
     """matplotlib.pyplot on the Agg backend (imported once, on first use)."""
     import matplotlib

@@ -10,6 +10,6 @@
 
 Every name of :mod:`.folder` is re-exported here: ``from slipocp.results import RunFolder``.
 """
-from slipocp.results.folder import (GOOD_STATUS, NONFINITE, OWNER, PARTIAL, RESULTS_ROOT, PartialDir, RunFolder,  # noqa: F401
-                     dumps, list_runs, open_run, owner_of, partial_state, read_summary, remove_partial,
+from slipocp.results.folder import (GOOD_STATUS, NONFINITE, OWNER, PARTIAL, PartialDir, RunFolder,  # noqa: F401
+                     dumps, list_runs, open_run, owner_of, partial_state, read_summary, remove_partial, results_root,
                      status_suffix)

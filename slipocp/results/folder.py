@@ -38,7 +38,10 @@ from slipocp.config.provenance import software_versions
 from slipocp.errors import InputError
 from slipocp.formats.sto import write_sto
 
-RESULTS_ROOT = Path(__file__).resolve().parents[2] / "results"
+def results_root(root: Optional[Path] = None) -> Path:
+    """The results root: ``root`` when given (``--results``), else ``./results`` of the current
+    directory - what ``--help`` says, also for an installed wheel (never inside site-packages)."""
+    return Path(root) if root else Path.cwd() / "results"
 
 
 NONFINITE = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
@@ -237,7 +240,7 @@ class RunFolder(PartialDir):
     leaving the block does not finish it."""
 
     def __init__(self, subject: str, kind: str, root: Optional[Path] = None, run_id: Optional[str] = None):
-        self.root = Path(root) if root else RESULTS_ROOT
+        self.root = results_root(root)
         self.kind = kind
         self.good = GOOD_STATUS["dry"] if kind.startswith("dry") else GOOD_STATUS["other"]
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -300,7 +303,7 @@ def list_runs(root: Optional[Path] = None) -> list[dict]:
     """Every run folder under ``root`` (``<root>/<subject>/<name>``) and the sweep folders inside
     them: name, kind and status from summary.json / sweep.json, and the folder state
     ("final", "running", "stale", "unknown")."""
-    root = Path(root) if root else RESULTS_ROOT
+    root = results_root(root)
     rows = []
     if not root.is_dir():
         return rows

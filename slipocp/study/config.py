@@ -30,7 +30,15 @@ from typing import Annotated, Literal, Optional, Union
 
 from pydantic import Field, field_validator, model_validator
 
-from slipocp.config import Float, Int, SafeName, SlipSweep, StrictModel, read_yaml, validate
+from slipocp.config import (
+    Float,
+    Int,
+    SafeName,
+    SlipSweep,
+    StrictModel,
+    read_yaml,
+    validate,
+)
 from slipocp.errors import InputError
 from slipocp.slip.sweep import mu_values
 

@@ -13,8 +13,8 @@ from typing import Optional
 
 import numpy as np
 
-from slipocp.study.recovery_maps import write_maps
 from slipocp.results import dumps
+from slipocp.study.recovery_maps import write_maps
 from slipocp.study.tasks import KINDS, Task
 
 #: columns that differ between runs of the same inputs (timing, who ran it) - not results

@@ -36,9 +36,15 @@ from typing import Callable, Iterator, Optional
 
 from tqdm import tqdm
 
-from slipocp.config import Recovery, apply_overrides, load_run_config, resolved_config, validate
+from slipocp.config import (
+    Recovery,
+    apply_overrides,
+    load_run_config,
+    resolved_config,
+    validate,
+)
 from slipocp.errors import InputError
-from slipocp.results import RESULTS_ROOT, dumps
+from slipocp.results import dumps, results_root
 from slipocp.study.config import Study, load_study, mu_list
 from slipocp.study.report import write_outputs
 from slipocp.study.tasks import Task, execute, file_digest, state, task_id, to_run
@@ -229,7 +235,7 @@ def run(study_file, scheduler: Optional[str] = None, workers: Optional[int] = No
         raise InputError(f"must be >= 1, got {workers}", field="--workers")
     study = load_study(study_file)
     tasks = expand(study)
-    out = Path(out) if out else RESULTS_ROOT / "studies" / study.name
+    out = Path(out) if out else results_root() / "studies" / study.name
     t0 = time.perf_counter()
     with owned(out):
         (out / "study.yaml").write_text(Path(study_file).read_text())

@@ -335,7 +335,7 @@ def _keep_figure(monkeypatch):
 
     def finish(fig, path):
         kept.append(fig)
-        monkeypatch.setattr(plots.plt, "close", lambda f: None)  # keep it open for the checks
+        monkeypatch.setattr(plots.pyplot(), "close", lambda f: None)  # keep it open for the checks
         return real(fig, path)
     monkeypatch.setattr(plots, "_finish", finish)
     return kept, real

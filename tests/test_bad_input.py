@@ -154,7 +154,7 @@ def test_rotation_weight_must_be_a_tracked_rotation(problem_data):
     _one_line(exc, "mtp_angle_l", "tracking.rotations")
     p = _problem(problem_data, "tracking.rotations=[mtp_angle_l]", "tracking.rotation_weight={mtp_angle_l: 2}")
     assert p.tracking.rotation_weight == {"mtp_angle_l": 2.0}
-    assert config.GRF_CHANNELS == __import__("slipocp.model.plant", fromlist=["GRF_CHANNELS"]).GRF_CHANNELS
+    assert config.GRF_CHANNELS == __import__("slipocp.conventions", fromlist=["GRF_CHANNELS"]).GRF_CHANNELS
 
 
 @pytest.mark.parametrize("setting, where", [

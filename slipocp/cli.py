@@ -293,6 +293,17 @@ def _runs_parser(sub) -> None:
     p.set_defaults(job="runs")
 
 
+def _fields_parser(sub) -> None:
+    p = sub.add_parser("fields", help="every key of the subject and problem files: type, default, range, unit, meaning",
+                       description="The field reference of the subject and problem YAML files, generated from the "
+                                   "validated configuration models (slipocp/config/), so it always matches what "
+                                   "the loader accepts. Keys are dotted as for --set (e.g. mesh.intervals).")
+    p.add_argument("which", nargs="?", choices=("subject", "problem", "all"), default="all",
+                   help="which file's keys (default: both)")
+    p.add_argument("--markdown", action="store_true", help="as markdown tables (for docs)")
+    p.set_defaults(job="fields")
+
+
 def _init_parser(sub) -> None:
     p = sub.add_parser("init", help="write a subject YAML for another lab's OpenSim model + IK + GRF files",
                        description="Read an OpenSim model (.osim), its IK (.mot/.sto, OpenSim 3 or 4 labels) and GRF "
@@ -326,7 +337,7 @@ def _synthesize_parser(sub) -> None:
     p.set_defaults(job="synthesize")
 
 #: the sub-commands in the order of ``slipocp --help``; each registers its parser and ``job``
-SUBCOMMANDS = (_model_parser, _inspect_parser, _fit_shoe_parser, _solve_parser, _sweep_parser, _paper_parser, _compare_parser, _reproduce_parser, _recover_parser, _study_parser, _animate_parser, _runs_parser, _init_parser, _synthesize_parser)
+SUBCOMMANDS = (_model_parser, _inspect_parser, _fit_shoe_parser, _solve_parser, _sweep_parser, _paper_parser, _compare_parser, _reproduce_parser, _recover_parser, _study_parser, _animate_parser, _runs_parser, _init_parser, _fields_parser, _synthesize_parser)
 
 
 def build_parser() -> argparse.ArgumentParser:

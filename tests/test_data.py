@@ -130,9 +130,8 @@ def test_real_overground_frame_uses_belt_speed(real_left):
 def test_real_belt_speed_from_model_kinematics(tmp_path_factory, shared_data):
     """With the model's forward kinematics the stance foot gives the belt speed (~1.1 m/s expected);
     both legs agree, and in the overground frame the stance foot then stands still."""
-    model = pytest.importorskip("slipocp.model.planar")
-    if not hasattr(model, "foot_x_function"):
-        pytest.skip("slipocp.model.planar has no foot_x_function yet")
+    from slipocp.model import planar as model
+
     subject = _real_subject(tmp_path_factory, shared_data, "l", belt_speed_m_s="auto")
     subject = subject.model_copy(update={"model": subject.model.model_copy(
         update={"source": "osim", "osim_file": shared_data / "subject01.osim"})})

@@ -1,6 +1,6 @@
 """slipocp.ocp.goals.MomentMagnitude (issue 12): the optional moment-size regulariser is the exact
 integral of the piecewise-linear moments, and its Hessian is the one the NLP's quadratic cost uses;
-the tracking section of the code defaults equals problems/paper_tracking.yaml's."""
+(the problem file against the code defaults: tests/test_fields.py)."""
 from __future__ import annotations
 
 import numpy as np
@@ -29,14 +29,6 @@ def test_moment_magnitude_hessian_gives_the_value_as_a_quadratic_form():
     H = goal.hessian(20, dt, T)
     assert np.allclose(H, H.T) and np.all(np.linalg.eigvalsh(H) > 0)
     assert abs(0.5 * u[0] @ H @ u[0] - goal.value(u, dt, T)) < 1e-12 * goal.value(u, dt, T)
-
-
-def test_tracking_defaults_equal_the_problem_file(root):
-    from slipocp.config import Problem, load_problem
-
-    shipped = load_problem(root / "problems" / "paper_tracking.yaml")
-    assert shipped.tracking.model_dump() == Problem().tracking.model_dump()
-    assert shipped.initial_state.model_dump() == Problem().initial_state.model_dump()
 
 
 def test_moment_rate_joint_factors_weight_each_joint_and_resolve_the_legs(root):

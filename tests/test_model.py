@@ -35,7 +35,8 @@ def test_scaling_lengths_with_height_and_masses_with_mass():
     ia = a.model.inertias[a.joint_of["femur_l"]].inertia
     ib = b.model.inertias[b.joint_of["femur_l"]].inertia
     assert np.allclose(ib, 8 * ia)  # mass x length^2
-    # the generic model itself is reproduced at 75.16 kg, 1.80 m
+    # the generic model itself is reproduced at 75.16 kg, 1.80 m: OpenSim gait2392's femur_r <mass>
+    # is 9.3014 kg (Anderson & Pandy 1999 as scaled in gait2392_simbody.osim)
     g = assemble(anthropometric_skeleton(GENERIC_MASS_KG, 1.80))
     assert g.model.inertias[g.joint_of["femur_r"]].mass == pytest.approx(9.3014)
 
@@ -51,7 +52,9 @@ def test_osim_subject01(shared_data):
     skel = from_osim(shared_data / "subject01.osim")
     pm = assemble(skel)
     assert pm.total_mass == pytest.approx(72.6, abs=0.1)
-    # segment lengths of the scaled model (knee translation frozen at 0 deg)
+    # segment lengths of the scaled model (knee translation frozen at 0 deg); the numbers are
+    # subject01.osim's own: knee_r's tibia translation splines at 0 deg put the knee 0.4541 m below the
+    # hip; ankle_r's tibia_r_offset is (0, -0.425065, 0); torso <mass> 33.068454565 kg
     thigh = np.linalg.norm(skel.joints["knee_angle_r"][2][:2])
     shank = np.linalg.norm(skel.joints["ankle_angle_r"][2][:2])
     assert thigh == pytest.approx(0.4541, abs=2e-3)

@@ -28,29 +28,43 @@ class TrackingWeights(StrictModel):
     squared and weighted.  Scales default to the acceptance RMSE targets, which balances radians
     against newtons without the paper's hand-tuned 1e5 / 0.08-5.12 weights."""
 
+    #: the joint rotations of eq. 3 [paper]: pelvis tilt, lumbar, both hips, knees and ankles
     rotations: tuple[str, ...] = TRACKED_ROTATIONS
     #: per-rotation weight (default 1); keys must be among ``rotations``
     rotation_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(
         default_factory=lambda: {"pelvis_tilt": 2.0, "lumbar_extension": 2.0, "ankle_angle_r": 2.0, "ankle_angle_l": 2.0})
+    #: error scale of every rotation: errors are divided by it before squaring (our RMSE target)
     rotation_scale_deg: Float = Field(2.0, gt=0)
     #: per-channel GRF weight (default 1); keys among shear_l normal_l shear_r normal_r
     grf_weight: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=lambda: {"shear_l": 4.0, "shear_r": 4.0})
+    #: error scale of the shear GRF, when shear_scale_fraction_bw is not given
     shear_scale_N: Float = Field(15.0, gt=0)
+    #: error scale of the normal GRF, when normal_scale_fraction_bw is not given
     normal_scale_N: Float = Field(25.0, gt=0)
     #: GRF scales as fractions of body weight (override the newton scales when given), so one set of
     #: weights travels across subjects (problems/paper_tracking.yaml: 15 / 712 and 25 / 712)
     shear_scale_fraction_bw: Optional[Float] = Field(0.0210674, gt=0, lt=1)
+    #: normal-GRF error scale as a fraction of body weight (25 N at 712 N).  With the initial-state
+    #: fit's leading-leg speeds 25 N gives 12.0 / 14.9 N normal RMSE (real trial, left / right window);
+    #: 15 N reached 13.1 / 14.9 N without them but pushed the trailing ankle over its 2 deg target
     normal_scale_fraction_bw: Optional[Float] = Field(0.0351124, gt=0, lt=1)
     #: optional weak tracking of pelvis translations (m); 0 = off (the initial state is pinned instead)
     pelvis_translation_weight: Float = Field(0.0, ge=0)
+    #: error scale of the optional pelvis-translation goal
     pelvis_translation_scale_m: Float = Field(0.01, gt=0)
-    #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological
+    #: small regularisation of moment rate (N·m/s)^2, keeps moment histories physiological.  The solved
+    #: moments are exactly rnea of the solved motion + contact, so they differ from OpenSim's ID only
+    #: through motion and GRF; a larger weight damps the leg's ringing after heel contact.  Real trial,
+    #: left / right window: 0.01 -> leading hip vs ID 23.3 / 22.4 N m, normal RMSE 13.5 / 14.3 N;
+    #: 0.3 -> 20.0 / 20.4 N m, 12.0 / 14.9 N; 1.0 -> 19.1 / 19.7 N m, 10.5 / 15.2 N (issue 12)
     moment_rate_weight: Float = Field(0.3, ge=0)
+    #: scale of the moment-rate regulariser: 1000 N m/s costs one unit
     moment_rate_scale_Nm_per_s: Float = Field(1000.0, gt=0)
     #: per-joint factors on moment_rate_weight (default 1); keys are actuated joints, {leading}/{trailing} allowed
     moment_rate_joint_factor: dict[str, Annotated[Float, Field(ge=0)]] = Field(default_factory=dict)
     #: optional regularisation of the moments' size, (1/T) int sum (u / moment_scale_Nm)^2 dt (goals.MomentMagnitude); 0 = off
     moment_weight: Float = Field(0.0, ge=0)
+    #: scale of the optional moment-size goal
     moment_scale_Nm: Float = Field(100.0, gt=0)
 
     @field_validator("rotations")
@@ -88,7 +102,9 @@ class TrackingWeights(StrictModel):
     #: (F_y,sim / BW) (x_cop,sim - x_cop,exp) / cop_scale_m, gated to the points where the measured
     #: normal force exceeds cop_threshold_fraction_bw of body weight; 0 = off
     cop_weight: Float = Field(0.0, ge=0)
+    #: CoP goal's scale: a 1 cm CoP offset at 1 BW costs one unit, like 2 deg or 25 N
     cop_scale_m: Float = Field(0.01, gt=0)
+    #: CoP goal's gate and the gate of summary.json's cop_error: where the plate carries more than this
     cop_threshold_fraction_bw: Float = Field(0.10, gt=0, lt=2)
 
     def grf_scales(self, body_weight_N: float) -> tuple[float, float, float, float]:
@@ -134,10 +150,13 @@ def _known_keys(weights: dict, valid, among: str) -> None:
 
 
 class Controls(StrictModel):
+    #: the actuated joints [paper]: bilateral hip, knee, ankle and lumbar extension (7 moments)
     joints: tuple[str, ...] = ACTUATED_JOINTS
     #: 20 nodes evenly spaced over 0-0.19 s, linear interpolation (paper §2: 140 parameters)
     nodes: Int = Field(20, ge=2, le=400)
+    #: between the nodes [paper: Pandy et al. 1995]
     interpolation: Literal["linear"] = "linear"
+    #: bound on every moment node
     bound_Nm: Float = Field(400.0, gt=0)
 
     @field_validator("joints")
@@ -151,6 +170,7 @@ class Controls(StrictModel):
 
 
 class Mesh(StrictModel):
+    #: collocation mesh intervals of the final stage over the 0.19 s window (finer than the control grid)
     intervals: Int = Field(50, ge=2, le=2000)
     #: collocation scheme, see slipocp.ocp.transcription (Radau IIA, 2 or 3 stages; both L-stable)
     scheme: Literal[tuple(COLLOCATION_SCHEMES)] = "radau"
@@ -175,9 +195,13 @@ class Smoothing(StrictModel):
     * ``friction_width_N``: the clip of the viscous law to +-mu F_V uses relu_w(z) = (z + sqrt(z^2+w^2))/2.
     """
 
+    #: width of the smooth clamp F_V >= 0, per element
     force_width_N: Float = Field(0.5, gt=0)
+    #: width of the smoothed contact depth
     depth_width_m: Float = Field(5e-4, gt=0)
+    #: width of the smoothed friction saturation |F_H| <= mu F_V, per element
     friction_width_N: Float = Field(5.0, gt=0)
+    #: width of the smoothed sign of the sliding velocity
     velocity_width_m_s: Float = Field(1e-3, gt=0)
     #: continuation: solve first with these factors times the widths, then 1.0
     continuation: tuple[Annotated[Float, Field(gt=0)], ...] = (1.0,)
@@ -196,8 +220,11 @@ class Smoothing(StrictModel):
 class Homotopy(StrictModel):
     """Pelvis residual forces as a first stage (they must be absent from the final solution)."""
 
+    #: first stage with penalised pelvis residual forces, then removed (keeps the solver out of the 'flying' minimum)
     pelvis_residuals: bool = True
+    #: weight of the residual penalty in the first stage
     residual_weight: Float = Field(1.0, gt=0)
+    #: scale of the residual penalty: 10 N of pelvis residual costs one unit
     residual_scale_N: Float = Field(10.0, gt=0)
     #: the residual stage (and a first residual-free solve) run on this coarser mesh; the result is
     #: interpolated onto mesh.intervals as the final stage's warm start (0 = same mesh throughout)
@@ -230,7 +257,9 @@ class Acceptance(StrictModel):
     collocation trajectory within these limits (RMS over the window, every tracked rotation and
     every GRF channel)."""
 
+    #: a run is converged only if the forward simulation (exact contact) is within this RMS of the collocation on every tracked rotation
     consistency_rotation_rms_deg: Float = Field(1.0, gt=0)
+    #: ... and within this fraction of body weight RMS on every GRF channel
     consistency_grf_rms_fraction_bw: Float = Field(0.10, gt=0)
 
 
@@ -241,26 +270,37 @@ class WeightTuning(StrictModel):
     (the channel's scale) by the largest factor gets its weight multiplied by ``factor``; repeat
     until every channel meets its target or after ``rounds`` re-solves (0 = off; ``--tune-weights``)."""
 
+    #: the paper's weight rule, rounds of re-solves raising the worst channel's weight (0 = off; `solve --tune-weights K`)
     rounds: Int = Field(0, ge=0, le=50)
+    #: each round multiplies the worst channel's weight by this
     factor: Float = Field(2.0, gt=1)
 
 
 class IpoptOptions(StrictModel):
+    #: IPOPT iteration limit per stage
     max_iter: Int = Field(1000, ge=1)
+    #: IPOPT convergence tolerance (final stage)
     tol: Float = Field(1e-6, gt=0)
+    #: IPOPT constraint violation tolerance
     constr_viol_tol: Float = Field(1e-6, gt=0)
+    #: IPOPT 'acceptable' tolerance
     acceptable_tol: Float = Field(1e-4, gt=0)
+    #: iterations at the acceptable level before IPOPT stops there
     acceptable_iter: Int = Field(15, ge=0)
     #: IPOPT's linear solver; all but mumps and spral need a library (HSL, Pardiso) that the
     #: casadi wheel does not ship, so availability is probed once at load time (unavailable, IPOPT
     #: reported "failed" with a garbage iteration count only after the model was built)
     linear_solver: Literal["mumps", "spral", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso"] = "mumps"
+    #: exact Hessian of the Lagrangian (CasADi SX) or IPOPT's limited-memory approximation
     hessian: Literal["exact", "limited-memory"] = "exact"
+    #: IPOPT barrier parameter update
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
+    #: IPOPT's own output (0 = silent; SLIPOCP_IPOPT_LOG=DIR keeps logs)
     print_level: Int = Field(0, ge=0, le=12)
     #: barrier parameter to restart from when a stage is warm-started from a good guess on a new
     #: mesh (IPOPT restarts at 0.1 by default and wanders: 184 iterations; 1e-4 took 36, benchmarks/solve.py)
     refine_mu_init: Float = Field(1e-4, gt=0)
+    #: IPOPT's automatic NLP scaling
     nlp_scaling_method: Literal["gradient-based", "none"] = "gradient-based"
 
     @field_validator("linear_solver")
@@ -293,8 +333,11 @@ MAX_SLIP_TRIALS = 2000
 
 
 class SlipSweep(StrictModel):
+    #: the sweep starts at this mu [paper: 1.0] ...
     mu_start: Float = Field(1.0, gt=0, le=2)
+    #: ... and goes down in these decrements [paper: 0.01] ...
     mu_step: Float = Field(0.01, gt=0, le=1)
+    #: ... to this mu (inclusive)
     mu_floor: Float = Field(0.05, gt=0, le=2)
     #: a trial deviates "substantially" when the leading knee's RMSE vs dry over the window exceeds
     #: this (paper Table 1: 2.8 / 3.1 deg above the critical mu, 7.4 / 7.3 deg below it)
@@ -304,6 +347,7 @@ class SlipSweep(StrictModel):
     #: CVODES tolerances of the slip trials: halving rtol from 1e-4 changes joint angles by ~0.001 deg
     #: (benchmarks/sweep.py checks it), so 1e-4 is converged for the figures and tables
     rtol: Float = Field(1e-4, gt=0)
+    #: CVODES absolute tolerance of the slip trials
     atol: Float = Field(1e-6, gt=0)
     #: JIT-compile the trial ODE with the system C compiler (~3 s once, ~5x faster trials);
     #: 'auto' = when a compiler is on the PATH
@@ -336,13 +380,17 @@ class Swarm(StrictModel):
     nelder_mead_evals: Int = Field(200, ge=2)
     nelder_mead_step: Float = Field(0.05, gt=0)         # initial simplex edge, fraction of the bound
     constriction: Float = Field(0.7298, gt=0, lt=1)     # Clerc & Kennedy (2002), phi = 4.1
+    #: cognitive acceleration coefficient (Clerc & Kennedy 2002)
     c1: Float = Field(2.05, gt=0)
+    #: social acceleration coefficient (Clerc & Kennedy 2002)
     c2: Float = Field(2.05, gt=0)
     max_velocity: Float = Field(0.2, gt=0)              # fraction of the search range
     #: particles start around the data-based inverse-dynamics moments (the collocation's guess)
     #: with this spread [N m]; particle 0 is the guess itself
     init_spread_Nm: Float = Field(20.0, ge=0)
+    #: random seed of the swarm (runs are reproducible; recorded in config.yaml)
     seed: Int = Field(1, ge=0)
+    #: swarm iterations between checkpoints (resume with `compare --resume`)
     checkpoint_every: Int = Field(25, ge=1)
     #: moment bounds of the search space [N m]
     bound_Nm: Float = Field(250.0, gt=0)
@@ -350,6 +398,7 @@ class Swarm(StrictModel):
     #: methods with the slip study's tighter one)
     #: (1e-3 keeps joint angles within ~0.6 deg of a 1e-5 integration at half the cost of 1e-4)
     rtol: Float = Field(1e-3, gt=0)
+    #: CVODES absolute tolerance of the swarm's single-shooting evaluations
     atol: Float = Field(1e-5, gt=0)
     #: iterations of the swarm whose best moments warm-start IPOPT in `compare`
     warm_start_iterations: Int = Field(50, ge=1)
@@ -362,6 +411,7 @@ class Swarm(StrictModel):
     #: same particles' costs differ by <= 1.7 % near the swarm's best (benchmarks/swarm.py), up to ~10 %
     #: for particles far from it.
     coarse_rtol: Optional[Float] = Field(None, gt=0)
+    #: iterations of the optional coarse-tolerance first phase (0 = off)
     coarse_iterations: Int = Field(0, ge=0)
 
     @model_validator(mode="after")
@@ -383,9 +433,15 @@ class InitialStateFit(StrictModel):
     heel stop sliding at contact, as the measured shear (below mu N) says it does, although the
     smoothed IK still moves it forward (guess._fit_with_sticking)."""
 
+    #: coordinates and speeds ('speed:<name>') of the t = 0 state fitted to the measured GRF [paper §2's
+    #: preliminary fit]; {leading}/{trailing} allowed.  The leading hip and knee speeds (issue 12): the
+    #: smoothed IK still moves the landing heel forward at 0.47 m/s at heel contact (real trial, left)
+    #: while the plate's shear says it sticks; without them the fit saturates the heel's friction and the
+    #: solve loads the foot ~10 ms late (worst normal RMSE 23.5 -> 12.0 N left, 24.0 -> 14.9 N right)
     fit: tuple[str, ...] = ("pelvis_ty", "pelvis_tilt", "pelvis_tx", "mtp_angle_{trailing}",
                             "speed:pelvis_tx", "speed:pelvis_ty", "speed:ankle_angle_{trailing}",
                             "speed:hip_flexion_{leading}", "speed:knee_angle_{leading}")
+    #: weight of the fit's pull back toward the data's values
     regularization: Float = Field(0.1, ge=0)
     #: keep the leading rear-foot's x where IK puts it, within this scale [m] (a residual of the fit;
     #: None = free).  Without it the pelvis-tilt offset that matches the trailing foot's GRF swings the
@@ -419,17 +475,20 @@ class Recovery(StrictModel):
     latencies_s: tuple[Annotated[Float, Field(gt=0)], ...] = (0.05, 0.10, 0.15, 0.20)
     #: mu values of the map: this many from the critical mu (sweep) down to mu_floor
     mu_points: Int = Field(6, ge=1, le=50)
+    #: the map's lowest mu
     mu_floor: Float = Field(0.05, gt=0, le=2)
     #: end of the recovery horizon [s after heel contact]; beyond the dry window the dry moments are
     #: held at their last node's value
     horizon_s: Float = Field(0.30, gt=0, le=1.0)
     #: path limits over [latency, horizon]: extra forward heel travel vs dry, pelvis height loss vs dry
     slip_max_m: Float = Field(0.10, gt=0)
+    #: path limit: pelvis height loss relative to the dry replay
     pelvis_drop_max_m: Float = Field(0.05, gt=0)
     #: terminal limits at the horizon: extra forward heel velocity (slip arrested; mean over the last 20 ms
     #: in the forward run, slipocp.recovery.case.ARREST_WINDOW_S), extrapolated CoM (Hof 2005)
     #: relative to the leading heel no further behind the dry step's than this
     slip_velocity_max_m_s: Float = Field(0.10, gt=0)
+    #: terminal limit: extrapolated CoM - leading heel no further behind the dry step's than this (Hof 2005)
     xcom_margin_m: Float = Field(0.05, gt=0)
     #: the collocation (smoothed friction) aims at this fraction of each limit, so the exact-contact
     #: forward run that judges the cell has room
@@ -439,6 +498,7 @@ class Recovery(StrictModel):
     #: collocation mesh step [s] (the dry default is 3.8 ms; at 10 ms the real trial stayed infeasible for 75+
     #: iterations where 5 ms was feasible by iteration 25)
     mesh_step_s: Float = Field(0.005, gt=0, le=0.05)
+    #: IPOPT iterations of a cell's solve (per attempt)
     max_iter: Int = Field(60, ge=1)
     #: the collocation's contact smoothing = the problem's ``smoothing`` widths times this factor: the
     #: dry solve's friction width (5 N per element) is wider than mu F_V per element at low mu
@@ -458,7 +518,9 @@ class Recovery(StrictModel):
 
 
 class Problem(StrictModel):
+    #: the problem's name (recorded with every run)
     name: str = "paper_tracking"
+    #: free text, kept in the run's config.yaml
     description: str = ""
     tracking: TrackingWeights = TrackingWeights()
     controls: Controls = Controls()

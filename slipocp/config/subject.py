@@ -14,6 +14,7 @@ from slipocp.conventions import other
 class ModelSource(StrictModel):
     """Where the segment parameters come from."""
 
+    #: anthropometric (Anderson & Pandy gait2392 scaled to mass_kg, height_m) or osim (an OpenSim model's bodies and joints)
     source: Literal["anthropometric", "osim"] = "anthropometric"
     #: OpenSim model to read bodies/joints from (``source: osim``); relative to the YAML file.
     osim_file: Optional[Path] = None
@@ -40,8 +41,11 @@ class Shoe(StrictModel):
     contour y(x) = heel rounding, heel-to-ball drop, toe spring.
     """
 
+    #: shoe length, heel to toe tip
     length_m: Float = Field(gt=0.1, lt=0.45)
+    #: sole width at the ball of the foot (plan view)
     ball_width_m: Float = Field(0.100, gt=0.03, lt=0.2)
+    #: sole width at the heel (plan view)
     heel_width_m: Float = Field(0.070, gt=0.03, lt=0.2)
     #: radius of the rounded heel seen from the side: the contour rises as a quarter circle
     #: behind x = heel_radius_m, reaching y = heel_radius_m at the posterior point x = 0
@@ -139,21 +143,28 @@ class Passive(StrictModel):
     model, MTP springs + the soft knee range limit only.  Angles in rad, OpenSim signs (CONVENTIONS).
     """
 
+    #: passive joint moments: Anderson (1999) double exponentials with damping, or a range-limit spring only
     model: Literal["anderson1999", "range_limit"] = "anderson1999"
     #: MTP joints are unactuated spring-dampers (paper: revolute MTP, no moment listed)
     mtp_stiffness_Nm_per_rad: Float = Field(100.0, gt=0)
+    #: MTP joint damping
     mtp_damping_Nms_per_rad: Float = Field(1.0, ge=0)
+    #: MTP spring's rest angle
     mtp_rest_angle_deg: Float = Field(0.0, ge=-90, le=90)
     #: range_limit model: soft joint limits beyond the range (Huber ramp over 2 deg)
     knee_range_deg: tuple[float, float] = (-120.0, 10.0)
+    #: stiffness of the range-limit model beyond the joint ranges
     limit_stiffness_Nm_per_rad: Float = Field(1000.0, ge=0)
+    #: damping of the range-limit model
     limit_damping_Nms_per_rad: Float = Field(1.0, ge=0)
     #: anderson1999 model: (k1 [N m], k2 [1/rad], k3 [N m], k4 [1/rad], theta1 [rad], theta2 [rad]) of
     #: M = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)); Anderson (1999) eq. 4.4, Table G.2 as
     #: transcribed by Falisse et al. (2019, 3dpredictsim PassiveMomentsData.m) and the Stanford HPL
     #: *_andersen1999.m scripts; hip theta1 -0.47 rad from the latter (Falisse: -0.6981)
     hip: tuple[Float, Float, Float, Float, Float, Float] = (-2.44, 5.05, 1.51, -21.88, -0.47, 1.81)
+    #: Anderson (1999) knee coefficients (k1, k2, k3, k4, k5, k6)
     knee: tuple[Float, Float, Float, Float, Float, Float] = (-6.09, 33.94, 11.03, -11.33, -2.40, 0.13)
+    #: Anderson (1999) ankle coefficients (k1, k2, k3, k4, k5, k6)
     ankle: tuple[Float, Float, Float, Float, Float, Float] = (-2.03, 38.11, 0.18, -12.12, -0.74, 0.52)
     #: lumbar (trunk extension) row of Falisse et al. (2019); theta1 = -30 deg
     lumbar: tuple[Float, Float, Float, Float, Float, Float] = (-0.35, 30.72, 0.25, -20.36,
@@ -165,8 +176,11 @@ class Passive(StrictModel):
     #: knee extension stop [ours]: C^2 ramp from knee_stop_deg over knee_stop_transition_deg, then
     #: linear at knee_stop_stiffness_Nm_per_rad (0 = off); damping gated by the ramp's slope
     knee_stop_deg: Float = Field(2.0, ge=-10, le=20)
+    #: width of the smooth onset of the knee extension stop
     knee_stop_transition_deg: Float = Field(1.0, gt=0, le=10)
+    #: stiffness of the knee extension stop
     knee_stop_stiffness_Nm_per_rad: Float = Field(20000.0, ge=0)
+    #: damping of the knee extension stop
     knee_stop_damping_Nms_per_rad: Float = Field(5.0, ge=0)
 
     @field_validator("knee_range_deg")
@@ -191,17 +205,22 @@ class HeelContactPick(StrictModel):
     ``leg``'s vertical GRF.  Why by leg and index: a trial with several strides has several
     candidates, and naming one survives re-cutting the file, where a time in seconds does not."""
 
+    #: the leg whose heel contact is picked
     leg: Side
+    #: which of that leg's detected heel contacts (0 = first)
     index: Int = Field(0, ge=0, le=1000)
 
 
 class Trial(StrictModel):
     """The dry (non-slip) trial to track and, optionally, an experimental slip trial."""
 
+    #: OpenSim inverse kinematics (.mot/.sto; degrees or radians per its header), relative to this file
     ik_file: Path
+    #: OpenSim ground reaction forces (.mot/.sto), relative to this file
     grf_file: Path
     #: OpenSim ExternalLoads .xml that maps GRF columns to calcn_l / calcn_r (alternative to grf_columns)
     external_loads_file: Optional[Path] = None
+    #: which GRF columns belong to which foot (else from external_loads_file or the OpenSim defaults)
     grf_columns: Optional[dict[Side, GrfColumns]] = None
     #: heel contact of the leading leg [s] in file time, or 'auto' (vertical GRF threshold)
     heel_contact_s: Union[Float, Literal["auto"]] = "auto"
@@ -210,10 +229,13 @@ class Trial(StrictModel):
     #: our coordinate name -> the IK file's column (plain or OpenSim 4 ``/jointset/<j>/<c>/value``);
     #: unset names are found by the model's own coordinate names, then by ours
     coordinate_map: Optional[dict[str, str]] = None
+    #: vertical GRF above which a foot is loaded (heel contact detection)
     contact_threshold_N: Float = Field(20.0, gt=0)
     #: simulated window 0-190 ms; data truncated at 200 ms and resampled at 100 Hz (paper §2)
     window_s: Float = Field(0.19, gt=0.02, le=1.0)
+    #: data kept after heel contact [paper: 200 ms]
     truncate_s: Float = Field(0.20, gt=0.02, le=1.0)
+    #: resampling rate of the tracked data [paper: 100 Hz, 20 points]
     resample_hz: Float = Field(100.0, gt=10, le=2000)
     #: treadmill belt speed [m/s] ('auto' estimates it from the stance foot; 0 = overground)
     belt_speed_m_s: Union[Annotated[Float, Field(ge=-10, le=10)], Literal["auto"]] = 0.0
@@ -221,6 +243,7 @@ class Trial(StrictModel):
     #: GCV picked ~9 Hz (IK) and ~19 Hz (GRF) on the real trial but can collapse to a straight line
     #: on a sharp heel-strike ramp, hence fixed defaults
     kinematics_cutoff_hz: CutoffHz = 10.0
+    #: GRF smoothing: the splines' effective cut-off
     grf_cutoff_hz: CutoffHz = 20.0
     #: normal force above which RCOF is evaluated (CONVENTIONS: 50 N)
     rcof_threshold_N: Float = Field(50.0, gt=0)
@@ -228,6 +251,7 @@ class Trial(StrictModel):
     rcof_braking_threshold_fraction_bw: Float = Field(0.10, gt=0, lt=2)
     #: optional experimental slip trial (IK) for the paper's Fig. 6
     slip_ik_file: Optional[Path] = None
+    #: heel contact of the experimental slip trial in slip_ik_file (file time)
     slip_heel_contact_s: Optional[Float] = None
     #: optional OpenSim inverse-dynamics generalised forces of the same trial (``*_moment`` columns,
     #: file time); when given, summary.json compares the solved moments with it (``moments_vs_id``)
@@ -249,9 +273,13 @@ class Trial(StrictModel):
 
 
 class Subject(StrictModel):
+    #: the subject's name: one safe folder name (results/<name>/...)
     name: SafeName
+    #: free text, kept in the run's config.yaml
     description: str = ""
+    #: for the record (not used by the model)
     sex: Optional[Literal["male", "female"]] = None
+    #: for the record (not used by the model)
     age_yr: Optional[Float] = Field(None, gt=0, lt=120)
     #: body mass [kg]: scales the anthropometric model; with an .osim model optional - when given,
     #: every segment mass and inertia is scaled by mass_kg / (the model's total mass), as OpenSim's
@@ -260,12 +288,14 @@ class Subject(StrictModel):
     #: height [m]: scales the anthropometric model's lengths; with an .osim model optional and only
     #: checked (an .osim model's lengths are already the subject's: a disagreeing height is refused)
     height_m: Optional[Float] = Field(None, gt=0.8, lt=2.5)
+    #: the leading (slipping) leg whose heel contact is t = 0 (the paper's is the left)
     leading_leg: Side
     model: ModelSource = ModelSource()
     shoe: Shoe
     contact: ContactParams
     passive: Passive = Passive()
     trial: Trial
+    #: the problem file (weights, mesh, solver settings), relative to this file
     problem: Path
 
     # filled by load_subject, not by the user

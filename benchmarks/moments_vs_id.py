@@ -4,7 +4,7 @@
 
 RUN_DIR: a dry run folder of a subject that names ``trial.id_file`` (the real trial,
 `slipocp solve subjects/opensim_subject01.yaml`).  Every case is pinocchio.rnea on the run's own
-model (slipocp/inverse_dynamics.py); the inputs differ:
+model (slipocp/checks/inverse_dynamics.py); the inputs differ:
 
   data                       the data's filtered kinematics + plate GRF at the plate CoP (ExternalLoads)
   data_kin_fit_offsets       the same, the pose moved by the initial-state fit's pelvis offsets

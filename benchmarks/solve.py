@@ -13,7 +13,7 @@ writing the run folder (into a temporary directory, figures included; ``--no-wri
 ``--modes``: ``vm`` = CasADi's virtual machine, serial point evaluation, no JIT (SLIPOCP_NO_COMPILE=1,
 SLIPOCP_THREADS=1: the code before issue 15), ``compiled`` = compiled + cached derivatives and
 simulator over every core, compiled before use on a miss (SLIPOCP_NO_COMPILE=0), ``default`` = the
-shipped setting (NLP on the VM until a background compile has cached it, slipocp/compiled.py).  ``compile s`` = compile time paid in that run (0 with
+shipped setting (NLP on the VM until a background compile has cached it, slipocp/codegen/compiled.py).  ``compile s`` = compile time paid in that run (0 with
 a warm cache, $SLIPOCP_CACHE or ~/.cache/slipocp).  ``--variants``: ';'-separated lists of ``--set``
 overrides (',' between overrides; ``base`` = none), each run in every mode - compare the stage plan or
 IPOPT options in one run.  The last column of the first table checks the objective against the first

@@ -83,7 +83,7 @@ def _fit_shoe_parser(sub) -> None:
                        description="Choose the shoe's fore-aft placement on the leading rear-foot (shoe.heel_shift_m) "
                                    "that best puts the contact model's centre of pressure where the force plate "
                                    "measured it, in the data's pose and motion, each loaded sample's foot lowered "
-                                   "until it carries the measured normal force (slipocp/shoefit.py). No tracking "
+                                   "until it carries the measured normal force (slipocp/ocp/shoefit.py). No tracking "
                                    "solve; prints the error curve and the value to put in the subject file (the "
                                    "file is not changed). The toe tip stays put (length grows as the heel moves "
                                    "back). Feet: the leading one by default.")
@@ -201,7 +201,7 @@ def _reproduce_parser(sub) -> None:
 
 def _recover_parser(sub) -> None:
     p = sub.add_parser("recover", help="beyond the paper: least corrective moment after a latency that stops a slip",
-                       description="Active slip recovery (slipocp/recover.py) on a dry run folder: the model is driven by "
+                       description="Active slip recovery (slipocp/recovery/case.py) on a dry run folder: the model is driven by "
                                    "the dry moments up to the reaction latency L (exact contact), then corrective moments "
                                    "dU on the problem file's recovery.joints (default leading hip and knee) are added. "
                                    "Minimises int sum dU^2 dt by collocation (smoothed friction, Radau IIA, IPOPT) subject "
@@ -235,7 +235,7 @@ def _study_parser(sub) -> None:
                                      "sweeps, recovery cells",
                        description="Expand a study file (subject files or globs, windows = leading leg + heel contact, "
                                    "model variants as --set overrides, seeds, solve, sweep and recover settings; see "
-                                   "studies/*.yaml and slipocp/study_config.py) into tasks - each dry solve, then its "
+                                   "studies/*.yaml and slipocp/study/config.py) into tasks - each dry solve, then its "
                                    "slip sweep and its recovery cells (mu x latency, `slipocp recover`'s cell with the "
                                    "study's recovery settings) - and run them with Dask distributed: a LocalCluster of one worker "
                                    "process per core by default, or an existing cluster (--scheduler). Each task writes "

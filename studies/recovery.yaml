@@ -1,6 +1,6 @@
 # The recovery map (issue 16) through the study path (issue 17): the real OpenSim trial's left window,
 # the baseline model (the current default dry solve of subjects/opensim_subject01.yaml), then the least
-# corrective hip + knee moment that arrests the slip for mu x reaction latency (slipocp/recover.py).
+# corrective hip + knee moment that arrests the slip for mu x reaction latency (slipocp/recovery/case.py).
 #   slipocp study studies/recovery.yaml --workers 1        (one worker: each cell is one IPOPT solve)
 #   slipocp reproduce --recovery studies/recovery.yaml     (runs / resumes it, then renders the map)
 # Budget: a converged cell of the 89-element trial took 140-500 IPOPT iterations (issue 16's first map,

@@ -3,7 +3,7 @@
 # the default mu sweep (1.00 -> 0.05 in 0.01) on each; the critical mu under the 3 / 5 / 7 deg
 # knee-RMSE criteria is read from the same trials (an analysis setting, not a new solve).
 #   slipocp study studies/sensitivity.yaml        (table: results/studies/sensitivity/table.csv)
-# Every --set key below is a field of slipocp/config.py (Subject: passive, contact, shoe; Problem:
+# Every --set key below is a field of slipocp/config/ (Subject: passive, contact, shoe; Problem:
 # tracking); values that depend on the subject (contact.a1) are this subject's (1 515 000).
 name: sensitivity
 description: real trial, left and right windows x passive / knee-limit / contact / element-layout / CoP variants

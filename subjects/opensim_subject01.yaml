@@ -35,7 +35,7 @@ contact:
   spacing_m: 0.02
 
 passive:
-  # Passive joint moments (slipocp/passive.py), in the dry solve and in every slip trial alike.
+  # Passive joint moments (slipocp/model/passive.py), in the dry solve and in every slip trial alike.
   # Hips, knees, ankles, lumbar: Anderson (1999, PhD thesis, Univ. of Texas at Austin) eq. 4.4,
   #   M = k1 exp(k2 (q - theta2)) + k3 exp(k4 (q - theta1)) - c qdot, Table G.2 parameters
   #   [k1 N m, k2 1/rad, k3 N m, k4 1/rad, theta1 rad, theta2 rad] in OpenSim gait2392 signs (ours:
@@ -54,7 +54,7 @@ passive:
   knee_stop_transition_deg: 1.0
   knee_stop_stiffness_Nm_per_rad: 20000.0
   knee_stop_damping_Nms_per_rad: 5.0
-  # MTP: linear spring-damper [ours]; the source's MTP row is not used (see slipocp/passive.py)
+  # MTP: linear spring-damper [ours]; the source's MTP row is not used (see slipocp/model/passive.py)
   mtp_stiffness_Nm_per_rad: 100.0   # [ours] 20 let the trailing toes collapse in a spike
   mtp_damping_Nms_per_rad: 1.0      # [ours]
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 # The suite's NLPs run on CasADi's virtual machine: compiling each distinct problem structure's
-# point Hessian takes minutes of gcc the first time (slipocp/compiled.py), and the many small
+# point Hessian takes minutes of gcc the first time (slipocp/codegen/compiled.py), and the many small
 # problems of the suite would each pay it.  Simulators stay JIT-compiled (seconds, cached).
 # tests/test_compiled.py turns compilation back on for itself and checks the compiled path against
 # the VM; export SLIPOCP_NO_COMPILE=0 to run everything compiled.

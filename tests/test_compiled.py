@@ -1,4 +1,4 @@
-"""The compiled path (slipocp/compiled.py): same numbers as CasADi's VM, a cache keyed by what the
+"""The compiled path (slipocp/codegen/compiled.py): same numbers as CasADi's VM, a cache keyed by what the
 code computes, and clean fallbacks.  Small functions, so each compile takes about a second."""
 from __future__ import annotations
 

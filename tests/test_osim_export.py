@@ -1,6 +1,6 @@
 """The .osim export (issue 18 item 2) and OpenSim as an independent reference (item 3).
 
-OpenSim runs in a child process (slipocp/osim_worker.py: the opensim wheel's bundled libcasadi
+OpenSim runs in a child process (slipocp/checks/opensim_worker.py: the opensim wheel's bundled libcasadi
 clashes with the casadi wheel in one process), so this module never imports opensim itself:
 ``pytest.importorskip("opensim")`` would load it into the test process and break every later test
 that imports casadi.  Without opensim the OpenSim tests skip with one line.

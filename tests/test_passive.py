@@ -1,7 +1,7 @@
 """Passive joint moments (issue 12 item 1), braking-phase RCOF (item 4), slip realism (item 5).
 
 Published values: Anderson (1999) eq. 4.4, Table G.2, in two independent transcriptions (see
-slipocp/passive.py): (a) Falisse et al. 2019 (OpenSim gait2392 signs, as ours), (b) the Stanford
+slipocp/model/passive.py): (a) Falisse et al. 2019 (OpenSim gait2392 signs, as ours), (b) the Stanford
 HPL scripts (knee written for flexion positive).  The rows below are typed from the sources, not
 from slipocp.config, so a changed default fails here."""
 from __future__ import annotations

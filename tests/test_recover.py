@@ -1,4 +1,4 @@
-"""Active slip recovery (slipocp/recover.py, issue 16) on the real trial's coarse (15-element) dry run.
+"""Active slip recovery (slipocp/recovery/case.py, issue 16) on the real trial's coarse (15-element) dry run.
 
 Physics asserted: above the critical mu the passive slip already meets the no-fall criterion
 (dU = 0 is the least correction); just below it the passive slip breaks the criterion, and the

@@ -466,7 +466,7 @@ class Recovery(StrictModel):
     the dry ones after a reaction latency, the least effort int sum dU^2 dt that meets a no-fall
     criterion.  Every criterion is relative to the dry replay (mu = 1, the same dry moments, exact
     contact) at the same instant, so a trial that does not slip meets it with dU = 0.  Thresholds
-    [ours], motivated in slipocp/recover.py's docstring from the slip literature."""
+    [ours], motivated in slipocp/recovery/case.py's docstring from the slip literature."""
 
     #: corrected joints ({leading}/{trailing} stand for the legs); Cham & Redfern (2001b): the
     #: leading hip and knee carry the measured corrective moments

@@ -191,7 +191,7 @@ def render(*, name: str, osim: Path, ik: Path, grf: Path, xml: Optional[Path], p
         "  spacing_m: 0.02",
         "",
         "passive:",
-        "  model: anderson1999    # [published] Anderson (1999) passive joint moments, defaults of slipocp/passive.py",
+        "  model: anderson1999    # [published] Anderson (1999) passive joint moments, defaults of slipocp/model/passive.py",
         "",
         "trial:",
         f"  ik_file: {_rel(ik, out_dir)}",

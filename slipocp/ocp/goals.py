@@ -185,7 +185,7 @@ class MomentMagnitude:
     """weight * (1/T) integral sum_j (u_j(t) / scale)^2 dt of the piecewise-linear moments (exact:
     per segment dt/3 (u_k^2 + u_k u_k+1 + u_k+1^2)).  Optional (``tracking.moment_weight``, 0 = off):
     the net moments of a consistent trajectory are fixed by its motion and contact forces (rnea,
-    slipocp/inverse_dynamics.py), so this term can only act through the motion - it prefers the
+    slipocp/checks/inverse_dynamics.py), so this term can only act through the motion - it prefers the
     trajectories within the tracking tolerance that need smaller moments (e.g. less ringing after
     heel contact), a test of whether the moments' distance from inverse dynamics is bought cheaply."""
 

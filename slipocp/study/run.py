@@ -11,7 +11,7 @@ The study folder (``--out``, default ``results/studies/<name>/``)::
 
     .study.lock           flock'd by the running study: two runs of one study never share a folder
     study.yaml            the study file as read;  tasks.json: the expanded graph
-    runs/<subject>/<dry id>[-status]/              dry runs (slipocp/results.py RunFolder, id = task id)
+    runs/<subject>/<dry id>[-status]/              dry runs (slipocp/results/ RunFolder, id = task id)
     runs/<subject>/<dry id>/<sweep id>[-status]/   their sweeps
     locks/<id>.lock       per-task locks;  errors/<id>.json: tasks that raised;  retired/: retried results
     completions.log       one line per task completion (id, pid, host, time)

@@ -133,7 +133,7 @@ def write_outputs(tasks: list[Task], recs: dict, out: Path, info: dict) -> list[
     paths = write_table(table, out)
     fig = critical_mu_figure(table, out / "figures" / "critical_mu.png", info.get("study", ""))
     paths += [fig] if fig else []
-    if any(t.kind == "recover" for t in tasks):   # the recovery maps: recovery_report's table and heat map
+    if any(t.kind == "recover" for t in tasks):   # the recovery maps (results/recovery_files)
         paths += write_maps(out, tasks, recs)
     tmp = out / "study.json.tmp"
     tmp.write_text(dumps(info))

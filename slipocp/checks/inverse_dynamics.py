@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from slipocp.checks.opensim import pinocchio_id
-from slipocp.conventions import FEET
+from slipocp.conventions import DRY, FEET
 from slipocp.data import extract_window, load_trial
 from slipocp.formats.kinematics import read_inverse_dynamics
 from slipocp.model.controls import interpolate_moments
@@ -108,7 +108,7 @@ class RunInverseDynamics:
     def solved_contact(self, q: np.ndarray, v: np.ndarray) -> tuple:
         """(fext of the smoothed contact elements, side -> (fx, fy, cop_x, floor y)) at states q, v."""
         n = q.shape[1]
-        fext, grf, cop = self.plant.contact(self.problem.smoothing).forces.map(n)(q, v, np.ones((2, n)))
+        fext, grf, cop = self.plant.contact(self.problem.smoothing).forces.map(n)(q, v, np.tile(np.reshape(DRY, (2, 1)), (1, n)))
         fext = np.asarray(fext).reshape(6, self.plant.pm.model.njoints - 1, n, order="F")
         grf, cop, floor = np.asarray(grf), np.asarray(cop), self.plant.contact_params.floor_height_m
         loads = {s: (grf[2 * i], grf[2 * i + 1], cop[i], np.full(n, floor)) for i, s in enumerate(FEET)}

@@ -10,7 +10,7 @@ from typing import Literal, Optional
 
 import numpy as np
 
-from slipocp.conventions import FEET
+from slipocp.conventions import FEET, grf_rows
 from slipocp.errors import InputError
 
 
@@ -96,9 +96,9 @@ def grf_columns(grf: np.ndarray, cop: np.ndarray, floor: float) -> dict:
     OpenSim GRF .mot (right: ground_force_*, left: 1_ground_force_*), forces on the floor plane."""
     cols = {}
     for side, prefix in (("r", ""), ("l", "1_")):
-        k = FEET.index(side)
+        k, (shear, normal) = FEET.index(side), grf_rows(side)
         n = grf.shape[1]
-        cols.update({f"{prefix}ground_force_vx": grf[2 * k], f"{prefix}ground_force_vy": grf[2 * k + 1],
+        cols.update({f"{prefix}ground_force_vx": grf[shear], f"{prefix}ground_force_vy": grf[normal],
                      f"{prefix}ground_force_vz": np.zeros(n), f"{prefix}ground_force_px": cop[k],
                      f"{prefix}ground_force_py": np.full(n, floor), f"{prefix}ground_force_pz": np.zeros(n)})
     for side, prefix in (("r", ""), ("l", "1_")):

@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from slipocp.config import Smoothing, Subject
-from slipocp.conventions import ACTUATED_JOINTS, FEET, GRAVITY
+from slipocp.conventions import ACTUATED_JOINTS, DRY, FEET, GRAVITY
 from slipocp.model.contact import ContactModel, foot_contacts
 from slipocp.model.dynamics import SymbolicDynamics
 from slipocp.model.passive import passive_torques
@@ -100,7 +100,7 @@ class Plant:
         v (nv, n): the contact model (exact, or smoothed as the optimiser sees it) evaluated on a
         trajectory, for reports and OpenSim files.  ``mu`` (2,) or (2, n), dry (1, 1) by default."""
         n = q.shape[1]
-        mu = np.ones((2, n)) if mu is None else np.array(np.broadcast_to(np.asarray(mu, float).reshape(2, -1), (2, n)))
+        mu = np.tile(np.reshape(DRY, (2, 1)), (1, n)) if mu is None else np.array(np.broadcast_to(np.asarray(mu, float).reshape(2, -1), (2, n)))
         _, grf, cop = self.contact(smoothing).forces.map(n)(q, v, mu)
         return np.asarray(grf), np.asarray(cop)
 

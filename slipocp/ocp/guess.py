@@ -327,7 +327,7 @@ def forward_guess(plant: Plant, t_points: np.ndarray, t_nodes: np.ndarray, u: np
         raise RuntimeError("forward simulation for the guess failed")
     ode = plant.ode(smoothing)
     U = interpolate_moments(t_nodes, u, tr.t)
-    xdot = np.asarray(ode.map(len(tr.t))(np.vstack([tr.q, tr.v]), U, np.ones((2, len(tr.t))))[0])
+    xdot = np.asarray(ode.map(len(tr.t))(np.vstack([tr.q, tr.v]), U, np.tile(np.reshape(DRY, (2, 1)), (1, len(tr.t))))[0])
     acc = xdot[plant.nq:]
 
     q = CubicHermiteSpline(tr.t, tr.q, tr.v, axis=1)(t_points)

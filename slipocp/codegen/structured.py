@@ -31,10 +31,22 @@ from slipocp.codegen import compiled
 #: names the recipe of :func:`point_derivatives` in the compile cache key (change with the recipe)
 DERIVATIVES = "pointwise-derivatives-1"
 
+#: Hessians of the point Lagrangian sigma phi + lam' g that :func:`point_derivatives` offers:
+#: ``exact``; ``gauss-newton`` = the cost's Gauss-Newton part 2 sigma J_e' J_e (phi = e' e, from the
+#: point's residual function) plus the constraints' exact curvature lam' g''; ``gauss-newton-cost`` =
+#: the Gauss-Newton part alone (constraint curvature dropped: positive semidefinite, the generalised
+#: Gauss-Newton method of Bock 1983 / Messerer et al. 2021, linearly convergent)
+HESSIANS = ("exact", "gauss-newton", "gauss-newton-cost")
 
-def point_derivatives(pt: ca.Function) -> list[ca.Function]:
+
+def point_derivatives(pt: ca.Function, residual: Optional[ca.Function] = None,
+                      hessian: str = "exact") -> list[ca.Function]:
     """The point function's derivatives: [point, dg/dz, dphi/dz, Hessian of the point Lagrangian in z
-    (sigma phi + lam' g), dg/dw (constant)], after checking the structure the assembly relies on."""
+    (sigma phi + lam' g, or its Gauss-Newton variant of :data:`HESSIANS`), dg/dw (constant)], after
+    checking the structure the assembly relies on.  ``residual(z, w, theta) -> e`` with e' e = phi is
+    needed by the Gauss-Newton Hessians."""
+    if hessian not in HESSIANS:
+        raise ValueError(f"unknown Hessian {hessian!r}; choose from {HESSIANS}")
     z = ca.SX.sym("z", pt.size1_in(0))
     w = ca.SX.sym("w", pt.size1_in(1))
     th = ca.SX.sym("theta", pt.size1_in(2))
@@ -46,7 +58,15 @@ def point_derivatives(pt: ca.Function) -> list[ca.Function]:
         raise ValueError("the point function must be affine in its linear inputs w with constant slope")
     if ca.depends_on(phi, w):
         raise ValueError("the point cost must not depend on the linear inputs w (keeps the Hessian in z)")
-    Hfull = ca.hessian(sig * phi + ca.dot(lam, gp), z)[0]
+    if hessian == "exact":
+        Hfull = ca.hessian(sig * phi + ca.dot(lam, gp), z)[0]
+    else:
+        if residual is None:
+            raise ValueError(f"the {hessian} Hessian needs the point's least-squares residual function")
+        Je = ca.jacobian(residual(z, w, th), z)
+        Hfull = 2 * sig * ca.mtimes(Je.T, Je)
+        if hessian == "gauss-newton":
+            Hfull = Hfull + ca.hessian(ca.dot(lam, gp), z)[0]
     return [ca.Function("pt_f", [z, w, th], [gp, phi]),
             ca.Function("pt_jac", [z, w, th], [ca.jacobian(gp, z)]),
             ca.Function("pt_grad", [z, w, th], [ca.gradient(phi, z)]),
@@ -90,6 +110,10 @@ class PointwiseNLP:
     n_x: int
     #: threads of the mapped point evaluations (None: every core, ``$SLIPOCP_THREADS``)
     threads: Optional[int] = None
+    #: the Hessian of the point Lagrangian (:data:`HESSIANS`); the Gauss-Newton ones need ``residual``
+    hessian: str = "exact"
+    #: residual(z, w, theta) -> e with e' e = phi (the point cost as a least-squares sum)
+    residual: Optional[ca.Function] = None
 
     def build(self) -> tuple[dict, dict]:
         """(nlp dict for nlpsol, options with the custom derivative functions)."""
@@ -101,7 +125,7 @@ class PointwiseNLP:
         n_g = ng * P + n_lin
 
         # ---- per-point derivatives (small SX graphs), compiled to C and cached by the point's graph
-        f_point, f_jac, f_grad, f_hess, f_jw = _derivatives_of(pt)
+        f_point, f_jac, f_grad, f_hess, f_jw = _derivatives_of(pt, self.residual, self.hessian)
         Jw_const = np.asarray(f_jw(np.zeros(nz), np.zeros(nw), np.zeros(pt.size1_in(2))))
         nt = min(self.threads or compiled.threads(), P)
         par = ("thread", nt) if nt > 1 else ("serial",)
@@ -195,18 +219,21 @@ class PointwiseNLP:
 _DERIVATIVE_MEMO: dict = {}
 
 
-def _derivatives_of(pt: ca.Function) -> list:
-    """:func:`point_derivatives` through the compile cache, memoized per point Function object: a
-    cache lookup serializes and hashes the point's whole graph (seconds for 2 x 89 contact elements),
-    and the homotopy stages build their NLPs from one point function."""
+def _derivatives_of(pt: ca.Function, residual: Optional[ca.Function] = None, hessian: str = "exact") -> list:
+    """:func:`point_derivatives` through the compile cache, memoized per point Function object and
+    Hessian: a cache lookup serializes and hashes the point's whole graph (seconds for 2 x 89 contact
+    elements), and the homotopy stages build their NLPs from one point function."""
     mode = (compiled.mode("nlp"), compiled.cache_dir())
-    hit = _DERIVATIVE_MEMO.get(id(pt))
+    memo_key = (id(pt), hessian)
+    hit = _DERIVATIVE_MEMO.get(memo_key)
     if hit is not None and hit[0] is pt and hit[2] == mode:
         return list(hit[1])
-    fns = compiled.cached([pt], lambda: point_derivatives(pt), DERIVATIVES, with_jacobian=["pt_f"])
+    # the exact recipe keeps its key (libraries cached before the Gauss-Newton option stay valid)
+    keyed, tag = ([pt], DERIVATIVES) if hessian == "exact" else ([pt, residual], f"{DERIVATIVES}-{hessian}")
+    fns = compiled.cached(keyed, lambda: point_derivatives(pt, residual, hessian), tag, with_jacobian=["pt_f"])
     if mode[0] == "background" and not fns[0].is_a("External"):
         return list(fns)  # compiling: ask the cache again next time (it swaps in the library when ready)
-    _DERIVATIVE_MEMO[id(pt)] = (pt, fns, mode)
+    _DERIVATIVE_MEMO[memo_key] = (pt, fns, mode)
     while len(_DERIVATIVE_MEMO) > 8:
         _DERIVATIVE_MEMO.pop(next(iter(_DERIVATIVE_MEMO)))
     return list(fns)

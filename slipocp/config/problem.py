@@ -255,7 +255,10 @@ class IpoptOptions(StrictModel):
     #: casadi wheel does not ship, so availability is probed once at load time (unavailable, IPOPT
     #: reported "failed" with a garbage iteration count only after the model was built)
     linear_solver: Literal["mumps", "spral", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso"] = "mumps"
-    hessian: Literal["exact", "limited-memory"] = "exact"
+    #: the Lagrangian Hessian: ``exact``; ``gauss-newton`` (the tracking least squares' Gauss-Newton
+    #: part + the constraints' exact curvature); ``gauss-newton-cost`` (the Gauss-Newton part alone);
+    #: ``limited-memory`` (IPOPT's L-BFGS) - see slipocp.codegen.structured.HESSIANS
+    hessian: Literal["exact", "gauss-newton", "gauss-newton-cost", "limited-memory"] = "exact"
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
     print_level: Int = Field(0, ge=0, le=12)
     #: barrier parameter to restart from when a stage is warm-started from a good guess on a new

@@ -65,6 +65,13 @@ class TrackingGoal:
         return sum(float(w) * ((x[k] - targets[k]) / float(s)) ** 2
                    for k, (w, s) in enumerate(zip(self.weights, self.scales)))
 
+    def residuals(self, q, grf, targets, cop=None) -> list:
+        """Symbolic (one point): the least-squares residuals sqrt(w_k) (x_k - target_k) / s_k whose
+        squares sum to :meth:`integrand` (a Gauss-Newton Hessian differentiates these once)."""
+        x = self.select(q, grf, cop)
+        return [math.sqrt(float(w)) * (x[k] - targets[k]) / float(s)
+                for k, (w, s) in enumerate(zip(self.weights, self.scales))]
+
     def per_channel(self, q, grf, targets, cop=None) -> dict:
         """Numeric only: each channel's weighted squared scaled error (n,) (for weight tuning)."""
         x = self.select(q, grf, cop)
@@ -134,6 +141,11 @@ class TrackCoP(TrackingGoal):
         e = self._errors(grf, targets, cop)
         return sum(float(w) * targets[2 + k] * (e[k] / float(s)) ** 2
                    for k, (w, s) in enumerate(zip(self.weights, self.scales)))
+
+    def residuals(self, q, grf, targets, cop=None) -> list:
+        e = self._errors(grf, targets, cop)  # the gate g_k in {0, 1} is its own square root
+        return [math.sqrt(float(w)) * targets[2 + k] * e[k] / float(s)
+                for k, (w, s) in enumerate(zip(self.weights, self.scales))]
 
     def per_channel(self, q, grf, targets, cop=None) -> dict:
         e = self._errors(grf, targets, cop)
@@ -252,3 +264,8 @@ def goal_targets(goal: TrackingGoal, rotations: np.ndarray, grf: np.ndarray, pel
 def total(goals: Sequence[TrackingGoal], q, grf, targets: Sequence, cop=None) -> object:
     """Sum of the goals' integrands (targets: one array per goal; cop for goals that need it)."""
     return reduce(operator.add, (g.integrand(q, grf, t, cop) for g, t in zip(goals, targets)))
+
+
+def residuals(goals: Sequence[TrackingGoal], q, grf, targets: Sequence, cop=None) -> list:
+    """Every goal's least-squares residuals in order: their squares sum to :func:`total` (symbolic)."""
+    return [e for g, t in zip(goals, targets) for e in g.residuals(q, grf, t, cop)]

@@ -107,7 +107,8 @@ def ipopt_options(opts: IpoptOptions, verbose: bool) -> dict:
         "ipopt.acceptable_tol": opts.acceptable_tol,
         "ipopt.acceptable_iter": opts.acceptable_iter,
         "ipopt.linear_solver": opts.linear_solver,
-        "ipopt.hessian_approximation": opts.hessian,
+        # the Gauss-Newton variants are exact Hessians to IPOPT (ours, passed as hess_lag)
+        "ipopt.hessian_approximation": "limited-memory" if opts.hessian == "limited-memory" else "exact",
         "ipopt.mu_strategy": opts.mu_strategy,
         "ipopt.nlp_scaling_method": opts.nlp_scaling_method,
         "ipopt.print_level": max(opts.print_level, 5) if verbose else opts.print_level,

@@ -30,7 +30,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
-from slipocp.codegen.structured import PointwiseNLP, dm
+from slipocp.codegen.structured import HESSIANS, PointwiseNLP, dm
 from slipocp.config import Problem, Smoothing
 from slipocp.conventions import DRY, NORMAL_ROWS, SHEAR_ROWS
 from slipocp.data import Window
@@ -101,6 +101,8 @@ class TrackingProblem:
                                         cfg.tracking.moment_rate_factors(plant.actuated, window.leading_leg))
         self.moment_size = G.MomentMagnitude(cfg.tracking.moment_weight, cfg.tracking.moment_scale_Nm)
         self.residual_goal = G.PelvisResidual(cfg.homotopy.residual_weight, cfg.homotopy.residual_scale_N)
+        #: the point Lagrangian's Hessian (slipocp.codegen.structured.HESSIANS); limited-memory IPOPT ignores it
+        self.hessian = cfg.ipopt.hessian if cfg.ipopt.hessian in HESSIANS else "exact"
         self.goal_targets = goal_targets_at(self.goals, window, self.t_points, init.offsets.get("pelvis_ty", 0.0),
                                             cop_threshold_N(cfg, plant.total_weight()))
 
@@ -117,11 +119,12 @@ class TrackingProblem:
             _POINT_MEMO[key] = hit
             while len(_POINT_MEMO) > 4:  # a few plants/smoothings per process (continuation, studies)
                 _POINT_MEMO.pop(next(iter(_POINT_MEMO)))
-        return hit[1], hit[2]
+        return hit[1], hit[2], hit[3]
 
     def _make_point_functions(self, smoothing: Smoothing):
-        """point(z, w, theta) -> (dynamics residual / SCALE_RES (nv,), cost (1,)) and
-        outputs(z, w, theta) -> (residual [N, N m] (nv,), grf (4,), cop_x (2,) [m]).
+        """point(z, w, theta) -> (dynamics residual / SCALE_RES (nv,), cost (1,)),
+        outputs(z, w, theta) -> (residual [N, N m] (nv,), grf (4,), cop_x (2,) [m]) and
+        lsq(z, w, theta) -> e with e' e = cost (the tracking goals' least-squares residuals).
 
         z = scaled (q, v, a) (3 nv,), w = scaled (interpolated moments (nu,), pelvis residuals (3,)),
         theta = (each goal's targets stacked, quadrature weight / T)."""
@@ -140,7 +143,10 @@ class TrackingProblem:
         point = ca.Function("point", [z, w, th], [out["residual"] / SCALE_RES, cost], ["z", "w", "theta"], ["g", "phi"])
         outputs = ca.Function("point_out", [z, w, th], [out["residual"], out["grf"], out["cop_x"]], ["z", "w", "theta"],
                               ["residual", "grf", "cop_x"])
-        return point, outputs
+        # the cost as least squares (th[-1] = quadrature weight / T >= 0): e' e = cost, for a Gauss-Newton Hessian
+        e = ca.sqrt(th[-1]) * ca.vertcat(*G.residuals(self.goals, q, out["grf"], targets, out["cop_x"]))
+        lsq = ca.Function("point_lsq", [z, w, th], [e], ["z", "w", "theta"], ["e"])
+        return point, outputs, lsq
 
     def transcription(self, with_residuals: bool) -> Transcription:
         """The stage's decision vector: q, v, a (the transcription's) + the 140 moment nodes u
@@ -185,9 +191,9 @@ class TrackingProblem:
         parts = [("u", self.L[di])] + ([("r", np.eye(Pd))] if with_residuals else [])
         W = tx.point_inputs(parts, width=self.plant.nu + 3)          # the point function's (u, r) inputs
         theta = np.vstack([t[:, di] for t in self.goal_targets] + [(self.w_quad[di] / self.T)[None, :]])
-        point, outputs = self._point_functions(smoothing)
+        point, outputs, lsq = self._point_functions(smoothing)
         structured = PointwiseNLP(point, zidx, W, theta, tx.defect_matrix(), self._quadratic_cost(tx, with_residuals),
-                                  np.zeros(n_x), n_x)
+                                  np.zeros(n_x), n_x, hessian=self.hessian, residual=lsq)
         nlp_dict, derivatives = structured.build()
 
         # outputs at the dynamics points (for reports)

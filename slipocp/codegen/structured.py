@@ -32,11 +32,13 @@ from slipocp.codegen import compiled
 DERIVATIVES = "pointwise-derivatives-1"
 
 #: Hessians of the point Lagrangian sigma phi + lam' g that :func:`point_derivatives` offers:
-#: ``exact``; ``gauss-newton`` = the cost's Gauss-Newton part 2 sigma J_e' J_e (phi = e' e, from the
-#: point's residual function) plus the constraints' exact curvature lam' g''; ``gauss-newton-cost`` =
-#: the Gauss-Newton part alone (constraint curvature dropped: positive semidefinite, the generalised
-#: Gauss-Newton method of Bock 1983 / Messerer et al. 2021, linearly convergent)
-HESSIANS = ("exact", "gauss-newton", "gauss-newton-cost")
+#: ``exact``, or ``gauss-newton`` = the cost's Gauss-Newton part 2 sigma J_e' J_e alone (phi = e' e,
+#: from the point's residual function; the constraints' curvature lam' g'' dropped): positive
+#: semidefinite, so IPOPT needs no inertia correction - the generalised Gauss-Newton method (Bock 1983;
+#: Messerer, Baumgaertner & Diehl 2021, ESAIM: COCV 27:68), linearly convergent near a solution.
+#: (Keeping the constraints' exact curvature with the cost's Gauss-Newton part was tried: indefinite
+#: as the exact Hessian, 817 iterations on the real trial's 20-interval stage against 214 exact.)
+HESSIANS = ("exact", "gauss-newton")
 
 
 def point_derivatives(pt: ca.Function, residual: Optional[ca.Function] = None,
@@ -65,8 +67,6 @@ def point_derivatives(pt: ca.Function, residual: Optional[ca.Function] = None,
             raise ValueError(f"the {hessian} Hessian needs the point's least-squares residual function")
         Je = ca.jacobian(residual(z, w, th), z)
         Hfull = 2 * sig * ca.mtimes(Je.T, Je)
-        if hessian == "gauss-newton":
-            Hfull = Hfull + ca.hessian(ca.dot(lam, gp), z)[0]
     return [ca.Function("pt_f", [z, w, th], [gp, phi]),
             ca.Function("pt_jac", [z, w, th], [ca.jacobian(gp, z)]),
             ca.Function("pt_grad", [z, w, th], [ca.gradient(phi, z)]),

@@ -222,6 +222,10 @@ class Homotopy(StrictModel):
     #: is sensitive to its start - 1e-3 alone sent it to another local minimum in 188 iterations; with
     #: final_duals 73 iterations, same objective (6e-12), 13.5 vs 14.3 s CPU (within the machine's noise)
     coarse_tol: Float = Field(0.0, ge=0)
+    #: the residual stage's contact smoothing widths are the problem's x this (1 = the same): a gentler
+    #: landscape for the first steps from the data.  Real trial, Gauss-Newton: 125 iterations at 1,
+    #: 26 at 3 (subject 1 27, subject 2 42); the later stages run at the problem's widths
+    residual_smoothing_factor: Float = Field(3.0, ge=1)
 
 
 class Acceptance(StrictModel):
@@ -255,10 +259,15 @@ class IpoptOptions(StrictModel):
     #: casadi wheel does not ship, so availability is probed once at load time (unavailable, IPOPT
     #: reported "failed" with a garbage iteration count only after the model was built)
     linear_solver: Literal["mumps", "spral", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso"] = "mumps"
-    #: the Lagrangian Hessian: ``exact``; ``gauss-newton`` (the tracking least squares' Gauss-Newton
-    #: part + the constraints' exact curvature); ``gauss-newton-cost`` (the Gauss-Newton part alone);
-    #: ``limited-memory`` (IPOPT's L-BFGS) - see slipocp.codegen.structured.HESSIANS
-    hessian: Literal["exact", "gauss-newton", "gauss-newton-cost", "limited-memory"] = "exact"
+    #: the Lagrangian Hessian: ``gauss-newton`` (the tracking least squares' Gauss-Newton part, the
+    #: constraints' curvature dropped: positive semidefinite, no inertia corrections; the final stage is
+    #: polished with the exact Hessian, slipocp.ocp.homotopy), ``exact``, or ``limited-memory`` (IPOPT's
+    #: L-BFGS) - see slipocp.codegen.structured.HESSIANS.  Real trial (issue 26): exact 430 iterations,
+    #: 40 s CPU; gauss-newton with the residual stage's wider smoothing 49 iterations, 3.4 s CPU
+    hessian: Literal["gauss-newton", "exact", "limited-memory"] = "gauss-newton"
+    #: a Gauss-Newton solve stops at this tolerance (its tail converges only linearly); the final stage
+    #: is then polished with the exact Hessian, warm-started, to ``tol`` (1-3 iterations)
+    gauss_newton_tol: Float = Field(1e-3, gt=0)
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
     print_level: Int = Field(0, ge=0, le=12)
     #: barrier parameter to restart from when a stage is warm-started from a good guess on a new

@@ -69,6 +69,22 @@ def _stage_options(cfg, final: bool):
                                         "acceptable_tol": max(tol, cfg.ipopt.acceptable_tol)})
 
 
+def _gauss_newton_options(opts):
+    """A Gauss-Newton solve stops at ``ipopt.gauss_newton_tol`` (when looser than its tol): its tail
+    converges only linearly, and the exact-Hessian polish finishes the final stage in a few steps."""
+    tol = opts.gauss_newton_tol
+    if tol <= opts.tol:
+        return opts
+    return opts.model_copy(update={"tol": tol, "acceptable_tol": max(tol, opts.acceptable_tol)})
+
+
+def _stage_smoothing(cfg, with_res: bool, factor: float):
+    """The contact smoothing of one solve: the continuation ``factor``, and in the residual stage
+    ``homotopy.residual_smoothing_factor`` (wider widths, a gentler landscape for the first steps)."""
+    f = factor * (cfg.homotopy.residual_smoothing_factor if with_res else 1.0)
+    return cfg.smoothing.scaled(f) if f != 1.0 else cfg.smoothing
+
+
 def _record(label, N, with_res, factor, result, nlp, prep_times: dict) -> dict:
     """One stage's summary.json record; ``timing`` = the stage's preparation (``problem_s`` mesh and
     targets, ``guess_s`` its start, e.g. a forward simulation, ``build_s`` the NLP's symbolic graph and
@@ -96,19 +112,35 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
     decided afterwards by :mod:`slipocp.tracking.track` (forward simulation)."""
     log = log or (lambda msg: None)
     plan = stage_plan(cfg, refine_only and guess is not None)
+    gn = cfg.ipopt.hessian == "gauss-newton"
     t_start = time.perf_counter()
     stages, history, iterate_u = [], [], []
     prev_guess, prev_tp, warm = guess, None, None
     result = tp = nlp = prev_nlp = None
+    completed = False
+
+    def run(nlp, opts, name, warm, good_guess, record_label, N, with_res, factor, times):
+        """One IPOPT call, its history and summary record appended; -> its result."""
+        log(name)
+        res = solve(nlp, opts, label=name, progress=progress, verbose=verbose, warm=warm, good_guess=good_guess,
+                    keep_iterates=keep_iterates)
+        offset = history[-1][0] if history else 0.0
+        history.extend((offset + t, f) for t, f, _ in res.history)
+        if keep_iterates:
+            iterate_u.extend((offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(res.history, res.iterates))
+        stages.append(_record(record_label, N, with_res, factor, res, nlp, times))
+        return res
+
     for k, (label, N, with_res) in enumerate(plan):
         t0 = time.perf_counter()
         tp = TrackingProblem(plant, window, cfg, init, intervals=N)
         t1 = time.perf_counter()
         g = _stage_guess(plant, window, cfg, init, tp, prev_guess, prev_tp)
         times = {"problem_s": t1 - t0, "guess_s": time.perf_counter() - t1}
-        factors = cfg.smoothing.continuation if k == len(plan) - 1 else (1.0,)
+        final_stage = k == len(plan) - 1
+        factors = cfg.smoothing.continuation if final_stage else (1.0,)
         for j, factor in enumerate(factors):
-            smoothing = cfg.smoothing.scaled(factor) if factor != 1.0 else cfg.smoothing
+            smoothing = _stage_smoothing(cfg, with_res, factor)
             t0 = time.perf_counter()
             nlp = tp.build(smoothing, with_res, g)
             times["build_s"] = time.perf_counter() - t0
@@ -118,25 +150,26 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
                     and not with_res and not prev_nlp.with_residuals):  # a new mesh: the last stage's multipliers
                 warm = (nlp.x0, *interpolate_duals(prev_tp, prev_nlp, warm[1], warm[2], tp, nlp))
                 same = True
-            name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
-            log(name)
-            result = solve(nlp, _stage_options(cfg, k == len(plan) - 1), label=name, progress=progress, verbose=verbose,
-                           warm=warm if same else None, good_guess=label == "final mesh", keep_iterates=keep_iterates)
-            offset = history[-1][0] if history else 0.0
-            history += [(offset + t, f) for t, f, _ in result.history]
-            if keep_iterates:
-                iterate_u += [(offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(result.history, result.iterates)]
-            stages.append(_record(label, N, with_res, factor, result, nlp, times))
+            f_shown = smoothing.force_width_N / cfg.smoothing.force_width_N
+            name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if f_shown == 1 else f', widths x{f_shown:g}'})"
+            opts = _stage_options(cfg, final_stage)
+            result = run(nlp, _gauss_newton_options(opts) if gn else opts, name, warm if same else None,
+                         label == "final mesh", label, N, with_res, f_shown, times)
             times = {"problem_s": 0.0, "guess_s": 0.0}
-            g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
             warm = (result.x, result.lam_x, result.lam_g)
+            if gn and result.success and final_stage and j == len(factors) - 1 and opts.gauss_newton_tol > opts.tol:
+                result, nlp = _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, f_shown, run)
+                warm = (result.x, result.lam_x, result.lam_g)
+            g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
+            if not result.success:
+                break
         prev_guess, prev_tp, prev_nlp = g, tp, nlp
         if not result.success:
             break
+        completed = final_stage
     vals = nlp.unpack(result.x)
     grf = tp.grf_at_points(nlp, result.x, cfg.smoothing)
-    planned = sum(len(cfg.smoothing.continuation) if i == len(plan) - 1 else 1 for i in range(len(plan)))
-    ok = result.success and len(stages) == planned
+    ok = result.success and completed
     return DrySolution(
         method="ipopt", success=ok, status=result.return_status, actuated=plant.actuated,
         t_nodes=tp.t_nodes, u=vals["u"], q0=vals["q"][:, 0].copy(), v0=vals["v"][:, 0].copy(),
@@ -144,6 +177,24 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
         terms=tp.cost_terms(nlp, result.x), iterations=sum(s["iterations"] for s in stages),
         wall_time_s=time.perf_counter() - t_start, evaluations=sum(s["f_evaluations"] for s in stages),
         stages=stages, history=history, iterate_u=iterate_u, guess=g)
+
+
+def _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, factor, run):
+    """The final stage's Gauss-Newton solution finished with the exact Hessian (warm start: its primal
+    and dual point) to ``ipopt.tol``: Newton's quadratic convergence where Gauss-Newton's is linear
+    (real trial: 3 iterations instead of ~20).  Should the polish fail, Gauss-Newton continues from its
+    own solution to ``ipopt.tol``.  -> (result, its NLP)."""
+    t0 = time.perf_counter()
+    exact = tp.build(smoothing, with_res, g, hessian="exact")
+    times = {"problem_s": 0.0, "guess_s": 0.0, "build_s": time.perf_counter() - t0}
+    warm = (result.x, result.lam_x, result.lam_g)
+    polished = run(exact, opts.model_copy(update={"hessian": "exact"}), f"{name}, exact Hessian", warm, False,
+                   f"{label} (exact Hessian)", N, with_res, factor, times)
+    if polished.success:
+        return polished, exact
+    times = {"problem_s": 0.0, "guess_s": 0.0, "build_s": 0.0}
+    return run(nlp, opts, f"{name}, Gauss-Newton to tol", warm, False, f"{label} (Gauss-Newton to tol)", N, with_res,
+               factor, times), nlp
 
 
 def interpolate_duals(tp_old: TrackingProblem, nlp_old, lam_x: np.ndarray, lam_g: np.ndarray,

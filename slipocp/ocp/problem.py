@@ -181,8 +181,9 @@ class TrackingProblem:
                 .set("u", -self.cfg.controls.bound_Nm, self.cfg.controls.bound_Nm)
                 .pin_initial_state(self.init.q, self.init.v).arrays())
 
-    def build(self, smoothing: Smoothing, with_residuals: bool, guess: Guess) -> NLP:
-        """The NLP of one stage, started from ``guess``."""
+    def build(self, smoothing: Smoothing, with_residuals: bool, guess: Guess, hessian: Optional[str] = None) -> NLP:
+        """The NLP of one stage, started from ``guess``; ``hessian`` overrides the problem's
+        (:data:`slipocp.codegen.structured.HESSIANS`, e.g. the exact polish after Gauss-Newton)."""
 
         nq, Pd, di = self.plant.nq, self.Pd, self.dyn_idx
         tx = self.transcription(with_residuals)
@@ -193,7 +194,7 @@ class TrackingProblem:
         theta = np.vstack([t[:, di] for t in self.goal_targets] + [(self.w_quad[di] / self.T)[None, :]])
         point, outputs, lsq = self._point_functions(smoothing)
         structured = PointwiseNLP(point, zidx, W, theta, tx.defect_matrix(), self._quadratic_cost(tx, with_residuals),
-                                  np.zeros(n_x), n_x, hessian=self.hessian, residual=lsq)
+                                  np.zeros(n_x), n_x, hessian=hessian or self.hessian, residual=lsq)
         nlp_dict, derivatives = structured.build()
 
         # outputs at the dynamics points (for reports)

@@ -101,6 +101,7 @@ ipopt:
                                # the final stage polished with the exact Hessian; or exact (issue 26:
                                # real trial 430 -> 49 iterations, subject 1 313 -> 61, subject 2 319 -> 63)
   gauss_newton_tol: 1.0e-3     # [ours] Gauss-Newton solves stop here; the exact polish reaches tol
+  mumps_scaling: false         # [ours] MUMPS' own scaling off (with it: spurious inertia corrections, issue 26)
   print_level: 0
 
 slip:

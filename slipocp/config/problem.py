@@ -274,6 +274,11 @@ class IpoptOptions(StrictModel):
     #: mesh (IPOPT restarts at 0.1 by default and wanders: 184 iterations; 1e-4 took 36, benchmarks/solve.py)
     refine_mu_init: Float = Field(1e-4, gt=0)
     nlp_scaling_method: Literal["gradient-based", "none"] = "gradient-based"
+    #: MUMPS' own row/column scaling (mumps_scaling 77, mumps_permuting_scaling 7: IPOPT's defaults).
+    #: Off: the NLP is scaled beside its variables already, and with it MUMPS reported wrong inertia
+    #: on the positive semidefinite Gauss-Newton KKT systems - real trial final stage 9 of 14
+    #: iterations regularized, 1.22 s of factorizations; off 0 of 13, 0.45 s (issue 26)
+    mumps_scaling: bool = False
 
     @field_validator("linear_solver")
     @classmethod

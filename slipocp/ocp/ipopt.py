@@ -116,6 +116,8 @@ def ipopt_options(opts: IpoptOptions, verbose: bool) -> dict:
         "print_time": False,
         # the NLPs have no parameters p: skip computing their multipliers (an AD pass at every solve's end)
         "calc_lam_p": False,
+        **({} if opts.mumps_scaling or opts.linear_solver != "mumps" else
+           {"ipopt.mumps_permuting_scaling": 0, "ipopt.mumps_scaling": 0}),
     }
 
 

@@ -64,7 +64,8 @@ homotopy:
   residual_scale_N: 10.0
   coarse_intervals: 20
   rescue_swarm_iterations: 40  # [ours] swarm rescue when the first solve is not converged (0 = off)
-  final_start: forward         # [ours] final mesh from a forward simulation of the coarse moments (or interpolate)
+  final_start: interpolate     # [ours] final mesh from the coarse solution resampled (or forward: a forward
+                               # simulation of its moments; as good with Gauss-Newton, issue 26)
   final_duals: false           # [ours] warm-start the final mesh from the coarse multipliers too (fewer iterations, no CPU gain)
   coarse_tol: 0.0              # [ours] IPOPT tol of the stages before the final one (0 = ipopt.tol)
   residual_smoothing_factor: 3.0   # [ours] the residual stage's contact smoothing widths x this (issue 26:

@@ -206,10 +206,12 @@ class Homotopy(StrictModel):
     #: reproduce it), run this many particle-swarm iterations from the data's moments and solve again
     #: from the swarm's best moment set (0 = no rescue)
     rescue_swarm_iterations: Int = Field(40, ge=0)
-    #: the final mesh's primal start: ``forward`` = a forward simulation of the previous stage's
-    #: moments (dynamically consistent states), ``interpolate`` = its trajectory resampled (real trial:
-    #: 670+ iterations and a worse objective - kept only for experiments)
-    final_start: Literal["forward", "interpolate"] = "forward"
+    #: the final mesh's primal start: ``interpolate`` = the previous stage's trajectory resampled,
+    #: ``forward`` = a forward simulation of its moments (dynamically consistent states).  With the
+    #: exact Hessian an interpolated start wandered for 670+ iterations on the real trial; with the
+    #: Gauss-Newton Hessian it takes as few iterations as the forward one (real trial 12 vs 13, subject 1
+    #: 16 vs 18, subject 2 9 vs 9, gait2354 13 vs 14) without the simulation (~0.5 s CPU; issue 26)
+    final_start: Literal["forward", "interpolate"] = "interpolate"
     #: also move the previous stage's multipliers onto the final mesh (slipocp.ocp.homotopy.interpolate_duals)
     #: and warm-start IPOPT from them (warm_start_init_point) instead of a low-barrier cold start.
     #: Off: on the real trial it cuts the final stage from 110 to 85 iterations (same objective to 4e-13)

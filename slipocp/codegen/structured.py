@@ -114,6 +114,11 @@ class PointwiseNLP:
     hessian: str = "exact"
     #: residual(z, w, theta) -> e with e' e = phi (the point cost as a least-squares sum)
     residual: Optional[ca.Function] = None
+    #: the constraint rows in this order: g = [point rows; D x][row_order] (None: as they come); a
+    #: stage-wise solver wants each stage's rows together (slipocp.ocp.stagewise)
+    row_order: Optional[np.ndarray] = None
+    #: the Hessian's full symmetric pattern instead of its upper triangle (FATROP asks for it)
+    full_hessian: bool = False
 
     def build(self) -> tuple[dict, dict]:
         """(nlp dict for nlpsol, options with the custom derivative functions)."""
@@ -144,6 +149,14 @@ class PointwiseNLP:
         cm = ca.DM(self.c)
         f_expr = ca.sum2(PHI) + 0.5 * ca.dot(x, ca.mtimes(Qm, x)) + ca.dot(cm, x)
         g_expr = ca.vertcat(ca.vec(G_pts), ca.mtimes(Dm, x))
+        # where each internal row (point rows, then D's) sits in the output
+        order = np.arange(n_g) if self.row_order is None else np.asarray(self.row_order, int)
+        if sorted(order.tolist()) != list(range(n_g)):
+            raise ValueError("row_order must be a permutation of the constraint rows")
+        position = np.empty(n_g, int)
+        position[order] = np.arange(n_g)
+        if self.row_order is not None:
+            g_expr = g_expr[order.tolist()]
 
         # gradient: point gradients placed at zidx, plus Q x + c
         GZ = f_grad.map(P, *par)(Z, Wx, TH)
@@ -153,12 +166,12 @@ class PointwiseNLP:
         # Jacobian: per-point nonlinear part, constant linear-input part, linear constraints
         JZ = f_jac.map(P, *par)(Z, Wx, TH)
         rows_j, cols_j, cv = self._jacobian_triplets(f_jac.sparsity_out(0), Jw_const, ng, nw)
-        sp_J, pos_J = _csc_order(n_g, self.n_x, rows_j, cols_j)
+        sp_J, pos_J = _csc_order(n_g, self.n_x, position[rows_j], cols_j)
         jac_vals = ca.vertcat(JZ.nz[:] if JZ.nnz() else ca.MX(0, 1), ca.DM(cv))
         jac = _place(sp_J, pos_J, jac_vals)
 
-        # Hessian of the Lagrangian, upper triangle: per-point blocks + sigma * Q
-        LAM = ca.reshape(lam_g[: ng * P], ng, P)
+        # Hessian of the Lagrangian, upper triangle (or all of it): per-point blocks + sigma * Q
+        LAM = ca.reshape(lam_g[: ng * P] if self.row_order is None else lam_g[position[: ng * P].tolist()], ng, P)
         HZ = f_hess.map(P, *par)(Z, Wx, TH, LAM, ca.repmat(lam_f, 1, P))
         rows_h, cols_h, keep_idx, Qu = self._hessian_triplets(f_hess.sparsity_out(0))
         sp_Hg, pos_H = _csc_order(self.n_x, self.n_x, rows_h, cols_h)
@@ -208,8 +221,8 @@ class PointwiseNLP:
         hr, hc = np.array(hr, int), np.array(hc, int)
         grow = self.zidx[hr[None, :].repeat(P, 0), np.arange(P)[:, None]].ravel()
         gcol = self.zidx[hc[None, :].repeat(P, 0), np.arange(P)[:, None]].ravel()
-        keep = grow <= gcol
-        Qu = sp.triu(sp.coo_matrix(self.Q)).tocoo()
+        keep = np.ones(len(grow), bool) if self.full_hessian else grow <= gcol
+        Qu = sp.coo_matrix(self.Q) if self.full_hessian else sp.triu(sp.coo_matrix(self.Q)).tocoo()
         rows_h = np.concatenate([grow[keep], Qu.row])
         cols_h = np.concatenate([gcol[keep], Qu.col])
         return rows_h, cols_h, np.flatnonzero(keep).tolist(), Qu

@@ -291,6 +291,32 @@ class IpoptOptions(StrictModel):
         return value
 
 
+class Solver(StrictModel):
+    """The NLP solver of the collocation stages and the decision vector's layout (issue 26)."""
+
+    #: ``ipopt`` (with ``ipopt.linear_solver``, MUMPS: the reference) or ``fatrop`` (a Riccati-based
+    #: interior-point method for optimal control, shipped in the casadi wheel; needs the stage-wise layout).
+    #: Both take their tolerances and iteration limit from the ``ipopt`` section.
+    name: Literal["ipopt", "fatrop"] = "ipopt"
+    #: ``pointwise`` = q, v, a at every collocation point with the 140 moment nodes as global variables
+    #: (slipocp.ocp.transcription); ``stagewise`` = the same NLP ordered interval by interval, Radau
+    #: stage states explicit, moment nodes carried as states (slipocp.ocp.stagewise); ``auto`` =
+    #: stagewise for fatrop, pointwise for ipopt
+    formulation: Literal["auto", "pointwise", "stagewise"] = "auto"
+    #: when FATROP does not solve a stage, IPOPT solves it again from the same start
+    fallback: bool = True
+
+    @model_validator(mode="after")
+    def _layout(self):
+        if self.name == "fatrop" and self.formulation == "pointwise":
+            raise ValueError("fatrop needs formulation: stagewise (or auto)")
+        return self
+
+    @property
+    def stagewise(self) -> bool:
+        return self.formulation == "stagewise" or (self.formulation == "auto" and self.name == "fatrop")
+
+
 @functools.lru_cache(maxsize=None)
 def linear_solver_available(name: str) -> bool:
     """Whether IPOPT can use ``name``: solve a 1-variable NLP once per process (a few ms)."""
@@ -488,9 +514,16 @@ class Problem(StrictModel):
     weight_tuning: WeightTuning = WeightTuning()
     initial_state: InitialStateFit = InitialStateFit()
     ipopt: IpoptOptions = IpoptOptions()
+    solver: Solver = Solver()
     slip: SlipSweep = SlipSweep()
     swarm: Swarm = Swarm()
     recovery: Recovery = Recovery()
     source_file: Optional[Path] = Field(None, exclude=True)
+
+    @model_validator(mode="after")
+    def _duals_need_points(self):
+        if self.homotopy.final_duals and self.solver.stagewise:
+            raise ValueError("homotopy.final_duals moves point-wise multipliers: it needs solver.formulation: pointwise")
+        return self
 
 

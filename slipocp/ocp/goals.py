@@ -191,6 +191,12 @@ class MomentRate:
         D = np.diff(np.eye(M), axis=0)
         return 2 * self.weight * dt / T / (dt * self.scale) ** 2 * (D.T @ D)
 
+    def segment_hessians(self, M: int, dt: float, T: float) -> np.ndarray:
+        """(M - 1, 2, 2): segment k's share of :meth:`hessian` on nodes (k, k + 1); they sum to it
+        (a stage-wise layout puts each on the stage that holds both nodes)."""
+        c = 2 * self.weight * dt / T / (dt * self.scale) ** 2
+        return np.tile(c * np.array([[1.0, -1.0], [-1.0, 1.0]]), (M - 1, 1, 1))
+
 
 @dataclass(frozen=True)
 class MomentMagnitude:
@@ -216,6 +222,11 @@ class MomentMagnitude:
         for k in range(M - 1):
             mass[k:k + 2, k:k + 2] += dt / 6 * np.array([[2.0, 1.0], [1.0, 2.0]])
         return 2 * self.weight / T / self.scale ** 2 * mass
+
+    def segment_hessians(self, M: int, dt: float, T: float) -> np.ndarray:
+        """(M - 1, 2, 2): segment k's share of :meth:`hessian` (its linear element's mass matrix)."""
+        return np.tile(2 * self.weight / T / self.scale ** 2 * dt / 6 * np.array([[2.0, 1.0], [1.0, 2.0]]),
+                       (M - 1, 1, 1))
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,9 @@ from slipocp.data.targets import targets_at
 from slipocp.model.controls import linear_interpolation_matrix, moment_nodes
 from slipocp.model.plant import Plant
 from slipocp.ocp import goals as G
+from slipocp.ocp import stagewise
 from slipocp.ocp.guess import Guess, InitialState
+from slipocp.ocp.stagewise import StagewiseTranscription
 from slipocp.ocp.transcription import SCALE_A, Scheme, Transcription, get_scheme
 
 SCALE_U = 100.0       # N m
@@ -183,7 +185,10 @@ class TrackingProblem:
 
     def build(self, smoothing: Smoothing, with_residuals: bool, guess: Guess, hessian: Optional[str] = None) -> NLP:
         """The NLP of one stage, started from ``guess``; ``hessian`` overrides the problem's
-        (:data:`slipocp.codegen.structured.HESSIANS`, e.g. the exact polish after Gauss-Newton)."""
+        (:data:`slipocp.codegen.structured.HESSIANS`, e.g. the exact polish after Gauss-Newton); laid
+        out point-wise or stage-wise as ``solver.formulation`` says."""
+        if self.cfg.solver.stagewise:
+            return self._build_stagewise(smoothing, with_residuals, guess, hessian or self.hessian)
 
         nq, Pd, di = self.plant.nq, self.Pd, self.dyn_idx
         tx = self.transcription(with_residuals)
@@ -213,6 +218,35 @@ class TrackingProblem:
             values["r"] = guess.r[:, di]
         nlp.x0 = np.clip(nlp.pack(values), lbx, ubx)
         nlp.info = {"n_x": n_x, "n_g": n_g, "points": self.P, "dynamics_points": Pd}
+        return nlp
+
+    def _build_stagewise(self, smoothing: Smoothing, with_residuals: bool, guess: Guess, hessian: str) -> NLP:
+        """The same NLP laid out stage by stage (:mod:`slipocp.ocp.stagewise`): for FATROP, or IPOPT."""
+        nu, M, di = self.plant.nu, self.cfg.controls.nodes, self.dyn_idx
+        tx = StagewiseTranscription(self.scheme, self.T, self.N, self.plant.nq, self.t_nodes, nu, with_residuals,
+                                    {"u": SCALE_U, "r": SCALE_R})
+        theta = np.vstack([t[:, di] for t in self.goal_targets] + [(self.w_quad[di] / self.T)[None, :]])
+        rate = self.moment_rate.segment_hessians(M, self.dt_nodes, self.T)
+        size = (self.moment_size.segment_hessians(M, self.dt_nodes, self.T) if self.moment_size.weight > 0
+                else np.zeros_like(rate))
+        factors = self.moment_rate.factors(nu)
+        segment_q = (factors[None, :, None, None] * rate[:, None] + size[:, None]) * SCALE_U ** 2
+        residual_q = (self.residual_goal.hessian_diagonal(self.w_quad[di], self.T) * SCALE_R ** 2
+                      if with_residuals else None)
+        model = self.plant.pm.model
+        bounds = {"q_lo": np.asarray(model.lowerPositionLimit, float), "q_hi": np.asarray(model.upperPositionLimit, float),
+                  "u_bound": self.cfg.controls.bound_Nm, "q0": self.init.q, "v0": self.init.v}
+        point, outputs, lsq = self._point_functions(smoothing)
+        built = stagewise.build(tx, point, lsq, outputs, theta, segment_q, residual_q, bounds, hessian,
+                                full_hessian=self.cfg.solver.name == "fatrop")
+        nlp = NLP(built.nlp, built.derivatives, np.zeros(tx.n_x), built.lbx, built.ubx, built.lbg, built.ubg, tx,
+                  built.outputs, with_residuals)
+        values = {"q": guess.q, "v": guess.v, "a": guess.a[:, di], "u": guess.u}
+        if with_residuals:
+            values["r"] = guess.r[:, di]
+        nlp.x0 = np.clip(tx.pack(values), built.lbx, built.ubx)
+        nlp.info = {"n_x": tx.n_x, "n_g": built.lbg.size, "points": self.P, "dynamics_points": self.Pd,
+                    "fatrop": built.structure}
         return nlp
 
     # ------------------------------------------------------------------------------------- results

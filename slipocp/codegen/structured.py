@@ -117,8 +117,6 @@ class PointwiseNLP:
     #: the constraint rows in this order: g = [point rows; D x][row_order] (None: as they come); a
     #: stage-wise solver wants each stage's rows together (slipocp.ocp.stagewise)
     row_order: Optional[np.ndarray] = None
-    #: the Hessian's full symmetric pattern instead of its upper triangle (FATROP asks for it)
-    full_hessian: bool = False
 
     def build(self) -> tuple[dict, dict]:
         """(nlp dict for nlpsol, options with the custom derivative functions)."""
@@ -170,7 +168,7 @@ class PointwiseNLP:
         jac_vals = ca.vertcat(JZ.nz[:] if JZ.nnz() else ca.MX(0, 1), ca.DM(cv))
         jac = _place(sp_J, pos_J, jac_vals)
 
-        # Hessian of the Lagrangian, upper triangle (or all of it): per-point blocks + sigma * Q
+        # Hessian of the Lagrangian, upper triangle: per-point blocks + sigma * Q
         LAM = ca.reshape(lam_g[: ng * P] if self.row_order is None else lam_g[position[: ng * P].tolist()], ng, P)
         HZ = f_hess.map(P, *par)(Z, Wx, TH, LAM, ca.repmat(lam_f, 1, P))
         rows_h, cols_h, keep_idx, Qu = self._hessian_triplets(f_hess.sparsity_out(0))
@@ -221,8 +219,8 @@ class PointwiseNLP:
         hr, hc = np.array(hr, int), np.array(hc, int)
         grow = self.zidx[hr[None, :].repeat(P, 0), np.arange(P)[:, None]].ravel()
         gcol = self.zidx[hc[None, :].repeat(P, 0), np.arange(P)[:, None]].ravel()
-        keep = np.ones(len(grow), bool) if self.full_hessian else grow <= gcol
-        Qu = sp.coo_matrix(self.Q) if self.full_hessian else sp.triu(sp.coo_matrix(self.Q)).tocoo()
+        keep = grow <= gcol
+        Qu = sp.triu(sp.coo_matrix(self.Q)).tocoo()
         rows_h = np.concatenate([grow[keep], Qu.row])
         cols_h = np.concatenate([gcol[keep], Qu.col])
         return rows_h, cols_h, np.flatnonzero(keep).tolist(), Qu

@@ -37,7 +37,24 @@ def fatrop_options(nlp: NLP, opts: IpoptOptions, verbose: bool, low_barrier: Opt
     if low_barrier is not None:
         inner["mu_init"] = low_barrier
     return {"structure_detection": "manual", "N": st.N, "nx": list(st.nx), "nu": list(st.nu), "ng": list(st.ng),
-            "fatrop": inner, "print_time": False, **nlp.derivatives}
+            "fatrop": inner, "print_time": False, "cache": derivative_cache(nlp.derivatives)}
+
+
+def derivative_cache(derivatives: dict) -> dict:
+    """Our derivative functions (IPOPT's custom-derivative options, :class:`slipocp.codegen.structured.PointwiseNLP`)
+    in the shapes the fatrop plugin asks its function cache for: ``nlp_grad_f`` -> grad f,
+    ``nlp_jac_g`` -> (g, jac g), ``nlp_hess_l`` -> (grad of the Lagrangian, its Hessian, the upper
+    triangle mirrored: FATROP wants the symmetric pattern)."""
+    grad_f, jac_g, hess = derivatives["grad_f"], derivatives["jac_g"], derivatives["hess_lag"]
+    x, p = ca.MX.sym("x", grad_f.size1_in(0)), ca.MX.sym("p", grad_f.size1_in(1))
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", jac_g.size1_out(0))
+    _, grad = grad_f(x, p)
+    _, jac = jac_g(x, p)
+    grad_l = lam_f * grad + ca.mtimes(jac.T, lam_g)
+    return {"nlp_grad_f": ca.Function("nlp_grad_f", [x, p], [grad], ["x", "p"], ["grad_f_x"]),
+            "nlp_jac_g": jac_g,
+            "nlp_hess_l": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [grad_l, ca.triu2symm(hess(x, p, lam_f, lam_g))],
+                                      ["x", "p", "lam_f", "lam_g"], ["grad_gamma_x", "hess_gamma_x_x"])}
 
 
 def solve(nlp: NLP, opts: IpoptOptions, label: str = "fatrop", progress: bool = True, verbose: bool = False,

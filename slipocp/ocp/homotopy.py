@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from slipocp.ocp import fatrop
 from slipocp.ocp.guess import data_guess, forward_guess, resample_guess
 from slipocp.ocp.ipopt import solve
 from slipocp.ocp.problem import TrackingProblem
@@ -119,16 +120,29 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
     result = tp = nlp = prev_nlp = None
     completed = False
 
+    use_fatrop = cfg.solver.name == "fatrop"
+
     def run(nlp, opts, name, warm, good_guess, record_label, N, with_res, factor, times):
-        """One IPOPT call, its history and summary record appended; -> its result."""
-        log(name)
-        res = solve(nlp, opts, label=name, progress=progress, verbose=verbose, warm=warm, good_guess=good_guess,
-                    keep_iterates=keep_iterates)
-        offset = history[-1][0] if history else 0.0
-        history.extend((offset + t, f) for t, f, _ in res.history)
-        if keep_iterates:
-            iterate_u.extend((offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(res.history, res.iterates))
-        stages.append(_record(record_label, N, with_res, factor, res, nlp, times))
+        """One solver call (FATROP, then IPOPT from the same start when it fails and ``solver.fallback``),
+        its history and summary record appended; -> its result."""
+        attempts = [("fatrop", fatrop.solve)] if use_fatrop else []
+        if not use_fatrop or cfg.solver.fallback:
+            attempts.append(("ipopt", solve))
+        for which, solve_fn in attempts:
+            label_k = name if which == "ipopt" and not use_fatrop else f"{name} [{which}]"
+            log(label_k)
+            res = solve_fn(nlp, opts, label=label_k, progress=progress, verbose=verbose, warm=warm,
+                           good_guess=good_guess, keep_iterates=keep_iterates and which == "ipopt")
+            offset = history[-1][0] if history else 0.0
+            history.extend((offset + t, f) for t, f, _ in res.history)
+            if keep_iterates:
+                iterate_u.extend((offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(res.history, res.iterates))
+            rec = _record(record_label, N, with_res, factor, res, nlp, times)
+            rec["solver"] = which
+            stages.append(rec)
+            times = {"problem_s": 0.0, "guess_s": 0.0, "build_s": 0.0}
+            if res.success:
+                break
         return res
 
     for k, (label, N, with_res) in enumerate(plan):

@@ -237,8 +237,7 @@ class TrackingProblem:
         bounds = {"q_lo": np.asarray(model.lowerPositionLimit, float), "q_hi": np.asarray(model.upperPositionLimit, float),
                   "u_bound": self.cfg.controls.bound_Nm, "q0": self.init.q, "v0": self.init.v}
         point, outputs, lsq = self._point_functions(smoothing)
-        built = stagewise.build(tx, point, lsq, outputs, theta, segment_q, residual_q, bounds, hessian,
-                                full_hessian=self.cfg.solver.name == "fatrop")
+        built = stagewise.build(tx, point, lsq, outputs, theta, segment_q, residual_q, bounds, hessian)
         nlp = NLP(built.nlp, built.derivatives, np.zeros(tx.n_x), built.lbx, built.ubx, built.lbg, built.ubg, tx,
                   built.outputs, with_residuals)
         values = {"q": guess.q, "v": guess.v, "a": guess.a[:, di], "u": guess.u}

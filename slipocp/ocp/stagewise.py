@@ -169,7 +169,7 @@ class StagewiseTranscription:
     def point_state_map(self) -> tuple[sps.csr_matrix, sps.csr_matrix]:
         """(Eq, Ev) (nq P, n_x), point-major: q, v at every collocation point - the nodes' own
         variables at the nodes (t = 0 and every interval's end), the Radau expressions between."""
-        nq, s = self.nq, self.s
+        s = self.s
         Eqs, Evs = [], []
         eye = sps.identity(self.n_x, format="csr")
         Eqs.append(eye[self.iq[0]])
@@ -351,14 +351,13 @@ class StagewiseNLP:
 
 
 def build(tx: StagewiseTranscription, point: ca.Function, lsq: ca.Function, outputs: ca.Function,
-          theta: np.ndarray, segment_q: np.ndarray, residual_q, bounds: dict, hessian: str,
-          full_hessian: bool) -> StagewiseNLP:
+          theta: np.ndarray, segment_q: np.ndarray, residual_q, bounds: dict, hessian: str) -> StagewiseNLP:
     """The stage-wise NLP from the point functions of the tracking problem.
 
     ``theta`` (nth, Pd): every dynamics point's parameters; ``segment_q`` (M - 1, nu, 2, 2): each moment
     segment's quadratic cost per joint on its two nodes (scaled variables); ``residual_q`` (Pd,) the
     residual penalty's diagonal per point (scaled) or None; ``bounds``: q_lo, q_hi (nq,), u_bound, q0,
-    v0; ``full_hessian``: the symmetric pattern (FATROP) instead of the upper triangle (IPOPT)."""
+    v0.  The Hessian is the upper triangle (IPOPT's form; :mod:`slipocp.ocp.fatrop` mirrors it)."""
     nq, s, N = tx.nq, tx.s, tx.N
     stage, stage_lsq = stage_functions(point, lsq, tx.scheme, nq)
     nw = point.size1_in(1)
@@ -381,7 +380,7 @@ def build(tx: StagewiseTranscription, point: ca.Function, lsq: ca.Function, outp
     hi_lin = np.concatenate([v for k in range(N) for v in (gaps[k][2], brows[k][2])])
     order = tx.row_order(ng_stage, gaps, brows)
     structured = PointwiseNLP(stage, tx.stage_states(), tx.stage_inputs(nw), th, D, Q.tocsr(), np.zeros(tx.n_x),
-                              tx.n_x, hessian=hessian, residual=stage_lsq, row_order=order, full_hessian=full_hessian)
+                              tx.n_x, hessian=hessian, residual=stage_lsq, row_order=order)
     nlp_dict, derivatives = structured.build()
     lbg = np.concatenate([np.zeros(ng_stage * N), lo_lin])[order]
     ubg = np.concatenate([np.zeros(ng_stage * N), hi_lin])[order]

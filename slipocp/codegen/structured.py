@@ -195,15 +195,11 @@ class PointwiseNLP:
         jr, jc = np.array(jr, int), np.array(jc, int)
         rows_nl = (np.arange(P)[:, None] * ng + jr[None, :]).ravel()
         cols_nl = self.zidx[jc[None, :].repeat(P, 0), np.arange(P)[:, None]].ravel()
-        W_csr = self.W.tocsr()
-        const_rows, const_cols, const_vals = [], [], []
-        for j in range(P):
-            Wj = W_csr[j * nw:(j + 1) * nw]
-            block = sp.coo_matrix(sp.csr_matrix(Jw_const) @ Wj)
-            block.eliminate_zeros()
-            const_rows.append(block.row + j * ng)
-            const_cols.append(block.col)
-            const_vals.append(block.data)
+        # every point's Jw_const W_j at once: blockdiag(Jw_const, ..., Jw_const) W (rows j ng + r)
+        block = sp.coo_matrix(sp.kron(sp.identity(P, format="csr"), sp.csr_matrix(Jw_const), format="csr")
+                              @ self.W.tocsr())
+        block.eliminate_zeros()
+        const_rows, const_cols, const_vals = [block.row], [block.col], [block.data]
         Dc = sp.coo_matrix(self.D)
         const_rows.append(Dc.row + ng * P)
         const_cols.append(Dc.col)

@@ -1,19 +1,26 @@
 """The staged plan of the deterministic solve (homotopy), independent of the solver's internals.
 
-1. pelvis residual forces allowed (penalised), on the coarse mesh - keeps the solver out of the
-   "flying" local minimum a cold residual-free solve can fall into;
-2. residuals removed, same mesh (warm start: same variables but the residuals);
-3. residuals removed, on the final mesh (skipped when it equals the coarse one), started from a
-   forward simulation of the stage-2 moments (consistent states beat interpolated ones under
-   stiff contact: an interpolated start wandered for 670+ iterations) with a low-barrier monotone
-   restart; or, with ``homotopy.final_duals``, stage 2's multipliers moved onto the final mesh
-   (:func:`interpolate_duals`) as IPOPT's warm start (85 instead of 110 iterations on the real trial,
-   same objective, but no CPU gain: see slipocp.config.Homotopy).
+1. pelvis residual forces allowed (penalised), on the coarse mesh, with the contact smoothing widths
+   x ``homotopy.residual_smoothing_factor`` - keeps the solver out of the "flying" local minimum a
+   cold residual-free solve can fall into, on a gentler landscape for the first steps from the data;
+2. residuals removed, same mesh, the problem's smoothing;
+3. residuals removed, on the final mesh (skipped when it equals the coarse one), started from the
+   stage-2 solution resampled (``homotopy.final_start``; or a forward simulation of its moments)
+   with a low-barrier monotone restart; or, with ``homotopy.final_duals``, stage 2's multipliers
+   moved onto the final mesh (:func:`interpolate_duals`) as IPOPT's warm start.
 
-``homotopy.coarse_tol`` (off by default) loosens IPOPT's tolerance of stages 1-2; the final stage is
+With ``ipopt.hessian: gauss-newton`` (the default) every stage is solved with the tracking least
+squares' Gauss-Newton Hessian to ``ipopt.gauss_newton_tol``, and the final stage is then polished
+with the exact Hessian from the Gauss-Newton solution (primal and dual) to ``ipopt.tol``
+(:func:`_polish`): Gauss-Newton's positive semidefinite Hessian needs no inertia corrections and
+takes long steps far from the solution, Newton converges quadratically near it.  Real trial
+(issue 26): 430 iterations with the exact Hessian throughout, 46 this way, the same optimum.
+
+``homotopy.coarse_tol`` (off by default) loosens the tolerance of stages 1-2; the final stage is
 always solved to ``ipopt.tol``.
 Smoothing continuation (``smoothing.continuation`` factors) runs within the final stage.
-Each stage is one call of :func:`slipocp.ocp.ipopt.solve`.
+Each solve is one call of :func:`slipocp.ocp.ipopt.solve`, or with ``solver.name: fatrop`` of
+:func:`slipocp.ocp.fatrop.solve` (IPOPT solving the stage again when FATROP fails and ``solver.fallback``).
 """
 from __future__ import annotations
 

@@ -27,6 +27,7 @@ by oscillating foot velocities that no integrator of the true dynamics produces.
 """
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from functools import cached_property
 from typing import Optional
@@ -309,13 +310,11 @@ class Transcription:
 
     # ------------------------------------------------------------------------------ constraints
     def defect_matrix(self) -> sps.csr_matrix:
-        """D: the scheme's defects are linear in the scaled variables; their constant Jacobian."""
-
-        xs = ca.SX.sym("x", self.n_x)
-        J = ca.evalf(ca.jacobian(self.scheme.defects(self.symbolic(xs, "q"), self.symbolic(xs, "v"),
-                                                     self.symbolic(xs, "a"), self.T, self.N), xs))
-        r, c = J.sparsity().get_triplet()
-        return sps.csr_matrix((np.asarray(J.nonzeros(), float), (r, c)), shape=J.shape)
+        """D: the scheme's defects are linear in the scaled variables; their constant Jacobian (on the
+        q, v, a blocks, which lead the vector: computed once per mesh, padded to this layout's size)."""
+        n_qva = sum(int(np.prod(self.blocks[b][1])) for b in ("q", "v", "a"))
+        D = _defect_jacobian(self.scheme, self.T, self.N, self.nq, n_qva, self.t0)
+        return sps.csr_matrix((D.data, D.indices, D.indptr), shape=(D.shape[0], self.n_x))
 
     def bounds(self) -> "Bounds":
         return Bounds(self)
@@ -350,6 +349,17 @@ class Transcription:
         for name, values in blocks.items():
             lam_x_new[new.index(name)] = values
         return lam_x_new, lam_g_new
+
+
+@functools.lru_cache(maxsize=16)
+def _defect_jacobian(scheme: Scheme, T: float, N: int, nq: int, n_qva: int, t0: float) -> sps.csr_matrix:
+    """The defects' Jacobian in the scaled (q, v, a) of one mesh (:meth:`Transcription.defect_matrix`)."""
+    tx = Transcription(scheme, T, N, nq, t0=t0)
+    assert tx.n_x == n_qva
+    xs = ca.SX.sym("x", tx.n_x)
+    J = ca.evalf(ca.jacobian(scheme.defects(tx.symbolic(xs, "q"), tx.symbolic(xs, "v"), tx.symbolic(xs, "a"), T, N), xs))
+    r, c = J.sparsity().get_triplet()
+    return sps.csr_matrix((np.asarray(J.nonzeros(), float), (r, c)), shape=J.shape)
 
 
 def transfer_point_values(values: np.ndarray, h_old: float, h_new: float, c: np.ndarray, n_new: int) -> np.ndarray:

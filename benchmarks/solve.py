@@ -41,7 +41,7 @@ the stage's mesh/targets + start (``guess``) + symbolic NLP build and compiled-c
 construction.
 
 ``--check``: the default configuration on the default subjects (real trial, subject 1, subject 2;
-VM mode), compared with ``benchmarks/solve_baseline.json``: every figure that moved is printed (total
+each as its subject file says, default mode), compared with ``benchmarks/solve_baseline.json``: every figure that moved is printed (total
 and per-stage iterations, status, objective, worst rotation / shear / normal RMSE, CoP RMSE per foot,
 leading hip and knee moments vs inverse dynamics) and the exit status is 1 when one got worse -
 more iterations than the baseline's + 10 %, an objective 1e-4 relative higher, an error figure more
@@ -179,7 +179,8 @@ def run_once(config: str, mode: str, subject: str, sets: list, args) -> dict:
     os.environ["SLIPOCP_NO_COMPILE"] = {"vm": "1", "compiled": "0"}.get(mode, "")
     os.environ["SLIPOCP_THREADS"] = "1" if mode == "vm" else ""
     n_compiles, n_background = len(compiled.compile_log), len(compiled.background_log)
-    over = [f"contact.elements_per_foot={args.elements}", f"mesh.intervals={args.intervals}", *CONFIGS[config], *sets]
+    sizes = [] if args.check else [f"contact.elements_per_foot={args.elements}", f"mesh.intervals={args.intervals}"]
+    over = [*sizes, *CONFIGS[config], *sets]
     prep, prep_t = timed_prepare(ROOT / "subjects" / f"{SUBJECTS[subject]}.yaml", over)
     c0 = time.process_time()
     res = track(prep, progress=False)
@@ -244,7 +245,7 @@ def check(args) -> int:
         current[subject] = run_once("default", "default", subject, [], args)
     if args.record:
         meta = {"note": "recorded by `python benchmarks/solve.py --check --record` (default configuration, "
-                        "VM mode, 89 elements, 50 intervals)", "figures": current}
+                        "default mode: the NLP on CasADi's VM; each subject file as shipped)", "figures": current}
         BASELINE.write_text(json.dumps(meta, indent=1) + "\n")
         print(f"\nrecorded {BASELINE.relative_to(ROOT)}")
         return 0

@@ -105,6 +105,7 @@ class TrackingProblem:
         self.residual_goal = G.PelvisResidual(cfg.homotopy.residual_weight, cfg.homotopy.residual_scale_N)
         #: the point Lagrangian's Hessian (slipocp.codegen.structured.HESSIANS); limited-memory IPOPT ignores it
         self.hessian = cfg.ipopt.hessian if cfg.ipopt.hessian in HESSIANS else "exact"
+        self._stagewise_layouts: dict = {}
         self.goal_targets = goal_targets_at(self.goals, window, self.t_points, init.offsets.get("pelvis_ty", 0.0),
                                             cop_threshold_N(cfg, plant.total_weight()))
 
@@ -223,8 +224,10 @@ class TrackingProblem:
     def _build_stagewise(self, smoothing: Smoothing, with_residuals: bool, guess: Guess, hessian: str) -> NLP:
         """The same NLP laid out stage by stage (:mod:`slipocp.ocp.stagewise`): for FATROP, or IPOPT."""
         nu, M, di = self.plant.nu, self.cfg.controls.nodes, self.dyn_idx
-        tx = StagewiseTranscription(self.scheme, self.T, self.N, self.plant.nq, self.t_nodes, nu, with_residuals,
-                                    {"u": SCALE_U, "r": SCALE_R})
+        tx = self._stagewise_layouts.get(with_residuals)
+        if tx is None:  # one per stage variant: the Gauss-Newton solve and its exact polish share it
+            tx = self._stagewise_layouts[with_residuals] = StagewiseTranscription(
+                self.scheme, self.T, self.N, self.plant.nq, self.t_nodes, nu, with_residuals, {"u": SCALE_U, "r": SCALE_R})
         theta = np.vstack([t[:, di] for t in self.goal_targets] + [(self.w_quad[di] / self.T)[None, :]])
         rate = self.moment_rate.segment_hessians(M, self.dt_nodes, self.T)
         size = (self.moment_size.segment_hessians(M, self.dt_nodes, self.T) if self.moment_size.weight > 0

@@ -81,6 +81,8 @@ class StagewiseTranscription:
         self.c, self.A, self.A2 = c, A, A @ A
         self._windows()
         self._layout()
+        self._radau: dict = {}
+        self._rows: dict = {}
 
     # ------------------------------------------------------------------------------ moment windows
     def _windows(self) -> None:
@@ -154,17 +156,19 @@ class StagewiseTranscription:
     # ------------------------------------------------------------------------------ linear maps
     def _radau_rows(self, k: int, i: int) -> tuple[sps.csr_matrix, sps.csr_matrix]:
         """(Eq, Ev) (nq, n_x): q and v at stage point i of interval k from (q_k, v_k, a_k.) (scaled a)."""
-        nq, h = self.nq, self.h
-        eye = np.arange(nq)
-        Eq = sps.lil_matrix((nq, self.n_x))
-        Ev = sps.lil_matrix((nq, self.n_x))
-        Eq[eye, self.iq[k]] = 1.0
-        Eq[eye, self.iv[k]] = h * self.c[i]
-        Ev[eye, self.iv[k]] = 1.0
-        for j in range(self.s):
-            Eq[eye, self.ia[k][:, j]] = h * h * self.A2[i, j] * SCALE_A
-            Ev[eye, self.ia[k][:, j]] = h * self.A[i, j] * SCALE_A
-        return Eq.tocsr(), Ev.tocsr()
+        key = (k, i)
+        if key not in self._radau:
+            nq, h, s = self.nq, self.h, self.s
+            rows = np.tile(np.arange(nq), 2 + s)
+            cq = np.concatenate([self.iq[k], self.iv[k], *[self.ia[k][:, j] for j in range(s)]])
+            vq = np.concatenate([np.ones(nq), np.full(nq, h * self.c[i]),
+                                 *[np.full(nq, h * h * self.A2[i, j] * SCALE_A) for j in range(s)]])
+            cv = np.concatenate([self.iv[k], *[self.ia[k][:, j] for j in range(s)]])
+            vv = np.concatenate([np.ones(nq), *[np.full(nq, h * self.A[i, j] * SCALE_A) for j in range(s)]])
+            shape = (nq, self.n_x)
+            self._radau[key] = (sps.csr_matrix((vq, (rows, cq)), shape=shape),
+                                sps.csr_matrix((vv, (rows[nq:], cv)), shape=shape))
+        return self._radau[key]
 
     def point_state_map(self) -> tuple[sps.csr_matrix, sps.csr_matrix]:
         """(Eq, Ev) (nq P, n_x), point-major: q, v at every collocation point - the nodes' own
@@ -226,6 +230,12 @@ class StagewiseTranscription:
         Gap rows: x_{k+1} - F(x_k, u_k) = 0 with coefficient exactly +1 on x_{k+1} (FATROP checks
         it): the last Radau stage and the carried nodes.  Bound rows: q in the ranges of motion and
         |v| <= :data:`V_BOUND` at the intermediate stage points."""
+        key = (tuple(np.asarray(q_lo, float)), tuple(np.asarray(q_hi, float)))
+        if key not in self._rows:
+            self._rows[key] = self._linear_rows(q_lo, q_hi)
+        return self._rows[key]
+
+    def _linear_rows(self, q_lo: np.ndarray, q_hi: np.ndarray) -> tuple[list, list]:
         nq = self.nq
         gaps, bounds = [], []
         eye = sps.identity(self.n_x, format="csr")

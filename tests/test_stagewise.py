@@ -83,7 +83,7 @@ def test_row_order_permutes_rows_jacobian_and_multipliers():
     base = PointwiseNLP(point, zidx, W.tocsr(), theta, D, Q, np.zeros(n_x), n_x)
     order = np.random.default_rng(1).permutation(2 * P + 3)
     perm = PointwiseNLP(point, zidx, W.tocsr(), theta, D, Q, np.zeros(n_x), n_x, row_order=order)
-    (n0, d0), (n1, d1) = base.build(), perm.build()
+    (n0, d0), (n1, d1) = base.build(), perm.build(lagrangian_gradient=True)
     x = np.random.default_rng(2).normal(size=n_x)
     lam = np.random.default_rng(3).normal(size=2 * P + 3)
     g0 = np.asarray(ca.Function("g", [n0["x"]], [n0["g"]])(x)).ravel()
@@ -95,6 +95,11 @@ def test_row_order_permutes_rows_jacobian_and_multipliers():
     H0 = np.asarray(ca.densify(d0["hess_lag"](x, [], 0.3, lam)))
     H1 = np.asarray(ca.densify(d1["hess_lag"](x, [], 0.3, lam[order])))
     assert np.allclose(H0, H1, atol=1e-14)
+    # FATROP's pair: the Lagrangian's gradient sigma grad f + J' lam, with the same Hessian
+    grad_l, H2 = d1["hess_lag_grad"](x, [], 0.3, lam[order])
+    ref = 0.3 * np.asarray(d1["grad_f"](x, [])[1]).ravel() + J1.T @ lam[order]
+    assert np.allclose(np.asarray(grad_l).ravel(), ref, atol=1e-12)
+    assert np.array_equal(np.asarray(ca.densify(H2)), H1)
 
 
 def test_solver_section_is_validated():

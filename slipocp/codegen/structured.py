@@ -118,8 +118,10 @@ class PointwiseNLP:
     #: stage-wise solver wants each stage's rows together (slipocp.ocp.stagewise)
     row_order: Optional[np.ndarray] = None
 
-    def build(self) -> tuple[dict, dict]:
-        """(nlp dict for nlpsol, options with the custom derivative functions)."""
+    def build(self, lagrangian_gradient: bool = False) -> tuple[dict, dict]:
+        """(nlp dict for nlpsol, options with the custom derivative functions: IPOPT's grad_f, jac_g,
+        hess_lag; with ``lagrangian_gradient`` also hess_lag_grad = (the Lagrangian's gradient, its
+        Hessian), which FATROP asks for - not an IPOPT option)."""
         pt = self.point
         nz, P = self.zidx.shape
         nw = pt.size1_in(1)
@@ -183,6 +185,16 @@ class PointwiseNLP:
             "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
                                     ["x", "p", "lam_f", "lam_g"], ["hess"]),
         }
+        if lagrangian_gradient:
+            # the Lagrangian's gradient beside its Hessian (FATROP asks for both in one call): per point
+            # sigma grad phi + J_z' lam by one reverse sweep, plus sigma (Q x + c) and the constant rows' J' lam
+            lgrad = _lagrangian_gradient(pt).map(P, *par)(Z, Wx, TH, LAM, ca.repmat(lam_f, 1, P))
+            n_nl = len(rows_j) - len(cv)
+            J_const = sp.csr_matrix((cv, (position[rows_j[n_nl:]], cols_j[n_nl:])), shape=(n_g, self.n_x))
+            grad_l = (_scatter(self.n_x, self.zidx, lgrad) + lam_f * (ca.mtimes(Qm, x) + cm)
+                      + ca.mtimes(dm(J_const.T), lam_g))
+            opts["hess_lag_grad"] = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [grad_l, hess],
+                                                ["x", "p", "lam_f", "lam_g"], ["grad_gamma_x", "hess_gamma_x_x"])
         return nlp, opts
 
     def _jacobian_triplets(self, sp_Jz: ca.Sparsity, Jw_const: np.ndarray, ng: int,
@@ -244,6 +256,17 @@ def _derivatives_of(pt: ca.Function, residual: Optional[ca.Function] = None, hes
     while len(_DERIVATIVE_MEMO) > 8:
         _DERIVATIVE_MEMO.pop(next(iter(_DERIVATIVE_MEMO)))
     return list(fns)
+
+
+def _lagrangian_gradient(pt: ca.Function) -> ca.Function:
+    """(z, w, theta, lam, sigma) -> sigma dphi/dz + (dg/dz)' lam of one point (VM; one reverse sweep)."""
+    z = ca.SX.sym("z", pt.size1_in(0))
+    w = ca.SX.sym("w", pt.size1_in(1))
+    th = ca.SX.sym("theta", pt.size1_in(2))
+    lam = ca.SX.sym("lam", pt.size1_out(0))
+    sig = ca.SX.sym("sigma")
+    gp, phi = pt(z, w, th)
+    return ca.Function("pt_lgrad", [z, w, th, lam, sig], [ca.gradient(sig * phi + ca.dot(lam, gp), z)])
 
 
 def dm(M: sp.spmatrix) -> ca.DM:

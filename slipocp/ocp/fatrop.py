@@ -45,15 +45,14 @@ def derivative_cache(derivatives: dict) -> dict:
     in the shapes the fatrop plugin asks its function cache for: ``nlp_grad_f`` -> grad f,
     ``nlp_jac_g`` -> (g, jac g), ``nlp_hess_l`` -> (grad of the Lagrangian, its Hessian, the upper
     triangle mirrored: FATROP wants the symmetric pattern)."""
-    grad_f, jac_g, hess = derivatives["grad_f"], derivatives["jac_g"], derivatives["hess_lag"]
+    grad_f, jac_g, hess = derivatives["grad_f"], derivatives["jac_g"], derivatives["hess_lag_grad"]
     x, p = ca.MX.sym("x", grad_f.size1_in(0)), ca.MX.sym("p", grad_f.size1_in(1))
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", jac_g.size1_out(0))
     _, grad = grad_f(x, p)
-    _, jac = jac_g(x, p)
-    grad_l = lam_f * grad + ca.mtimes(jac.T, lam_g)
+    grad_l, h = hess(x, p, lam_f, lam_g)
     return {"nlp_grad_f": ca.Function("nlp_grad_f", [x, p], [grad], ["x", "p"], ["grad_f_x"]),
             "nlp_jac_g": jac_g,
-            "nlp_hess_l": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [grad_l, ca.triu2symm(hess(x, p, lam_f, lam_g))],
+            "nlp_hess_l": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [grad_l, ca.triu2symm(h)],
                                       ["x", "p", "lam_f", "lam_g"], ["grad_gamma_x", "hess_gamma_x_x"])}
 
 

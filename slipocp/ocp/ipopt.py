@@ -23,6 +23,8 @@ from slipocp.config import IpoptOptions
 from slipocp.ocp.problem import NLP
 
 SUCCESS = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+#: derivative functions an NLP may carry for another solver (slipocp.ocp.fatrop), not IPOPT options
+NOT_IPOPT = ("hess_lag_grad",)
 
 
 @dataclass
@@ -172,7 +174,7 @@ def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = T
     printer = (lambda s: (sys.stderr.write(s), sys.stderr.flush())) if progress and not verbose else None
     cb = _Progress(nlp, label, printer, keep_iterates)
     options = ipopt_options(opts, verbose)
-    options.update(nlp.derivatives)
+    options.update({k: v for k, v in nlp.derivatives.items() if k not in NOT_IPOPT})
     options["iteration_callback"] = cb
     x0, lam_x0, lam_g0 = nlp.x0, np.zeros_like(nlp.x0), np.zeros_like(nlp.lbg)
     if warm is not None:

@@ -391,7 +391,7 @@ def build(tx: StagewiseTranscription, point: ca.Function, lsq: ca.Function, outp
     order = tx.row_order(ng_stage, gaps, brows)
     structured = PointwiseNLP(stage, tx.stage_states(), tx.stage_inputs(nw), th, D, Q.tocsr(), np.zeros(tx.n_x),
                               tx.n_x, hessian=hessian, residual=stage_lsq, row_order=order)
-    nlp_dict, derivatives = structured.build()
+    nlp_dict, derivatives = structured.build(lagrangian_gradient=True)
     lbg = np.concatenate([np.zeros(ng_stage * N), lo_lin])[order]
     ubg = np.concatenate([np.zeros(ng_stage * N), hi_lin])[order]
 

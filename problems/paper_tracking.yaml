@@ -69,7 +69,7 @@ homotopy:
   final_duals: false           # [ours] warm-start the final mesh from the coarse multipliers too (fewer iterations, no CPU gain)
   coarse_tol: 0.0              # [ours] IPOPT tol of the stages before the final one (0 = ipopt.tol)
   residual_smoothing_factor: 3.0   # [ours] the residual stage's contact smoothing widths x this (issue 26:
-                               # with Gauss-Newton, 125 -> 26 iterations on the real trial's first stage)
+                               # whole solve, real trial / subject 1 / 2: x1 71/67/62 it., x3 46/51/48, x5 55/63/47)
 
 initial_state:                 # [paper §2] preliminary fit of the t = 0 state to the measured GRF
   fit: [pelvis_ty, pelvis_tilt, pelvis_tx, "mtp_angle_{trailing}", "speed:pelvis_tx", "speed:pelvis_ty",
@@ -99,8 +99,8 @@ ipopt:
   tol: 1.0e-6
   linear_solver: mumps
   hessian: gauss-newton        # [ours] Gauss-Newton for the tracking least squares (no inertia corrections),
-                               # the final stage polished with the exact Hessian; or exact (issue 26:
-                               # real trial 430 -> 49 iterations, subject 1 313 -> 61, subject 2 319 -> 63)
+                               # the final stage polished with the exact Hessian; or exact (issue 26: with
+                               # the settings below, real trial 430 -> 46 iterations, subject 1 313 -> 51)
   gauss_newton_tol: 1.0e-3     # [ours] Gauss-Newton solves stop here; the exact polish reaches tol
   mumps_scaling: false         # [ours] MUMPS' own scaling off (with it: spurious inertia corrections, issue 26)
   print_level: 0

@@ -225,8 +225,9 @@ class Homotopy(StrictModel):
     #: final_duals 73 iterations, same objective (6e-12), 13.5 vs 14.3 s CPU (within the machine's noise)
     coarse_tol: Float = Field(0.0, ge=0)
     #: the residual stage's contact smoothing widths are the problem's x this (1 = the same): a gentler
-    #: landscape for the first steps from the data.  Real trial, Gauss-Newton: 125 iterations at 1,
-    #: 26 at 3 (subject 1 27, subject 2 42); the later stages run at the problem's widths
+    #: landscape for the first steps from the data; the later stages run at the problem's widths.
+    #: Whole default solve (Gauss-Newton, issue 26), real trial / subject 1 / subject 2 iterations:
+    #: x1 71 / 67 / 62, x2 66 / 66 / 78, x3 46 / 51 / 48, x5 55 / 63 / 47 - one optimum throughout
     residual_smoothing_factor: Float = Field(3.0, ge=1)
 
 

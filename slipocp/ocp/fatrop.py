@@ -11,6 +11,15 @@ dimensions from us (``structure_detection: manual``) and the full symmetric Hess
 The options come from the problem file's ``ipopt`` section (tolerances, iteration limit, the barrier
 start of a warm or good start); FATROP has no dual warm start, so a warm start passes the primal point
 with a low initial barrier.  The result is a :class:`slipocp.ocp.ipopt.SolveResult` like IPOPT's.
+
+Measured (issue 26, benchmarks/solve.py, NLP on the VM, shared 2-core machine): FATROP solves every
+stage of the default plan on the real trial and subject 1 to the same optimum as IPOPT (objectives
+equal to 2e-11 / 2e-10 relative), in 66 / 61 iterations against IPOPT's 45-46 / 46-51: without a dual
+warm start the stages it restarts (the residual-free coarse stage, the exact polish) take 16 and 4
+iterations instead of 6 and 1-2.  Its Riccati recursion costs about what MUMPS does here (final mesh,
+N = 50: 0.47 s for 14 iterations against MUMPS' 0.38 s CPU for 12 on the point-wise NLP, once MUMPS'
+own scaling is off), so the stage-wise NLP's denser stage Jacobians and the function evaluations
+decide, and IPOPT on the point-wise layout stays the default.
 """
 from __future__ import annotations
 

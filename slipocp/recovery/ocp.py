@@ -85,7 +85,8 @@ def solve_correction(case, mu: float, k_lat: int, passive, progress: bool = Fals
     if warm_used:
         start = {k: np.asarray(warm[k], float) for k in start}
     nlp.x0 = np.clip(nlp.pack(start), lbx, ubx)
-    opts = case.problem.ipopt.model_copy(update={"max_iter": case.cfg.max_iter})
+    # exact Hessian (the recovery NLP's own); MUMPS' scaling kept as before issue 26 (measured only on the dry solve)
+    opts = case.problem.ipopt.model_copy(update={"max_iter": case.cfg.max_iter, "mumps_scaling": True})
     res = ip.solve(nlp, opts, label=f"recover mu={mu:.2f} L={L * 1000:.0f}ms", progress=progress)
     vals = nlp.unpack(res.x)
     du = np.zeros((nj, len(case.t_nodes)))

@@ -213,3 +213,19 @@ def test_default_solve_takes_at_most_150_iterations(real_runs):
     r = real_runs(89)
     assert r["sol"].success and r["sol"].iterations <= 150, [s["iterations"] for s in r["sol"].stages]
     assert r["ev"]["dynamic_consistency"]["ok"]
+
+
+def test_fatrop_failure_falls_back_to_ipopt(root):
+    """solver.name: fatrop with an iteration limit FATROP cannot meet: IPOPT solves the stage again
+    from the same start, both calls are recorded (solver, status), and the run is not called a success."""
+    from slipocp.ocp.homotopy import solve_tracking
+    from slipocp.tracking.prepare import prepare
+
+    prep = prepare(root / "subjects" / "subject1.yaml",
+                   ["solver.name=fatrop", "ipopt.max_iter=8", "contact.elements_per_foot=15", "contact.spacing_m=0.04",
+                    "mesh.intervals=10", "homotopy.coarse_intervals=10"])
+    sol = solve_tracking(prep.plant, prep.window, prep.problem, prep.init, progress=False)
+    assert [s["solver"] for s in sol.stages] == ["fatrop", "ipopt"]
+    assert not sol.stages[0]["success"] and sol.stages[0]["status"].startswith("fatrop:")
+    assert sol.stages[1]["status"] == "Maximum_Iterations_Exceeded" and not sol.success
+    assert sol.iterations == sum(s["iterations"] for s in sol.stages)

@@ -103,6 +103,8 @@ def solve(nlp: NLP, opts: IpoptOptions, label: str = "fatrop", progress: bool = 
               "fatrop": {k: float(v) for k, v in fat.items()},
               "calls": {k[len("n_call_nlp_"):]: int(v) for k, v in stats.items() if k.startswith("n_call_nlp_")}}
     status = str(stats.get("return_status", "unknown"))
+    if stats.get("unified_return_status"):   # e.g. SOLVER_RET_LIMITED for FATROP's iteration limit (code 1)
+        status = f"{stats['unified_return_status']} ({status})"
     success = bool(stats.get("success", False))
     return SolveResult(
         success=success, return_status=f"fatrop: {status}", iterations=int(stats.get("iter_count", 0)),

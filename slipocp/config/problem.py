@@ -265,8 +265,9 @@ class IpoptOptions(StrictModel):
     #: the Lagrangian Hessian: ``gauss-newton`` (the tracking least squares' Gauss-Newton part, the
     #: constraints' curvature dropped: positive semidefinite, no inertia corrections; the final stage is
     #: polished with the exact Hessian, slipocp.ocp.homotopy), ``exact``, or ``limited-memory`` (IPOPT's
-    #: L-BFGS) - see slipocp.codegen.structured.HESSIANS.  Real trial (issue 26): exact 430 iterations,
-    #: 40 s CPU; gauss-newton with the residual stage's wider smoothing 49 iterations, 3.4 s CPU
+    #: L-BFGS) - see slipocp.codegen.structured.HESSIANS.  Real trial (issue 26, benchmarks/solve.py):
+    #: exact 430 iterations, 40 s CPU (f3ecc54); gauss-newton with the defaults below 46 iterations,
+    #: 3.2 s CPU (NLP on the VM) / 2.0 s (compiled), the same optimum polished to ``tol``
     hessian: Literal["gauss-newton", "exact", "limited-memory"] = "gauss-newton"
     #: a Gauss-Newton solve stops at this tolerance (its tail converges only linearly); the final stage
     #: is then polished with the exact Hessian, warm-started, to ``tol`` (1-3 iterations)

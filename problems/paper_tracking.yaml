@@ -102,6 +102,7 @@ ipopt:
                                # the final stage polished with the exact Hessian; or exact (issue 26: with
                                # the settings below, real trial 430 -> 46 iterations, subject 1 313 -> 51)
   gauss_newton_tol: 1.0e-3     # [ours] Gauss-Newton solves stop here; the exact polish reaches tol
+  gauss_newton_max_iter: 80    # [ours] ... or here, and the exact Hessian carries on from the last iterate
   mumps_scaling: false         # [ours] MUMPS' own scaling off (with it: spurious inertia corrections, issue 26)
   print_level: 0
 

@@ -286,12 +286,14 @@ RECOVER_STUDY = """\
     subjects: [{subject}]
     solve:
       set: [mesh.intervals=10, homotopy.coarse_intervals=0, homotopy.rescue_swarm_iterations=0,
-            contact.elements_per_foot=15, contact.spacing_m=0.04, ipopt.max_iter=25, slip.jit=false]
+            contact.elements_per_foot=15, contact.spacing_m=0.04, ipopt.max_iter=25, slip.jit=false,
+            ipopt.hessian=exact, homotopy.residual_smoothing_factor=1, ipopt.mumps_scaling=true]
     sweep: {{enabled: false}}
     recover:
       mu: [0.4, 0.15]         # this quick dry run passes the no-fall criterion passively at 0.4 (down to 0.2), not at 0.15
       latency_s: [0.05]
-      force: true             # its 25-iteration dry solve is 'failed' (an engine test, not a result)
+      force: true             # its 25-iteration dry solve is 'failed' (an engine test, not a result; the
+                              # solver options before issue 26 pin that iterate, which the mu values fit)
       set: [recovery.max_iter=45, recovery.mesh_step_s=0.01, recovery.retries=0]
     """
 

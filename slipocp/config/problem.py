@@ -272,6 +272,11 @@ class IpoptOptions(StrictModel):
     #: a Gauss-Newton solve stops at this tolerance (its tail converges only linearly); the final stage
     #: is then polished with the exact Hessian, warm-started, to ``tol`` (1-3 iterations)
     gauss_newton_tol: Float = Field(1e-3, gt=0)
+    #: ... and after at most this many iterations; a Gauss-Newton solve that has not converged by then
+    #: is continued with the exact Hessian from its last iterate (within ``max_iter`` in all).  The default
+    #: subjects' Gauss-Newton solves take <= 35; on a 10-interval, 15-element mesh Gauss-Newton cycled
+    #: for 1000 iterations near the optimum the exact Hessian reaches in 83 (issue 26)
+    gauss_newton_max_iter: Int = Field(80, ge=1)
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
     print_level: Int = Field(0, ge=0, le=12)
     #: barrier parameter to restart from when a stage is warm-started from a good guess on a new

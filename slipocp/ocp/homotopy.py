@@ -79,11 +79,12 @@ def _stage_options(cfg, final: bool):
 
 def _gauss_newton_options(opts):
     """A Gauss-Newton solve stops at ``ipopt.gauss_newton_tol`` (when looser than its tol): its tail
-    converges only linearly, and the exact-Hessian polish finishes the final stage in a few steps."""
-    tol = opts.gauss_newton_tol
-    if tol <= opts.tol:
-        return opts
-    return opts.model_copy(update={"tol": tol, "acceptable_tol": max(tol, opts.acceptable_tol)})
+    converges only linearly, and the exact-Hessian polish finishes the final stage in a few steps;
+    and after ``ipopt.gauss_newton_max_iter`` iterations (then the exact Hessian takes over)."""
+    update = {"max_iter": min(opts.max_iter, opts.gauss_newton_max_iter)}
+    if opts.gauss_newton_tol > opts.tol:
+        update.update({"tol": opts.gauss_newton_tol, "acceptable_tol": max(opts.gauss_newton_tol, opts.acceptable_tol)})
+    return opts.model_copy(update=update)
 
 
 def _stage_smoothing(cfg, with_res: bool, factor: float):
@@ -178,7 +179,14 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
                          label == "final mesh", label, N, with_res, f_shown, times)
             times = {"problem_s": 0.0, "guess_s": 0.0}
             warm = (result.x, result.lam_x, result.lam_g)
-            if gn and result.success and final_stage and j == len(factors) - 1 and opts.gauss_newton_tol > opts.tol:
+            left = opts.max_iter - result.iterations
+            if gn and not result.success and left > 0:
+                # Gauss-Newton did not get there (it can cycle where the dropped curvature matters, e.g.
+                # a coarse mesh): the exact Hessian carries on from its last iterate
+                result, nlp = _polish(tp, nlp, smoothing, with_res, g, result, opts.model_copy(update={"max_iter": left}),
+                                      name, label, N, f_shown, run, fallback=False)
+                warm = (result.x, result.lam_x, result.lam_g)
+            elif gn and result.success and final_stage and j == len(factors) - 1 and opts.gauss_newton_tol > opts.tol:
                 result, nlp = _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, f_shown, run)
                 warm = (result.x, result.lam_x, result.lam_g)
             g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
@@ -200,7 +208,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
         stages=stages, history=history, iterate_u=iterate_u, guess=g)
 
 
-def _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, factor, run):
+def _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, factor, run, fallback: bool = True):
     """The final stage's Gauss-Newton solution finished with the exact Hessian (warm start: its primal
     and dual point) to ``ipopt.tol``: Newton's quadratic convergence where Gauss-Newton's is linear
     (real trial: 3 iterations instead of ~20).  Should the polish fail, Gauss-Newton continues from its
@@ -211,7 +219,7 @@ def _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, facto
     warm = (result.x, result.lam_x, result.lam_g)
     polished = run(exact, opts.model_copy(update={"hessian": "exact"}), f"{name}, exact Hessian", warm, False,
                    f"{label} (exact Hessian)", N, with_res, factor, times)
-    if polished.success:
+    if polished.success or not fallback:
         return polished, exact
     times = {"problem_s": 0.0, "guess_s": 0.0, "build_s": 0.0}
     return run(nlp, opts, f"{name}, Gauss-Newton to tol", warm, False, f"{label} (Gauss-Newton to tol)", N, with_res,

@@ -31,10 +31,24 @@ from slipocp.codegen import compiled
 #: names the recipe of :func:`point_derivatives` in the compile cache key (change with the recipe)
 DERIVATIVES = "pointwise-derivatives-1"
 
+#: Hessians of the point Lagrangian sigma phi + lam' g that :func:`point_derivatives` offers:
+#: ``exact``, or ``gauss-newton`` = the cost's Gauss-Newton part 2 sigma J_e' J_e alone (phi = e' e,
+#: from the point's residual function; the constraints' curvature lam' g'' dropped): positive
+#: semidefinite, so IPOPT needs no inertia correction - the generalised Gauss-Newton method (Bock 1983;
+#: Messerer, Baumgaertner & Diehl 2021, ESAIM: COCV 27:68), linearly convergent near a solution.
+#: (Keeping the constraints' exact curvature with the cost's Gauss-Newton part was tried: indefinite
+#: as the exact Hessian, 817 iterations on the real trial's 20-interval stage against 214 exact.)
+HESSIANS = ("exact", "gauss-newton")
 
-def point_derivatives(pt: ca.Function) -> list[ca.Function]:
+
+def point_derivatives(pt: ca.Function, residual: Optional[ca.Function] = None,
+                      hessian: str = "exact") -> list[ca.Function]:
     """The point function's derivatives: [point, dg/dz, dphi/dz, Hessian of the point Lagrangian in z
-    (sigma phi + lam' g), dg/dw (constant)], after checking the structure the assembly relies on."""
+    (sigma phi + lam' g, or its Gauss-Newton variant of :data:`HESSIANS`), dg/dw (constant)], after
+    checking the structure the assembly relies on.  ``residual(z, w, theta) -> e`` with e' e = phi is
+    needed by the Gauss-Newton Hessians."""
+    if hessian not in HESSIANS:
+        raise ValueError(f"unknown Hessian {hessian!r}; choose from {HESSIANS}")
     z = ca.SX.sym("z", pt.size1_in(0))
     w = ca.SX.sym("w", pt.size1_in(1))
     th = ca.SX.sym("theta", pt.size1_in(2))
@@ -46,7 +60,13 @@ def point_derivatives(pt: ca.Function) -> list[ca.Function]:
         raise ValueError("the point function must be affine in its linear inputs w with constant slope")
     if ca.depends_on(phi, w):
         raise ValueError("the point cost must not depend on the linear inputs w (keeps the Hessian in z)")
-    Hfull = ca.hessian(sig * phi + ca.dot(lam, gp), z)[0]
+    if hessian == "exact":
+        Hfull = ca.hessian(sig * phi + ca.dot(lam, gp), z)[0]
+    else:
+        if residual is None:
+            raise ValueError(f"the {hessian} Hessian needs the point's least-squares residual function")
+        Je = ca.jacobian(residual(z, w, th), z)
+        Hfull = 2 * sig * ca.mtimes(Je.T, Je)
     return [ca.Function("pt_f", [z, w, th], [gp, phi]),
             ca.Function("pt_jac", [z, w, th], [ca.jacobian(gp, z)]),
             ca.Function("pt_grad", [z, w, th], [ca.gradient(phi, z)]),
@@ -90,9 +110,18 @@ class PointwiseNLP:
     n_x: int
     #: threads of the mapped point evaluations (None: every core, ``$SLIPOCP_THREADS``)
     threads: Optional[int] = None
+    #: the Hessian of the point Lagrangian (:data:`HESSIANS`); the Gauss-Newton ones need ``residual``
+    hessian: str = "exact"
+    #: residual(z, w, theta) -> e with e' e = phi (the point cost as a least-squares sum)
+    residual: Optional[ca.Function] = None
+    #: the constraint rows in this order: g = [point rows; D x][row_order] (None: as they come); a
+    #: stage-wise solver wants each stage's rows together (slipocp.ocp.stagewise)
+    row_order: Optional[np.ndarray] = None
 
-    def build(self) -> tuple[dict, dict]:
-        """(nlp dict for nlpsol, options with the custom derivative functions)."""
+    def build(self, lagrangian_gradient: bool = False) -> tuple[dict, dict]:
+        """(nlp dict for nlpsol, options with the custom derivative functions: IPOPT's grad_f, jac_g,
+        hess_lag; with ``lagrangian_gradient`` also hess_lag_grad = (the Lagrangian's gradient, its
+        Hessian), which FATROP asks for - not an IPOPT option)."""
         pt = self.point
         nz, P = self.zidx.shape
         nw = pt.size1_in(1)
@@ -101,7 +130,7 @@ class PointwiseNLP:
         n_g = ng * P + n_lin
 
         # ---- per-point derivatives (small SX graphs), compiled to C and cached by the point's graph
-        f_point, f_jac, f_grad, f_hess, f_jw = _derivatives_of(pt)
+        f_point, f_jac, f_grad, f_hess, f_jw = _derivatives_of(pt, self.residual, self.hessian)
         Jw_const = np.asarray(f_jw(np.zeros(nz), np.zeros(nw), np.zeros(pt.size1_in(2))))
         nt = min(self.threads or compiled.threads(), P)
         par = ("thread", nt) if nt > 1 else ("serial",)
@@ -120,6 +149,14 @@ class PointwiseNLP:
         cm = ca.DM(self.c)
         f_expr = ca.sum2(PHI) + 0.5 * ca.dot(x, ca.mtimes(Qm, x)) + ca.dot(cm, x)
         g_expr = ca.vertcat(ca.vec(G_pts), ca.mtimes(Dm, x))
+        # where each internal row (point rows, then D's) sits in the output
+        order = np.arange(n_g) if self.row_order is None else np.asarray(self.row_order, int)
+        if sorted(order.tolist()) != list(range(n_g)):
+            raise ValueError("row_order must be a permutation of the constraint rows")
+        position = np.empty(n_g, int)
+        position[order] = np.arange(n_g)
+        if self.row_order is not None:
+            g_expr = g_expr[order.tolist()]
 
         # gradient: point gradients placed at zidx, plus Q x + c
         GZ = f_grad.map(P, *par)(Z, Wx, TH)
@@ -129,12 +166,12 @@ class PointwiseNLP:
         # Jacobian: per-point nonlinear part, constant linear-input part, linear constraints
         JZ = f_jac.map(P, *par)(Z, Wx, TH)
         rows_j, cols_j, cv = self._jacobian_triplets(f_jac.sparsity_out(0), Jw_const, ng, nw)
-        sp_J, pos_J = _csc_order(n_g, self.n_x, rows_j, cols_j)
+        sp_J, pos_J = _csc_order(n_g, self.n_x, position[rows_j], cols_j)
         jac_vals = ca.vertcat(JZ.nz[:] if JZ.nnz() else ca.MX(0, 1), ca.DM(cv))
         jac = _place(sp_J, pos_J, jac_vals)
 
         # Hessian of the Lagrangian, upper triangle: per-point blocks + sigma * Q
-        LAM = ca.reshape(lam_g[: ng * P], ng, P)
+        LAM = ca.reshape(lam_g[: ng * P] if self.row_order is None else lam_g[position[: ng * P].tolist()], ng, P)
         HZ = f_hess.map(P, *par)(Z, Wx, TH, LAM, ca.repmat(lam_f, 1, P))
         rows_h, cols_h, keep_idx, Qu = self._hessian_triplets(f_hess.sparsity_out(0))
         sp_Hg, pos_H = _csc_order(self.n_x, self.n_x, rows_h, cols_h)
@@ -148,6 +185,16 @@ class PointwiseNLP:
             "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess],
                                     ["x", "p", "lam_f", "lam_g"], ["hess"]),
         }
+        if lagrangian_gradient:
+            # the Lagrangian's gradient beside its Hessian (FATROP asks for both in one call): per point
+            # sigma grad phi + J_z' lam by one reverse sweep, plus sigma (Q x + c) and the constant rows' J' lam
+            lgrad = _lagrangian_gradient(pt).map(P, *par)(Z, Wx, TH, LAM, ca.repmat(lam_f, 1, P))
+            n_nl = len(rows_j) - len(cv)
+            J_const = sp.csr_matrix((cv, (position[rows_j[n_nl:]], cols_j[n_nl:])), shape=(n_g, self.n_x))
+            grad_l = (_scatter(self.n_x, self.zidx, lgrad) + lam_f * (ca.mtimes(Qm, x) + cm)
+                      + ca.mtimes(dm(J_const.T), lam_g))
+            opts["hess_lag_grad"] = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [grad_l, hess],
+                                                ["x", "p", "lam_f", "lam_g"], ["grad_gamma_x", "hess_gamma_x_x"])
         return nlp, opts
 
     def _jacobian_triplets(self, sp_Jz: ca.Sparsity, Jw_const: np.ndarray, ng: int,
@@ -160,15 +207,11 @@ class PointwiseNLP:
         jr, jc = np.array(jr, int), np.array(jc, int)
         rows_nl = (np.arange(P)[:, None] * ng + jr[None, :]).ravel()
         cols_nl = self.zidx[jc[None, :].repeat(P, 0), np.arange(P)[:, None]].ravel()
-        W_csr = self.W.tocsr()
-        const_rows, const_cols, const_vals = [], [], []
-        for j in range(P):
-            Wj = W_csr[j * nw:(j + 1) * nw]
-            block = sp.coo_matrix(sp.csr_matrix(Jw_const) @ Wj)
-            block.eliminate_zeros()
-            const_rows.append(block.row + j * ng)
-            const_cols.append(block.col)
-            const_vals.append(block.data)
+        # every point's Jw_const W_j at once: blockdiag(Jw_const, ..., Jw_const) W (rows j ng + r)
+        block = sp.coo_matrix(sp.kron(sp.identity(P, format="csr"), sp.csr_matrix(Jw_const), format="csr")
+                              @ self.W.tocsr())
+        block.eliminate_zeros()
+        const_rows, const_cols, const_vals = [block.row], [block.col], [block.data]
         Dc = sp.coo_matrix(self.D)
         const_rows.append(Dc.row + ng * P)
         const_cols.append(Dc.col)
@@ -195,21 +238,35 @@ class PointwiseNLP:
 _DERIVATIVE_MEMO: dict = {}
 
 
-def _derivatives_of(pt: ca.Function) -> list:
-    """:func:`point_derivatives` through the compile cache, memoized per point Function object: a
-    cache lookup serializes and hashes the point's whole graph (seconds for 2 x 89 contact elements),
-    and the homotopy stages build their NLPs from one point function."""
+def _derivatives_of(pt: ca.Function, residual: Optional[ca.Function] = None, hessian: str = "exact") -> list:
+    """:func:`point_derivatives` through the compile cache, memoized per point Function object and
+    Hessian: a cache lookup serializes and hashes the point's whole graph (seconds for 2 x 89 contact
+    elements), and the homotopy stages build their NLPs from one point function."""
     mode = (compiled.mode("nlp"), compiled.cache_dir())
-    hit = _DERIVATIVE_MEMO.get(id(pt))
+    memo_key = (id(pt), hessian)
+    hit = _DERIVATIVE_MEMO.get(memo_key)
     if hit is not None and hit[0] is pt and hit[2] == mode:
         return list(hit[1])
-    fns = compiled.cached([pt], lambda: point_derivatives(pt), DERIVATIVES, with_jacobian=["pt_f"])
+    # the exact recipe keeps its key (libraries cached before the Gauss-Newton option stay valid)
+    keyed, tag = ([pt], DERIVATIVES) if hessian == "exact" else ([pt, residual], f"{DERIVATIVES}-{hessian}")
+    fns = compiled.cached(keyed, lambda: point_derivatives(pt, residual, hessian), tag, with_jacobian=["pt_f"])
     if mode[0] == "background" and not fns[0].is_a("External"):
         return list(fns)  # compiling: ask the cache again next time (it swaps in the library when ready)
-    _DERIVATIVE_MEMO[id(pt)] = (pt, fns, mode)
+    _DERIVATIVE_MEMO[memo_key] = (pt, fns, mode)
     while len(_DERIVATIVE_MEMO) > 8:
         _DERIVATIVE_MEMO.pop(next(iter(_DERIVATIVE_MEMO)))
     return list(fns)
+
+
+def _lagrangian_gradient(pt: ca.Function) -> ca.Function:
+    """(z, w, theta, lam, sigma) -> sigma dphi/dz + (dg/dz)' lam of one point (VM; one reverse sweep)."""
+    z = ca.SX.sym("z", pt.size1_in(0))
+    w = ca.SX.sym("w", pt.size1_in(1))
+    th = ca.SX.sym("theta", pt.size1_in(2))
+    lam = ca.SX.sym("lam", pt.size1_out(0))
+    sig = ca.SX.sym("sigma")
+    gp, phi = pt(z, w, th)
+    return ca.Function("pt_lgrad", [z, w, th, lam, sig], [ca.gradient(sig * phi + ca.dot(lam, gp), z)])
 
 
 def dm(M: sp.spmatrix) -> ca.DM:

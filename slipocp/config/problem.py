@@ -233,10 +233,12 @@ class Homotopy(StrictModel):
     #: reproduce it), run this many particle-swarm iterations from the data's moments and solve again
     #: from the swarm's best moment set (0 = no rescue)
     rescue_swarm_iterations: Int = Field(40, ge=0)
-    #: the final mesh's primal start: ``forward`` = a forward simulation of the previous stage's
-    #: moments (dynamically consistent states), ``interpolate`` = its trajectory resampled (real trial:
-    #: 670+ iterations and a worse objective - kept only for experiments)
-    final_start: Literal["forward", "interpolate"] = "forward"
+    #: the final mesh's primal start: ``interpolate`` = the previous stage's trajectory resampled,
+    #: ``forward`` = a forward simulation of its moments (dynamically consistent states).  With the
+    #: exact Hessian an interpolated start wandered for 670+ iterations on the real trial; with the
+    #: Gauss-Newton Hessian it takes as few iterations as the forward one (real trial 12 vs 13, subject 1
+    #: 16 vs 18, subject 2 9 vs 9, gait2354 13 vs 14) without the simulation (~0.5 s CPU; issue 26)
+    final_start: Literal["forward", "interpolate"] = "interpolate"
     #: also move the previous stage's multipliers onto the final mesh (slipocp.ocp.homotopy.interpolate_duals)
     #: and warm-start IPOPT from them (warm_start_init_point) instead of a low-barrier cold start.
     #: Off: on the real trial it cuts the final stage from 110 to 85 iterations (same objective to 4e-13)
@@ -249,6 +251,11 @@ class Homotopy(StrictModel):
     #: is sensitive to its start - 1e-3 alone sent it to another local minimum in 188 iterations; with
     #: final_duals 73 iterations, same objective (6e-12), 13.5 vs 14.3 s CPU (within the machine's noise)
     coarse_tol: Float = Field(0.0, ge=0)
+    #: the residual stage's contact smoothing widths are the problem's x this (1 = the same): a gentler
+    #: landscape for the first steps from the data; the later stages run at the problem's widths.
+    #: Whole default solve (Gauss-Newton, issue 26), real trial / subject 1 / subject 2 iterations:
+    #: x1 71 / 67 / 62, x2 66 / 66 / 78, x3 46 / 51 / 48, x5 55 / 63 / 47 - one optimum throughout
+    residual_smoothing_factor: Float = Field(3.0, ge=1)
 
 
 class Acceptance(StrictModel):
@@ -291,8 +298,21 @@ class IpoptOptions(StrictModel):
     #: casadi wheel does not ship, so availability is probed once at load time (unavailable, IPOPT
     #: reported "failed" with a garbage iteration count only after the model was built)
     linear_solver: Literal["mumps", "spral", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso"] = "mumps"
-    #: exact Hessian of the Lagrangian (CasADi SX) or IPOPT's limited-memory approximation
-    hessian: Literal["exact", "limited-memory"] = "exact"
+    #: the Lagrangian Hessian: ``gauss-newton`` (the tracking least squares' Gauss-Newton part, the
+    #: constraints' curvature dropped: positive semidefinite, no inertia corrections; the final stage is
+    #: polished with the exact Hessian, slipocp.ocp.homotopy), ``exact``, or ``limited-memory`` (IPOPT's
+    #: L-BFGS) - see slipocp.codegen.structured.HESSIANS.  Real trial (issue 26, benchmarks/solve.py):
+    #: exact 430 iterations, 40 s CPU (f3ecc54); gauss-newton with the defaults below 46 iterations,
+    #: 3.2 s CPU (NLP on the VM) / 2.0 s (compiled), the same optimum polished to ``tol``
+    hessian: Literal["gauss-newton", "exact", "limited-memory"] = "gauss-newton"
+    #: a Gauss-Newton solve stops at this tolerance (its tail converges only linearly); the final stage
+    #: is then polished with the exact Hessian, warm-started, to ``tol`` (1-3 iterations)
+    gauss_newton_tol: Float = Field(1e-3, gt=0)
+    #: ... and after at most this many iterations; a Gauss-Newton solve that has not converged by then
+    #: is continued with the exact Hessian from its last iterate (within ``max_iter`` in all).  The default
+    #: subjects' Gauss-Newton solves take <= 35; on a 10-interval, 15-element mesh Gauss-Newton cycled
+    #: for 1000 iterations near the optimum the exact Hessian reaches in 83 (issue 26)
+    gauss_newton_max_iter: Int = Field(80, ge=1)
     #: IPOPT barrier parameter update
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
     #: IPOPT's own output (0 = silent; SLIPOCP_IPOPT_LOG=DIR keeps logs)
@@ -302,6 +322,11 @@ class IpoptOptions(StrictModel):
     refine_mu_init: Float = Field(1e-4, gt=0)
     #: IPOPT's automatic NLP scaling
     nlp_scaling_method: Literal["gradient-based", "none"] = "gradient-based"
+    #: MUMPS' own row/column scaling (mumps_scaling 77, mumps_permuting_scaling 7: IPOPT's defaults).
+    #: Off: the NLP is scaled beside its variables already, and with it MUMPS reported wrong inertia
+    #: on the positive semidefinite Gauss-Newton KKT systems - real trial final stage 9 of 14
+    #: iterations regularized, 1.22 s of factorizations; off 0 of 13, 0.45 s (issue 26)
+    mumps_scaling: bool = False
 
     @field_validator("linear_solver")
     @classmethod
@@ -310,6 +335,32 @@ class IpoptOptions(StrictModel):
             raise ValueError(f"IPOPT linear solver '{value}' is not available with this casadi (its library "
                              "is not installed); 'mumps' always is")
         return value
+
+
+class Solver(StrictModel):
+    """The NLP solver of the collocation stages and the decision vector's layout (issue 26)."""
+
+    #: ``ipopt`` (with ``ipopt.linear_solver``, MUMPS: the reference) or ``fatrop`` (a Riccati-based
+    #: interior-point method for optimal control, shipped in the casadi wheel; needs the stage-wise layout).
+    #: Both take their tolerances and iteration limit from the ``ipopt`` section.
+    name: Literal["ipopt", "fatrop"] = "ipopt"
+    #: ``pointwise`` = q, v, a at every collocation point with the 140 moment nodes as global variables
+    #: (slipocp.ocp.transcription); ``stagewise`` = the same NLP ordered interval by interval, Radau
+    #: stage states explicit, moment nodes carried as states (slipocp.ocp.stagewise); ``auto`` =
+    #: stagewise for fatrop, pointwise for ipopt
+    formulation: Literal["auto", "pointwise", "stagewise"] = "auto"
+    #: when FATROP does not solve a stage, IPOPT solves it again from the same start
+    fallback: bool = True
+
+    @model_validator(mode="after")
+    def _layout(self):
+        if self.name == "fatrop" and self.formulation == "pointwise":
+            raise ValueError("fatrop needs formulation: stagewise (or auto)")
+        return self
+
+    @property
+    def stagewise(self) -> bool:
+        return self.formulation == "stagewise" or (self.formulation == "auto" and self.name == "fatrop")
 
 
 @functools.lru_cache(maxsize=None)
@@ -531,9 +582,16 @@ class Problem(StrictModel):
     weight_tuning: WeightTuning = WeightTuning()
     initial_state: InitialStateFit = InitialStateFit()
     ipopt: IpoptOptions = IpoptOptions()
+    solver: Solver = Solver()
     slip: SlipSweep = SlipSweep()
     swarm: Swarm = Swarm()
     recovery: Recovery = Recovery()
     source_file: Optional[Path] = Field(None, exclude=True)
+
+    @model_validator(mode="after")
+    def _duals_need_points(self):
+        if self.homotopy.final_duals and self.solver.stagewise:
+            raise ValueError("homotopy.final_duals moves point-wise multipliers: it needs solver.formulation: pointwise")
+        return self
 
 

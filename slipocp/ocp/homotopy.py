@@ -1,19 +1,26 @@
 """The staged plan of the deterministic solve (homotopy), independent of the solver's internals.
 
-1. pelvis residual forces allowed (penalised), on the coarse mesh - keeps the solver out of the
-   "flying" local minimum a cold residual-free solve can fall into;
-2. residuals removed, same mesh (warm start: same variables but the residuals);
-3. residuals removed, on the final mesh (skipped when it equals the coarse one), started from a
-   forward simulation of the stage-2 moments (consistent states beat interpolated ones under
-   stiff contact: an interpolated start wandered for 670+ iterations) with a low-barrier monotone
-   restart; or, with ``homotopy.final_duals``, stage 2's multipliers moved onto the final mesh
-   (:func:`interpolate_duals`) as IPOPT's warm start (85 instead of 110 iterations on the real trial,
-   same objective, but no CPU gain: see slipocp.config.Homotopy).
+1. pelvis residual forces allowed (penalised), on the coarse mesh, with the contact smoothing widths
+   x ``homotopy.residual_smoothing_factor`` - keeps the solver out of the "flying" local minimum a
+   cold residual-free solve can fall into, on a gentler landscape for the first steps from the data;
+2. residuals removed, same mesh, the problem's smoothing;
+3. residuals removed, on the final mesh (skipped when it equals the coarse one), started from the
+   stage-2 solution resampled (``homotopy.final_start``; or a forward simulation of its moments)
+   with a low-barrier monotone restart; or, with ``homotopy.final_duals``, stage 2's multipliers
+   moved onto the final mesh (:func:`interpolate_duals`) as IPOPT's warm start.
 
-``homotopy.coarse_tol`` (off by default) loosens IPOPT's tolerance of stages 1-2; the final stage is
+With ``ipopt.hessian: gauss-newton`` (the default) every stage is solved with the tracking least
+squares' Gauss-Newton Hessian to ``ipopt.gauss_newton_tol``, and the final stage is then polished
+with the exact Hessian from the Gauss-Newton solution (primal and dual) to ``ipopt.tol``
+(:func:`_polish`): Gauss-Newton's positive semidefinite Hessian needs no inertia corrections and
+takes long steps far from the solution, Newton converges quadratically near it.  Real trial
+(issue 26): 430 iterations with the exact Hessian throughout, 46 this way, the same optimum.
+
+``homotopy.coarse_tol`` (off by default) loosens the tolerance of stages 1-2; the final stage is
 always solved to ``ipopt.tol``.
 Smoothing continuation (``smoothing.continuation`` factors) runs within the final stage.
-Each stage is one call of :func:`slipocp.ocp.ipopt.solve`.
+Each solve is one call of :func:`slipocp.ocp.ipopt.solve`, or with ``solver.name: fatrop`` of
+:func:`slipocp.ocp.fatrop.solve` (IPOPT solving the stage again when FATROP fails and ``solver.fallback``).
 """
 from __future__ import annotations
 
@@ -21,6 +28,7 @@ import time
 
 import numpy as np
 
+from slipocp.ocp import fatrop
 from slipocp.ocp.guess import data_guess, forward_guess, resample_guess
 from slipocp.ocp.ipopt import solve
 from slipocp.ocp.problem import TrackingProblem
@@ -69,6 +77,23 @@ def _stage_options(cfg, final: bool):
                                         "acceptable_tol": max(tol, cfg.ipopt.acceptable_tol)})
 
 
+def _gauss_newton_options(opts):
+    """A Gauss-Newton solve stops at ``ipopt.gauss_newton_tol`` (when looser than its tol): its tail
+    converges only linearly, and the exact-Hessian polish finishes the final stage in a few steps;
+    and after ``ipopt.gauss_newton_max_iter`` iterations (then the exact Hessian takes over)."""
+    update = {"max_iter": min(opts.max_iter, opts.gauss_newton_max_iter)}
+    if opts.gauss_newton_tol > opts.tol:
+        update.update({"tol": opts.gauss_newton_tol, "acceptable_tol": max(opts.gauss_newton_tol, opts.acceptable_tol)})
+    return opts.model_copy(update=update)
+
+
+def _stage_smoothing(cfg, with_res: bool, factor: float):
+    """The contact smoothing of one solve: the continuation ``factor``, and in the residual stage
+    ``homotopy.residual_smoothing_factor`` (wider widths, a gentler landscape for the first steps)."""
+    f = factor * (cfg.homotopy.residual_smoothing_factor if with_res else 1.0)
+    return cfg.smoothing.scaled(f) if f != 1.0 else cfg.smoothing
+
+
 def _record(label, N, with_res, factor, result, nlp, prep_times: dict) -> dict:
     """One stage's summary.json record; ``timing`` = the stage's preparation (``problem_s`` mesh and
     targets, ``guess_s`` its start, e.g. a forward simulation, ``build_s`` the NLP's symbolic graph and
@@ -96,19 +121,48 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
     decided afterwards by :mod:`slipocp.tracking.track` (forward simulation)."""
     log = log or (lambda msg: None)
     plan = stage_plan(cfg, refine_only and guess is not None)
+    gn = cfg.ipopt.hessian == "gauss-newton"
     t_start = time.perf_counter()
     stages, history, iterate_u = [], [], []
     prev_guess, prev_tp, warm = guess, None, None
     result = tp = nlp = prev_nlp = None
+    completed = False
+
+    use_fatrop = cfg.solver.name == "fatrop"
+
+    def run(nlp, opts, name, warm, good_guess, record_label, N, with_res, factor, times):
+        """One solver call (FATROP, then IPOPT from the same start when it fails and ``solver.fallback``),
+        its history and summary record appended; -> its result."""
+        attempts = [("fatrop", fatrop.solve)] if use_fatrop else []
+        if not use_fatrop or cfg.solver.fallback:
+            attempts.append(("ipopt", solve))
+        for which, solve_fn in attempts:
+            label_k = name if which == "ipopt" and not use_fatrop else f"{name} [{which}]"
+            log(label_k)
+            res = solve_fn(nlp, opts, label=label_k, progress=progress, verbose=verbose, warm=warm,
+                           good_guess=good_guess, keep_iterates=keep_iterates and which == "ipopt")
+            offset = history[-1][0] if history else 0.0
+            history.extend((offset + t, f) for t, f, _ in res.history)
+            if keep_iterates:
+                iterate_u.extend((offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(res.history, res.iterates))
+            rec = _record(record_label, N, with_res, factor, res, nlp, times)
+            rec["solver"] = which
+            stages.append(rec)
+            times = {"problem_s": 0.0, "guess_s": 0.0, "build_s": 0.0}
+            if res.success:
+                break
+        return res
+
     for k, (label, N, with_res) in enumerate(plan):
         t0 = time.perf_counter()
         tp = TrackingProblem(plant, window, cfg, init, intervals=N)
         t1 = time.perf_counter()
         g = _stage_guess(plant, window, cfg, init, tp, prev_guess, prev_tp)
         times = {"problem_s": t1 - t0, "guess_s": time.perf_counter() - t1}
-        factors = cfg.smoothing.continuation if k == len(plan) - 1 else (1.0,)
+        final_stage = k == len(plan) - 1
+        factors = cfg.smoothing.continuation if final_stage else (1.0,)
         for j, factor in enumerate(factors):
-            smoothing = cfg.smoothing.scaled(factor) if factor != 1.0 else cfg.smoothing
+            smoothing = _stage_smoothing(cfg, with_res, factor)
             t0 = time.perf_counter()
             nlp = tp.build(smoothing, with_res, g)
             times["build_s"] = time.perf_counter() - t0
@@ -118,25 +172,33 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
                     and not with_res and not prev_nlp.with_residuals):  # a new mesh: the last stage's multipliers
                 warm = (nlp.x0, *interpolate_duals(prev_tp, prev_nlp, warm[1], warm[2], tp, nlp))
                 same = True
-            name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if factor == 1 else f', widths x{factor:g}'})"
-            log(name)
-            result = solve(nlp, _stage_options(cfg, k == len(plan) - 1), label=name, progress=progress, verbose=verbose,
-                           warm=warm if same else None, good_guess=label == "final mesh", keep_iterates=keep_iterates)
-            offset = history[-1][0] if history else 0.0
-            history += [(offset + t, f) for t, f, _ in result.history]
-            if keep_iterates:
-                iterate_u += [(offset + h[0], nlp.unpack(x)["u"]) for h, x in zip(result.history, result.iterates)]
-            stages.append(_record(label, N, with_res, factor, result, nlp, times))
+            f_shown = smoothing.force_width_N / cfg.smoothing.force_width_N
+            name = f"stage {k + 1}/{len(plan)} ({label}, {N} intervals{'' if f_shown == 1 else f', widths x{f_shown:g}'})"
+            opts = _stage_options(cfg, final_stage)
+            result = run(nlp, _gauss_newton_options(opts) if gn else opts, name, warm if same else None,
+                         label == "final mesh", label, N, with_res, f_shown, times)
             times = {"problem_s": 0.0, "guess_s": 0.0}
-            g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
             warm = (result.x, result.lam_x, result.lam_g)
+            left = opts.max_iter - result.iterations
+            if gn and not result.success and left > 0:
+                # Gauss-Newton did not get there (it can cycle where the dropped curvature matters, e.g.
+                # a coarse mesh): the exact Hessian carries on from its last iterate
+                result, nlp = _polish(tp, nlp, smoothing, with_res, g, result, opts.model_copy(update={"max_iter": left}),
+                                      name, label, N, f_shown, run, fallback=False)
+                warm = (result.x, result.lam_x, result.lam_g)
+            elif gn and result.success and final_stage and j == len(factors) - 1 and opts.gauss_newton_tol > opts.tol:
+                result, nlp = _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, f_shown, run)
+                warm = (result.x, result.lam_x, result.lam_g)
+            g = tp.guess_from_solution(nlp, result.x, f"stage {k + 1}")
+            if not result.success:
+                break
         prev_guess, prev_tp, prev_nlp = g, tp, nlp
         if not result.success:
             break
+        completed = final_stage
     vals = nlp.unpack(result.x)
     grf = tp.grf_at_points(nlp, result.x, cfg.smoothing)
-    planned = sum(len(cfg.smoothing.continuation) if i == len(plan) - 1 else 1 for i in range(len(plan)))
-    ok = result.success and len(stages) == planned
+    ok = result.success and completed
     return DrySolution(
         method="ipopt", success=ok, status=result.return_status, actuated=plant.actuated,
         t_nodes=tp.t_nodes, u=vals["u"], q0=vals["q"][:, 0].copy(), v0=vals["v"][:, 0].copy(),
@@ -144,6 +206,24 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
         terms=tp.cost_terms(nlp, result.x), iterations=sum(s["iterations"] for s in stages),
         wall_time_s=time.perf_counter() - t_start, evaluations=sum(s["f_evaluations"] for s in stages),
         stages=stages, history=history, iterate_u=iterate_u, guess=g)
+
+
+def _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, factor, run, fallback: bool = True):
+    """The final stage's Gauss-Newton solution finished with the exact Hessian (warm start: its primal
+    and dual point) to ``ipopt.tol``: Newton's quadratic convergence where Gauss-Newton's is linear
+    (real trial: 3 iterations instead of ~20).  Should the polish fail, Gauss-Newton continues from its
+    own solution to ``ipopt.tol``.  -> (result, its NLP)."""
+    t0 = time.perf_counter()
+    exact = tp.build(smoothing, with_res, g, hessian="exact")
+    times = {"problem_s": 0.0, "guess_s": 0.0, "build_s": time.perf_counter() - t0}
+    warm = (result.x, result.lam_x, result.lam_g)
+    polished = run(exact, opts.model_copy(update={"hessian": "exact"}), f"{name}, exact Hessian", warm, False,
+                   f"{label} (exact Hessian)", N, with_res, factor, times)
+    if polished.success or not fallback:
+        return polished, exact
+    times = {"problem_s": 0.0, "guess_s": 0.0, "build_s": 0.0}
+    return run(nlp, opts, f"{name}, Gauss-Newton to tol", warm, False, f"{label} (Gauss-Newton to tol)", N, with_res,
+               factor, times), nlp
 
 
 def interpolate_duals(tp_old: TrackingProblem, nlp_old, lam_x: np.ndarray, lam_g: np.ndarray,

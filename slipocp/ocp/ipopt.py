@@ -23,6 +23,8 @@ from slipocp.config import IpoptOptions
 from slipocp.ocp.problem import NLP
 
 SUCCESS = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+#: derivative functions an NLP may carry for another solver (slipocp.ocp.fatrop), not IPOPT options
+NOT_IPOPT = ("hess_lag_grad",)
 
 
 @dataclass
@@ -107,7 +109,8 @@ def ipopt_options(opts: IpoptOptions, verbose: bool) -> dict:
         "ipopt.acceptable_tol": opts.acceptable_tol,
         "ipopt.acceptable_iter": opts.acceptable_iter,
         "ipopt.linear_solver": opts.linear_solver,
-        "ipopt.hessian_approximation": opts.hessian,
+        # the Gauss-Newton variants are exact Hessians to IPOPT (ours, passed as hess_lag)
+        "ipopt.hessian_approximation": "limited-memory" if opts.hessian == "limited-memory" else "exact",
         "ipopt.mu_strategy": opts.mu_strategy,
         "ipopt.nlp_scaling_method": opts.nlp_scaling_method,
         "ipopt.print_level": max(opts.print_level, 5) if verbose else opts.print_level,
@@ -115,6 +118,8 @@ def ipopt_options(opts: IpoptOptions, verbose: bool) -> dict:
         "print_time": False,
         # the NLPs have no parameters p: skip computing their multipliers (an AD pass at every solve's end)
         "calc_lam_p": False,
+        **({} if opts.mumps_scaling or opts.linear_solver != "mumps" else
+           {"ipopt.mumps_permuting_scaling": 0, "ipopt.mumps_scaling": 0}),
     }
 
 
@@ -169,7 +174,7 @@ def solve(nlp: NLP, opts: IpoptOptions, label: str = "ipopt", progress: bool = T
     printer = (lambda s: (sys.stderr.write(s), sys.stderr.flush())) if progress and not verbose else None
     cb = _Progress(nlp, label, printer, keep_iterates)
     options = ipopt_options(opts, verbose)
-    options.update(nlp.derivatives)
+    options.update({k: v for k, v in nlp.derivatives.items() if k not in NOT_IPOPT})
     options["iteration_callback"] = cb
     x0, lam_x0, lam_g0 = nlp.x0, np.zeros_like(nlp.x0), np.zeros_like(nlp.lbg)
     if warm is not None:

@@ -30,7 +30,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
-from slipocp.codegen.structured import PointwiseNLP, dm
+from slipocp.codegen.structured import HESSIANS, PointwiseNLP, dm
 from slipocp.config import Problem, Smoothing
 from slipocp.conventions import DRY, NORMAL_ROWS, SHEAR_ROWS
 from slipocp.data import Window
@@ -38,7 +38,9 @@ from slipocp.data.targets import targets_at
 from slipocp.model.controls import linear_interpolation_matrix, moment_nodes
 from slipocp.model.plant import Plant
 from slipocp.ocp import goals as G
+from slipocp.ocp import stagewise
 from slipocp.ocp.guess import Guess, InitialState
+from slipocp.ocp.stagewise import StagewiseTranscription
 from slipocp.ocp.transcription import SCALE_A, Scheme, Transcription, get_scheme
 
 SCALE_U = 100.0       # N m
@@ -101,6 +103,9 @@ class TrackingProblem:
                                         cfg.tracking.moment_rate_factors(plant.actuated, window.leading_leg))
         self.moment_size = G.MomentMagnitude(cfg.tracking.moment_weight, cfg.tracking.moment_scale_Nm)
         self.residual_goal = G.PelvisResidual(cfg.homotopy.residual_weight, cfg.homotopy.residual_scale_N)
+        #: the point Lagrangian's Hessian (slipocp.codegen.structured.HESSIANS); limited-memory IPOPT ignores it
+        self.hessian = cfg.ipopt.hessian if cfg.ipopt.hessian in HESSIANS else "exact"
+        self._stagewise_layouts: dict = {}
         self.goal_targets = goal_targets_at(self.goals, window, self.t_points, init.offsets.get("pelvis_ty", 0.0),
                                             cop_threshold_N(cfg, plant.total_weight()))
 
@@ -117,11 +122,12 @@ class TrackingProblem:
             _POINT_MEMO[key] = hit
             while len(_POINT_MEMO) > 4:  # a few plants/smoothings per process (continuation, studies)
                 _POINT_MEMO.pop(next(iter(_POINT_MEMO)))
-        return hit[1], hit[2]
+        return hit[1], hit[2], hit[3]
 
     def _make_point_functions(self, smoothing: Smoothing):
-        """point(z, w, theta) -> (dynamics residual / SCALE_RES (nv,), cost (1,)) and
-        outputs(z, w, theta) -> (residual [N, N m] (nv,), grf (4,), cop_x (2,) [m]).
+        """point(z, w, theta) -> (dynamics residual / SCALE_RES (nv,), cost (1,)),
+        outputs(z, w, theta) -> (residual [N, N m] (nv,), grf (4,), cop_x (2,) [m]) and
+        lsq(z, w, theta) -> e with e' e = cost (the tracking goals' least-squares residuals).
 
         z = scaled (q, v, a) (3 nv,), w = scaled (interpolated moments (nu,), pelvis residuals (3,)),
         theta = (each goal's targets stacked, quadrature weight / T)."""
@@ -140,7 +146,10 @@ class TrackingProblem:
         point = ca.Function("point", [z, w, th], [out["residual"] / SCALE_RES, cost], ["z", "w", "theta"], ["g", "phi"])
         outputs = ca.Function("point_out", [z, w, th], [out["residual"], out["grf"], out["cop_x"]], ["z", "w", "theta"],
                               ["residual", "grf", "cop_x"])
-        return point, outputs
+        # the cost as least squares (th[-1] = quadrature weight / T >= 0): e' e = cost, for a Gauss-Newton Hessian
+        e = ca.sqrt(th[-1]) * ca.vertcat(*G.residuals(self.goals, q, out["grf"], targets, out["cop_x"]))
+        lsq = ca.Function("point_lsq", [z, w, th], [e], ["z", "w", "theta"], ["e"])
+        return point, outputs, lsq
 
     def transcription(self, with_residuals: bool) -> Transcription:
         """The stage's decision vector: q, v, a (the transcription's) + the 140 moment nodes u
@@ -175,8 +184,12 @@ class TrackingProblem:
                 .set("u", -self.cfg.controls.bound_Nm, self.cfg.controls.bound_Nm)
                 .pin_initial_state(self.init.q, self.init.v).arrays())
 
-    def build(self, smoothing: Smoothing, with_residuals: bool, guess: Guess) -> NLP:
-        """The NLP of one stage, started from ``guess``."""
+    def build(self, smoothing: Smoothing, with_residuals: bool, guess: Guess, hessian: Optional[str] = None) -> NLP:
+        """The NLP of one stage, started from ``guess``; ``hessian`` overrides the problem's
+        (:data:`slipocp.codegen.structured.HESSIANS`, e.g. the exact polish after Gauss-Newton); laid
+        out point-wise or stage-wise as ``solver.formulation`` says."""
+        if self.cfg.solver.stagewise:
+            return self._build_stagewise(smoothing, with_residuals, guess, hessian or self.hessian)
 
         nq, Pd, di = self.plant.nq, self.Pd, self.dyn_idx
         tx = self.transcription(with_residuals)
@@ -185,9 +198,9 @@ class TrackingProblem:
         parts = [("u", self.L[di])] + ([("r", np.eye(Pd))] if with_residuals else [])
         W = tx.point_inputs(parts, width=self.plant.nu + 3)          # the point function's (u, r) inputs
         theta = np.vstack([t[:, di] for t in self.goal_targets] + [(self.w_quad[di] / self.T)[None, :]])
-        point, outputs = self._point_functions(smoothing)
+        point, outputs, lsq = self._point_functions(smoothing)
         structured = PointwiseNLP(point, zidx, W, theta, tx.defect_matrix(), self._quadratic_cost(tx, with_residuals),
-                                  np.zeros(n_x), n_x)
+                                  np.zeros(n_x), n_x, hessian=hessian or self.hessian, residual=lsq)
         nlp_dict, derivatives = structured.build()
 
         # outputs at the dynamics points (for reports)
@@ -206,6 +219,36 @@ class TrackingProblem:
             values["r"] = guess.r[:, di]
         nlp.x0 = np.clip(nlp.pack(values), lbx, ubx)
         nlp.info = {"n_x": n_x, "n_g": n_g, "points": self.P, "dynamics_points": Pd}
+        return nlp
+
+    def _build_stagewise(self, smoothing: Smoothing, with_residuals: bool, guess: Guess, hessian: str) -> NLP:
+        """The same NLP laid out stage by stage (:mod:`slipocp.ocp.stagewise`): for FATROP, or IPOPT."""
+        nu, M, di = self.plant.nu, self.cfg.controls.nodes, self.dyn_idx
+        tx = self._stagewise_layouts.get(with_residuals)
+        if tx is None:  # one per stage variant: the Gauss-Newton solve and its exact polish share it
+            tx = self._stagewise_layouts[with_residuals] = StagewiseTranscription(
+                self.scheme, self.T, self.N, self.plant.nq, self.t_nodes, nu, with_residuals, {"u": SCALE_U, "r": SCALE_R})
+        theta = np.vstack([t[:, di] for t in self.goal_targets] + [(self.w_quad[di] / self.T)[None, :]])
+        rate = self.moment_rate.segment_hessians(M, self.dt_nodes, self.T)
+        size = (self.moment_size.segment_hessians(M, self.dt_nodes, self.T) if self.moment_size.weight > 0
+                else np.zeros_like(rate))
+        factors = self.moment_rate.factors(nu)
+        segment_q = (factors[None, :, None, None] * rate[:, None] + size[:, None]) * SCALE_U ** 2
+        residual_q = (self.residual_goal.hessian_diagonal(self.w_quad[di], self.T) * SCALE_R ** 2
+                      if with_residuals else None)
+        model = self.plant.pm.model
+        bounds = {"q_lo": np.asarray(model.lowerPositionLimit, float), "q_hi": np.asarray(model.upperPositionLimit, float),
+                  "u_bound": self.cfg.controls.bound_Nm, "q0": self.init.q, "v0": self.init.v}
+        point, outputs, lsq = self._point_functions(smoothing)
+        built = stagewise.build(tx, point, lsq, outputs, theta, segment_q, residual_q, bounds, hessian)
+        nlp = NLP(built.nlp, built.derivatives, np.zeros(tx.n_x), built.lbx, built.ubx, built.lbg, built.ubg, tx,
+                  built.outputs, with_residuals)
+        values = {"q": guess.q, "v": guess.v, "a": guess.a[:, di], "u": guess.u}
+        if with_residuals:
+            values["r"] = guess.r[:, di]
+        nlp.x0 = np.clip(tx.pack(values), built.lbx, built.ubx)
+        nlp.info = {"n_x": tx.n_x, "n_g": built.lbg.size, "points": self.P, "dynamics_points": self.Pd,
+                    "fatrop": built.structure}
         return nlp
 
     # ------------------------------------------------------------------------------------- results

@@ -8,7 +8,7 @@ REQUEST RESPONSE``; this module imports only ``opensim`` and ``numpy``.
 
 Requests (``kind``):
 
-* ``facts``: total mass, bodies (mass), coordinates (range, default), joints; body origins and
+* ``facts``: total mass, bodies (mass), coordinates (range, default), joints; body origins, rotations and
   markers in ground at given poses (``poses``: list of name -> value) - the round-trip check;
 * ``id_tool``: the InverseDynamicsTool on a run folder's files (coordinates .mot, grf.xml);
 * ``inverse_dynamics``: generalised forces from OpenSim's ``InverseDynamicsSolver`` at given
@@ -73,7 +73,11 @@ def facts(req: dict) -> dict:
         ms = model.getMarkerSet()
         markers = {ms.get(i).getName(): list(ms.get(i).getLocationInGround(state).to_numpy())
                    for i in range(ms.getSize())}
-        poses.append({"body_origins": origins, "markers": markers})
+        rotations = {}
+        for i in range(bs.getSize()):
+            m = bs.get(i).getTransformInGround(state).R().asMat33()
+            rotations[bs.get(i).getName()] = [[m.get(r, c) for c in range(3)] for r in range(3)]
+        poses.append({"body_origins": origins, "body_rotations": rotations, "markers": markers})
     js = model.getJointSet()
     return {"total_mass": model.getTotalMass(state), "bodies": bodies, "coordinates": coords,
             "joints": [js.get(i).getName() for i in range(js.getSize())], "poses": poses,

@@ -43,6 +43,7 @@ from slipocp.config.problem import (
 )
 from slipocp.config.subject import (
     ContactParams,
+    CoordinateColumn,
     GrfColumns,
     HeelContactPick,
     ModelSource,
@@ -59,6 +60,7 @@ __all__ = [
     "COORDINATES",
     "ContactParams",
     "Controls",
+    "CoordinateColumn",
     "CutoffHz",
     "Float",
     "GRF_CHANNELS",

@@ -2,14 +2,15 @@
 subject and problem files with their paths resolved."""
 from __future__ import annotations
 
+import difflib
 import math
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Optional, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from slipocp.config.base import _short
+from slipocp.config.base import StrictModel, _short
 from slipocp.config.problem import Problem
 from slipocp.config.subject import Subject
 from slipocp.errors import InputError
@@ -103,22 +104,79 @@ def read_yaml(path: Path) -> dict:
 _TYPE_TAGS = {"float", "int", "str", "bool", "list", "dict", "tuple", "none"}
 
 
+def _model_names() -> set[str]:
+    """Class names of every configuration model: pydantic tags a union's model member with it."""
+    out, todo = set(), [StrictModel]
+    while todo:
+        cls = todo.pop()
+        out.add(cls.__name__)
+        todo += cls.__subclasses__()
+    return out
+
+
+def _loc_parts(loc) -> list[str]:
+    names = _model_names()
+    return [str(p) for p in loc if not (isinstance(p, str) and (p in _TYPE_TAGS or "[" in p or "-" in p or p in names))]
+
+
 def _clean_loc(loc) -> str:
-    """Field path without pydantic's union-member tags (``float``, ``literal['auto']``...)."""
-    parts = [str(p) for p in loc if not (isinstance(p, str) and (p in _TYPE_TAGS or "[" in p or "-" in p))]
-    return ".".join(parts) or "(top level)"
+    """Field path without pydantic's union-member tags (``float``, ``literal['auto']``, a model's name...)."""
+    return ".".join(_loc_parts(loc)) or "(top level)"
 
 
-def _validation_error(exc: ValidationError, path: Path, prefix: str = "") -> InputError:
-    """The first problem as one line; the alternatives of a union are joined with 'or'.  The bad
-    value is quoted through a bounded repr (at most ~200 characters)."""
+def _as_model(ann):
+    """The configuration model an annotation holds (``Optional[X]``, ``Annotated[X, ...]``), or None."""
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return ann
+    for arg in get_args(ann):
+        found = _as_model(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _model_at(ann, parts: list[str]):
+    """The model a field path leads to from ``ann`` (dict values and union members followed), or None."""
+    if not parts:
+        return _as_model(ann)
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        f = ann.model_fields.get(parts[0])
+        return _model_at(f.annotation, parts[1:]) if f is not None else None
+    if get_origin(ann) is dict:
+        return _model_at(get_args(ann)[1], parts[1:])
+    for arg in get_args(ann):
+        found = _model_at(arg, parts)
+        if found is not None:
+            return found
+    return None
+
+
+def _unknown_key(cls, parts: list[str]) -> str:
+    """'unknown key (did you mean X? fields here: a, b, c)' - the section's own fields listed."""
+    section = _model_at(cls, parts[:-1]) if cls is not None else None
+    if section is None:
+        return "unknown key (not a field of this section)"
+    fields = [f for f in section.model_fields if f != "source_file"]
+    close = difflib.get_close_matches(parts[-1] if parts else "", fields, n=1, cutoff=0.6)
+    hint = f"did you mean {close[0]}? " if close else ""
+    return f"unknown key ({hint}fields here: {', '.join(fields)})"
+
+
+def _validation_error(exc: ValidationError, path: Path, prefix: str = "", cls=None) -> InputError:
+    """The first problem as one line; the alternatives of a union are joined with 'or'; an unknown
+    key lists the section's fields.  The bad value is quoted through a bounded repr (at most ~200
+    characters).  A mapping given to a union of a string and a section is judged as the section."""
     errs = exc.errors(include_url=False)
+    deeper = [_clean_loc(e["loc"]) for e in errs]
+    errs = [e for e in errs if not (isinstance(e.get("input"), dict) and e["type"].endswith("_type")
+                                    and any(d.startswith(_clean_loc(e["loc"]) + ".") for d in deeper))] or errs
+    errs.sort(key=lambda e: e["type"] != "extra_forbidden")  # a misspelt key first: it explains a 'missing'
     loc = _clean_loc(errs[0]["loc"])
     same = [e for e in errs if _clean_loc(e["loc"]) == loc]
     msgs = []
     for e in same:
         if e["type"] == "extra_forbidden":
-            msgs.append("unknown key (not a field of this section)")
+            msgs.append(_unknown_key(cls, _loc_parts(e["loc"])))
         elif e["type"] == "missing":
             msgs.append("missing required field")
         else:
@@ -139,7 +197,7 @@ def validate(cls, data: Any, path: Path, prefix: str = ""):
     try:
         return cls.model_validate(data)
     except ValidationError as exc:
-        raise _validation_error(exc, path, prefix) from None
+        raise _validation_error(exc, path, prefix, cls) from None
 
 
 def _resolve(base: Path, p: Optional[Path]) -> Optional[Path]:

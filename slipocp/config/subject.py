@@ -195,6 +195,23 @@ class HeelContactPick(StrictModel):
     index: Int = Field(0, ge=0, le=1000)
 
 
+class CoordinateColumn(StrictModel):
+    """An IK column with the sign of its angle: our coordinate = ``sign`` x the column.  Without
+    ``sign`` the model's joint definition decides (the axis the coordinate turns about:
+    :func:`slipocp.model.from_osim.planar_skeleton`); give it where the IK was not made with that
+    model (a flexion-positive knee from another lab's model: ``sign: -1``)."""
+
+    name: str
+    sign: Optional[Literal[-1, 1]] = None
+
+    @field_validator("sign", mode="before")
+    @classmethod
+    def _integer_sign(cls, v):
+        if isinstance(v, bool) or (v is not None and v not in (-1, 1)):
+            raise ValueError(f"sign must be -1 or 1, got {v!r}")
+        return None if v is None else int(v)
+
+
 class Trial(StrictModel):
     """The dry (non-slip) trial to track and, optionally, an experimental slip trial."""
 
@@ -207,9 +224,10 @@ class Trial(StrictModel):
     heel_contact_s: Union[Float, Literal["auto"]] = "auto"
     #: pick a detected contact by leg and index instead (leg must be the leading leg)
     heel_contact: Optional[HeelContactPick] = None
-    #: our coordinate name -> the IK file's column (plain or OpenSim 4 ``/jointset/<j>/<c>/value``);
-    #: unset names are found by the model's own coordinate names, then by ours
-    coordinate_map: Optional[dict[str, str]] = None
+    #: our coordinate name -> the IK file's column (plain or OpenSim 4 ``/jointset/<j>/<c>/value``), or
+    #: ``{name: <column>, sign: -1}`` to flip its sign; unset names are found by the model's own
+    #: coordinate names, then by ours; unset signs come from the model's joint axes
+    coordinate_map: Optional[dict[str, Union[str, CoordinateColumn]]] = None
     contact_threshold_N: Float = Field(20.0, gt=0)
     #: simulated window 0-190 ms; data truncated at 200 ms and resampled at 100 Hz (paper §2)
     window_s: Float = Field(0.19, gt=0.02, le=1.0)

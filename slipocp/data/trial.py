@@ -3,18 +3,19 @@ the model's own names), each foot's GRF and CoP from the plates the subject file
 from __future__ import annotations
 
 import difflib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Mapping, Optional
 
 import numpy as np
 
-from slipocp.config import GrfColumns, Side, Subject, Trial
+from slipocp.config import CoordinateColumn, GrfColumns, Side, Subject, Trial
 from slipocp.conventions import (
     FEET,
     OPTIONAL_COORDINATES,
     REQUIRED_COORDINATES,
     SIDE_NAME,
+    TRANSLATIONS,
 )
 from slipocp.errors import InputError
 from slipocp.formats.external_loads import read_external_loads, side_of_body
@@ -25,6 +26,7 @@ from slipocp.formats.kinematics import (
 )
 from slipocp.formats.sto import Table, read_sto
 from slipocp.model.from_osim import from_osim
+from slipocp.model.planar import coordinate_limits, skeleton_of
 
 #: the IK coordinates the trial keeps, in this order (CONVENTIONS names; not the model's q order)
 COORDINATES = REQUIRED_COORDINATES + OPTIONAL_COORDINATES
@@ -78,6 +80,10 @@ class TrialData:
     zero_filled: tuple[str, ...] = ()
     belt_speed_m_s: float = 0.0
     foot_x: Optional[dict[Side, np.ndarray]] = None
+    #: our coordinate -> the sign applied to its IK column (our angle = sign x the column)
+    signs: dict[str, float] = field(default_factory=dict)
+    #: what loading found worth a warning (angles a little beyond the model's range), one sentence each
+    notes: tuple[str, ...] = ()
 
     def select(self, ik_index, grf_index) -> "TrialData":
         """The same trial restricted to some IK samples and some GRF samples."""
@@ -131,8 +137,13 @@ def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
     """
     cfg = subject.trial
     ik = read_sto(cfg.ik_file)
-    ik = select_columns(ik, coordinate_columns_of(ik, subject))
+    labels = coordinate_columns_of(ik, subject)
+    ik = select_columns(ik, labels)
     coordinates = kinematics_to_si(ik, [c for c in COORDINATES if c in ik])
+    signs = coordinate_signs(subject)
+    for name in coordinates:
+        coordinates[name] = signs.get(name, 1.0) * coordinates[name]
+    notes = check_ranges(coordinates, labels, signs, subject)
     zero_filled = tuple(c for c in OPTIONAL_COORDINATES if c not in coordinates)
     coordinates.update({c: np.zeros_like(ik.time) for c in zero_filled})
     mapping = grf_mapping(cfg, subject.source_file)
@@ -142,7 +153,7 @@ def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
     _check_overlap(ik.time, grf_table.time, cfg)
     trial = TrialData(time=np.array(ik.time), coordinates=coordinates, grf_time=np.array(grf_table.time),
                       grf=grf, ik_file=cfg.ik_file, grf_file=cfg.grf_file, grf_columns=mapping,
-                      zero_filled=zero_filled)
+                      zero_filled=zero_filled, signs={c: signs.get(c, 1.0) for c in coordinates}, notes=notes)
     return trial if foot_x is None else replace(trial, foot_x=_foot_x(foot_x, trial))
 
 
@@ -153,6 +164,55 @@ def model_coordinate_names(subject: Subject) -> dict[str, str]:
         return {}
 
     return {ours: coord for ours, (_, coord) in from_osim(subject.model.osim_file).osim_coordinates.items()}
+
+
+def coordinate_signs(subject: Subject) -> dict[str, float]:
+    """Our coordinate -> the sign of its IK column: ``trial.coordinate_map``'s ``sign`` where given,
+    else the .osim model's (from the axis its joint turns about: :attr:`Skeleton.signs`), else +1."""
+    out: dict[str, float] = {}
+    if subject.model.source == "osim" and subject.model.osim_file is not None:
+        out.update(from_osim(subject.model.osim_file).signs)
+    for ours, given in (subject.trial.coordinate_map or {}).items():
+        if isinstance(given, CoordinateColumn) and given.sign is not None:
+            out[ours] = float(given.sign)
+    return out
+
+
+#: an IK angle this far beyond the model's range [rad] is refused (a flipped sign, a wrong column or
+#: model); beyond by more than RANGE_NOTE_RAD it is a warning
+RANGE_REFUSE_RAD = np.deg2rad(10.0)
+RANGE_NOTE_RAD = np.deg2rad(1.0)
+
+
+def check_ranges(coordinates: Mapping[str, np.ndarray], labels: Mapping[str, str], signs: Mapping[str, float],
+                 subject: Subject) -> tuple[str, ...]:
+    """IK angles (our sign) against the model's coordinate ranges over the whole file: > 10 deg beyond
+    is an InputError naming the coordinate, its column and - when the other sign would fit - the
+    ``sign`` to give in ``trial.coordinate_map``; 1-10 deg beyond is returned as a warning.  Why: a
+    flexion-positive knee read as ours is 60-70 deg of hyperextension, which the pipeline would
+    otherwise turn into a belt speed and a t = 0 pose without a word (issue 28)."""
+    limits = coordinate_limits(skeleton_of(subject))
+    notes = []
+    for name, v in coordinates.items():
+        if name in TRANSLATIONS or name not in limits or v.size == 0:
+            continue
+        lo, hi = limits[name]
+        vmin, vmax = float(np.min(v)), float(np.max(v))
+        beyond = max(lo - vmin, vmax - hi, 0.0)
+        if beyond <= RANGE_NOTE_RAD:
+            continue
+        extreme = vmax if vmax - hi >= lo - vmin else vmin
+        what = (f"{name} (column '{labels.get(name, name)}', sign {signs.get(name, 1.0):+.0f}) reaches "
+                f"{np.degrees(extreme):+.1f} deg, {np.degrees(beyond):.1f} deg beyond the model's range "
+                f"{np.degrees(lo):+.0f}..{np.degrees(hi):+.0f} deg")
+        if beyond > RANGE_REFUSE_RAD:
+            flipped = max(lo + vmax, -vmin - hi, 0.0) <= RANGE_REFUSE_RAD
+            fix = (f"; the sign looks flipped: trial.coordinate_map: {{{name}: {{name: {labels.get(name, name)}, "
+                   f"sign: {-int(signs.get(name, 1.0)):d}}}}}" if flipped
+                   else "; a wrong column, model or unit?")
+            raise InputError(what + fix, subject.trial.ik_file, "trial.coordinate_map")
+        notes.append(what)
+    return tuple(notes)
 
 
 def coordinate_columns_of(ik: Table, subject: Subject) -> dict[str, str]:
@@ -176,7 +236,7 @@ def coordinate_columns_of(ik: Table, subject: Subject) -> dict[str, str]:
     out: dict[str, str] = {}
     for ours in COORDINATES:
         if ours in explicit:
-            given = explicit[ours]
+            given = explicit[ours].name if isinstance(explicit[ours], CoordinateColumn) else explicit[ours]
             label = given if given in ik.columns else by_coord.get(given)
             if label is None:
                 raise InputError(f"'{ours}: {given}' names no column of {cfg.ik_file}"

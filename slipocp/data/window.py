@@ -125,7 +125,7 @@ def extract_window(trial: TrialData, subject: Subject, foot_x: Optional[FootX] =
     times = _sample_times(cfg, subject.source_file)
     heel = {s: detect_heel_contacts(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in FEET}
     toe = {s: detect_toe_offs(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in FEET}
-    notes: list[str] = []
+    notes: list[str] = list(trial.notes)
     t_hc = _heel_contact(trial, cfg, leg, heel[leg], subject.source_file, notes)
     v = _belt_speed(trial, subject, t_hc, heel, toe, foot_x, notes)
     over = to_overground(trial, v, t_hc)
@@ -203,7 +203,6 @@ def _heel_contact(trial: TrialData, cfg: Trial, leg: Side, contacts: np.ndarray,
     ``trial.heel_contact`` pick (leg, index), or the first detected contact with truncate_s of data
     after it; a trial that starts during the loading response starts at its first sample (noted)."""
     lo, hi = _data_range(trial)
-    fy = trial.grf[leg].fy
     if cfg.heel_contact_s != "auto":
         t = float(cfg.heel_contact_s)
         if not lo <= t <= hi - cfg.truncate_s:

@@ -40,7 +40,7 @@ from typing import Optional
 import numpy as np
 import pinocchio as pin
 
-from slipocp.conventions import GRAVITY, MODEL_SIDES
+from slipocp.conventions import COORDINATES, GRAVITY, MODEL_SIDES
 from slipocp.errors import InputError
 from slipocp.model.from_osim import from_osim
 from slipocp.model.skeleton import (
@@ -134,17 +134,14 @@ def assemble(skel: Skeleton, name: str = "slipocp") -> PlanarModel:
 
     lower = np.full(model.nq, -math.pi)
     upper = np.full(model.nq, math.pi)
+    limits = coordinate_limits(skel)
     for i, coord in enumerate(model.names[1:]):
         if coord == "pelvis_tx":
             lower[i], upper[i] = -50.0, 50.0
         elif coord == "pelvis_ty":
             lower[i], upper[i] = -1.0, 3.0
-        elif coord in skel.limits:
-            lower[i], upper[i] = skel.limits[coord]
         else:
-            base = coord.rsplit("_", 1)[0] if coord.endswith(("_l", "_r")) else coord
-            lo, hi = _DEFAULT_LIMITS_DEG.get(base, (-180, 180))
-            lower[i], upper[i] = math.radians(lo), math.radians(hi)
+            lower[i], upper[i] = limits[coord]
     model.lowerPositionLimit = lower
     model.upperPositionLimit = upper
     model.velocityLimit = np.full(model.nv, 100.0)
@@ -155,17 +152,38 @@ def assemble(skel: Skeleton, name: str = "slipocp") -> PlanarModel:
     return PlanarModel(model, skel, joint_of, idx_q, dict(skel.calcn_origin), mtp)
 
 
-def build_model(subject) -> PlanarModel:
-    """The subject's model from its ``model.source`` (anthropometric or osim)."""
+def coordinate_limits(skel: Skeleton) -> dict[str, tuple[float, float]]:
+    """Every rotation coordinate's range [rad]: the model file's (mapped to our signs) where it has one,
+    else the defaults of the generic gait model (knee -120..+10 deg, ...)."""
+    out = {}
+    for coord in COORDINATES:
+        if coord in ("pelvis_tx", "pelvis_ty"):
+            continue
+        if coord in skel.limits:
+            out[coord] = tuple(float(v) for v in skel.limits[coord])
+        else:
+            base = coord.rsplit("_", 1)[0] if coord.endswith(("_l", "_r")) else coord
+            lo, hi = _DEFAULT_LIMITS_DEG.get(base, (-180, 180))
+            out[coord] = (math.radians(lo), math.radians(hi))
+    return out
+
+
+def skeleton_of(subject) -> Skeleton:
+    """The subject's skeleton from its ``model.source`` (anthropometric or osim), masses scaled to
+    ``mass_kg`` for an .osim model whose total mass differs."""
     if subject.model.source == "osim":
         skel = from_osim(subject.model.osim_file)
         check_osim_anthropometry(skel, subject)
         total = sum(seg.mass for seg in skel.segments.values())
         if subject.mass_kg is not None and abs(subject.mass_kg - total) > MASS_MATCH_RTOL * total:
             skel = scale_mass(skel, subject.mass_kg)
-    else:
-        skel = anthropometric_skeleton(subject.mass_kg, subject.height_m)
-    return assemble(skel, name=subject.name)
+        return skel
+    return anthropometric_skeleton(subject.mass_kg, subject.height_m)
+
+
+def build_model(subject) -> PlanarModel:
+    """The subject's model from its ``model.source`` (anthropometric or osim)."""
+    return assemble(skeleton_of(subject), name=subject.name)
 
 
 def check_osim_anthropometry(skel: Skeleton, subject) -> None:

@@ -42,6 +42,14 @@ class Skeleton:
     #: our coordinate name -> (OpenSim joint name, the model's coordinate name), for an .osim model:
     #: how the IK file of this model names its columns (``/jointset/<joint>/<coord>/value`` in OpenSim 4)
     osim_coordinates: dict[str, tuple[str, str]] = field(default_factory=dict)
+    #: our coordinate -> +1 or -1: our angle = sign x the model's coordinate (from its joint axis)
+    signs: dict[str, float] = field(default_factory=dict)
+    #: the model's coordinates the planar model does not have -> why (held at 0, locked, coupled, lumped)
+    dropped: dict[str, str] = field(default_factory=dict)
+    #: what else the reduction did (frozen knee translations, lumped bodies), one sentence each
+    notes: tuple[str, ...] = ()
+    #: planar segment -> the further OpenSim bodies lumped into it
+    lumped: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 # ------------------------------------------------------------------------ generic anthropometry

@@ -306,7 +306,9 @@ def _init_parser(sub) -> None:
     p.add_argument("--ik", type=Path, required=True, help="IK coordinates (.mot/.sto)")
     p.add_argument("--grf", type=Path, required=True, help="ground reaction forces (.mot)")
     p.add_argument("--external-loads", type=Path, default=None, help="OpenSim ExternalLoads .xml (foot mapping)")
-    p.add_argument("--leg", choices=FEET, default="l", help="leading (slipping) leg (default l, the paper's)")
+    p.add_argument("--leg", choices=FEET, default=None,
+                   help="leading (slipping) leg (default: the paper's left one if its heel contact is usable, "
+                        "else the right one)")
     p.add_argument("--out", type=Path, default=None, help="subject file to write (default <model name>.yaml)")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p.set_defaults(job="init")

@@ -202,7 +202,8 @@ def check_ranges(coordinates: Mapping[str, np.ndarray], labels: Mapping[str, str
         if beyond <= RANGE_NOTE_RAD:
             continue
         extreme = vmax if vmax - hi >= lo - vmin else vmin
-        what = (f"{name} (column '{labels.get(name, name)}', sign {signs.get(name, 1.0):+.0f}) reaches "
+        what = (f"{name} (column '{labels.get(name, name)}' of {Path(subject.trial.ik_file).name}, sign "
+                f"{signs.get(name, 1.0):+.0f}) reaches "
                 f"{np.degrees(extreme):+.1f} deg, {np.degrees(beyond):.1f} deg beyond the model's range "
                 f"{np.degrees(lo):+.0f}..{np.degrees(hi):+.0f} deg")
         if beyond > RANGE_REFUSE_RAD:
@@ -210,7 +211,7 @@ def check_ranges(coordinates: Mapping[str, np.ndarray], labels: Mapping[str, str
             fix = (f"; the sign looks flipped: trial.coordinate_map: {{{name}: {{name: {labels.get(name, name)}, "
                    f"sign: {-int(signs.get(name, 1.0)):d}}}}}" if flipped
                    else "; a wrong column, model or unit?")
-            raise InputError(what + fix, subject.trial.ik_file, "trial.coordinate_map")
+            raise InputError(what + fix, subject.source_file, "trial.coordinate_map")
         notes.append(what)
     return tuple(notes)
 
@@ -305,3 +306,20 @@ def _foot_x(foot_x: FootX, trial: TrialData) -> dict[Side, np.ndarray]:
 
 #: GRF and IK files should share at least this fraction of the shorter file's time range
 MIN_OVERLAP_FRACTION = 0.8
+
+
+def dropped_ranges(subject: Subject, names, t0: float, t1: float) -> dict[str, tuple[float, float]]:
+    """The IK file's range (min, max) [rad or m] over file time [t0, t1] of model coordinates the planar
+    model does not have (``names``: the model's own names) - what was held at 0, in numbers.  Names the
+    file lacks are left out."""
+    ik = read_sto(subject.trial.ik_file)
+    by_coord = coordinate_columns(ik)
+    have = {n: by_coord[n] for n in names if n in by_coord}
+    if not have:
+        return {}
+    values = kinematics_to_si(select_columns(ik, have), list(have))
+    t = np.asarray(ik.time)
+    keep = (t >= t0) & (t <= t1)
+    if not keep.any():
+        return {}
+    return {n: (float(np.min(v[keep])), float(np.max(v[keep]))) for n, v in values.items()}

@@ -8,7 +8,7 @@ import numpy as np
 from slipocp.conventions import FEET, GRF_CHANNELS
 from slipocp.data import vertical_impulse
 from slipocp.reports.text import inspect_text
-from slipocp.tracking.prepare import prepare, warnings_of
+from slipocp.tracking.prepare import model_reduction, prepare, warnings_of
 
 
 def inspect(subject_file, overrides=None) -> dict:
@@ -38,12 +38,24 @@ def inspect(subject_file, overrides=None) -> dict:
         "vertical_impulse": vertical_impulse(w, pl.total_weight(), pl.pm.total_mass),
         "mass_kg": pl.pm.total_mass,
         "model_source": pl.pm.skeleton.source,
+        "model_reduction": model_reduction(prep),
+        "t0_is": _t0_is(w),
         "warnings": warnings_of(prep),
         "initial_state_fit": {"offsets": prep.init.offsets,
                               "grf_sim_N": dict(zip(GRF_CHANNELS, prep.init.grf_sim.tolist())),
                               "grf_exp_N": dict(zip(GRF_CHANNELS, prep.init.grf_exp.tolist()))},
         "note": s.trial.note.strip(),
     }
+
+
+def _t0_is(w) -> str:
+    """What t = 0 is: 'heel contact' (a detected one of the leading leg), 'first sample' (the file
+    starts during loading response) or 'given' (trial.heel_contact_s, near a rise of the force)."""
+    if any(abs(float(x) - w.heel_contact_s) < 1e-9 for x in w.heel_contacts[w.leading_leg]):
+        return "heel contact"
+    if any("already loaded at the first sample" in n for n in w.notes):
+        return "first sample"
+    return "given"
 
 
 def main(args) -> int:

@@ -81,7 +81,7 @@ def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, re
     guess = data_guess(prep.plant, prep.window, *coarse, prep.init, cfg.smoothing)
     if resume is not None:  # a missing or foreign checkpoint fails before any work is done (exit 2)
         load_checkpoint(resume, prep.plant, prep.window, cfg, prep.init, guess.u, context)
-    run_dir = RunFolder(prep.subject.name, "compare", results_root)
+    run_dir = RunFolder(prep.subject.name, "compare", results_root, leading_leg=prep.subject.leading_leg)
     with run_dir:
         run_dir.write_config(resolved_config(prep.subject, prep.problem), seed=cfg.swarm.seed)
         # 1. IPOPT from the data-based guess (iterates kept for the cost-vs-time replay)

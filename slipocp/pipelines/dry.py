@@ -19,7 +19,7 @@ from slipocp.ocp.solution import DrySolution
 from slipocp.results import RunFolder
 from slipocp.results.dry import save_solution, write_dry_results
 from slipocp.tracking.evaluate import dry_summary, evaluate_dry
-from slipocp.tracking.prepare import Prepared, prepare
+from slipocp.tracking.prepare import Prepared, model_reduction, prepare
 from slipocp.tracking.track import Tracked, track
 
 
@@ -52,12 +52,13 @@ def solve_dry(subject_file, overrides=None, *, results_root=None, run_id: Option
     or interrupt leaves ``<id>.partial``."""
     log = log or (lambda m: None)
     prep = prep or prepare(subject_file, overrides, log)
-    run = RunFolder(prep.subject.name, kind, results_root, run_id)
+    run = RunFolder(prep.subject.name, kind, results_root, run_id, leading_leg=prep.subject.leading_leg)
     with run:
         run.write_config(resolved_config(prep.subject, prep.problem))
         tracked = track(prep, progress=progress, verbose=verbose, log=log)
         ev = evaluate_dry(prep, tracked.sol, tracked.check)
         summary = dry_summary(prep, tracked.sol, ev, run.run_id, tracked)
+        summary["model_reduction"] = model_reduction(prep)  # what an .osim model's planar reduction dropped
         write_dry_results(run, prep, tracked.sol, ev)
         save_solution(run, tracked.sol)
         run.write_json("summary.json", summary)

@@ -206,7 +206,12 @@ def inspect_text(info: dict) -> str:
         hc = ", ".join(f"{t:.3f}" for t in info["heel_contacts_s"][leg]) or "none"
         to = ", ".join(f"{t:.3f}" for t in info["toe_offs_s"][leg]) or "none"
         lines.append(f"  {side[leg]:5s} heel contacts [s]: {hc:28s} toe-offs [s]: {to}")
-    lines.append(f"  window: t = 0 at {w['t0_file_s']:.4f} s ({side[lead]} heel contact), {w['window_s'] * 1000:.0f} ms "
+    t0_is = info.get("t0_is", "heel contact")
+    what = {"heel contact": f"{side[lead]} heel contact",
+            "first sample": f"the first sample: the {side[lead]} foot is already loaded there, its heel contact at most "
+                            "one sample earlier",
+            "given": f"trial.heel_contact_s, at a rise of the {side[lead]} foot's force"}[t0_is]
+    lines.append(f"  window: t = 0 at {w['t0_file_s']:.4f} s ({what}), {w['window_s'] * 1000:.0f} ms "
                  f"simulated, data truncated at {w['truncate_s'] * 1000:.0f} ms, {w['samples']} samples at "
                  f"{w['resample_hz']:g} Hz")
     lines.append(f"  belt speed: {info['belt_speed_m_s']:.3f} m/s" + ("  (overground)" if info["belt_speed_m_s"] == 0 else ""))
@@ -216,6 +221,23 @@ def inspect_text(info: dict) -> str:
     lines.append(f"  contact elements per foot: left {el['l']}, right {el['r']} (planar groups: {gr['l']}, {gr['r']})")
     imp = info["vertical_impulse"]
     lines.append(f"  model: {info['model_source']}")
+    red = info.get("model_reduction") or {}
+    flipped = [f"{ours} = -{c['coordinate']}" for ours, c in red.get("coordinates", {}).items() if c["sign"] < 0]
+    if flipped:
+        lines.append(f"    signs from the model's joint axes: {', '.join(flipped)}")
+    if red.get("dropped"):
+        def rng(d):  # the IK range where it is not 0 throughout
+            lo, hi = d.get("ik_range_deg") or d.get("ik_range_m") or (0.0, 0.0)
+            if max(abs(lo), abs(hi)) < 0.05 if "ik_range_deg" in d else max(abs(lo), abs(hi)) < 5e-4:
+                return ""
+            return f" {lo:+.1f}..{hi:+.1f} deg" if "ik_range_deg" in d else f" {lo:+.3f}..{hi:+.3f} m"
+        by_why: dict = {}
+        for name, d in red["dropped"].items():
+            by_why.setdefault(d["why"] if not d["why"].startswith("moves ") else "lumped at the default pose", []).append(
+                f"{name}{rng(d)}")
+        lines.append(f"    dropped by the planar model ({len(red['dropped'])}; IK range in the window where not 0):")
+        lines.extend(f"      {why}: {', '.join(names)}" for why, names in by_why.items())
+    lines.extend(f"    {note}" for note in red.get("notes", []))
     lines.append(f"  body weight {info['body_weight_N']:.1f} N ({info['mass_kg']:.2f} kg), mean vertical GRF in window "
                  f"{info['mean_vertical_grf_N']:.1f} N = {imp['ratio_to_bw']:.2f} BW (loading response: the impulse above BW, "
                  f"{imp['impulse_above_bw_Ns']:+.1f} N s, changes the COM's vertical velocity by "
@@ -266,9 +288,19 @@ def model_text(summary: dict) -> str:
 
 def init_text(out, found: dict) -> str:
     """What `slipocp init` prints after writing a subject file."""
+    cmap = found["coordinate_map"]
     lines = [f"wrote {out}: {SIDE_NAME[found['leading_leg']]} heel contact at {found['heel_contact_s']:.4f} s, "
              f"belt {found['belt_speed_m_s']:.3f} m/s, {found['mass_kg']:.2f} kg, GRF columns {found['grf_columns']}"
-             + (f", coordinate map {found['coordinate_map']}" if found["coordinate_map"] else "")]
+             + (f", {len(cmap)} coordinates mapped to the model's columns" if cmap else "")]
+    if found.get("leg_note"):
+        lines.append(f"  leading leg: {found['leg_note']}")
+    if found.get("flipped"):
+        lines.append(f"  sign -1 from the model's joint axes: {', '.join(found['flipped'])}")
+    if found.get("dropped"):
+        names = list(found["dropped"])
+        more = f" and {len(names) - 6} more" if len(names) > 6 else ""
+        lines.append(f"  the planar model drops {len(names)} of the model's coordinates ({', '.join(names[:6])}{more}): "
+                     "listed in the file, their IK ranges in `slipocp inspect`")
     lines.extend(f"  note: {note}" for note in found["notes"])
     lines.append(f"next: slipocp inspect {out}")
     return "\n".join(lines)

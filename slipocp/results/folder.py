@@ -5,7 +5,7 @@ A run is written into ``<run-id>.partial/`` and gets a final name only through a
 interrupt or a crash, so a folder without a final name is never mistaken for a result, and a
 folder with one always says what happened.  The final name carries the status when it is not a
 good one: ``<run-id>`` for "converged" (and "complete" for runs that are not dry solves),
-``<run-id>-<status>`` otherwise (``20261215-001500-dry-failed``).  Run ids are unique even when
+``<run-id>-<status>`` otherwise (``20261215-001500-dry-left-failed``: a dry run's id carries the leading leg).  Run ids are unique even when
 many processes start in the same second: the ``.partial`` folder is created atomically
 (``mkdir`` without ``exist_ok``) with a counter on collision, and the final name is reserved the
 same way before the rename, so nothing is ever overwritten.  A ``.partial`` folder holds an
@@ -35,6 +35,7 @@ import yaml
 
 from slipocp import interrupt
 from slipocp.config.provenance import software_versions
+from slipocp.conventions import SIDE_NAME
 from slipocp.errors import InputError
 from slipocp.formats.sto import write_sto
 
@@ -235,16 +236,20 @@ class PartialDir:
 
 
 class RunFolder(PartialDir):
-    """A new, unique run folder ``<root>/<subject>/<stamp>-<kind>[-n].partial``; see the module
+    """A new, unique run folder ``<root>/<subject>/<stamp>-<kind>[-<leading leg>][-n].partial``; see the module
     docstring for the naming and :meth:`finish` rule.  Still usable as a context manager, but
     leaving the block does not finish it."""
 
-    def __init__(self, subject: str, kind: str, root: Optional[Path] = None, run_id: Optional[str] = None):
+    def __init__(self, subject: str, kind: str, root: Optional[Path] = None, run_id: Optional[str] = None,
+                 leading_leg: Optional[str] = None):
         self.root = results_root(root)
         self.kind = kind
         self.good = GOOD_STATUS["dry"] if kind.startswith("dry") else GOOD_STATUS["other"]
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-        super().__init__(self.root / subject, run_id or f"{stamp}-{kind}")
+        # the leading leg in the id (<stamp>-<kind>-left): two runs of one subject with either leg
+        # leading are told apart by name, not only by their config.yaml
+        leg = f"-{SIDE_NAME[leading_leg]}" if leading_leg in SIDE_NAME else ""
+        super().__init__(self.root / subject, run_id or f"{stamp}-{kind}{leg}")
 
     def write_config(self, config: dict, seed: Optional[int] = None, argv: Optional[list] = None) -> Path:
         doc = {"software": software_versions(), "seed": seed, "command": argv or sys.argv, **config}

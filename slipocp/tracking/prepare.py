@@ -6,12 +6,13 @@ The data flow runs one way: subject YAML -> config -> data + model -> plant (dyn
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 from slipocp.config import Problem, Subject, load_run_config
-from slipocp.conventions import DRY_MU, SIDE_NAME
-from slipocp.data import Window, extract_window, load_trial, trial_warnings
+from slipocp.conventions import DRY_MU, SIDE_NAME, TRANSLATIONS
+from slipocp.data import Window, dropped_ranges, extract_window, load_trial, trial_warnings
 from slipocp.model.planar import foot_x_function
 from slipocp.model.plant import Plant
 from slipocp.ocp.guess import InitialState, fit_initial_state
@@ -49,3 +50,25 @@ def warnings_of(prep: Prepared) -> list[str]:
     """The trial's plausibility warnings (slipocp.data.trial_warnings) for this model's weight."""
     pl, s = prep.plant, prep.subject
     return trial_warnings(prep.window, pl.total_weight(), pl.pm.total_mass, s.trial.rcof_threshold_N, DRY_MU)
+
+
+def model_reduction(prep: Prepared) -> dict:
+    """How an .osim model became the planar one (``inspect``, ``summary.json["model_reduction"]``): the
+    sign of each mapped coordinate, every coordinate the planar model drops with why and its IK range
+    over the window (degrees, metres for translations), and the reduction's notes (frozen knee
+    translations, lumped bodies).  Empty for the anthropometric model."""
+    skel, w = prep.plant.pm.skeleton, prep.window
+    if not skel.osim_coordinates:
+        return {}
+    ranges = dropped_ranges(prep.subject, list(skel.dropped), w.heel_contact_s, w.heel_contact_s + w.truncate_s)
+    dropped = {}
+    for name, why in skel.dropped.items():
+        entry = {"why": why}
+        if name in ranges:
+            lo, hi = ranges[name]
+            key, k = ("ik_range_m", 1.0) if name in TRANSLATIONS else ("ik_range_deg", math.degrees(1.0))
+            entry[key] = [round(lo * k, 4), round(hi * k, 4)]
+        dropped[name] = entry
+    return {"model": skel.source, "coordinates": {ours: {"joint": j, "coordinate": c, "sign": skel.signs.get(ours, 1.0)}
+                                                 for ours, (j, c) in skel.osim_coordinates.items()},
+            "dropped": dropped, "notes": list(skel.notes)}

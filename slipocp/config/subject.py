@@ -228,6 +228,10 @@ class Trial(StrictModel):
     #: ``{name: <column>, sign: -1}`` to flip its sign; unset names are found by the model's own
     #: coordinate names, then by ours; unset signs come from the model's joint axes
     coordinate_map: Optional[dict[str, Union[str, CoordinateColumn]]] = None
+    #: a 3-D model's IK (non-sagittal coordinates, tilted joint axes): 'project' fits the planar angles to
+    #: each 3-D pose projected on the sagittal plane (the feet where the 3-D feet were;
+    #: slipocp.model.projection), 'sagittal' takes the sagittal columns as they are (the others held at 0)
+    three_d_kinematics: Literal["project", "sagittal"] = "project"
     contact_threshold_N: Float = Field(20.0, gt=0)
     #: simulated window 0-190 ms; data truncated at 200 ms and resampled at 100 Hz (paper §2)
     window_s: Float = Field(0.19, gt=0.02, le=1.0)

@@ -25,8 +25,9 @@ from slipocp.formats.kinematics import (
     select_columns,
 )
 from slipocp.formats.sto import Table, read_sto
-from slipocp.model.from_osim import from_osim
+from slipocp.model.from_osim import from_osim, osim_document
 from slipocp.model.planar import coordinate_limits, skeleton_of
+from slipocp.model.projection import project
 
 #: the IK coordinates the trial keeps, in this order (CONVENTIONS names; not the model's q order)
 COORDINATES = REQUIRED_COORDINATES + OPTIONAL_COORDINATES
@@ -144,6 +145,9 @@ def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
     for name in coordinates:
         coordinates[name] = signs.get(name, 1.0) * coordinates[name]
     notes = check_ranges(coordinates, labels, signs, subject)
+    if subject.model.source == "osim" and cfg.three_d_kinematics == "project":
+        coordinates, note = _projected(subject, read_sto(cfg.ik_file), coordinates, signs)
+        notes += (note,) if note else ()
     zero_filled = tuple(c for c in OPTIONAL_COORDINATES if c not in coordinates)
     coordinates.update({c: np.zeros_like(ik.time) for c in zero_filled})
     mapping = grf_mapping(cfg, subject.source_file)
@@ -164,6 +168,34 @@ def model_coordinate_names(subject: Subject) -> dict[str, str]:
         return {}
 
     return {ours: coord for ours, (_, coord) in from_osim(subject.model.osim_file).osim_coordinates.items()}
+
+
+def _projected(subject: Subject, ik: Table, coordinates: dict, signs: Mapping[str, float]) -> tuple[dict, str]:
+    """A 3-D model's poses projected on the sagittal plane (:mod:`slipocp.model.projection`): every
+    coordinate of the model the IK file has, at its value (ours through their sign), goes into the 3-D
+    pose; the planar coordinates are fitted to it.  A planar model's coordinates come back as they are."""
+    skel = from_osim(subject.model.osim_file)
+    if skel.sagittal_only:
+        return coordinates, ""
+    doc = osim_document(subject.model.osim_file)
+    by_coord = coordinate_columns(ik)
+    others = {n: by_coord[n] for n in doc.coordinates if n in by_coord}
+    table = select_columns(ik, others)
+    if table.in_degrees:
+        table = table.to_radians([n for n in others if not doc.is_translation(n)])
+    values = {n: np.array(table.column(n), float) for n in others}
+    for ours, (_, coord) in skel.osim_coordinates.items():
+        if ours in coordinates:  # the model's value of our (signed) coordinate
+            values[coord] = coordinates[ours] * skel.signs.get(ours, 1.0)
+    proj = project(doc, values, skel)
+    out = dict(coordinates)
+    out.update({c: v for c, v in proj.coordinates.items() if c in coordinates or c in OPTIONAL_COORDINATES})
+    changed = sorted(proj.change_rad.items(), key=lambda kv: -kv[1])[:3]
+    note = ("3-D IK projected on the sagittal plane (trial.three_d_kinematics: project): the planar angles differ "
+            "from the sagittal columns by up to " + ", ".join(f"{np.degrees(v):.1f} deg ({c})" for c, v in changed
+                                                                if c not in TRANSLATIONS)
+            + f"; fit residual {proj.rms_m * 1000:.1f} mm RMS, {proj.worst_m * 1000:.1f} mm worst")
+    return out, note
 
 
 def coordinate_signs(subject: Subject) -> dict[str, float]:

@@ -16,6 +16,7 @@ The transform of every joint type is checked against OpenSim itself in ``tests/t
 """
 from __future__ import annotations
 
+import functools
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -75,7 +76,7 @@ def simm_spline_at(xs: np.ndarray, ys: np.ndarray, x: float) -> float:
     if n == 2:
         slope = (ys[1] - ys[0]) / max(xs[1] - xs[0], 1e-12)
         return float(ys[0] + slope * (x - xs[0]))
-    b, c, d = _fmm_coefficients(xs, ys)
+    b, c, d = _fmm_cached(xs.tobytes(), ys.tobytes())
     if x < xs[0]:
         return float(ys[0] + (x - xs[0]) * b[0])
     if x > xs[-1]:
@@ -83,6 +84,12 @@ def simm_spline_at(xs: np.ndarray, ys: np.ndarray, x: float) -> float:
     k = int(min(max(np.searchsorted(xs, x, side="right") - 1, 0), n - 2))
     dx = x - xs[k]
     return float(ys[k] + dx * (b[k] + dx * (c[k] + dx * d[k])))
+
+
+@functools.lru_cache(maxsize=512)
+def _fmm_cached(xb: bytes, yb: bytes):
+    """The coefficients once per spline (a model's knee evaluates four splines per pose)."""
+    return _fmm_coefficients(np.frombuffer(xb), np.frombuffer(yb))
 
 
 def _fmm_coefficients(x: np.ndarray, y: np.ndarray):
@@ -264,6 +271,12 @@ class OsimDocument:
     couplers: tuple[Coupler, ...] = ()
     ground: str = "ground"
     _by_child: dict[str, str] = field(default_factory=dict, repr=False)
+
+    def is_translation(self, coordinate: str) -> bool:
+        """Whether a coordinate moves its joint only along translation axes (metres, not radians)."""
+        j = self.joints[self.coordinates[coordinate].joint]
+        kinds = {ax.kind for ax in j.axes if coordinate in ax.coordinates}
+        return kinds == {"translation"}
 
     def joint_of(self, body: str) -> Optional[OsimJoint]:
         """The joint whose child is ``body`` (None for ground or an unattached body)."""

@@ -76,14 +76,29 @@ def from_osim(path: str | Path) -> Skeleton:
 
 @functools.lru_cache(maxsize=8)
 def _cached(key: tuple) -> Skeleton:
-    return planar_skeleton(read_osim(key[0]))
+    return planar_skeleton(osim_document(key[0]))
+
+
+def osim_document(path: str | Path) -> OsimDocument:
+    """:func:`slipocp.formats.osim.read_osim`, parsed once per file version (path, size, mtime)."""
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError:
+        return read_osim(path)
+    return _document((str(path.resolve()), st.st_size, st.st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=8)
+def _document(key: tuple) -> OsimDocument:
+    return read_osim(key[0])
 
 
 def planar_skeleton(doc: OsimDocument) -> Skeleton:
-    roots = _chain(doc)
+    roots = chain_bodies(doc)
     segment_of = _segment_of_body(doc, roots)
     chain_joints = {s: doc.joint_of(b) for s, b in roots.items()}
-    ref = _reference_values(doc, roots)
+    ref = reference_values(doc, roots)
     poses = doc.poses(ref)
     origin = {s: _child_frame_in_ground(poses[j.child], j) for s, j in chain_joints.items()}
 
@@ -99,10 +114,12 @@ def planar_skeleton(doc: OsimDocument) -> Skeleton:
     for s in MODEL_SIDES:
         calcn_origin[s] = poses[f"calcn_{s}"][1] - origin[f"calcn_{s}"]
 
-    mapping, signs, limits, dropped, notes = {}, {}, {}, {}, []
+    mapping, signs, limits, dropped, notes, tilts = {}, {}, {}, {}, [], {}
     for seg, j in chain_joints.items():
-        for ours, (coord, sign) in _our_coordinates(doc, j, seg, poses, ref).items():
+        for ours, (coord, sign, tilt) in _our_coordinates(doc, j, seg, poses, ref).items():
             mapping[ours], signs[ours] = (j.name, coord), sign
+            if tilt is not None:
+                tilts[ours] = tilt
             lo, hi = doc.coordinates[coord].range
             if math.isfinite(lo) and math.isfinite(hi):
                 limits[ours] = tuple(sorted((sign * lo, sign * hi)))
@@ -136,7 +153,8 @@ def planar_skeleton(doc: OsimDocument) -> Skeleton:
     generic_mtp = np.linalg.norm(np.array(GENERIC_JOINTS["mtp"])[:2])
     foot_scale = float(np.linalg.norm(mtp[:2]) / generic_mtp)
     return Skeleton(segments, joints, calcn_origin, foot_scale, limits, source=f"osim ({doc.path.name})",
-                    osim_coordinates=mapping, signs=signs, dropped=dropped, notes=tuple(notes), lumped=lumped)
+                    osim_coordinates=mapping, signs=signs, dropped=dropped, notes=tuple(notes), lumped=lumped,
+                    axis_tilt_deg=tilts)
 
 
 # ------------------------------------------------------------------------------------------ the chain
@@ -147,7 +165,7 @@ for _s in MODEL_SIDES:
                                    f"calcn_{_s}": f"ankle_angle_{_s}", f"toes_{_s}": f"mtp_angle_{_s}"})
 
 
-def _chain(doc: OsimDocument) -> dict[str, str]:
+def chain_bodies(doc: OsimDocument) -> dict[str, str]:
     """Planar segment -> the OpenSim body it starts at (the rear-foot starts at the talus if there is one)."""
     on_ground = [j for j in doc.joints.values() if j.parent == doc.ground]
     pelvis = next((j.child for j in on_ground if j.child == "pelvis"), None)
@@ -188,7 +206,7 @@ def _segment_of_body(doc: OsimDocument, roots: dict[str, str]) -> dict[str, str]
     return out
 
 
-def _reference_values(doc: OsimDocument, roots: dict) -> dict[str, float]:
+def reference_values(doc: OsimDocument, roots: dict) -> dict[str, float]:
     """Coordinates of the reference pose: every unlocked coordinate of a joint inside the chain (both
     bodies on the chain: pelvis, hips, knees, ankles, subtalar, mtp, lumbar) at 0, the rest (arms, a
     head) at the model's default; locked ones at their default; coupled ones from their constraint."""
@@ -249,9 +267,10 @@ def _velocity_of(doc: OsimDocument, j: OsimJoint, coord: str, ref: dict, r_gf: n
     return r_gf @ omega, r_gf @ ((t1 - t0) / (2 * h))
 
 
-def _our_coordinates(doc: OsimDocument, j: OsimJoint, seg: str, poses: dict, ref: dict) -> dict[str, tuple[str, float]]:
-    """Our coordinate(s) of a chain joint -> (the model's coordinate, sign): the rotation most nearly about
-    z (and for the pelvis the translations most nearly along x and y), sign from the direction."""
+def _our_coordinates(doc: OsimDocument, j: OsimJoint, seg: str, poses: dict, ref: dict) -> dict[str, tuple]:
+    """Our coordinate(s) of a chain joint -> (the model's coordinate, sign, tilt of its axis from z [deg]
+    or None for a translation): the rotation most nearly about z (and for the pelvis the translations
+    most nearly along x and y), sign from the direction."""
     rp, pp = poses[j.parent]
     r_gf = rp @ j.parent_frame[0]
     free = [c for c in j.coordinates if not doc.coordinates[c].locked]
@@ -269,6 +288,7 @@ def _our_coordinates(doc: OsimDocument, j: OsimJoint, seg: str, poses: dict, ref
             if abs(v[axis]) / n >= math.cos(math.radians(SAGITTAL_MAX_TILT_DEG)) and abs(v[axis]) > score:
                 best, score = c, abs(v[axis])
                 sign = 1.0 if v[axis] > 0 else -1.0
+                tilt = math.degrees(math.acos(min(abs(v[axis]) / n, 1.0))) if kind == 0 else None
         if best is None:
             if ours.startswith("mtp_angle"):
                 continue  # a welded or locked MTP: the planar toes joint still exists (module docstring)
@@ -276,7 +296,7 @@ def _our_coordinates(doc: OsimDocument, j: OsimJoint, seg: str, poses: dict, ref
             raise InputError(f"joint {j.name}: no unlocked coordinate gives a sagittal {what} for {ours} "
                              f"(coordinates: {', '.join(j.coordinates) or 'none'}; an axis must be within "
                              f"{SAGITTAL_MAX_TILT_DEG:g} deg of z)", doc.path)
-        out[ours] = (best, sign)
+        out[ours] = (best, sign, tilt)
     return out
 
 

@@ -50,6 +50,15 @@ class Skeleton:
     notes: tuple[str, ...] = ()
     #: planar segment -> the further OpenSim bodies lumped into it
     lumped: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    #: our rotation coordinate -> angle [deg] between the model's joint axis and z (0 for a planar model)
+    axis_tilt_deg: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def sagittal_only(self) -> bool:
+        """True when the model moves in the sagittal plane only: nothing non-sagittal held at 0 and every
+        mapped axis about z - its IK angles are the planar angles as they are."""
+        held = any(why.startswith("not sagittal") for why in self.dropped.values())
+        return not held and all(t < 1e-6 for t in self.axis_tilt_deg.values())
 
 
 # ------------------------------------------------------------------------ generic anthropometry

@@ -5,7 +5,8 @@
   labels), degrees -> radians once, inverse-dynamics moments.
 * :mod:`.external_loads` - OpenSim ExternalLoads ``.xml``: read, write, and the GRF ``.mot`` column
   layout it points at.
-* :mod:`.osim` - the ``.osim`` model reader (segments, joints, coordinate names) -> a
-  :class:`slipocp.model.skeleton.Skeleton`.
+* :mod:`.osim` - an OpenSim 4 ``.osim`` model as a neutral document (bodies, joints with their frames and
+  spatial transforms, coordinates, couplers) and its forward kinematics; the planar reduction is
+  :mod:`slipocp.model.from_osim`.
 * :mod:`.urdf` - URDF export of the built model and its loader (gravity restored).
 """

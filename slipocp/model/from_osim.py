@@ -95,6 +95,8 @@ def _document(key: tuple) -> OsimDocument:
 
 
 def planar_skeleton(doc: OsimDocument) -> Skeleton:
+    """The planar skeleton of a parsed model: chain, reference pose, segment frames and inertias,
+    joint locations, our coordinates with their signs, ranges and axis tilts, and what was dropped."""
     roots = chain_bodies(doc)
     segment_of = _segment_of_body(doc, roots)
     chain_joints = {s: doc.joint_of(b) for s, b in roots.items()}
@@ -114,7 +116,7 @@ def planar_skeleton(doc: OsimDocument) -> Skeleton:
     for s in MODEL_SIDES:
         calcn_origin[s] = poses[f"calcn_{s}"][1] - origin[f"calcn_{s}"]
 
-    mapping, signs, limits, dropped, notes, tilts = {}, {}, {}, {}, [], {}
+    mapping, signs, limits, notes, tilts = {}, {}, {}, [], {}
     for seg, j in chain_joints.items():
         for ours, (coord, sign, tilt) in _our_coordinates(doc, j, seg, poses, ref).items():
             mapping[ours], signs[ours] = (j.name, coord), sign
@@ -129,25 +131,14 @@ def planar_skeleton(doc: OsimDocument) -> Skeleton:
             raise InputError(f"joint {jname}: coordinate {coord}'s range {math.degrees(lo):.0f}..{math.degrees(hi):.0f} deg "
                              f"reaches {math.degrees(limits[ours][1]):.0f} deg of knee extension with the sign its axis gives "
                              f"({signs[ours]:+.0f}): the model's knee range contradicts its joint axis", doc.path)
-    used = {c for _, c in mapping.values()}
-    coupled = {cp.dependent: cp for cp in doc.couplers}
-    for name, c in doc.coordinates.items():
-        if name in used:
-            continue
-        child_seg = segment_of.get(doc.joints[c.joint].child)
-        on_chain = any(doc.joints[c.joint] is j for j in chain_joints.values())
-        if name in coupled:
-            why = f"coupled to {' '.join(coupled[name].independent)} by {coupled[name].name}"
-        elif c.locked:
-            why = f"locked at {c.default:g} in the model"
-        elif on_chain or _is_foot_joint(doc.joints[c.joint], roots):
-            why = "not sagittal: held at 0"
-        else:
-            why = f"moves {doc.joints[c.joint].child}, lumped into {child_seg} at {ref.get(name, 0.0):g}"
-        dropped[name] = why
+    dropped = _dropped(doc, roots, segment_of, chain_joints, {c for _, c in mapping.values()}, ref)
     notes += _knee_notes(doc, chain_joints, mapping, signs, ref)
     lumped = {s: tuple(b for b in doc.bodies if segment_of.get(b) == s and b != roots[s]) for s in roots}
     notes += [f"{s}: {roots[s]} + {' + '.join(bs)} lumped in the reference pose" for s, bs in lumped.items() if bs]
+    outside = [b for b in doc.bodies if b not in segment_of]
+    if outside:
+        notes.append(f"left out (not jointed below the pelvis): {', '.join(outside)} "
+                     f"({sum(doc.bodies[b].mass for b in outside):.2f} kg)")
 
     mtp = joints["mtp_angle_r"][2] - calcn_origin["r"]
     generic_mtp = np.linalg.norm(np.array(GENERIC_JOINTS["mtp"])[:2])
@@ -228,6 +219,27 @@ def _child_frame_in_ground(pose: Transform, joint: OsimJoint) -> np.ndarray:
     """The joint centre: the child offset frame's origin in ground."""
     r, p = pose
     return r @ joint.child_frame[1] + p
+
+
+def _dropped(doc: OsimDocument, roots: dict, segment_of: dict, chain_joints: dict, used: set, ref: dict) -> dict:
+    """The model's coordinates the planar model has not -> why: coupled by a constraint, locked, not
+    sagittal (a chain joint's other axes, the subtalar joint: held at 0), or moving a lumped body."""
+    coupled = {cp.dependent: cp for cp in doc.couplers}
+    chain = {j.name for j in chain_joints.values()}
+    out = {}
+    for name, c in doc.coordinates.items():
+        if name in used:
+            continue
+        joint = doc.joints[c.joint]
+        if name in coupled:
+            out[name] = f"coupled to {' '.join(coupled[name].independent)} by {coupled[name].name}"
+        elif c.locked:
+            out[name] = f"locked at {c.default:g} in the model"
+        elif joint.name in chain or _is_foot_joint(joint, roots):
+            out[name] = "not sagittal: held at 0"
+        else:
+            out[name] = f"moves {joint.child}, lumped into {segment_of.get(joint.child)} at {ref.get(name, 0.0):g}"
+    return out
 
 
 # ------------------------------------------------------------------------------------------ inertia

@@ -134,7 +134,7 @@ def assemble(skel: Skeleton, name: str = "slipocp") -> PlanarModel:
 
     lower = np.full(model.nq, -math.pi)
     upper = np.full(model.nq, math.pi)
-    limits = coordinate_limits(skel)
+    limits = solver_limits(skel)
     for i, coord in enumerate(model.names[1:]):
         if coord == "pelvis_tx":
             lower[i], upper[i] = -50.0, 50.0
@@ -165,6 +165,20 @@ def coordinate_limits(skel: Skeleton) -> dict[str, tuple[float, float]]:
             base = coord.rsplit("_", 1)[0] if coord.endswith(("_l", "_r")) else coord
             lo, hi = _DEFAULT_LIMITS_DEG.get(base, (-180, 180))
             out[coord] = (math.radians(lo), math.radians(hi))
+    return out
+
+
+def solver_limits(skel: Skeleton) -> dict[str, tuple[float, float]]:
+    """The model's position limits (the solver's bounds on q): the model file's ranges widened to take in
+    the generic gait model's (knee -120..+10 deg, hip -40..120, ...).  Why: a model that clamps tighter -
+    Rajagopal's knee stops at 0 deg - would make the few degrees of extension another IK gives, or a slip
+    needs, infeasible (the subject01 walk on a Rajagopal model failed its final mesh against the 0 deg
+    bound); hyperextension is resisted by the passive knee stop, not by a bound."""
+    out = {}
+    for coord, (lo, hi) in coordinate_limits(skel).items():
+        base = coord.rsplit("_", 1)[0] if coord.endswith(("_l", "_r")) else coord
+        dlo, dhi = _DEFAULT_LIMITS_DEG.get(base, (-180, 180))
+        out[coord] = (min(lo, math.radians(dlo)), max(hi, math.radians(dhi)))
     return out
 
 

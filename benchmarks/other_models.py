@@ -7,16 +7,16 @@ tracked targets as ``summary.json`` reports them), the forward check, the CoP er
 slip-onset mu of the sweep, and the wall time.
 
 Cases:
-  planar (shipped)     subjects/opensim_subject01.yaml (shoe fitted to this IK by hand, ID file)
-  planar (init)        opensim_subject01: gait10dof18musc-type planar model + its planar IK
-  gait2354 sagittal    opensim_gait2354_walk1: the 3-D model + its 3-D IK, sagittal columns as they are,
-                       non-sagittal coordinates dropped (``trial.three_d_kinematics: sagittal``: the
-                       behaviour before issue 28)
-  gait2354 projected   the same, each 3-D pose projected on the sagittal plane (the default)
-  rajagopal            the Rajagopal 2016 model scaled to subject01 + subject01's motion on its
-                       coordinates (tests/lab_trials.py), knee flexion-positive
-With ``--factorial``: the shipped subject's settings with only the model and the IK swapped
-(planar/3-D model x planar/3-D IK), which separates what the model does from what the IK does.
+  planar shipped   subjects/opensim_subject01.yaml (shoe fitted to this IK by hand, ID file)
+  planar init      opensim_subject01: gait10dof18musc-type planar model + its planar IK
+  2354 sagittal    opensim_gait2354_walk1: the 3-D gait2354 model + its 3-D IK, sagittal columns as they
+                   are, non-sagittal coordinates dropped (``trial.three_d_kinematics: sagittal``: the
+                   behaviour before issue 28)
+  2354 projected   the same, each 3-D pose projected on the sagittal plane (the default)
+  rajagopal        the Rajagopal 2016 model scaled to subject01 + subject01's motion on its
+                   coordinates (tests/lab_trials.py), knee flexion-positive
+With ``--factorial`` (``fact <model>M+<IK>IK``, p = planar, 3 = gait2354): the shipped subject's settings
+with only the model and the IK swapped, which separates what the model does from what the IK does.
 
     python benchmarks/other_models.py [--cases a,b,...] [--factorial] [--out DIR] [--set key=value ...]
 """
@@ -62,23 +62,23 @@ def with_trial(path: Path, **trial) -> Path:
 
 
 def cases(work: Path, factorial: bool) -> dict[str, Path]:
-    out = {"planar (shipped)": ROOT / "subjects" / "opensim_subject01.yaml"}
-    out["planar (init)"] = init(work / "planar_init.yaml", SUBJECT01 / "subject01.osim", SUBJECT01 / "subject01_walk_IK.mot",
+    out = {"planar shipped": ROOT / "subjects" / "opensim_subject01.yaml"}
+    out["planar init"] = init(work / "planar_init.yaml", SUBJECT01 / "subject01.osim", SUBJECT01 / "subject01_walk_IK.mot",
                                 SUBJECT01 / "subject01_walk_grf.mot", SUBJECT01 / "subject01_walk_grf.xml")
     g = dict(osim=GAIT2354 / "subject01_simbody.osim", ik=GAIT2354 / "subject01_walk1_ik.mot",
              grf=GAIT2354 / "subject01_walk1_grf.mot", xml=GAIT2354 / "subject01_walk1_grf.xml")
-    out["gait2354 sagittal"] = with_trial(init(work / "g2354_sagittal.yaml", **g), three_d_kinematics="sagittal")
-    out["gait2354 projected"] = init(work / "g2354.yaml", **g)
+    out["2354 sagittal"] = with_trial(init(work / "g2354_sagittal.yaml", **g), three_d_kinematics="sagittal")
+    out["2354 projected"] = init(work / "g2354.yaml", **g)
     raj = rajagopal_trial(work / "rajagopal")
     out["rajagopal"] = init(work / "rajagopal.yaml", raj["osim"], raj["ik"], raj["grf"], raj["external_loads"])
     if factorial:
-        base = yaml.safe_load(out["planar (shipped)"].read_text())
-        models = {"planar model": SUBJECT01 / "subject01.osim", "3-D model": g["osim"]}
-        iks = {"planar IK": SUBJECT01 / "subject01_walk_IK.mot", "3-D IK": g["ik"]}
+        base = yaml.safe_load(out["planar shipped"].read_text())
+        models = {"p": SUBJECT01 / "subject01.osim", "3": g["osim"]}
+        iks = {"p": SUBJECT01 / "subject01_walk_IK.mot", "3": g["ik"]}
         for mname, osim in models.items():
             for iname, ik in iks.items():
                 d = json.loads(json.dumps(base))
-                d["name"] = f"factorial_{mname[0]}{iname[0]}".replace("-", "")
+                d["name"] = f"factorial_{mname}{iname}"
                 d["model"] = {"source": "osim", "osim_file": str(osim)}
                 for k in ("ik_file", "grf_file", "external_loads_file", "id_file"):
                     d["trial"][k] = str((ROOT / "subjects" / d["trial"][k]).resolve())
@@ -86,7 +86,7 @@ def cases(work: Path, factorial: bool) -> dict[str, Path]:
                 d["problem"] = str(ROOT / "problems" / "paper_tracking.yaml")
                 p = work / f"{d['name']}.yaml"
                 p.write_text(yaml.safe_dump(d, sort_keys=False))
-                out[f"shipped settings: {mname} + {iname}"] = p
+                out[f"fact {mname}M+{iname}IK"] = p
     return out
 
 
@@ -132,7 +132,7 @@ def solve_and_sweep(subject: Path, results: Path, overrides: list[str]) -> dict:
 
 def table(rows: dict) -> str:
     names = list(rows)
-    w = max(max(len(n) for n in names), 24) + 2
+    w = max(max(len(n) for n in names), 18) + 1
     first = rows[names[0]]
     lines = ["".ljust(28) + "".join(n.rjust(w) for n in names)]
 
@@ -153,7 +153,8 @@ def table(rows: dict) -> str:
     for k in first["model"]["inertia_kgm2"]:
         line(f"{k} [kg m2]", "{:.4f}", lambda r, k=k: r["model"]["inertia_kgm2"][k])
     line("status", "{}", lambda r: r["run"]["status"])
-    line("worst rotation RMSE [deg]", "{}", lambda r: f"{r['run']['worst_rotation'][1]:.2f} {r['run']['worst_rotation'][0]}")
+    line("worst rotation RMSE [deg]", "{}", lambda r: f"{r['run']['worst_rotation'][1]:.2f} "
+         f"{r['run']['worst_rotation'][0].replace('_angle', '').replace('_flexion', '').replace('_extension', '')}")
     line("all rotations RMSE [deg]", "{:.2f}", lambda r: r["run"]["rotation_rmse_all"])
     for k in ("shear_l", "normal_l", "shear_r", "normal_r"):
         line(f"{k} RMSE [N]", "{:.1f}", lambda r, k=k: r["run"]["grf_rmse"][k])

@@ -71,15 +71,16 @@ def project(doc: OsimDocument, values: Mapping[str, np.ndarray], skel: Skeleton 
                                for j in jids])
 
     def jacobian(q):
+        """d(points' x, y)/dq: each point moves with v + w x r (r from the joint origin, world axes)."""
         pin.computeJointJacobians(model, data, q)
         rows = []
         for j in jids:
             jac = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            for k in range(_LOCAL_POINTS.shape[1]):
-                r = data.oMi[j].rotation @ _LOCAL_POINTS[:, k]
-                lin = jac[:3] + np.cross(jac[3:].T, r).T  # v + w x r
-                rows.append(lin[:2])
-        return np.vstack(rows)
+            wx, wy, wz = jac[3], jac[4], jac[5]
+            for rx, ry, rz in (data.oMi[j].rotation @ _LOCAL_POINTS).T:
+                rows.append(jac[0] + wy * rz - wz * ry)
+                rows.append(jac[1] + wz * rx - wx * rz)
+        return np.array(rows)
 
     out = np.zeros((model.nq, n))
     worst, sq = 0.0, 0.0

@@ -204,6 +204,8 @@ def inspect_text(info: dict) -> str:
     lines = [f"{info['subject']}: {info['ik_file']}"]
     for leg in FEET:
         hc = ", ".join(f"{t:.3f}" for t in info["heel_contacts_s"][leg]) or "none"
+        if leg == lead and info.get("t0_is") == "first sample":
+            hc = f"{hc}; loaded at the first sample {w['t0_file_s']:.3f} (t = 0)"
         to = ", ".join(f"{t:.3f}" for t in info["toe_offs_s"][leg]) or "none"
         lines.append(f"  {side[leg]:5s} heel contacts [s]: {hc:28s} toe-offs [s]: {to}")
     t0_is = info.get("t0_is", "heel contact")

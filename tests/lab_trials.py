@@ -5,7 +5,8 @@ have for the subject01 walk: the model scaled to subject01's segment lengths and
 factors, as OpenSim's Scale tool applies them), and an OpenSim 4 IK file of that model - every one of
 its 39 coordinates as ``/jointset/<joint>/<coordinate>/value`` in radians, the sagittal angles taken
 from the planar subject01 IK with the sign each Rajagopal coordinate has (knee flexion positive:
-``knee_angle`` flipped), the rest at 0.  The GRF files are the subject01 ones.  Because the motion
+``knee_angle`` flipped) and corrected so that the model's poses project onto the planar motion, the
+rest at 0.  The GRF files are the subject01 ones.  Because the motion
 and the segment lengths are subject01's, the data pipeline must give the same numbers as on the
 planar trial: a known answer for reading a rotated-frame, flexion-positive model.
 
@@ -23,6 +24,7 @@ import numpy as np
 from slipocp.formats.osim import read_osim
 from slipocp.formats.sto import read_sto, write_sto
 from slipocp.model.from_osim import from_osim
+from slipocp.model.projection import project
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 SUBJECT01 = SHARED / "opensim_subject01"
@@ -98,8 +100,15 @@ def scale_osim(src: Path, dst: Path, scales: dict[str, float], mass_kg: float) -
     return Path(dst)
 
 
-def rajagopal_trial(out: Path, scale: bool = True) -> dict[str, Path]:
-    """Write the Rajagopal-model trial of subject01 into ``out`` (module docstring); its paths."""
+def rajagopal_trial(out: Path, scale: bool = True, consistent: bool = True) -> dict[str, Path]:
+    """Write the Rajagopal-model trial of subject01 into ``out`` (module docstring); its paths.
+
+    ``consistent``: the sagittal coordinates are corrected (fixed-point iteration, to 1e-6 rad) until the
+    Rajagopal poses, projected on the sagittal plane (:func:`slipocp.model.projection.project`, what the
+    data pipeline does with a 3-D IK), give back the planar IK's angles - as an IK of the same markers with
+    this model would: its walker knee turns the shank out of the plane as it flexes, so the planar angles
+    written into its coordinates as they are describe a slightly different sagittal motion (up to 1.6 deg
+    at 58 deg of knee flexion)."""
     out.mkdir(parents=True, exist_ok=True)
     planar = from_osim(SUBJECT01 / "subject01.osim")
     model = out / "rajagopal_subject01.osim"
@@ -114,10 +123,22 @@ def rajagopal_trial(out: Path, scale: bool = True) -> dict[str, Path]:
     columns = {}
     for name, c in doc.coordinates.items():
         columns[f"/jointset/{c.joint}/{name}/value"] = np.full(t.shape, c.default if c.locked else 0.0)
+    target = {}
     for ours, (joint, coord, sign) in RAJAGOPAL_COORDINATES.items():
         v = np.array(ik.column(ours), float)
-        v = v if ours in ("pelvis_tx", "pelvis_ty") else np.deg2rad(v)
-        columns[f"/jointset/{joint}/{coord}/value"] = sign * v
+        target[ours] = v if ours in ("pelvis_tx", "pelvis_ty") else np.deg2rad(v)
+        columns[f"/jointset/{joint}/{coord}/value"] = sign * target[ours]
+    if consistent:
+        values = {coord: columns[f"/jointset/{joint}/{coord}/value"] for joint, coord, _ in RAJAGOPAL_COORDINATES.values()}
+        for _ in range(20):
+            planar = project(doc, values).coordinates
+            miss = {ours: target[ours] - planar[ours] for ours in RAJAGOPAL_COORDINATES}
+            for ours, (joint, coord, sign) in RAJAGOPAL_COORDINATES.items():
+                values[coord] = values[coord] + sign * miss[ours]
+            if max(float(np.max(np.abs(m))) for m in miss.values()) < 1e-6:
+                break
+        for joint, coord, _ in RAJAGOPAL_COORDINATES.values():
+            columns[f"/jointset/{joint}/{coord}/value"] = values[coord]
     ik_file = write_sto(out / "rajagopal_subject01_ik.mot", t, columns, name="IKResults", in_degrees=False,
                         comments=["subject01 walk (planar IK) on the Rajagopal 2016 model's coordinates"],
                         overwrite=True)

@@ -235,7 +235,7 @@ def test_solve_failures_are_named(tmp_path):
     rc, err, out = _signal_when(_solve(tmp_path / "a", "--set", "ipopt.max_iter=5", "--quiet"), None)
     assert rc == 1, err[-2000:]
     (folder,) = _folders(tmp_path / "a")
-    assert folder.name.endswith("-dry-failed") and read_summary(folder)["status"] == "failed"
+    assert folder.name.endswith("-dry-left-failed") and read_summary(folder)["status"] == "failed"
     rc, err, _ = _signal_when(_solve(tmp_path / "b", "--set", "ipopt.linear_solver=nosuch", "--quiet"), None)
     assert rc != 0
     assert all(p.name.endswith(PARTIAL) for p in _folders(tmp_path / "b"))

@@ -214,24 +214,25 @@ def _window(subject):
 
 
 def test_rajagopal_trial_reads_back_as_the_original(raj, tmp_path):
-    """The known answer: the Rajagopal trial of subject01 (flexion-positive knee, OpenSim 4 labels) read
-    with its angles as they are gives the planar IK's angles exactly and the same inspect numbers as the
-    shipped planar trial; projected (the default) within 2 deg of them."""
+    """The known answer: the Rajagopal trial of subject01 (flexion-positive knee, OpenSim 4 labels, poses
+    that project onto the planar motion) read as init writes it gives the planar IK's angles and the same
+    inspect numbers as the shipped planar trial; read with its sagittal columns as they are, within the
+    walker knee's out-of-plane coupling (< 2 deg)."""
     original = load_subject(ROOT / "subjects" / "opensim_subject01.yaml")
-    w0 = _window(original)
-    as_given = load_subject(_trial_subject(tmp_path, raj, name="raj_sagittal", three_d_kinematics="sagittal"))
-    t1 = load_trial(as_given)
-    t0 = load_trial(original)
-    for c in ("hip_flexion_l", "knee_angle_l", "knee_angle_r", "ankle_angle_l", "pelvis_tilt", "pelvis_tx"):
-        np.testing.assert_allclose(t1.coordinates[c], t0.coordinates[c], atol=1e-12)
-    w1 = _window(as_given)
+    w0, t0 = _window(original), load_trial(original)
+    projected = load_subject(_trial_subject(tmp_path, raj, name="raj_projected"))
+    t1 = load_trial(projected)
+    for c in ("hip_flexion_l", "knee_angle_l", "knee_angle_r", "ankle_angle_l", "ankle_angle_r", "pelvis_tilt",
+              "lumbar_extension"):
+        np.testing.assert_allclose(t1.coordinates[c], t0.coordinates[c], atol=1e-5)   # rad
+    np.testing.assert_allclose(t1.coordinates["pelvis_tx"], t0.coordinates["pelvis_tx"], atol=1e-5)   # m
+    w1 = _window(projected)
     assert w1.heel_contact_s == w0.heel_contact_s
     assert {s: list(v) for s, v in w1.heel_contacts.items()} == {s: list(v) for s, v in w0.heel_contacts.items()}
     assert w1.peak_rcof("l", 50.0) == w0.peak_rcof("l", 50.0)
     assert w1.belt_speed_m_s == pytest.approx(w0.belt_speed_m_s, rel=2e-3)   # 1.124 m/s; the foot is Rajagopal's
-    projected = load_subject(_trial_subject(tmp_path, raj, name="raj_projected"))
-    w2 = _window(projected)
-    assert w2.belt_speed_m_s == pytest.approx(w0.belt_speed_m_s, rel=1e-2)
+    as_given = load_subject(_trial_subject(tmp_path, raj, name="raj_sagittal", three_d_kinematics="sagittal"))
+    w2 = _window(as_given)
     for c in ("hip_flexion_l", "knee_angle_l", "ankle_angle_l", "pelvis_tilt"):
         assert np.max(np.abs(w2.coordinates[c] - w0.coordinates[c])) < math.radians(2.0)
     proc = _run("inspect", ROOT / "subjects" / "opensim_subject01.yaml", "--json")

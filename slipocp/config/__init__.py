@@ -44,6 +44,7 @@ from slipocp.config.problem import (
 )
 from slipocp.config.subject import (
     ContactParams,
+    CoordinateColumn,
     GrfColumns,
     HeelContactPick,
     ModelSource,
@@ -60,6 +61,7 @@ __all__ = [
     "COORDINATES",
     "ContactParams",
     "Controls",
+    "CoordinateColumn",
     "CutoffHz",
     "Float",
     "GRF_CHANNELS",

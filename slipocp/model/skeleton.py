@@ -42,6 +42,23 @@ class Skeleton:
     #: our coordinate name -> (OpenSim joint name, the model's coordinate name), for an .osim model:
     #: how the IK file of this model names its columns (``/jointset/<joint>/<coord>/value`` in OpenSim 4)
     osim_coordinates: dict[str, tuple[str, str]] = field(default_factory=dict)
+    #: our coordinate -> +1 or -1: our angle = sign x the model's coordinate (from its joint axis)
+    signs: dict[str, float] = field(default_factory=dict)
+    #: the model's coordinates the planar model does not have -> why (held at 0, locked, coupled, lumped)
+    dropped: dict[str, str] = field(default_factory=dict)
+    #: what else the reduction did (frozen knee translations, lumped bodies), one sentence each
+    notes: tuple[str, ...] = ()
+    #: planar segment -> the further OpenSim bodies lumped into it
+    lumped: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    #: our rotation coordinate -> angle [deg] between the model's joint axis and z (0 for a planar model)
+    axis_tilt_deg: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def sagittal_only(self) -> bool:
+        """True when the model moves in the sagittal plane only: nothing non-sagittal held at 0 and every
+        mapped axis about z - its IK angles are the planar angles as they are."""
+        held = any(why.startswith("not sagittal") for why in self.dropped.values())
+        return not held and all(t < 1e-6 for t in self.axis_tilt_deg.values())
 
 
 # ------------------------------------------------------------------------ generic anthropometry

@@ -21,25 +21,87 @@ def interpolate(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndar
     return PchipInterpolator(t_src, values, axis=1)(t)
 
 
+#: what each error set is measured against (summary.json ``errors[...]["against"]``)
+AGAINST_RAW = ("raw: the input files' own samples inside the window (IK at its rate, GRF at the plate's), "
+               "t = file time - heel contact, overground frame; the solution interpolated (PCHIP) there")
+AGAINST_SMOOTHED = ("smoothed targets: the tracked splines (smoothed, resampled at resample_hz), as the solver "
+                    "sees them - not the measured data")
+
+
 def tracking_errors(window: Window, rotations: Sequence[str], idx_q: Mapping[str, int],
                     t_sim: np.ndarray, q_sim: np.ndarray, grf_sim: np.ndarray) -> dict:
-    """Per-channel RMSE and max |error| at the data's samples (paper: 20 points over 0-190 ms).
+    """Per-channel RMSE and max |error| against the *smoothed targets* at the resampled times (paper:
+    20 points over 0-190 ms) - what the solver tracks, not what was measured (see
+    :func:`raw_tracking_errors`).
 
-    q_sim (nq, n) [rad], grf_sim (4, n) [N] on times t_sim.  Returns {channel: {rmse, max_abs}} in
-    degrees / newtons, plus group summaries and the paper's acceptance verdict."""
+    q_sim (nq, n) [rad], grf_sim (4, n) [N] on times t_sim.  Returns {channel: {rmse, max_abs,
+    max_abs_time_s, samples}} in degrees / newtons, plus group summaries and the paper's acceptance."""
     t = window.times
     q = interpolate(t_sim, q_sim, t)
     g = interpolate(t_sim, grf_sim, t)
-    out: dict = {"channels": {}}
-    for name in rotations:
-        e = np.degrees(q[idx_q[name]] - window.coordinates[name])
-        out["channels"][name] = {"rmse": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(np.max(np.abs(e)))}
+    channels = {name: _error(np.degrees(q[idx_q[name]] - window.coordinates[name]), t) for name in rotations}
     for k, ch in enumerate(GRF_CHANNELS):
         side = ch[-1]
         exp = window.grf[side].fx if ch.startswith("shear") else window.grf[side].fy
-        e = g[k] - exp
-        out["channels"][ch] = {"rmse": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(np.max(np.abs(e)))}
-    ch = out["channels"]
+        channels[ch] = _error(g[k] - exp, t)
+    return _error_set(channels, rotations, AGAINST_SMOOTHED)
+
+
+def raw_tracking_errors(window: Window, rotations: Sequence[str], idx_q: Mapping[str, int],
+                        t_sim: np.ndarray, q_sim: np.ndarray, grf_sim: np.ndarray) -> dict:
+    """The same errors against the *raw input files*: every IK sample and every force-plate sample
+    whose time lies in [0, window_s] after heel contact (file time - ``window.heel_contact_s``), with
+    the solution interpolated there (PCHIP, as :func:`tracking_errors`).
+
+    ``window.raw`` holds the files' samples in the overground frame (``to_overground``: only
+    pelvis_tx and the CoP x shift with the belt; angles and forces are frame-free), so an angle or a
+    force compares as measured.  No smoothing, no resampling: a heel-strike transient or a force the
+    spline did not follow (a foot loaded at the first sample, no data before it) counts in full."""
+    raw, t0 = window.raw, window.heel_contact_s
+    t_ik, ik = _inside(raw.time - t0, window.window_s)
+    t_grf, gk = _inside(raw.grf_time - t0, window.window_s)
+    q = interpolate(t_sim, q_sim, np.clip(t_ik, t_sim[0], t_sim[-1]))
+    g = interpolate(t_sim, grf_sim, np.clip(t_grf, t_sim[0], t_sim[-1]))
+    channels = {name: _error(np.degrees(q[idx_q[name]] - raw.coordinates[name][ik]), t_ik) for name in rotations}
+    for k, ch in enumerate(GRF_CHANNELS):
+        f = raw.grf[ch[-1]]
+        exp = (f.fx if ch.startswith("shear") else f.fy)[gk]
+        channels[ch] = _error(g[k] - exp, t_grf)
+    out = _error_set(channels, rotations, AGAINST_RAW)
+    out["files"] = {"ik": str(window.ik_file), "grf": str(window.grf_file),
+                    "ik_samples": int(ik.sum()), "grf_samples": int(gk.sum())}
+    return out
+
+
+def raw_window(window: Window) -> dict:
+    """The raw samples inside [0, window_s]: IK times and GRF times [s since heel contact], the
+    GRF rows (4, n) [N] in GRF_CHANNELS order and each foot's CoP x (2, n) [m] (overground, NaN where
+    the plate is unloaded or the file has no CoP)."""
+    raw, t0 = window.raw, window.heel_contact_s
+    t_ik, ik = _inside(raw.time - t0, window.window_s)
+    t_grf, gk = _inside(raw.grf_time - t0, window.window_s)
+    grf = np.vstack([x[gk] for side in FEET for x in (raw.grf[side].fx, raw.grf[side].fy)])
+    return {"t_ik": t_ik, "ik_index": ik, "t_grf": t_grf, "grf_index": gk, "grf": grf,
+            "cop_x": np.vstack([raw.grf[side].cop_x[gk] for side in FEET]),
+            "coordinates": {n: v[ik] for n, v in raw.coordinates.items()}}
+
+
+def _inside(t: np.ndarray, t_end: float) -> tuple[np.ndarray, np.ndarray]:
+    keep = (t >= -1e-9) & (t <= t_end + 1e-9)
+    return np.asarray(t[keep], float), keep
+
+
+def _error(e: np.ndarray, t: np.ndarray) -> dict:
+    e = np.asarray(e, float)
+    k = int(np.argmax(np.abs(e)))
+    return {"rmse": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(abs(e[k])), "max_abs_time_s": float(t[k]),
+            "samples": int(e.size)}
+
+
+def _error_set(channels: dict, rotations: Sequence[str], against: str) -> dict:
+    """{against, channels, summary (worst channel per group), paper_acceptance (max errors)}."""
+    out: dict = {"against": against, "channels": channels}
+    ch = channels
     rot = [ch[n] for n in rotations]
     shear = [ch[c] for c in GRF_CHANNELS if c.startswith("shear")]
     normal = [ch[c] for c in GRF_CHANNELS if c.startswith("normal")]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slipocp.conventions import FEET, SIDE_NAME
+from slipocp.conventions import SIDE_NAME
 from slipocp.data.trial import MIN_OVERLAP_FRACTION
 from slipocp.data.window import Window
 
@@ -49,14 +49,12 @@ def trial_warnings(window: Window, body_weight_N: float, mass_kg: float, rcof_th
         out.append(f"experimental peak RCOF of the leading foot {peak:.2f} at {t_peak * 1000:.0f} ms exceeds the dry "
                    f"floor's mu {dry_mu:g}: the dry model cannot hold that shear without sliding (heel-strike "
                    "transient, a wrong CoP/force column or a wrong t = 0?); the tracking cannot meet it")
-    raw = window.raw
-    for side in FEET:
-        g = raw.grf[side]
-        loaded = g.fy > window.contact_threshold_N
-        lab_x = g.cop_x - window.belt_speed_m_s * (raw.grf_time - window.heel_contact_s)  # as in the file
-        if loaded.sum() >= 3 and np.all(np.abs(lab_x[loaded]) < 1e-9) and np.all(np.abs(g.cop_y[loaded]) < 1e-9):
-            out.append(f"{SIDE_NAME[side]} foot's centre of pressure is (0, 0) at every loaded sample in "
-                       f"{window.grf_file.name}: no CoP in the file? (the contact model is then placed without it)")
+    missing = window.raw.no_cop
+    if missing:
+        feet = "both feet" if len(missing) == 2 else f"the {SIDE_NAME[missing[0]]} foot"
+        out.append(f"{window.grf_file.name} has no centre of pressure for {feet} (CoP columns (0, 0) at every loaded "
+                   "sample): no CoP target, no CoP error, no plate CoP in figures/cop.png; the initial guess applies "
+                   "the measured force at the contact model's CoP")
     ik_t, grf_t = window.file_ranges
     lo, hi = max(ik_t[0], grf_t[0]), min(ik_t[1], grf_t[1])
     shorter = min(ik_t[1] - ik_t[0], grf_t[1] - grf_t[0])

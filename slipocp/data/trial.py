@@ -46,7 +46,10 @@ FootX = Callable[[Side, Mapping[str, np.ndarray], np.ndarray], np.ndarray]
 @dataclass(frozen=True, eq=False)
 class FootGRF:
     """Ground reaction force on one foot, all (n,): fx shear [N] (+anterior), fy normal [N] (+up),
-    cop_x, cop_y centre of pressure [m] (NaN where the foot is unloaded and the CoP is undefined)."""
+    cop_x, cop_y centre of pressure [m] (NaN where the foot is unloaded and the CoP is undefined:
+    a plate's CoP is a moment divided by its vertical force, so at ~0 N it is noise - OpenSim writes
+    hundreds of metres there - and :func:`load_trial` keeps it only where fy exceeds the contact
+    threshold)."""
 
     fx: np.ndarray
     fy: np.ndarray
@@ -66,6 +69,8 @@ class TrialData:
     grf_time: (n_grf,) [s]; grf: side -> :class:`FootGRF` (n_grf,).
     belt_speed_m_s: the belt speed already added by :func:`to_overground` (0: the file's lab frame).
     foot_x: side -> (n_ik,) [m] rear-foot x from the model, if it was supplied (same frame as pelvis_tx).
+    no_cop: the feet whose CoP columns are (0, 0) at every loaded sample - a file without CoP; their
+    cop_x / cop_y are NaN throughout, so nothing (targets, errors, figures) uses a CoP that is not there.
     """
 
     time: np.ndarray
@@ -78,6 +83,7 @@ class TrialData:
     zero_filled: tuple[str, ...] = ()
     belt_speed_m_s: float = 0.0
     foot_x: Optional[dict[Side, np.ndarray]] = None
+    no_cop: tuple[Side, ...] = ()
 
     def select(self, ik_index, grf_index) -> "TrialData":
         """The same trial restricted to some IK samples and some GRF samples."""
@@ -140,9 +146,10 @@ def load_trial(subject: Subject, foot_x: Optional[FootX] = None) -> TrialData:
     grf = {side: _foot_grf(grf_table, cols) for side, cols in mapping.items()}
     _check_plausible(coordinates, grf, cfg)
     _check_overlap(ik.time, grf_table.time, cfg)
+    grf, no_cop = _cop_where_loaded(grf, cfg.contact_threshold_N)
     trial = TrialData(time=np.array(ik.time), coordinates=coordinates, grf_time=np.array(grf_table.time),
                       grf=grf, ik_file=cfg.ik_file, grf_file=cfg.grf_file, grf_columns=mapping,
-                      zero_filled=zero_filled)
+                      zero_filled=zero_filled, no_cop=no_cop)
     return trial if foot_x is None else replace(trial, foot_x=_foot_x(foot_x, trial))
 
 
@@ -216,14 +223,35 @@ def _foot_grf(table: Table, cols: GrfColumns) -> FootGRF:
 
 
 def _check_plausible(coordinates: Mapping[str, np.ndarray], grf: Mapping[Side, FootGRF], cfg: Trial) -> None:
-    """Catch unit mistakes (millimetres) that would otherwise pass as numbers."""
+    """Catch unit mistakes (millimetres) that would otherwise pass as numbers.  The CoP is checked
+    only where its plate carries more than the contact threshold: elsewhere it is M / F of a force
+    near zero (OpenSim writes hundreds of metres there), not a position in any unit."""
     for name in ("pelvis_tx", "pelvis_ty"):
         if np.max(np.abs(coordinates[name])) > 20.0:
             raise InputError(f"column '{name}' exceeds 20 m: millimetres? (expected metres)", cfg.ik_file)
     for side, g in grf.items():
-        if max(np.max(np.abs(g.cop_x)), np.max(np.abs(g.cop_y))) > 20.0:
-            raise InputError(f"{SIDE_NAME[side]} foot CoP exceeds 20 m: millimetres? (expected metres)",
-                             cfg.grf_file)
+        loaded = g.fy > cfg.contact_threshold_N
+        if not loaded.any():
+            continue
+        worst = max(np.max(np.abs(g.cop_x[loaded])), np.max(np.abs(g.cop_y[loaded])))
+        if not np.isfinite(worst) or worst > 20.0:
+            k = int(np.flatnonzero(loaded & ~((np.abs(g.cop_x) <= 20.0) & (np.abs(g.cop_y) <= 20.0)))[0])
+            raise InputError(f"{SIDE_NAME[side]} foot CoP ({g.cop_x[k]:.4g}, {g.cop_y[k]:.4g}) exceeds 20 m at a loaded "
+                             f"sample ({g.fy[k]:.0f} N > {cfg.contact_threshold_N:g} N, sample {k}): millimetres? "
+                             "(expected metres)", cfg.grf_file)
+
+
+def _cop_where_loaded(grf: Mapping[Side, FootGRF], threshold_N: float) -> tuple[dict[Side, FootGRF], tuple[Side, ...]]:
+    """Each foot's CoP kept only where its vertical force exceeds ``threshold_N`` (NaN elsewhere), and
+    the feet whose file has no CoP at all - (0, 0) at every loaded sample - whose CoP is NaN throughout."""
+    out, none = {}, []
+    for side, g in grf.items():
+        loaded = g.fy > threshold_N
+        if loaded.sum() >= 3 and np.all(np.abs(g.cop_x[loaded]) < 1e-9) and np.all(np.abs(g.cop_y[loaded]) < 1e-9):
+            none.append(side)
+            loaded = np.zeros_like(loaded)
+        out[side] = replace(g, cop_x=np.where(loaded, g.cop_x, np.nan), cop_y=np.where(loaded, g.cop_y, np.nan))
+    return out, tuple(s for s in FEET if s in none)
 
 
 def _check_overlap(ik_time: np.ndarray, grf_time: np.ndarray, cfg: Trial) -> None:

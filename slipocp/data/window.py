@@ -203,7 +203,6 @@ def _heel_contact(trial: TrialData, cfg: Trial, leg: Side, contacts: np.ndarray,
     ``trial.heel_contact`` pick (leg, index), or the first detected contact with truncate_s of data
     after it; a trial that starts during the loading response starts at its first sample (noted)."""
     lo, hi = _data_range(trial)
-    fy = trial.grf[leg].fy
     if cfg.heel_contact_s != "auto":
         t = float(cfg.heel_contact_s)
         if not lo <= t <= hi - cfg.truncate_s:
@@ -379,7 +378,7 @@ def _grf_splines(t: np.ndarray, g: FootGRF, threshold: float, source: Path,
     need its shape.)"""
     out: dict[str, Optional[BSpline]] = {"fx": _smooth(t, g.fx, "fx", source, cutoff_hz),
                                          "fy": _smooth(t, g.fy, "fy", source, cutoff_hz)}
-    loaded = g.fy > threshold
+    loaded = (g.fy > threshold) & np.isfinite(g.cop_x) & np.isfinite(g.cop_y)   # none for a file without CoP
     for key in ("cop_x", "cop_y"):
         out[key] = (_smooth(t[loaded], getattr(g, key)[loaded], key, source, cutoff_hz) if loaded.sum() >= 5
                     else None)
@@ -395,4 +394,5 @@ def scale_grf(window: Window, factor: float) -> Window:
     splines = {s: {k: (scaled(v) if k in ("fx", "fy") else v) for k, v in d.items()}
                for s, d in window.grf_splines.items()}
     grf = {s: replace(g, fx=g.fx * factor, fy=g.fy * factor) for s, g in window.grf.items()}
-    return replace(window, grf=grf, grf_splines=splines)
+    raw = replace(window.raw, grf={s: replace(g, fx=g.fx * factor, fy=g.fy * factor) for s, g in window.raw.grf.items()})
+    return replace(window, grf=grf, grf_splines=splines, raw=raw)

@@ -150,8 +150,9 @@ def cop_gate(normal_exp: np.ndarray, threshold_N: float) -> np.ndarray:
 
 def cop_targets(cop_exp: np.ndarray, normal_exp: np.ndarray, threshold_N: float) -> np.ndarray:
     """TrackCoP's target rows (4, n) from the measured CoP x (2, n) [m] (NaN where unloaded) and
-    normal force (2, n) [N]: (x_l, x_r, gate_l, gate_r), x set to 0 where gated off."""
-    gate = cop_gate(normal_exp, threshold_N)
+    normal force (2, n) [N]: (x_l, x_r, gate_l, gate_r), x set to 0 where gated off - also where the
+    measured CoP is undefined (NaN: a file without CoP is no target at x = 0)."""
+    gate = cop_gate(normal_exp, threshold_N) * np.isfinite(np.asarray(cop_exp, float))
     x = np.where(gate > 0, np.nan_to_num(np.asarray(cop_exp, float), nan=0.0), 0.0)
     return np.vstack([x, gate])
 

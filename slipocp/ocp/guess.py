@@ -12,7 +12,7 @@ Every source returns a :class:`Guess` on the collocation points (STYLE 11).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Optional
 
 import numpy as np
@@ -229,10 +229,19 @@ class Guess:
 
 def inverse_dynamics_with_measured_grf(plant: Plant, window: Window, q, v, a, t) -> np.ndarray:
     """tau (nv, n) by Pinocchio RNEA with each foot's measured GRF applied at its CoP on the floor
-    to the rear-foot (as OpenSim's ExternalLoads do, to calcn)."""
+    to the rear-foot (as OpenSim's ExternalLoads do, to calcn).  A foot whose file has no CoP
+    (``window.raw.no_cop``) gets its measured force at the contact model's CoP in the data pose - the
+    best place known; x = 0 of the lab would put a ~0.5 m lever arm into every moment of the guess."""
     model = plant.pm.model
     data = model.createData()
     grf = {s: window.grf_at(s, t) for s in FEET}
+    missing = window.raw.no_cop
+    if missing:
+        normal_model, cop_model = plant.contact_at(np.asarray(q, float), np.asarray(v, float))
+        for s in missing:
+            k = FEET.index(s)
+            ok = (normal_model[2 * k + 1] > 1.0) & np.isfinite(cop_model[k])
+            grf[s] = replace(grf[s], cop_x=np.where(ok, cop_model[k], np.nan))
     tau = np.zeros((plant.nv, len(t)))
     for k in range(len(t)):
         fext = [pin.Force.Zero() for _ in range(model.njoints)]

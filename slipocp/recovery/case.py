@@ -317,7 +317,7 @@ def rejudge(run_dir, cell: dict, problem: Optional[Problem] = None, force: bool 
     if (cell.get("forward") or {}).get("criterion_version") == CRITERION_VERSION:
         return cell
     case = get_case(run_dir, problem, force)
-    mu, L = cell["mu"], cell["latency_s"]
+    mu = cell["mu"]
     zero = np.zeros((len(case.joints), len(case.t_nodes)))
     passive = case.forward(mu, zero)
     out = {k: v for k, v in cell.items() if k not in ("status", "reason", "detail", "forward", "motion", "peaks")}

@@ -98,18 +98,25 @@ def _finish_panels(fig, panels, path: Path, title: str, legend_size: float = 8, 
 
 def tracking_figure(path: Path, leg: str, t_exp: np.ndarray, exp: Mapping[str, np.ndarray],
                     t_sim: np.ndarray, sim: Mapping[str, np.ndarray], title: str = "",
-                    t_mark: Optional[np.ndarray] = None, sim_mark: Optional[Mapping[str, np.ndarray]] = None) -> Path:
+                    t_mark: Optional[np.ndarray] = None, sim_mark: Optional[Mapping[str, np.ndarray]] = None,
+                    raw: Optional[Mapping[str, tuple]] = None) -> Path:
     """Paper Fig. 3 / Fig. 8: leading-leg hip and knee flexion, shear and normal GRF, experiment
     (diamonds) vs simulation (line, squares at the data times).  Channel keys: ``hip_flexion_l``,
-    ``knee_flexion_l`` (degrees, = -knee_angle), ``shear_l``, ``normal_l`` (N)."""
+    ``knee_flexion_l`` (degrees, = -knee_angle), ``shear_l``, ``normal_l`` (N).  ``raw``: key ->
+    (t, values) of the measured samples themselves (grey dots); the diamonds are then labelled as
+    the smoothed targets they are."""
     plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(4.2, 8.0), sharex=True)
     for ax, (key, label, _) in zip(axes, _panel_labels(leg)):
+        if raw is not None and key in raw:
+            t_raw, y_raw = raw[key]
+            ax.plot(np.asarray(t_raw) * 1e3, y_raw, color="0.55", marker=".", ms=2.5, ls="none",
+                    label="experiment (raw samples)")
         ax.plot(np.asarray(t_sim) * 1e3, sim[key], color=SIM["color"], lw=SIM["lw"])
         if t_mark is not None and sim_mark is not None:
             ax.plot(np.asarray(t_mark) * 1e3, sim_mark[key], color=SIM["color"], marker="s", ms=3.5, ls="none",
                     label="simulation")
-        ax.plot(np.asarray(t_exp) * 1e3, exp[key], **EXP)
+        ax.plot(np.asarray(t_exp) * 1e3, exp[key], **(EXP if raw is None else {**EXP, "label": "smoothed target"}))
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, frameon=False)
@@ -250,10 +257,12 @@ def cost_history_figure(path: Path, histories: Mapping[str, tuple[np.ndarray, np
 
 def cop_figure(path: Path, t: np.ndarray, cop_sim: np.ndarray, normal_sim: np.ndarray, cop_exp: np.ndarray,
                normal_exp: np.ndarray, threshold_N: float, leg: str, errors: Mapping[str, Mapping] = None,
-               title: str = "") -> Path:
-    """Centre of pressure x (cm, lab frame) of both feet, model vs force plate, leading foot on top,
-    each drawn only where that foot carries more than ``threshold_N`` (the CoP error's gate).
-    cop_* (2, n) [m], normal_* (2, n) [N], ordered (l, r)."""
+               title: str = "", raw: Optional[tuple] = None, no_cop: Sequence[str] = ()) -> Path:
+    """Centre of pressure x (cm, overground frame) of both feet, model vs force plate, leading foot
+    on top, each drawn only where that foot carries more than ``threshold_N`` (the CoP error's gate).
+    cop_* (2, n) [m], normal_* (2, n) [N], ordered (l, r).  ``raw``: (t (m,), cop_x (2, m), normal
+    (2, m)) of the plate's own samples (dots; ``errors`` are computed against them).  A foot in
+    ``no_cop`` (its file has no CoP) gets no plate curve at all, only the model's and a note."""
     plt = pyplot()
     side = SIDE_NAME
     order = [leg, other(leg)]
@@ -264,11 +273,20 @@ def cop_figure(path: Path, t: np.ndarray, cop_sim: np.ndarray, normal_sim: np.nd
         ms = np.asarray(t) * 1e3
         exp = np.where(np.nan_to_num(normal_exp[k], nan=-1) > threshold_N, cop_exp[k], np.nan)
         sim = np.where(normal_sim[k] > threshold_N, cop_sim[k], np.nan)
-        ax.plot(ms, exp * 100, "k-", lw=1.5, label="force plate")
+        if s not in no_cop and np.isfinite(exp).any():
+            ax.plot(ms, exp * 100, "k-", lw=1.5, label="force plate (smoothed)")
+        if raw is not None and s not in no_cop:
+            t_raw, cop_raw, normal_raw = raw
+            pts = np.where(np.nan_to_num(normal_raw[k], nan=-1) > threshold_N, cop_raw[k], np.nan)
+            if np.isfinite(pts).any():
+                ax.plot(np.asarray(t_raw) * 1e3, pts * 100, color="0.45", marker=".", ms=2.5, ls="none",
+                        label="force plate (raw samples)")
         ax.plot(ms, sim * 100, color="tab:red", lw=1.2, label="model")
         e = (errors or {}).get(s) or {}
         note = (f"RMS {e['rmse_m'] * 100:.1f} cm, max {e['max_abs_m'] * 100:.1f} cm"
                 if e.get("rmse_m") is not None else "")
+        if s in no_cop:
+            note = "no CoP in the file: model only"
         role = "leading" if s == leg else "trailing"
         panels.append((ax, s, f"{side[s]} ({role}) CoP x (cm)"))
         if note:

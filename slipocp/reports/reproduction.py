@@ -36,16 +36,29 @@ def _v(x, fmt="{:.2f}") -> str:
     return "—" if x is None else fmt.format(x)
 
 
-def _dry_numbers(summary: dict, leg: str) -> dict:
-    ch = summary["errors"]["channels"]
-    s = summary["errors"]["summary"]
+#: the dry numbers that are errors against data: each is reported against the raw files, with the
+#: error against the smoothed targets beside it in parentheses
+_AGAINST_DATA = ("joint_rmse_deg", "shear_rmse_N", "normal_rmse_N", "lead_hip_rmse_deg", "lead_knee_rmse_deg",
+                 "lead_shear_rmse_N", "lead_normal_rmse_N", "max_rot", "max_shear", "max_normal", "peak_rcof_exp")
+
+
+def _dry_numbers(summary: dict, leg: str, errors: str = "errors") -> dict:
+    """The dry run's numbers against the raw files (``errors``), or with ``errors=
+    "errors_smoothed_targets"`` against the smoothed targets (None values when the summary predates them)."""
+    if errors not in summary:
+        return {k: None for k in _AGAINST_DATA} | {"accepted": None}
+    raw = errors == "errors"
+    ch = summary[errors]["channels"]
+    s = summary[errors]["summary"]
+    pr = summary["peak_rcof"]
     return {"joint_rmse_deg": s["rotation_rmse_deg_max"], "shear_rmse_N": s["shear_rmse_N_max"],
             "normal_rmse_N": s["normal_rmse_N_max"], "lead_hip_rmse_deg": ch[f"hip_flexion_{leg}"]["rmse"],
             "lead_knee_rmse_deg": ch[f"knee_angle_{leg}"]["rmse"], "lead_shear_rmse_N": ch[f"shear_{leg}"]["rmse"],
             "lead_normal_rmse_N": ch[f"normal_{leg}"]["rmse"], "max_rot": s["rotation_max_abs_deg"],
             "max_shear": s["shear_max_abs_N"], "max_normal": s["normal_max_abs_N"],
-            "accepted": summary["errors"]["paper_acceptance"]["all"],
-            "peak_rcof_exp": summary["peak_rcof"]["experimental"], "peak_rcof_sim": summary["peak_rcof"]["simulated"],
+            "accepted": summary[errors]["paper_acceptance"]["all"],
+            "peak_rcof_exp": pr.get("experimental_raw") if raw else pr["experimental"],
+            "peak_rcof_sim": pr["simulated"],
             "iterations": summary["iterations"], "wall_time_s": summary["wall_time_s"],
             "consistency": summary["dynamic_consistency"]["max_rms_deg"]}
 
@@ -152,22 +165,37 @@ def _dry_section(runs: dict, subjects: list, extra: list, notes: list) -> list[s
             ("peak RCOF, experiment", "peak_rcof_exp", "{:.2f}", "{:.3f}", 0.02),
             ("peak RCOF, simulation", "peak_rcof_sim", "{:.2f}", "{:.3f}", 0.02)]
     dry = {k: _dry_numbers(runs[k]["dry"], runs[k]["dry"]["leading_leg"]) for k in subjects + extra}
+    smooth = {k: _dry_numbers(runs[k]["dry"], runs[k]["dry"]["leading_leg"], "errors_smoothed_targets")
+              for k in subjects + extra}
+
+    def cell(k, key, fmt):   # raw (smoothed)
+        o, m = dry[k][key], smooth[k].get(key)
+        return _v(o, fmt) + (f" ({fmt.format(m)})" if key in _AGAINST_DATA and m is not None else "")
+
+    lines[2:2] = ["Ours: against the raw files (their own samples in the window); in parentheses against the "
+                  "smoothed targets the solver tracked.", ""]
     for label, key, pfmt, ofmt, tol in rows:
         cells = []
         for k in subjects:
             p, o = PAPER[k][key], dry[k][key]
-            cells += [pfmt.format(p), _v(o, ofmt)]
+            cells += [pfmt.format(p), cell(k, key, ofmt)]
             if o is not None and ((tol == "upper" and o > p) or (tol != "upper" and abs(o - p) > tol)):
-                notes.append(f"{k}, {label}: ours {ofmt.format(o)} vs paper {pfmt.format(p)} — "
+                notes.append(f"{k}, {label}: ours {ofmt.format(o)} (raw files) vs paper {pfmt.format(p)} — "
                              + _why(key, k, runs))
-        cells += [_v(dry[k][key], ofmt) for k in extra]
+        cells += [cell(k, key, ofmt) for k in extra]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+
+    def maxima(k):
+        d, m = dry[k], smooth[k]
+        text = f"{d['max_rot']:.1f} / {d['max_shear']:.0f} / {d['max_normal']:.0f}" + (" ✓" if d["accepted"] else " ✗")
+        if m.get("max_rot") is not None:
+            text += (f" ({m['max_rot']:.1f} / {m['max_shear']:.0f} / {m['max_normal']:.0f}"
+                     + (" ✓)" if m["accepted"] else " ✗)"))
+        return text
     cells = []
     for k in subjects:
-        d = dry[k]
-        cells += ["<" + accept_max_text().replace(" deg", "").replace(" N", ""), f"{d['max_rot']:.1f} / {d['max_shear']:.0f} / {d['max_normal']:.0f}"
-                  + (" ✓" if d["accepted"] else " ✗")]
-    cells += [f"{dry[k]['max_rot']:.1f} / {dry[k]['max_shear']:.0f} / {dry[k]['max_normal']:.0f}" for k in extra]
+        cells += ["<" + accept_max_text().replace(" deg", "").replace(" N", ""), maxima(k)]
+    cells += [maxima(k) for k in extra]
     lines.append("| max errors deg / N shear / N normal (paper's acceptance) | " + " | ".join(cells) + " |")
     cells = []
     for k in subjects:
@@ -255,15 +283,20 @@ def _coarse_section(runs: dict, subjects: list, extra: list, notes: list) -> lis
     for label, key, fmt in (("joint-rotation RMSE, worst (deg)", "joint_rmse_deg", "{:.2f}"),
                             ("shear GRF RMSE, worst (N)", "shear_rmse_N", "{:.1f}"),
                             ("normal GRF RMSE, worst (N)", "normal_rmse_N", "{:.1f}")):
+        def cell(c):   # raw (smoothed)
+            if not c:
+                return None, "—"
+            o = _dry_numbers(c["dry"], c["dry"]["leading_leg"])[key]
+            m = _dry_numbers(c["dry"], c["dry"]["leading_leg"], "errors_smoothed_targets")[key]
+            return o, _v(o, fmt) + ("" if m is None else f" ({fmt.format(m)})")
         row = []
         for k in subjects:
-            c = coarse[k]
-            o = _dry_numbers(c["dry"], c["dry"]["leading_leg"])[key] if c else None
-            row += [f"<{PAPER[k]['coarse'][key]:g}", _v(o, fmt)]
+            o, text = cell(coarse[k])
+            row += [f"<{PAPER[k]['coarse'][key]:g}", text]
             if o is not None and o > PAPER[k]["coarse"][key]:
-                notes.append(f"{k} coarse, {label}: ours {fmt.format(o)} above the paper's bound — " + WHY_SYNTHETIC)
-        row += [_v(_dry_numbers(coarse[k]["dry"], coarse[k]["dry"]["leading_leg"])[key], fmt) if coarse[k] else "—"
-                for k in extra]
+                notes.append(f"{k} coarse, {label}: ours {fmt.format(o)} (raw files) above the paper's bound — "
+                             + WHY_SYNTHETIC)
+        row += [cell(coarse[k])[1] for k in extra]
         lines.append(f"| {label} | " + " | ".join(row) + " |")
     row = []
     for k in subjects:

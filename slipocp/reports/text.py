@@ -119,34 +119,61 @@ def stderr_log(quiet: bool = False) -> Callable[[str], None]:
 
 # ------------------------------------------------------------------------------------ dry run
 def error_table(summary: dict) -> str:
-    """The short table printed after a solve."""
-    ch = summary["errors"]["channels"]
-    lines = [f"{'channel':20s} {'RMSE':>9s} {'max |err|':>10s}"]
-    for name, e in ch.items():
+    """The short table printed after a solve: every error against the raw input files (their own
+    samples in the window) with, beside it, the error against the smoothed targets the solver tracked."""
+    raw, smooth = summary["errors"], summary.get("errors_smoothed_targets")
+    files = raw.get("files") or {}
+    lines = [f"errors against the raw files ({files.get('ik_samples', '?')} IK, {files.get('grf_samples', '?')} GRF "
+             f"samples in the window)" + (" | against the smoothed targets" if smooth else ""),
+             f"{'channel':18s} {'RMSE':>11s} {'max |err|':>11s} {'at ms':>5s}" + (f" | {'RMSE':>11s} {'max |err|':>11s}"
+                                                                                  if smooth else "")]
+    for name, e in raw["channels"].items():
         unit = "N" if name.startswith(("shear", "normal")) else "deg"
-        lines.append(f"{name:20s} {e['rmse']:8.2f}{unit:>1s} {e['max_abs']:9.2f}{unit}")
+        at = e.get("max_abs_time_s")
+        line = (f"{name:18s} {e['rmse']:7.2f} {unit:3s} {e['max_abs']:7.2f} {unit:3s} "
+                f"{'-' if at is None else f'{at * 1e3:.0f}':>5s}")
+        if smooth:
+            m = smooth["channels"][name]
+            line += f" | {m['rmse']:7.2f} {unit:3s} {m['max_abs']:7.2f} {unit:3s}"
+        lines.append(line)
     pr = summary["peak_rcof"]
     dc = summary["dynamic_consistency"]
-    lines.append(f"peak RCOF (leading): experiment {pr['experimental']:.3f}, simulation {pr['simulated']:.3f}")
+    raw_peak = pr.get("experimental_raw")
+    lines.append(f"peak RCOF (leading): experiment {_n(raw_peak, '{:.3f}')} (raw samples) / {pr['experimental']:.3f} "
+                 f"(smoothed), simulation {pr['simulated']:.3f}")
     if pr.get("experimental_braking") is not None:
-        lines.append(f"braking-phase peak RCOF ({pr['braking_rule']}): experiment {pr['experimental_braking']:.3f} "
-                     f"at {pr['experimental_braking_time_s'] * 1e3:.0f} ms")
+        lines.append(f"braking-phase peak RCOF ({pr['braking_rule']}): experiment "
+                     f"{_n(pr.get('experimental_braking_raw'), '{:.3f}')} (raw) / {pr['experimental_braking']:.3f} "
+                     f"(smoothed) at {pr['experimental_braking_time_s'] * 1e3:.0f} ms")
     if dc.get("max_rms_deg") is not None:
         lines.append(f"forward simulation vs collocation: worst {dc['worst']}")
-    ce = summary.get("cop_error") or {}
-    lead = ce.get(summary.get("leading_leg"), {})
-    if lead.get("rmse_m") is not None:
-        lines.append(f"leading-foot CoP error (normal > {ce['threshold_N']:.0f} N): RMS {lead['rmse_m'] * 100:.1f} cm, "
-                     f"max {lead['max_abs_m'] * 100:.1f} cm, mean {lead['mean_m'] * 100:+.1f} cm (+ = model anterior)")
+    lines.extend(cop_lines(summary))
     mid = summary.get("moments_vs_id")
     if mid:
         lines.append("moments vs ID, RMSE (N m): " + ", ".join(f"{r} {j['rmse_Nm']:.1f}" for r, j in mid["joints"].items()))
-    acc = summary["errors"]["paper_acceptance"]["all"]
+    acc = raw["paper_acceptance"]["all"]
+    acc_s = smooth["paper_acceptance"]["all"] if smooth else None
     warnings = summary.get("warnings") or []
-    lines.append(f"paper acceptance (max errors < {accept_max_text()}): {'yes' if acc else 'no'}"
+    lines.append(f"paper acceptance (max errors < {accept_max_text()}): {'yes' if acc else 'no'} against the raw files"
+                 + (f", {'yes' if acc_s else 'no'} against the smoothed targets" if smooth else "")
                  + (f" - but {len(warnings)} warning{'s' if len(warnings) > 1 else ''} about the trial:" if warnings else ""))
     lines.extend(f"  warning: {w}" for w in warnings)
     return "\n".join(lines)
+
+
+def cop_lines(summary: dict) -> list[str]:
+    """The leading foot's CoP error line (raw plate samples, smoothed beside); nothing when the file
+    has no CoP for it (the trial's warnings say so, once)."""
+    ce, cs = summary.get("cop_error") or {}, summary.get("cop_error_smoothed_targets") or {}
+    lead = summary.get("leading_leg")
+    e, m = ce.get(lead) or {}, cs.get(lead) or {}
+    if e.get("rmse_m") is None:
+        return []
+    line = (f"leading-foot CoP error (normal > {ce['threshold_N']:.0f} N), raw plate samples: RMS {e['rmse_m'] * 100:.1f} cm, "
+            f"max {e['max_abs_m'] * 100:.1f} cm, mean {e['mean_m'] * 100:+.1f} cm (+ = model anterior)")
+    if m.get("rmse_m") is not None:
+        line += f"; smoothed: RMS {m['rmse_m'] * 100:.1f} cm, max {m['max_abs_m'] * 100:.1f} cm"
+    return [line]
 
 
 def status_line(summary: dict, folder) -> str:

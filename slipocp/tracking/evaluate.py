@@ -30,12 +30,15 @@ def channel_series(plant: Plant, leg: str, q: np.ndarray, grf: np.ndarray) -> di
 
 
 def evaluate_dry(prep: Prepared, sol: DrySolution, check: Optional[dict] = None) -> dict:
-    """Errors at the data samples, peak RCOF (sim and exp), and dynamic consistency: the forward
+    """Errors against the raw input files at their own samples (``errors``, ``cop_error``) and, beside
+    them, against the smoothed targets the solver tracked (``*_smoothed_targets``), peak RCOF (sim,
+    exp smoothed and raw), and dynamic consistency: the forward
     simulation of the solution's moments from its initial state (exact contact, mu = 1) against the
     solver's trajectory (:func:`slipocp.tracking.track.consistency_check`; pass ``check`` to reuse one)."""
     s, w, pl, cfg = prep.subject, prep.window, prep.plant, prep.problem
     lead = s.leading_leg
-    errors = analysis.tracking_errors(w, cfg.tracking.rotations, pl.pm.idx_q, sol.t, sol.q, sol.grf)
+    errors = analysis.raw_tracking_errors(w, cfg.tracking.rotations, pl.pm.idx_q, sol.t, sol.q, sol.grf)
+    smoothed = analysis.tracking_errors(w, cfg.tracking.rotations, pl.pm.idx_q, sol.t, sol.q, sol.grf)
     peak_exp, t_exp = w.peak_rcof(lead, s.trial.rcof_threshold_N)
     t_fine = np.linspace(0, w.window_s, int(round(w.window_s * 1000)) + 1)
     grf_fine = analysis.interpolate(sol.t, sol.grf, t_fine)
@@ -44,10 +47,18 @@ def evaluate_dry(prep: Prepared, sol: DrySolution, check: Optional[dict] = None)
     g_exp, (shear, normal) = w.grf_at(lead, t_fine), grf_rows(lead)
     brake_exp, t_brake_exp = analysis.braking_peak_rcof(t_fine, g_exp.fx, g_exp.fy, braking_N)
     brake_sim, t_brake_sim = analysis.braking_peak_rcof(t_fine, grf_fine[shear], grf_fine[normal], braking_N)
+    raw = analysis.raw_window(w)
+    lead_rows = grf_rows(lead)
+    peak_raw, t_raw = analysis.peak_rcof(raw["t_grf"], raw["grf"][lead_rows[0]], raw["grf"][lead_rows[1]],
+                                         s.trial.rcof_threshold_N)
+    brake_raw, t_brake_raw = analysis.braking_peak_rcof(raw["t_grf"], raw["grf"][lead_rows[0]],
+                                                        raw["grf"][lead_rows[1]], braking_N)
     check = check if check is not None else consistency_check(pl, cfg, sol)
     return {
         "errors": errors,
-        "cop_error": cop_evaluation(prep, sol)["errors"],
+        "errors_smoothed_targets": smoothed,
+        "cop_error": cop_evaluation_raw(prep, sol)["errors"],
+        "cop_error_smoothed_targets": cop_evaluation(prep, sol)["errors"],
         "moments_vs_id": moments_vs_id(prep, sol),
         "peak_rcof": {"experimental": peak_exp, "experimental_time_s": t_exp,
                       "simulated": peak_sim, "simulated_time_s": t_sim,
@@ -56,7 +67,12 @@ def evaluate_dry(prep: Prepared, sol: DrySolution, check: Optional[dict] = None)
                       "simulated_braking": analysis.optional(brake_sim),
                       "simulated_braking_time_s": analysis.optional(t_brake_sim),
                       "braking_rule": f"posterior shear and normal > {s.trial.rcof_braking_threshold_fraction_bw:g} BW "
-                                      f"({braking_N:.1f} N)"},
+                                      f"({braking_N:.1f} N)",
+                      "experimental_raw": analysis.optional(peak_raw), "experimental_raw_time_s": analysis.optional(t_raw),
+                      "experimental_braking_raw": analysis.optional(brake_raw),
+                      "experimental_braking_raw_time_s": analysis.optional(t_brake_raw),
+                      "experimental_from": "the smoothed GRF splines at 1 kHz (the *_raw values: the plate's own "
+                                           "samples in the window)"},
         "dynamic_consistency": {k: v for k, v in check.items() if k != "forward"},
         "forward": check["forward"],
     }
@@ -74,9 +90,26 @@ def cop_evaluation(prep: Prepared, sol: DrySolution, t: Optional[np.ndarray] = N
     exp = [w.grf_at(side, ts) for side in FEET]
     cop_exp, normal_exp = np.vstack([g.cop_x for g in exp]), np.vstack([g.fy for g in exp])
     errors = analysis.cop_errors(cop, cop_exp, normal_exp, thr)
-    errors["threshold_N"] = thr
+    errors.update({"threshold_N": thr, "against": analysis.AGAINST_SMOOTHED, "no_cop_in_file": list(w.raw.no_cop)})
     return {"t": ts, "cop_sim": cop, "normal_sim": grf[NORMAL_ROWS], "cop_exp": cop_exp, "normal_exp": normal_exp,
             "errors": errors}
+
+
+def cop_evaluation_raw(prep: Prepared, sol: DrySolution) -> dict:
+    """:func:`cop_evaluation` against the force plates' own samples in the window (overground frame,
+    :func:`slipocp.analysis.raw_window`), gated by each sample's measured normal force; a foot whose
+    file has no CoP has no samples (``no_cop_in_file``) and no error."""
+    w, pl = prep.window, prep.plant
+    thr = prep.problem.tracking.cop_threshold_fraction_bw * pl.total_weight()
+    raw = analysis.raw_window(w)
+    ts = np.clip(raw["t_grf"], sol.t[0], sol.t[-1])
+    q, v = analysis.interpolate(sol.t, sol.q, ts), analysis.interpolate(sol.t, sol.v, ts)
+    grf, cop = pl.contact_at(q, v, smoothing=prep.problem.smoothing)
+    normal_exp = raw["grf"][NORMAL_ROWS]
+    errors = analysis.cop_errors(cop, raw["cop_x"], normal_exp, thr)
+    errors.update({"threshold_N": thr, "against": analysis.AGAINST_RAW, "no_cop_in_file": list(w.raw.no_cop)})
+    return {"t": raw["t_grf"], "cop_sim": cop, "normal_sim": grf[NORMAL_ROWS], "cop_exp": raw["cop_x"],
+            "normal_exp": normal_exp, "errors": errors}
 
 
 def moments_vs_id(prep: Prepared, sol: DrySolution) -> Optional[dict]:
@@ -134,7 +167,9 @@ def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str, tracked
                               "grf_sim_N": dict(zip(GRF_CHANNELS, prep.init.grf_sim.tolist())),
                               "grf_exp_N": dict(zip(GRF_CHANNELS, prep.init.grf_exp.tolist()))},
         "errors": ev["errors"],
+        "errors_smoothed_targets": ev["errors_smoothed_targets"],
         "cop_error": ev["cop_error"],
+        "cop_error_smoothed_targets": ev["cop_error_smoothed_targets"],
         "moments_vs_id": ({k: v for k, v in ev["moments_vs_id"].items() if k not in ("t", "sim_Nm", "id_Nm")}
                           if ev.get("moments_vs_id") else None),
         "peak_rcof": ev["peak_rcof"],

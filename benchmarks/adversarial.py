@@ -6,6 +6,7 @@ Each variant is a copy of ``../shared/data/opensim_subject01`` changed the way a
 differ - never by hand afterwards: ``slipocp init`` writes its subject file, then ``inspect``,
 ``solve`` and ``sweep`` run on it as a user would.
 
+* ``original``      - the shared files unchanged (the reference: what init makes of them);
 * ``cop_garbage``   - the CoP columns hold hundreds of metres wherever a plate carries (almost) 0 N,
                       as OpenSim writes M / F for an unloaded plate;
 * ``cop_zero``      - every CoP column is zero (a lab that exports forces only);
@@ -39,7 +40,7 @@ RIGHT_HC_S, RIGHT_END_S = 0.618, 1.5
 #: an unloaded plate: below this vertical force [N] ``cop_garbage`` writes M / F garbage
 GARBAGE_BELOW_N = 1.0
 
-VARIANTS = ("cop_garbage", "cop_zero", "right_first")
+VARIANTS = ("original", "cop_garbage", "cop_zero", "right_first")
 
 
 def _grf(shared: Path):
@@ -57,7 +58,9 @@ def write_variant(name: str, out: Path, shared: Path = SHARED) -> dict:
     t, cols = _grf(shared)
     ik = shared / "subject01_walk_IK.mot"
     leg = "l"
-    if name == "cop_garbage":
+    if name == "original":
+        pass
+    elif name == "cop_garbage":
         for p in _plates(cols):
             fy = cols[f"{p}ground_force_vy"]
             dead = fy < GARBAGE_BELOW_N

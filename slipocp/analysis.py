@@ -239,23 +239,50 @@ def slip_realism(t: np.ndarray, q: np.ndarray, grf: np.ndarray, idx_q: Mapping[s
             "knee_max_extension_deg": float(np.degrees(np.max(q[idx_q[f"knee_angle_{leg}"]])))}
 
 
-def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg: float) -> Optional[float]:
+def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg: float,
+                slid: Optional[Sequence[bool]] = None) -> Optional[float]:
     """The largest mu whose trial deviates *substantially* from dry: leading-knee RMSE over
-    0-190 ms above ``threshold_deg``.
+    0-190 ms above ``threshold_deg`` - and, with ``slid`` (one flag per trial), whose leading heel
+    actually slid (:func:`heel_slid`).
 
     Why the knee RMSE and 5 deg: the paper's Table 1 separates its trials exactly there - knee RMSE
     2.8 / 3.1 deg for mu at or above the boundary ("only a minor deviation") against 7.4 / 7.3 deg
     below it ("substantially different"), and the knee diverges first (Fig. 5); 5 deg lies between
-    the two groups of both subjects."""
-    bad = [mu for mu, r in zip(mus, knee_rmse) if np.isfinite(r) and r > threshold_deg]
+    the two groups of both subjects.  Why also the slide: the knee can deviate without a slip - on a
+    trial whose RCOF exceeds 1 at its first sample the knee RMSE passed 5 deg at mu 0.83 while the
+    heel moved 0.31 cm (issue 28); a critical mu of a *slip* study has to be a slip."""
+    flags = [True] * len(mus) if slid is None else list(slid)
+    bad = [mu for mu, r, s in zip(mus, knee_rmse, flags) if np.isfinite(r) and r > threshold_deg and s]
     return max(bad) if bad else None
 
 
-def critical_mu_of_trials(rows: Sequence[dict], threshold_deg: float) -> Optional[float]:
-    """:func:`critical_mu` over a sweep's trial rows (``mu``, ``success``, ``knee_rmse_deg``), failed
-    trials left out: the one place a sweep and a comparison compute the critical mu."""
+def heel_slid(row: Mapping, threshold_m: float) -> bool:
+    """Whether a successful trial row's leading heel slid more than ``threshold_m`` beyond the dry
+    replay, the foot not having lifted (heel travel in the air is no slip): the slip-onset rule of
+    :func:`slip_onset_mu`."""
+    return bool(row.get("success") and not row.get("leading_foot_lifted")
+                and row.get("heel_slip_max_m") is not None and row["heel_slip_max_m"] > threshold_m)
+
+
+def critical_mu_of_trials(rows: Sequence[dict], threshold_deg: float,
+                          heel_slip_m: Optional[float] = None) -> Optional[float]:
+    """:func:`critical_mu` over a sweep's trial rows (``mu``, ``success``, ``knee_rmse_deg``,
+    ``heel_slip_max_m``, ``leading_foot_lifted``), failed trials left out: the one place a sweep and
+    a comparison compute the critical mu.  ``heel_slip_m`` (default :data:`SLIP_ONSET_M`): a trial
+    counts only when its heel slid more than this (:func:`heel_slid`); 0 = the knee criterion alone."""
+    heel_slip_m = SLIP_ONSET_M if heel_slip_m is None else heel_slip_m
     ok = [r for r in rows if r.get("success")]
-    return critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], threshold_deg)
+    slid = [heel_slid(r, heel_slip_m) for r in ok] if heel_slip_m > 0 else None
+    return critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], threshold_deg, slid)
+
+
+def critical_rule(threshold_deg: float, heel_slip_m: float) -> str:
+    """The critical-mu rule in words (sweep.json, Table 1)."""
+    knee = f"the largest mu whose leading-knee RMSE vs the dry replay exceeds {threshold_deg:g} deg"
+    if heel_slip_m <= 0:
+        return knee + " (knee criterion alone)"
+    return knee + (f" and whose leading heel slides more than {heel_slip_m * 100:g} cm beyond the dry replay"
+                   ", a lifted foot not counted")
 
 
 #: extra forward heel travel vs the dry replay [m] that counts as the onset of slipping (slip_onset_mu)
@@ -267,8 +294,7 @@ def slip_onset_mu(rows: Sequence[dict], threshold_m: float = SLIP_ONSET_M) -> Op
     the dry replay (successful trials, lifts left out), else None.  Why beside the critical μ: the
     friction demand (peak RCOF) predicts where the heel starts to slide; the critical μ's criterion
     (knee RMSE > x°) is a threshold on the consequence and crosses one or two μ steps lower."""
-    slid = [r["mu"] for r in rows if r.get("success") and not r.get("leading_foot_lifted")
-            and r.get("heel_slip_max_m") is not None and r["heel_slip_max_m"] > threshold_m]
+    slid = [r["mu"] for r in rows if heel_slid(r, threshold_m)]
     return max(slid) if slid else None
 
 

@@ -246,7 +246,7 @@ def test_plausibility_warnings(shared_data, tmp_path):
         c["1_ground_force_py"][:] = 0.0
         return t
     w = _warnings(_subject(tmp_path, shared_data, grf_file=str(_mutated_grf(shared_data, tmp_path, zero_cop))))
-    assert any("left foot's centre of pressure is (0, 0)" in x for x in w)
+    assert sum("no centre of pressure for the left foot" in x for x in w) == 1   # said once
 
     w = _warnings(_subject(tmp_path, shared_data, mass_kg=110.0))
     assert any("impulse above body weight" in x and "mass_kg" in x for x in w)

@@ -202,10 +202,20 @@ class Homotopy(StrictModel):
     #: the residual stage (and a first residual-free solve) run on this coarser mesh; the result is
     #: interpolated onto mesh.intervals as the final stage's warm start (0 = same mesh throughout)
     coarse_intervals: Int = Field(20, ge=0, le=2000)
-    #: when the data-guess solve is not `converged` (IPOPT failed, or the forward simulation does not
-    #: reproduce it), run this many particle-swarm iterations from the data's moments and solve again
-    #: from the swarm's best moment set (0 = no rescue)
+    #: when the data-guess solve *failed* (IPOPT did not finish), run this many particle-swarm iterations
+    #: from the data's moments and solve again from the swarm's best moment set, unless the swarm found
+    #: nothing better than the data's moments (0 = no rescue).  An `inconsistent` solve is not rescued
+    #: by the swarm - a restart lands on the same smoothed NLP and mesh - but by the gap_* steps below
     rescue_swarm_iterations: Int = Field(40, ge=0)
+    #: when the solve is `inconsistent` and its gap is the contact smoothing's (slipocp.tracking.gap: a
+    #: forward run on the smoothed contact follows the collocation), re-solve from the solution with every
+    #: smoothing width times each factor in turn, toward the exact law ([] = off)
+    gap_smoothing_factors: tuple[Annotated[Float, Field(gt=0, lt=1)], ...] = (0.3, 0.1)
+    #: ... and when the gap is the mesh's (that smoothed forward run departs too), re-solve on
+    #: mesh.intervals x this (1 = off); both steps run, the diagnosed one first
+    gap_mesh_factor: Int = Field(2, ge=1, le=8)
+    #: stop closing the gap once its re-solves took this many times the first solve's wall time
+    gap_budget: Float = Field(3.0, ge=0)
     #: the final mesh's primal start: ``forward`` = a forward simulation of the previous stage's
     #: moments (dynamically consistent states), ``interpolate`` = its trajectory resampled (real trial:
     #: 670+ iterations and a worse objective - kept only for experiments)
@@ -299,6 +309,10 @@ class SlipSweep(StrictModel):
     #: a trial deviates "substantially" when the leading knee's RMSE vs dry over the window exceeds
     #: this (paper Table 1: 2.8 / 3.1 deg above the critical mu, 7.4 / 7.3 deg below it)
     critical_knee_rmse_deg: Float = Field(5.0, gt=0)
+    #: ... and counts toward the critical mu only if its leading heel slides more than this [m] beyond
+    #: the dry replay, a lifted foot not counted (slipocp.analysis.heel_slid: the slip-onset rule, 1 cm);
+    #: 0 = the knee criterion alone (a knee that deviates while the heel stays put is then "critical")
+    critical_heel_slip_m: Float = Field(0.01, ge=0)
     #: divergence onset: first time |diff| exceeds this
     onset_threshold_deg: Float = Field(1.0, gt=0)
     #: CVODES tolerances of the slip trials: halving rtol from 1e-4 changes joint angles by ~0.001 deg

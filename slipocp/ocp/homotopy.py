@@ -134,7 +134,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
         if not result.success:
             break
     vals = nlp.unpack(result.x)
-    grf = tp.grf_at_points(nlp, result.x, cfg.smoothing)
+    grf = tp.grf_at_points(nlp, result.x, smoothing)   # the widths of the last continuation step, as solved
     planned = sum(len(cfg.smoothing.continuation) if i == len(plan) - 1 else 1 for i in range(len(plan)))
     ok = result.success and len(stages) == planned
     return DrySolution(

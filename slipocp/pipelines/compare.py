@@ -64,7 +64,7 @@ def critical_of(prep: Prepared, sol: DrySolution) -> Optional[float]:
                       prep.subject.leading_leg, cfg)
     mus = list(mu_values(cfg))
     rows = [{"mu": m, **study.metrics(tr)} for m, tr in zip(mus, study.trials(mus))]
-    return analysis.critical_mu_of_trials(rows, cfg.critical_knee_rmse_deg)
+    return analysis.critical_mu_of_trials(rows, cfg.critical_knee_rmse_deg, cfg.critical_heel_slip_m)
 
 
 def run(subject_file, overrides=None, swarm_iterations: Optional[int] = None, results_root=None, quiet=False,

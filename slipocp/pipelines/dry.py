@@ -10,7 +10,7 @@ reproduction and the test fixtures all call it, so none of them re-writes a step
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -56,6 +56,8 @@ def solve_dry(subject_file, overrides=None, *, results_root=None, run_id: Option
     with run:
         run.write_config(resolved_config(prep.subject, prep.problem))
         tracked = track(prep, progress=progress, verbose=verbose, log=log)
+        if tracked.problem is not prep.problem:   # closing a gap or tuning weights solved another problem
+            prep = replace(prep, problem=tracked.problem)
         ev = evaluate_dry(prep, tracked.sol, tracked.check)
         summary = dry_summary(prep, tracked.sol, ev, run.run_id, tracked)
         write_dry_results(run, prep, tracked.sol, ev)

@@ -33,11 +33,13 @@ def table1_markdown(summary: dict, subject: str) -> str:
     lines = [f"# Table 1 - {subject}", ""] + warn + [
              f"Leading ({'left' if summary['leading_leg'] == 'l' else 'right'}) hip and knee angles of the passive slip "
              f"trials vs the dry replay, 0-190 ms, pooled over the trials of each group (paper Table 1).", "",
-             f"Critical mu (largest mu whose leading-knee RMSE exceeds "
-             f"{summary['criterion']['critical_knee_rmse_deg']:g} deg): **{c}**; peak RCOF simulated "
-             f"{_n(summary.get('peak_rcof_simulated'), '{:.3f}')}, experimental "
+             f"Critical mu ({critical_rule_text(summary)}): **{c}**. {critical_side_text(summary)}", "",
+             f"Peak RCOF simulated {_n(summary.get('peak_rcof_simulated'), '{:.3f}')}, experimental "
              f"{_n(summary.get('peak_rcof_experimental'), '{:.3f}')} (braking phase "
-             f"{_n(summary.get('peak_rcof_experimental_braking'), '{:.3f}')}).", "",
+             f"{_n(summary.get('peak_rcof_experimental_braking'), '{:.3f}')}; both from the smoothed GRF"
+             + (f", raw plate samples {_n(summary.get('peak_rcof_experimental_raw'), '{:.3f}')} / "
+                f"{_n(summary.get('peak_rcof_experimental_braking_raw'), '{:.3f}')}"
+                if summary.get("peak_rcof_experimental_raw") is not None else "") + ").", "",
              f"| | mu > {c}: RMSE (deg) | mu <= {c}: RMSE (deg) | mu <= {c}: max abs diff (deg) |",
              "|---|---|---|---|"]
     for label, a, b, m in table1_rows(summary):
@@ -55,6 +57,29 @@ def table1_markdown(summary: dict, subject: str) -> str:
                      f"lift, not slip) at mu = {', '.join(f'{m:.2f}' for m in lifted)}." if lifted else
                      f"leading foot never lifted (normal stayed >= {real['lift_threshold_N']:g} N after contact).")]
     return "\n".join(lines) + "\n"
+
+
+def critical_rule_text(summary: dict) -> str:
+    """The rule the sweep's critical mu was found by (sweeps before issue 28: the knee alone)."""
+    crit = summary["criterion"]
+    if crit.get("critical_rule"):
+        return crit["critical_rule"]
+    return f"largest mu whose leading-knee RMSE exceeds {crit['critical_knee_rmse_deg']:g} deg (knee criterion alone)"
+
+
+def critical_side_text(summary: dict) -> str:
+    """The two other numbers beside the critical mu: the knee criterion alone (and how far the heel
+    slid there) and the slip-onset mu (heel slide > the onset threshold, whatever the knee)."""
+    parts = []
+    knee, crit = summary.get("critical_mu_knee_only"), summary["critical_mu"]
+    if "critical_mu_knee_only" in summary and knee != crit:
+        slid = summary.get("heel_slip_at_knee_only_m")
+        parts.append(f"By the knee RMSE alone it would be {_n(knee)}"
+                     + (f" (heel slide {slid * 100:.2f} cm there: not a slip)" if slid is not None else "") + ".")
+    if "slip_onset_mu" in summary:
+        parts.append(f"Slip-onset mu (heel slides > {summary.get('slip_onset_threshold_m', 0.01) * 100:g} cm): "
+                     f"{_n(summary['slip_onset_mu'])}.")
+    return " ".join(parts)
 
 
 def table1_csv(summary: dict) -> str:
@@ -182,8 +207,14 @@ def status_line(summary: dict, folder) -> str:
     head = f"{st}: {summary['iterations']} IPOPT iterations, {summary['wall_time_s']:.1f} s"
     if summary.get("rescue", {}).get("needed"):
         head += f" (swarm rescue: {summary['rescue'].get('status_before')} -> {summary['rescue'].get('status_after')})"
+    gap = summary.get("gap_closing") or {}
+    if gap.get("needed"):
+        tried = ", ".join(f"{a['step']} -> {a['status']}" for a in gap.get("attempts", []))
+        head += f" (closing the gap: {tried or 'nothing tried'})"
     if st == "inconsistent":
         head += f"; NOT A GOOD RUN: IPOPT converged but the forward simulation differs: {summary['dynamic_consistency']['worst']}"
+        if gap.get("advice"):
+            head += f"; {gap['advice']}"
     elif st == "failed":
         head += f"; NOT A GOOD RUN: IPOPT {summary['solver_status']}"
     return f"{head} -> {folder}"
@@ -198,8 +229,14 @@ def sweep_text(summary: dict) -> str:
              f"{t['threads']} threads)"]
     if summary["mu"]["single"] is None:
         pr_s, pr_e = summary.get("peak_rcof_simulated"), summary.get("peak_rcof_experimental")
-        lines.append(f"critical mu {_n(crit, '{:.3f}')}   peak RCOF simulated {_n(pr_s, '{:.3f}')}, "
-                     f"experimental {_n(pr_e, '{:.3f}')}")
+        lines.append(f"critical mu {_n(crit, '{:.3f}')} ({critical_rule_text(summary)})")
+        lines.append(f"  knee criterion alone {_n(summary.get('critical_mu_knee_only'), '{:.3f}')}"
+                     + (f" (heel slide there {summary['heel_slip_at_knee_only_m'] * 100:.2f} cm)"
+                        if summary.get("heel_slip_at_knee_only_m") is not None else "")
+                     + f"; slip-onset mu {_n(summary.get('slip_onset_mu'), '{:.3f}')}")
+        pr_raw = summary.get("peak_rcof_experimental_raw")
+        lines.append(f"peak RCOF simulated {_n(pr_s, '{:.3f}')}, experimental {_n(pr_e, '{:.3f}')} (smoothed)"
+                     + (f" / {pr_raw:.3f} (raw plate samples)" if pr_raw is not None else ""))
         rho = summary.get("spearman_mu_vs_knee_rmse")
         if rho is not None:
             lines.append(f"Spearman rho (mu vs knee RMSE): {rho:.3f}")
@@ -218,7 +255,8 @@ def sweep_text(summary: dict) -> str:
 def sweep_log_line(summary: dict) -> str:
     """The sweep's one-line log (stderr)."""
     return (f"sweep: {summary['mu']['n_trials']} trials in {summary['timing']['trials_s']:.1f} s; critical mu "
-            f"{summary['critical_mu']}; peak RCOF sim {_n(summary.get('peak_rcof_simulated'), '{:.3f}')} exp "
+            f"{summary['critical_mu']} (knee alone {summary.get('critical_mu_knee_only')}, slip onset "
+            f"{summary.get('slip_onset_mu')}); peak RCOF sim {_n(summary.get('peak_rcof_simulated'), '{:.3f}')} exp "
             f"{_n(summary.get('peak_rcof_experimental'), '{:.3f}')} "
             f"(braking {_n(summary.get('peak_rcof_experimental_braking'), '{:.3f}')})")
 

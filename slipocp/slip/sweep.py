@@ -5,7 +5,9 @@ integrated forward for the window from the dry solution's initial state with the
 moments, the trailing foot dry (mu = 1) and the leading foot at mu (exact contact, CVODES).
 Each trial is compared with the dry replay (mu = 1, same integrator): leading hip/knee RMSE and
 max |difference|, divergence onset per joint, heel slip.  The critical mu and Table 1 follow
-(:func:`slipocp.analysis.critical_mu`), beside the simulated and experimental peak RCOF.
+(:func:`slipocp.analysis.critical_mu_of_trials`: knee RMSE above ``critical_knee_rmse_deg`` *and*
+the heel sliding more than ``critical_heel_slip_m``), beside the knee criterion alone, the slip-onset
+mu and the simulated and experimental peak RCOF.
 The trials themselves and their metrics: :class:`slipocp.slip.trials.SlipStudy`.
 """
 from __future__ import annotations
@@ -127,7 +129,10 @@ def _summary(run_dir: Path, subject, plant: Plant, cfg: SlipSweep, mu_record: di
     simulated and experimental peak RCOF of the dry run, Table 1, realism, knee-before-hip onsets."""
     leg = subject.leading_leg
     ok = [r for r in rows if r.get("success")]
-    crit = analysis.critical_mu_of_trials(rows, cfg.critical_knee_rmse_deg) if mu_record["single"] is None else None
+    single = mu_record["single"] is not None
+    crit = None if single else analysis.critical_mu_of_trials(rows, cfg.critical_knee_rmse_deg, cfg.critical_heel_slip_m)
+    knee_only = None if single else analysis.critical_mu_of_trials(rows, cfg.critical_knee_rmse_deg, 0.0)
+    at_knee_only = next((r for r in rows if knee_only is not None and r["mu"] == knee_only), {})
     ok_trials = [tr for tr in trials if tr.success]
     tab = analysis.table1([r["mu"] for r in ok], [tr.q for tr in ok_trials], study.dry.q, plant.pm.idx_q, leg, crit)
     rho = analysis.spearman([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok]) if len(ok) > 2 else None
@@ -142,14 +147,20 @@ def _summary(run_dir: Path, subject, plant: Plant, cfg: SlipSweep, mu_record: di
         "contact": "exact", "integrator": f"CVODES rtol={cfg.rtol:g} atol={cfg.atol:g}",
         "mu": mu_record,
         "criterion": {"critical_knee_rmse_deg": cfg.critical_knee_rmse_deg,
+                      "critical_heel_slip_m": cfg.critical_heel_slip_m,
+                      "critical_rule": analysis.critical_rule(cfg.critical_knee_rmse_deg, cfg.critical_heel_slip_m),
                       "onset_threshold_deg": cfg.onset_threshold_deg},
         "critical_mu": crit,
+        "critical_mu_knee_only": knee_only,
+        "heel_slip_at_knee_only_m": at_knee_only.get("heel_slip_max_m"),
         "peak_rcof_simulated": peak.get("simulated"), "peak_rcof_experimental": peak.get("experimental"),
         "critical_minus_peak_rcof_sim": None if crit is None or peak.get("simulated") is None
         else crit - peak["simulated"],
         "critical_minus_peak_rcof_exp": None if crit is None or peak.get("experimental") is None
         else crit - peak["experimental"],
         "peak_rcof_experimental_braking": peak.get("experimental_braking"),
+        "peak_rcof_experimental_raw": peak.get("experimental_raw"),
+        "peak_rcof_experimental_braking_raw": peak.get("experimental_braking_raw"),
         "peak_rcof_experimental_braking_time_s": peak.get("experimental_braking_time_s"),
         "critical_minus_peak_rcof_exp_braking": None if crit is None or peak.get("experimental_braking") is None
         else crit - peak["experimental_braking"],

@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Optional
 
-from slipocp.analysis import critical_mu
+from slipocp.analysis import critical_mu_of_trials
 from slipocp.config import Recovery
 from slipocp.pipelines import solve_dry
 from slipocp.recovery.case import get_case, recovery_cell
@@ -344,8 +344,9 @@ def _sweep_figures(folder: Path, task: Task) -> dict:
            "critical_mu": crit, "critical_knee_rmse_deg": s["criterion"]["critical_knee_rmse_deg"],
            "critical_minus_braking_rcof_exp": s.get("critical_minus_peak_rcof_exp_braking"),
            "failed_trials": len(s.get("failed_trials") or [])}
+    slip_m = s["criterion"].get("critical_heel_slip_m", 0.0)   # sweeps before issue 28: the knee alone
     for thr in task.params.get("critical_knee_rmse_deg", []):
-        out[f"critical_mu_{thr:g}deg"] = critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], thr)
+        out[f"critical_mu_{thr:g}deg"] = critical_mu_of_trials(ok, thr, slip_m)
     real = s.get("realism") or {}
     out.update({"knee_max_extension_deg": real.get("knee_max_extension_deg"),
                 "knee_max_extension_mu": real.get("knee_max_extension_mu"),

@@ -18,7 +18,7 @@ from slipocp.model.controls import interpolate_moments
 from slipocp.model.plant import Plant
 from slipocp.ocp.solution import DrySolution
 from slipocp.tracking.prepare import Prepared, warnings_of
-from slipocp.tracking.track import consistency_check, status_of
+from slipocp.tracking.verdict import consistency_check, status_of
 
 
 def channel_series(plant: Plant, leg: str, q: np.ndarray, grf: np.ndarray) -> dict:
@@ -176,6 +176,7 @@ def dry_summary(prep: Prepared, sol: DrySolution, ev: dict, run_id: str, tracked
         "dynamic_consistency": ev["dynamic_consistency"],
         "synthetic_trial": "SYNTHETIC" in s.trial.note.upper(),
         "rescue": tracked.rescue if tracked is not None else {"needed": False},
+        "gap_closing": tracked.gap if tracked is not None else {"needed": False},
         "weight_tuning": ({"rounds": tracked.tuning,
                            "final_weights": {"rotation": dict(tracked.problem.tracking.rotation_weight),
                                              "grf": dict(tracked.problem.tracking.grf_weight)}}

@@ -18,70 +18,20 @@ paper's weight rule (:class:`slipocp.config.WeightTuning`) between re-solves.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 from typing import Callable, Optional
-
-import numpy as np
 
 from slipocp import analysis
 from slipocp.config import Problem
-from slipocp.conventions import DRY, GRF_CHANNELS
-from slipocp.model.simulate import Simulator
+from slipocp.conventions import GRF_CHANNELS
 from slipocp.ocp.guess import data_guess, forward_guess
 from slipocp.ocp.homotopy import solve_tracking
 from slipocp.ocp.problem import mesh_times
 from slipocp.ocp.solution import DrySolution
 from slipocp.swarm.pso import run_swarm
+from slipocp.tracking.gap import close_gap
+from slipocp.tracking.verdict import Tracked, consistency_check, status_of
 
-
-def consistency_check(plant, problem: Problem, sol: DrySolution) -> dict:
-    """Forward simulation (exact contact, mu = 1) of a solution's moments from its initial state,
-    compared with the solver's own trajectory: RMS per joint [deg], per GRF channel [N], verdict."""
-
-    sim = Simulator.exact(plant, sol.t_nodes, problem.slip)
-    fwd = sim.run(sol.q0, sol.v0, sol.u, DRY)
-    lim = problem.acceptance
-    bw = plant.total_weight()
-    out = {"forward_success": bool(fwd.success), "limits": {"rotation_rms_deg": lim.consistency_rotation_rms_deg,
-                                                             "grf_rms_N": lim.consistency_grf_rms_fraction_bw * bw},
-           "forward": fwd}
-    if not fwd.success:
-        return {**out, "ok": False, "rms_deg": {}, "grf_rms_N": {}, "max_rms_deg": None, "max_grf_rms_N": None,
-                "worst": "forward simulation failed"}
-    joints = [n for n in plant.pm.coordinate_names if n not in ("pelvis_tx", "pelvis_ty")]
-    rms = analysis.consistency(fwd.t, fwd.q, sol.t, sol.q, joints, plant.pm.idx_q)
-    grf_col = analysis.interpolate(sol.t, sol.grf, fwd.t)
-    grf_rms = {c: float(np.sqrt(np.mean((fwd.grf[k] - grf_col[k]) ** 2))) for k, c in enumerate(GRF_CHANNELS)}
-    tracked = {n: rms[n] for n in problem.tracking.rotations if n in rms}
-    worst_rot = max(tracked, key=tracked.get)
-    worst_grf = max(grf_rms, key=grf_rms.get)
-    ok_rot = tracked[worst_rot] <= lim.consistency_rotation_rms_deg
-    ok_grf = grf_rms[worst_grf] <= out["limits"]["grf_rms_N"]
-    worst = (f"{worst_rot} {tracked[worst_rot]:.2f} deg RMS (limit {lim.consistency_rotation_rms_deg:g}), "
-             f"{worst_grf} {grf_rms[worst_grf]:.1f} N RMS (limit {out['limits']['grf_rms_N']:.1f})")
-    return {**out, "ok": bool(ok_rot and ok_grf), "rms_deg": rms, "tracked_rms_deg": tracked, "grf_rms_N": grf_rms,
-            "max_rms_deg": max(tracked.values()), "max_grf_rms_N": grf_rms[worst_grf], "worst": worst}
-
-
-def status_of(sol: DrySolution, check: dict) -> str:
-    if not sol.success:
-        return "failed"
-    return "converged" if check["ok"] else "inconsistent"
-
-
-@dataclass
-class Tracked:
-    """A dry solve with its verdict, and what it took to get there."""
-
-    sol: DrySolution
-    check: dict
-    status: str
-    problem: Problem
-    rescue: dict = field(default_factory=lambda: {"needed": False})
-    tuning: list = field(default_factory=list)
-    #: wall time [s] of the first staged solve (``solve_s``), its forward-simulation verdict
-    #: (``verdict_s``), the swarm rescue with its re-solve and verdict (``rescue_s``), weight tuning
-    timing: dict = field(default_factory=dict)
+__all__ = ["Tracked", "consistency_check", "status_of", "track"]
 
 
 def _rescue(prep, problem: Problem, progress: bool, verbose: bool, log) -> tuple[Optional[DrySolution], dict]:
@@ -95,6 +45,13 @@ def _rescue(prep, problem: Problem, progress: bool, verbose: bool, log) -> tuple
     sw = run_swarm(prep.plant, prep.window, problem, prep.init, g0.u, iterations=K)
     info = {"needed": True, "swarm_iterations": sw.iterations, "swarm_cost": sw.objective,
             "swarm_wall_time_s": time.perf_counter() - t0}
+    start = sw.history[0][1] if sw.history else None
+    info["swarm_start_cost"] = start
+    if start is not None and not sw.objective < (1.0 - 1e-6) * start:
+        # the swarm did not improve on its first generation (the data's moments among it): a re-solve
+        # from there restarts IPOPT about where it failed - it cannot help
+        return None, {**info, "skipped": f"the swarm did not improve on its start in {sw.iterations} iterations: "
+                                         "no re-solve"}
     try:
         g = forward_guess(prep.plant, t_points, t_nodes, sw.u, prep.init.q, prep.init.v, problem.smoothing,
                           f"swarm ({sw.iterations} iterations)")
@@ -144,7 +101,7 @@ def _tune(prep, result: Tracked, progress: bool, verbose: bool, log) -> Tracked:
         if status != "converged":  # keep the last good solution
             rec["action"] += f"; re-solve {status}, kept the previous solution"
             break
-        result = Tracked(sol, check, status, problem, result.rescue, result.tuning)
+        result = Tracked(sol, check, status, problem, result.rescue, result.tuning, gap=result.gap)
     return result
 
 
@@ -162,36 +119,47 @@ def _better(status_a: str, sol_a: DrySolution, status_b: str, sol_b: DrySolution
 
 
 def track(prep, progress: bool = True, verbose: bool = False, log: Optional[Callable[[str], None]] = None) -> Tracked:
-    """Staged IPOPT solve from the data, verified by forward simulation; swarm rescue when it is not
-    converged; optional weight tuning.  Iterations and wall time in ``sol`` cover all solves."""
+    """Staged IPOPT solve from the data, verified by forward simulation; an `inconsistent` solve goes
+    to :func:`slipocp.tracking.gap.close_gap` (the contact smoothing toward the exact law, a finer
+    mesh), a `failed` one to the swarm rescue; optional weight tuning.  Iterations and wall time in
+    ``sol`` cover all solves."""
     log = log or (lambda m: None)
     problem = prep.problem
     t0 = time.perf_counter()
     sol = solve_tracking(prep.plant, prep.window, problem, prep.init, progress=progress, verbose=verbose, log=log)
     t1 = time.perf_counter()
     check = consistency_check(prep.plant, problem, sol)
-    timing = {"solve_s": t1 - t0, "verdict_s": time.perf_counter() - t1, "rescue_s": 0.0, "tuning_s": 0.0}
+    timing = {"solve_s": t1 - t0, "verdict_s": time.perf_counter() - t1, "gap_s": 0.0, "rescue_s": 0.0,
+              "tuning_s": 0.0}
     result = Tracked(sol, check, status_of(sol, check), problem)
     total_iterations = sol.iterations
     t1 = time.perf_counter()
-    if result.status != "converged" and problem.homotopy.rescue_swarm_iterations > 0:
+    hz = problem.homotopy
+    if result.status == "inconsistent" and (hz.gap_smoothing_factors or hz.gap_mesh_factor > 1):
+        result = close_gap(prep, result, timing["solve_s"], progress, verbose, log)
+        total_iterations += sum(a["iterations"] for a in result.gap["attempts"])
+    timing["gap_s"] = time.perf_counter() - t1
+    t1 = time.perf_counter()
+    if result.status == "inconsistent":
+        result.rescue = {"needed": False, "why": "inconsistent, not failed: a swarm restart re-solves the same "
+                                                 "smoothed NLP on the same mesh (slipocp.tracking.gap)"}
+    elif result.status == "failed" and hz.rescue_swarm_iterations > 0:
         log(f"{result.status}: {check.get('worst') or sol.status}")
         rescued, info = _rescue(prep, problem, progress, verbose, log)
         info["status_before"] = result.status
+        info["status_after"], info["kept"] = result.status, "first solve"
         if rescued is not None:
             total_iterations += rescued.iterations
             r_check = consistency_check(prep.plant, problem, rescued)
             r_status = status_of(rescued, r_check)
             info["status_after"] = r_status
             if _better(r_status, rescued, result.status, result.sol):
-                result = Tracked(rescued, r_check, r_status, problem)
+                result = Tracked(rescued, r_check, r_status, problem, gap=result.gap)
                 info["kept"] = "rescue"
-            else:
-                info["kept"] = "first solve"
         result.rescue = info
     timing["rescue_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
-    if result.status == "converged" and problem.weight_tuning.rounds > 0:
+    if result.status == "converged" and result.problem.weight_tuning.rounds > 0:
         result = _tune(prep, result, progress, verbose, log)
         total_iterations += sum(r.get("iterations", 0) for r in result.tuning)
     timing["tuning_s"] = time.perf_counter() - t1

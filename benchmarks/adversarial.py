@@ -120,7 +120,8 @@ def solve(subject: Path, results: Path, overrides: list) -> tuple[int, Optional[
 
 def row(name: str, summary: dict) -> dict:
     """The numbers of one case: status, worst rotation / shear / normal RMSE and max |error|, raw and smoothed."""
-    out = {"case": name, "status": summary["status"], "iterations": summary["iterations"]}
+    out = {"case": name, "status": summary["status"], "iterations": summary["iterations"],
+           "objective": summary["objective"], "samples": (summary["errors"].get("files") or {})}
     for label, key in (("raw", "errors"), ("smoothed", "errors_smoothed_targets")):
         e = summary.get(key)
         if e is None:
@@ -137,7 +138,7 @@ def row(name: str, summary: dict) -> dict:
 
 def table(rows: list) -> str:
     head = (f"{'case':24s} {'status':12s} {'it':>5s} | {'raw: rot deg':>13s} {'shear N':>12s} {'normal N':>12s} {'acc':>3s} "
-            f"| {'smoothed: rot':>13s} {'shear N':>12s} {'normal N':>12s} {'acc':>3s} | CoP cm")
+            f"| {'smoothed: rot':>13s} {'shear N':>12s} {'normal N':>12s} {'acc':>3s} | CoP cm | objective")
     lines = [head, "  (each cell: worst channel's RMSE / max |error|)"]
     for r in rows:
         cells = []
@@ -150,7 +151,8 @@ def table(rows: list) -> str:
                          f"{e['shear_rmse_N']:5.1f}/{e['shear_max_N']:6.1f} {e['normal_rmse_N']:5.1f}/{e['normal_max_N']:6.1f} "
                          f"{'yes' if e['paper_acceptance'] else 'no':>3s}")
         cop = "none" if r["cop_rmse_cm"] is None else f"{r['cop_rmse_cm']:.1f}"
-        lines.append(f"{r['case']:24s} {r['status']:12s} {r['iterations']:5d} | {cells[0]} | {cells[1]} | {cop}")
+        lines.append(f"{r['case']:24s} {r['status']:12s} {r['iterations']:5d} | {cells[0]} | {cells[1]} | {cop:>6s} "
+                     f"| {r['objective']:.10g}")
     return "\n".join(lines)
 
 

@@ -202,10 +202,10 @@ class Homotopy(StrictModel):
     #: the residual stage (and a first residual-free solve) run on this coarser mesh; the result is
     #: interpolated onto mesh.intervals as the final stage's warm start (0 = same mesh throughout)
     coarse_intervals: Int = Field(20, ge=0, le=2000)
-    #: when the data-guess solve *failed* (IPOPT did not finish), run this many particle-swarm iterations
-    #: from the data's moments and solve again from the swarm's best moment set, unless the swarm found
-    #: nothing better than the data's moments (0 = no rescue).  An `inconsistent` solve is not rescued
-    #: by the swarm - a restart lands on the same smoothed NLP and mesh - but by the gap_* steps below
+    #: when the solve is not `converged` - IPOPT failed, or the forward simulation does not reproduce it
+    #: even after the gap_* steps below - run this many particle-swarm iterations from the data's moments
+    #: and solve again from the swarm's best moment set, unless the swarm did not improve on its start
+    #: (0 = no rescue)
     rescue_swarm_iterations: Int = Field(40, ge=0)
     #: when the solve is `inconsistent` and its gap is the contact smoothing's (slipocp.tracking.gap: a
     #: forward run on the smoothed contact follows the collocation), re-solve from the solution with every

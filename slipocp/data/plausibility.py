@@ -45,8 +45,12 @@ def trial_warnings(window: Window, body_weight_N: float, mass_kg: float, rcof_th
     out = list(window.notes)
     leg = window.leading_leg
     peak, t_peak = window.peak_rcof(leg, rcof_threshold_N)
-    if np.isfinite(peak) and peak > dry_mu:
-        out.append(f"experimental peak RCOF of the leading foot {peak:.2f} at {t_peak * 1000:.0f} ms exceeds the dry "
+    raw, t_raw = window.peak_rcof_raw(leg, rcof_threshold_N)
+    if (np.isfinite(peak) and peak > dry_mu) or (np.isfinite(raw) and raw > dry_mu):
+        if not (np.isfinite(peak) and peak > dry_mu):
+            peak, t_peak = raw, t_raw
+        out.append(f"experimental peak RCOF of the leading foot {peak:.2f} at {t_peak * 1000:.0f} ms (smoothed; raw "
+                   f"plate samples {raw:.2f} at {t_raw * 1000:.0f} ms) exceeds the dry "
                    f"floor's mu {dry_mu:g}: the dry model cannot hold that shear without sliding (heel-strike "
                    "transient, a wrong CoP/force column or a wrong t = 0?); the tracking cannot meet it")
     missing = window.raw.no_cop

@@ -85,6 +85,14 @@ class Window:
         g = self.grf_at(side or self.leading_leg, t)
         return peak_rcof(t, g.fx, g.fy, threshold)
 
+    def peak_rcof_raw(self, side: Optional[Side] = None, threshold: float = 50.0) -> tuple[float, float]:
+        """(peak RCOF, time [s]) of one foot over [0, window_s] from the force plate's own samples
+        (file time - heel contact), beside the smoothed :meth:`peak_rcof`."""
+        t = self.raw.grf_time - self.heel_contact_s
+        keep = (t >= -1e-9) & (t <= self.window_s + 1e-9)
+        g = self.raw.grf[side or self.leading_leg]
+        return peak_rcof(t[keep], g.fx[keep], g.fy[keep], threshold)
+
 
 def _check_times(t, t_max: float) -> np.ndarray:
     t = np.asarray(t, dtype=float)

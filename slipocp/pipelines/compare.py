@@ -50,11 +50,11 @@ def judge(prep: Prepared, sim: Simulator, cost: SampleCost, sol: DrySolution, sa
     tr = sim.run(prep.init.q, prep.init.v, sol.u)
     Xs = np.vstack([tr.q, tr.v])[:, sample_idx]
     c, worst = cost(Xs[: prep.plant.nq], tr.grf[:, sample_idx])
-    errors = analysis.tracking_errors(prep.window, prep.problem.tracking.rotations, prep.plant.pm.idx_q,
-                                      tr.t, tr.q, tr.grf)
+    args = (prep.window, prep.problem.tracking.rotations, prep.plant.pm.idx_q, tr.t, tr.q, tr.grf)
     dt = sol.t_nodes[1] - sol.t_nodes[0]
-    return {"eq3_cost": c, "worst": worst, "errors": errors, "smoothness": analysis.moment_smoothness(sol.u, dt),
-            "trajectory": tr}
+    return {"eq3_cost": c, "worst": worst, "errors": analysis.raw_tracking_errors(*args),
+            "errors_smoothed_targets": analysis.tracking_errors(*args),
+            "smoothness": analysis.moment_smoothness(sol.u, dt), "trajectory": tr}
 
 
 def critical_of(prep: Prepared, sol: DrySolution) -> Optional[float]:
@@ -182,6 +182,7 @@ def _summary(prep, ip, swarm_sol, warm, judged, crit, K, at_K, iters) -> dict:
     def block(name, sol):
         j = judged[name]
         return {"eq3_cost_forward": j["eq3_cost"], "max_errors": j["worst"], "errors": j["errors"],
+                "errors_smoothed_targets": j["errors_smoothed_targets"],
                 "moment_smoothness_mean_sq_second_diff": j["smoothness"], "wall_time_s": sol.wall_time_s,
                 "iterations": sol.iterations, "objective_evaluations": sol.evaluations, "status": sol.status,
                 "own_objective": sol.objective, "critical_mu": crit[name]}

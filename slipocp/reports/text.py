@@ -100,10 +100,13 @@ def compare_markdown(summary: dict) -> str:
         return f"| {label} | {_n(a, fmt)} | {_n(b, fmt)} |"
 
     s_ip, s_sw = ip["errors"]["summary"], sw["errors"]["summary"]
+    m_ip, m_sw = ((ip.get("errors_smoothed_targets") or ip["errors"])["summary"],
+                  (sw.get("errors_smoothed_targets") or sw["errors"])["summary"])
     lines = [
         f"# Deterministic vs stochastic - {summary['subject']}", "",
         "Both final moment sets re-evaluated with the same forward simulation (CVODES, exact contact) and the same "
-        "eq. 3 on the 20 data samples; neither is judged by its own surrogate.", "",
+        "eq. 3 on the 20 data samples (the smoothed targets); neither is judged by its own surrogate. Errors: against "
+        "the raw files, against the smoothed targets in parentheses.", "",
         f"Swarm budget: {summary['swarm_budget_iterations']} iterations (paper: 5000).", "",
         "| | IPOPT (collocation) | PSO + Nelder-Mead (paper) |", "|---|---|---|",
         row("eq. 3 cost (forward simulation)", "eq3_cost_forward", "{:.4g}"),
@@ -112,12 +115,17 @@ def compare_markdown(summary: dict) -> str:
         row("objective evaluations", "objective_evaluations", "{:d}"),
         row("moment smoothness, mean squared 2nd difference ((N m/s^2)^2)", "moment_smoothness_mean_sq_second_diff",
             "{:.3g}"),
-        f"| rotation RMSE, worst channel (deg) | {s_ip['rotation_rmse_deg_max']:.2f} | {s_sw['rotation_rmse_deg_max']:.2f} |",
-        f"| shear / normal RMSE, worst (N) | {s_ip['shear_rmse_N_max']:.1f} / {s_ip['normal_rmse_N_max']:.1f} | "
-        f"{s_sw['shear_rmse_N_max']:.1f} / {s_sw['normal_rmse_N_max']:.1f} |",
-        f"| max errors rotation / shear / normal | {s_ip['rotation_max_abs_deg']:.1f} deg / {s_ip['shear_max_abs_N']:.0f} N"
-        f" / {s_ip['normal_max_abs_N']:.0f} N | {s_sw['rotation_max_abs_deg']:.1f} deg / {s_sw['shear_max_abs_N']:.0f} N"
-        f" / {s_sw['normal_max_abs_N']:.0f} N |",
+        f"| rotation RMSE, worst channel (deg): raw files (smoothed targets) | {s_ip['rotation_rmse_deg_max']:.2f} "
+        f"({m_ip['rotation_rmse_deg_max']:.2f}) | {s_sw['rotation_rmse_deg_max']:.2f} ({m_sw['rotation_rmse_deg_max']:.2f}) |",
+        f"| shear / normal RMSE, worst (N): raw files (smoothed targets) | {s_ip['shear_rmse_N_max']:.1f} / "
+        f"{s_ip['normal_rmse_N_max']:.1f} ({m_ip['shear_rmse_N_max']:.1f} / {m_ip['normal_rmse_N_max']:.1f}) | "
+        f"{s_sw['shear_rmse_N_max']:.1f} / {s_sw['normal_rmse_N_max']:.1f} ({m_sw['shear_rmse_N_max']:.1f} / "
+        f"{m_sw['normal_rmse_N_max']:.1f}) |",
+        f"| max errors rotation / shear / normal: raw files (smoothed targets) | {s_ip['rotation_max_abs_deg']:.1f} deg / "
+        f"{s_ip['shear_max_abs_N']:.0f} N / {s_ip['normal_max_abs_N']:.0f} N ({m_ip['rotation_max_abs_deg']:.1f} / "
+        f"{m_ip['shear_max_abs_N']:.0f} / {m_ip['normal_max_abs_N']:.0f}) | {s_sw['rotation_max_abs_deg']:.1f} deg / "
+        f"{s_sw['shear_max_abs_N']:.0f} N / {s_sw['normal_max_abs_N']:.0f} N ({m_sw['rotation_max_abs_deg']:.1f} / "
+        f"{m_sw['shear_max_abs_N']:.0f} / {m_sw['normal_max_abs_N']:.0f}) |",
         row("critical mu", "critical_mu", "{:.2f}"),
         "",
         f"Lower cost: **{summary['lower_cost'] or 'undecided (a forward simulation failed, its cost is not finite)'}**"
@@ -275,8 +283,11 @@ def inspect_text(info: dict) -> str:
                  f"simulated, data truncated at {w['truncate_s'] * 1000:.0f} ms, {w['samples']} samples at "
                  f"{w['resample_hz']:g} Hz")
     lines.append(f"  belt speed: {info['belt_speed_m_s']:.3f} m/s" + ("  (overground)" if info["belt_speed_m_s"] == 0 else ""))
-    lines.append(f"  peak experimental RCOF: {side[lead]} (leading) {pr['leading']:.3f} at {pr['leading_time_s'] * 1000:.0f} ms;"
-                 f" trailing {pr['trailing']:.3f} at {pr['trailing_time_s'] * 1000:.0f} ms")
+    raw = info.get("peak_rcof_experimental_raw")
+    lines.append(f"  peak experimental RCOF (smoothed GRF): {side[lead]} (leading) {pr['leading']:.3f} at "
+                 f"{pr['leading_time_s'] * 1000:.0f} ms; trailing {pr['trailing']:.3f} at {pr['trailing_time_s'] * 1000:.0f} ms"
+                 + (f"; raw plate samples: leading {raw['leading']:.3f} at {raw['leading_time_s'] * 1000:.0f} ms, "
+                    f"trailing {raw['trailing']:.3f} at {raw['trailing_time_s'] * 1000:.0f} ms" if raw else ""))
     el, gr = info["elements_per_foot"], info["planar_element_groups_per_foot"]
     lines.append(f"  contact elements per foot: left {el['l']}, right {el['r']} (planar groups: {gr['l']}, {gr['r']})")
     imp = info["vertical_impulse"]

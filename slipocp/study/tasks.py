@@ -299,7 +299,9 @@ def _dry_figures(folder: Path, task: Task) -> dict:
     out = {"dry_status": s.get("status"), "iterations": s.get("iterations"), "solve_wall_s": s.get("wall_time_s"),
            "elements_per_foot": (s.get("elements_per_foot") or {}).get(s.get("leading_leg"))}
     for name, e in ((s.get("errors") or {}).get("channels") or {}).items():
-        out[f"rmse_{name}"] = e.get("rmse")
+        out[f"rmse_{name}"] = e.get("rmse")   # against the raw files (issue 28), the smoothed targets beside
+    for name, e in ((s.get("errors_smoothed_targets") or {}).get("channels") or {}).items():
+        out[f"rmse_smoothed_{name}"] = e.get("rmse")
     lead = (s.get("cop_error") or {}).get(s.get("leading_leg")) or {}
     out["cop_rmse_leading_m"] = lead.get("rmse_m")
     pr = s.get("peak_rcof") or {}

@@ -15,9 +15,10 @@ Each cause has a known remedy, tried from the solution itself (no restart from t
 
 The diagnosed remedy runs first, then the other.  A remedy stops when a step does not shrink the
 gap by :data:`MIN_GAIN` (it cannot help), all stop at `converged` or after ``homotopy.gap_budget`` x
-the first solve's wall time.  A particle-swarm restart is not tried: it re-solves the same NLP on
-the same mesh and lands on the same gap (the issue's trial: 5.6x the solve's time, nothing changed).
-What is left is said as settings to change (:func:`advice`).
+the first solve's wall time.  Only then does :mod:`slipocp.tracking.track` try the particle-swarm
+restart (another local optimum of the same NLP; on the issue's trial it ran 5.6x the solve's time and
+changed nothing; on subject 2 with 10 intervals it found a consistent optimum in 5.8x, where the mesh
+remedy takes 1.1x).  What is left is said as settings to change (:func:`advice`).
 """
 from __future__ import annotations
 
@@ -61,7 +62,8 @@ def close_gap(prep, result, first_solve_s: float, progress: bool = False, verbos
     order = ["mesh", "smoothing"] if diag["cause"] == "mesh" else ["smoothing", "mesh"]
     best = result
     for remedy in order:
-        for problem, label in _steps(remedy, result.problem):
+        for change, label in _steps(remedy, result.problem):
+            problem = change(best.problem)   # on top of what the best solution so far was solved with
             if best.status == "converged":
                 break
             if time.perf_counter() - t0 > record["budget_s"]:
@@ -88,6 +90,7 @@ def close_gap(prep, result, first_solve_s: float, progress: bool = False, verbos
         if best.status == "converged" or "stopped" in record:
             break
     record.update({"status_after": best.status, "worst_after": best.check.get("worst"),
+                   "check_after": {k: best.check.get(k) for k in ("gap_ratio", "worst_channel", "worst_time_s")},
                    "wall_time_s": time.perf_counter() - t0,
                    "settings": _settings(best.problem, result.problem)})
     record["advice"] = advice(record, best.problem)
@@ -95,16 +98,18 @@ def close_gap(prep, result, first_solve_s: float, progress: bool = False, verbos
     return best
 
 
-def _steps(remedy: str, problem: Problem):
-    """(problem, label) of each step of one remedy, from the first solve's problem."""
-    hz = problem.homotopy
+def _steps(remedy: str, first: Problem):
+    """(change, label) of each step of one remedy: ``change(problem)`` sets the smoothing widths to the
+    first solve's times a factor, or the mesh to its intervals times ``gap_mesh_factor``, leaving the
+    other setting as the best solution so far had it."""
+    hz = first.homotopy
     if remedy == "smoothing":
         for f in hz.gap_smoothing_factors:
-            sm = problem.smoothing.scaled(f).model_copy(update={"continuation": (1.0,)})
-            yield problem.model_copy(update={"smoothing": sm}), f"contact smoothing widths x{f:g}"
+            sm = first.smoothing.scaled(f).model_copy(update={"continuation": (1.0,)})
+            yield (lambda p, sm=sm: p.model_copy(update={"smoothing": sm})), f"contact smoothing widths x{f:g}"
     elif hz.gap_mesh_factor > 1:
-        n = problem.mesh.intervals * hz.gap_mesh_factor
-        yield problem.model_copy(update={"mesh": problem.mesh.model_copy(update={"intervals": n})}), f"mesh {n} intervals"
+        n = first.mesh.intervals * hz.gap_mesh_factor
+        yield (lambda p: p.model_copy(update={"mesh": p.mesh.model_copy(update={"intervals": n})})), f"mesh {n} intervals"
 
 
 def _guess(prep, problem: Problem, sol):
@@ -136,8 +141,9 @@ def advice(record: dict, problem: Problem) -> str:
         done = ", ".join(f"{k} {v:g}" for k, v in record["settings"].items())
         return f"closed by {done}; to start there next time: " + _as_sets(record["settings"], problem)
     diag, tried = record["diagnosis"], record["attempts"]
-    where = (f"{diag['worst_channel']} departs most at {diag['worst_time_s'] * 1e3:.0f} ms"
-             if diag.get("worst_time_s") is not None else "the forward simulation failed")
+    last = record.get("check_after") or {}
+    where = (f"{last['worst_channel']} departs most at {last['worst_time_s'] * 1e3:.0f} ms"
+             if last.get("worst_time_s") is not None else "the forward simulation failed")
     hz = problem.homotopy
     next_sets = []
     if diag["cause"] == "smoothing" or any(a["remedy"] == "smoothing" and a.get("kept") for a in tried):
@@ -148,8 +154,10 @@ def advice(record: dict, problem: Problem) -> str:
     if "stopped" in record:
         next_sets.append(f"--set homotopy.gap_budget={2 * hz.gap_budget:g}")
     lim = problem.acceptance
-    return (f"{where} (the {diag['cause']} is the larger part: smoothed-contact forward gap ratio "
-            f"{diag['mesh_gap_ratio']:.2f} of {diag['gap_ratio']:.2f}); try " + " or ".join(next_sets)
+    cause = ("the mesh's: the forward run on the solver's own smoothed contact misses too" if diag["cause"] == "mesh"
+             else "the contact smoothing's: the forward run on the smoothed contact follows the collocation")
+    return (f"{where}; the gap was {cause} ({diag['mesh_gap_ratio']:.2f} x the limit, exact contact "
+            f"{diag['gap_ratio']:.2f} x); try " + " or ".join(next_sets)
             + f"; or accept a larger gap with --set acceptance.consistency_rotation_rms_deg="
               f"{2 * lim.consistency_rotation_rms_deg:g} (the slips then replay moments that miss the tracked "
               "motion by that much); see the trial's warnings for what the model cannot do")

@@ -120,9 +120,9 @@ def _better(status_a: str, sol_a: DrySolution, status_b: str, sol_b: DrySolution
 
 def track(prep, progress: bool = True, verbose: bool = False, log: Optional[Callable[[str], None]] = None) -> Tracked:
     """Staged IPOPT solve from the data, verified by forward simulation; an `inconsistent` solve goes
-    to :func:`slipocp.tracking.gap.close_gap` (the contact smoothing toward the exact law, a finer
-    mesh), a `failed` one to the swarm rescue; optional weight tuning.  Iterations and wall time in
-    ``sol`` cover all solves."""
+    first to :func:`slipocp.tracking.gap.close_gap` (the contact smoothing toward the exact law, a
+    finer mesh); what is still not `converged` gets the swarm rescue (skipped when the swarm does not
+    improve on its start); optional weight tuning.  Iterations and wall time in ``sol`` cover all solves."""
     log = log or (lambda m: None)
     problem = prep.problem
     t0 = time.perf_counter()
@@ -140,21 +140,19 @@ def track(prep, progress: bool = True, verbose: bool = False, log: Optional[Call
         total_iterations += sum(a["iterations"] for a in result.gap["attempts"])
     timing["gap_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
-    if result.status == "inconsistent":
-        result.rescue = {"needed": False, "why": "inconsistent, not failed: a swarm restart re-solves the same "
-                                                 "smoothed NLP on the same mesh (slipocp.tracking.gap)"}
-    elif result.status == "failed" and hz.rescue_swarm_iterations > 0:
-        log(f"{result.status}: {check.get('worst') or sol.status}")
-        rescued, info = _rescue(prep, problem, progress, verbose, log)
+    if result.status != "converged" and hz.rescue_swarm_iterations > 0:
+        # the last resort, on the problem the gap closing ended with (its mesh and smoothing)
+        log(f"{result.status}: {result.check.get('worst') or result.sol.status}")
+        rescued, info = _rescue(prep, result.problem, progress, verbose, log)
         info["status_before"] = result.status
         info["status_after"], info["kept"] = result.status, "first solve"
         if rescued is not None:
             total_iterations += rescued.iterations
-            r_check = consistency_check(prep.plant, problem, rescued)
+            r_check = consistency_check(prep.plant, result.problem, rescued)
             r_status = status_of(rescued, r_check)
             info["status_after"] = r_status
             if _better(r_status, rescued, result.status, result.sol):
-                result = Tracked(rescued, r_check, r_status, problem, gap=result.gap)
+                result = Tracked(rescued, r_check, r_status, result.problem, gap=result.gap)
                 info["kept"] = "rescue"
         result.rescue = info
     timing["rescue_s"] = time.perf_counter() - t1

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -27,10 +25,6 @@ ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("adversarial", ROOT / "benchmarks" / "adversarial.py")
 adversarial = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(adversarial)
-
-
-def _cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "slipocp", *map(str, args)], capture_output=True, text=True, cwd=cwd)
 
 
 @pytest.fixture(scope="module")
@@ -256,20 +250,38 @@ def test_advice_names_settings():
 
 
 # ------------------------------------------------------------------------------------------ must show: variants
-def _pipeline(subject: Path, tmp_path: Path, sets: list) -> dict:
-    proc = _cli("inspect", subject, "--json")
-    assert proc.returncode == 0, proc.stderr
-    info = json.loads(proc.stdout)
+def _slipocp(capsys, *args) -> tuple[int, str, str]:
+    """``python -m slipocp ARGS`` in this process (the CLI's own main; saves the interpreter start and the
+    imports of four commands per variant): (exit code, stdout, stderr)."""
+    from slipocp.cli import main
+
+    capsys.readouterr()
+    code = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _pipeline(capsys, variant: str, shared: Path, tmp_path: Path, sets: list) -> dict:
+    """init (no hand edits) -> inspect -> solve (short mesh) -> sweep (0.3 to 0.1) of one variant."""
+    files = adversarial.write_variant(variant, tmp_path / "files", shared)
+    subject = tmp_path / "files" / f"{variant}.yaml"
+    code, out, err = _slipocp(capsys, "init", "--osim", files["osim"], "--ik", files["ik"], "--grf", files["grf"],
+                              "--external-loads", files["xml"], "--leg", files["leg"], "--out", subject)
+    assert code == 0, err
+    code, out, err = _slipocp(capsys, "inspect", subject, "--json")
+    assert code == 0, err
+    info = json.loads(out)
     results = tmp_path / "results"
-    proc = _cli("solve", subject, *[a for s in sets for a in ("--set", s)], "--results", results, "--quiet")
-    table = proc.stdout
+    code, table, err = _slipocp(capsys, "solve", subject, *[a for s in sets for a in ("--set", s)], "--results",
+                                results)
     (run,) = [p for p in (results / subject.stem).iterdir() if p.is_dir()]
     summary = json.loads((run / "summary.json").read_text())
-    assert proc.returncode == 0, (summary["status"], table, proc.stderr[-2000:])
-    sweep = _cli("sweep", run, "--mu-start", "0.3", "--mu-step", "0.05", "--mu-floor", "0.1", "--quiet")
-    assert sweep.returncode == 0, sweep.stderr
+    assert code == 0, (summary["status"], table, err[-2000:])
+    code, sweep_out, err = _slipocp(capsys, "sweep", run, "--mu-start", "0.3", "--mu-step", "0.05", "--mu-floor", "0.1",
+                                    "--quiet")
+    assert code == 0, err
     swept = json.loads(next(run.glob("sweep*/sweep.json")).read_text())
-    return {"info": info, "summary": summary, "table": table, "run": run, "sweep_text": sweep.stdout, "sweep": swept}
+    return {"info": info, "summary": summary, "table": table, "run": run, "sweep_text": sweep_out, "sweep": swept}
 
 
 def _raw_beside_smoothed(out: dict) -> None:
@@ -285,8 +297,8 @@ def _raw_beside_smoothed(out: dict) -> None:
 
 
 @pytest.mark.slow
-def test_variant_unloaded_cop_garbage(shared_data, tmp_path):
-    out = _pipeline(adversarial.init_variant("cop_garbage", tmp_path / "v", shared_data), tmp_path, ["mesh.intervals=20"])
+def test_variant_unloaded_cop_garbage(capsys, shared_data, tmp_path):
+    out = _pipeline(capsys, "cop_garbage", shared_data, tmp_path, ["mesh.intervals=20"])
     _raw_beside_smoothed(out)
     cop = out["summary"]["cop_error"]["l"]
     assert cop["samples"] > 50 and cop["rmse_m"] < 0.05   # the plate's loaded samples, in metres
@@ -294,21 +306,21 @@ def test_variant_unloaded_cop_garbage(shared_data, tmp_path):
 
 
 @pytest.mark.slow
-def test_variant_file_without_cop(shared_data, tmp_path):
-    out = _pipeline(adversarial.init_variant("cop_zero", tmp_path / "v", shared_data), tmp_path, ["mesh.intervals=20"])
+def test_variant_file_without_cop(capsys, shared_data, tmp_path):
+    out = _pipeline(capsys, "cop_zero", shared_data, tmp_path, ["mesh.intervals=20"])
     _raw_beside_smoothed(out)
     s = out["summary"]
     assert all(s["cop_error"][side]["rmse_m"] is None for side in FEET)
     assert s["cop_error"]["no_cop_in_file"] == ["l", "r"]
-    assert "CoP error" not in out["table"] and out["table"].count("no centre of pressure") == 1
+    assert "CoP error (normal" not in out["table"] and out["table"].count("no centre of pressure") == 1
     assert sum("no centre of pressure" in w for w in out["info"]["warnings"]) == 1
 
 
 @pytest.mark.slow
-def test_variant_first_sample_loaded_on_the_right(shared_data, tmp_path):
+def test_variant_first_sample_loaded_on_the_right(capsys, shared_data, tmp_path):
     """The right foot leads from the first sample, the left is in late stance there with no data before
     t = 0: the raw files see the trailing foot's first milliseconds that the 100 Hz targets skip."""
-    out = _pipeline(adversarial.init_variant("right_first", tmp_path / "v", shared_data), tmp_path,
+    out = _pipeline(capsys, "right_first", shared_data, tmp_path,
                     ["mesh.intervals=20", "contact.elements_per_foot=15", "contact.spacing_m=0.04"])
     _raw_beside_smoothed(out)
     s = out["summary"]

@@ -17,7 +17,7 @@ differ - never by hand afterwards: ``slipocp init`` writes its subject file, the
 The table prints, per case, the solve's status and its errors against the raw files (at the files'
 own sample times inside the window) beside the errors against the smoothed targets it tracked;
 the shipped subjects (their default solves) are rows too unless ``--only`` leaves them out.
-``--short`` solves on the short mesh of the slow tests (20 intervals, 15 elements 4 cm apart).
+``--short`` solves on the short mesh of the slow tests (:data:`SHORT`).
 """
 from __future__ import annotations
 
@@ -34,7 +34,11 @@ from slipocp.formats.sto import read_sto, write_sto
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data" / "opensim_subject01"
-SHORT = ["mesh.intervals=20", "contact.elements_per_foot=15", "contact.spacing_m=0.04"]
+#: the short mesh of the slow tests (tests/test_against_raw.py), per case: 20 intervals; the right_first
+#: variant also with 15 elements 4 cm apart - on 89 elements its residual stage does not finish in
+#: 1000 iterations (failed, 6.5 min), the left-leading ones do not finish with 15 (measured, issue 28)
+SHORT = {"right_first": ["mesh.intervals=20", "contact.elements_per_foot=15", "contact.spacing_m=0.04"]}
+SHORT_DEFAULT = ["mesh.intervals=20"]
 #: the right heel contact of the shared trial [s] (inspect) and the cut of ``right_first``
 RIGHT_HC_S, RIGHT_END_S = 0.618, 1.5
 #: an unloaded plate: below this vertical force [N] ``cop_garbage`` writes M / F garbage
@@ -165,11 +169,11 @@ def main() -> int:
     args = ap.parse_args()
     shipped = ["opensim_subject01", "subject1", "subject2"]
     names = args.only.split(",") if args.only else list(VARIANTS) + shipped
-    over = SHORT if args.short else []
     rows = []
     for name in names:
         folder = args.out / name
         subject = ROOT / "subjects" / f"{name}.yaml" if name in shipped else init_variant(name, folder)
+        over = SHORT.get(name, SHORT_DEFAULT) if args.short else []
         code, summary, text = solve(subject, folder / "results", over)
         if summary is None:
             print(f"{name}: no summary (exit {code}): {text.strip().splitlines()[-1:]}", file=sys.stderr)

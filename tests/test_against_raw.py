@@ -147,6 +147,9 @@ def test_raw_window_is_overground_like_the_model(real_window_subject, shared_dat
     np.testing.assert_allclose(raw["cop_x"][0][on], lab[on] + w.belt_speed_m_s * (t_file[keep][on] - w.heel_contact_s),
                                atol=1e-12)
     np.testing.assert_allclose(raw["grf"][1], fy)
+    fx = np.array(g.column("1_ground_force_vx"))[keep]
+    peak = analysis.peak_rcof(t_file[keep] - w.heel_contact_s, fx, fy, 50.0)
+    assert w.peak_rcof_raw("l", 50.0) == pytest.approx(peak)
 
 
 def _summary_stub(no_cop: bool) -> dict:
@@ -298,7 +301,7 @@ def _raw_beside_smoothed(out: dict) -> None:
 
 @pytest.mark.slow
 def test_variant_unloaded_cop_garbage(capsys, shared_data, tmp_path):
-    out = _pipeline(capsys, "cop_garbage", shared_data, tmp_path, ["mesh.intervals=20"])
+    out = _pipeline(capsys, "cop_garbage", shared_data, tmp_path, adversarial.SHORT_DEFAULT)
     _raw_beside_smoothed(out)
     cop = out["summary"]["cop_error"]["l"]
     assert cop["samples"] > 50 and cop["rmse_m"] < 0.05   # the plate's loaded samples, in metres
@@ -307,7 +310,7 @@ def test_variant_unloaded_cop_garbage(capsys, shared_data, tmp_path):
 
 @pytest.mark.slow
 def test_variant_file_without_cop(capsys, shared_data, tmp_path):
-    out = _pipeline(capsys, "cop_zero", shared_data, tmp_path, ["mesh.intervals=20"])
+    out = _pipeline(capsys, "cop_zero", shared_data, tmp_path, adversarial.SHORT_DEFAULT)
     _raw_beside_smoothed(out)
     s = out["summary"]
     assert all(s["cop_error"][side]["rmse_m"] is None for side in FEET)
@@ -320,8 +323,7 @@ def test_variant_file_without_cop(capsys, shared_data, tmp_path):
 def test_variant_first_sample_loaded_on_the_right(capsys, shared_data, tmp_path):
     """The right foot leads from the first sample, the left is in late stance there with no data before
     t = 0: the raw files see the trailing foot's first milliseconds that the 100 Hz targets skip."""
-    out = _pipeline(capsys, "right_first", shared_data, tmp_path,
-                    ["mesh.intervals=20", "contact.elements_per_foot=15", "contact.spacing_m=0.04"])
+    out = _pipeline(capsys, "right_first", shared_data, tmp_path, adversarial.SHORT["right_first"])
     _raw_beside_smoothed(out)
     s = out["summary"]
     assert s["leading_leg"] == "r" and any("already loaded at the first sample" in w for w in out["info"]["warnings"])

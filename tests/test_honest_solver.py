@@ -40,7 +40,7 @@ def test_every_offered_scheme_meets_the_same_acceptance(scheme, prepared, tracke
     assert res.status == "converged", (res.sol.status, res.check.get("worst"))
     assert not res.rescue["needed"]
     ev = evaluate_dry(prep, res.sol, res.check)
-    s = ev["errors"]["summary"]
+    s = ev["errors_smoothed_targets"]["summary"]   # the schemes are judged on what they are given to track
     assert s["rotation_max_abs_deg"] < 10 and s["shear_max_abs_N"] < 25 and s["normal_max_abs_N"] < 100
     assert s["rotation_rmse_deg_max"] <= 2.0 and s["shear_rmse_N_max"] <= 15.0 and s["normal_rmse_N_max"] <= 25.0
     dc = ev["dynamic_consistency"]

@@ -30,7 +30,10 @@ def test_reduced_reproduction_reads_its_runs(tmp_path):
     assert summary == json.loads(json.dumps(dry))                    # the report used the file's content
     paper, ours = _row(md, "leading knee RMSE (deg)")
     assert paper == f"<{PAPER['subject2']['lead_knee_rmse_deg']:.1f}"
-    assert float(ours) == pytest.approx(summary["errors"]["channels"]["knee_angle_l"]["rmse"], abs=0.005)
+    raw, smoothed = ours.split()   # against the raw files, the smoothed targets in parentheses (issue 28)
+    assert float(raw) == pytest.approx(summary["errors"]["channels"]["knee_angle_l"]["rmse"], abs=0.005)
+    assert float(smoothed.strip("()")) == pytest.approx(
+        summary["errors_smoothed_targets"]["channels"]["knee_angle_l"]["rmse"], abs=0.005)
     paper, ours = _row(md, "peak RCOF, simulation")
     assert float(ours) == pytest.approx(summary["peak_rcof"]["simulated"], abs=5e-4)
     sweep = json.loads(next((tmp_path / "subject2" / dry["run_id"]).glob("sweep*/sweep.json")).read_text())

@@ -11,9 +11,12 @@ slip trials' plant), reproduces it.  Status of a dry run:
 * ``inconsistent`` - IPOPT succeeded but the forward simulation disagrees;
 * ``failed`` - IPOPT did not succeed.
 
-:func:`track` adds the two recoveries of issue 10: a particle-swarm *rescue* when the data-guess
-solve is not converged (the swarm's best moments, forward-simulated, become IPOPT's start), and the
-paper's weight rule (:class:`slipocp.config.WeightTuning`) between re-solves.
+(The verdict itself is :mod:`slipocp.tracking.verdict`.)  :func:`track` adds the recoveries: for an
+`inconsistent` solve first :func:`slipocp.tracking.gap.close_gap` (issue 28: the mesh or the contact
+smoothing, diagnosed, then refined from the solution itself); then, for what is still not
+converged, the particle-swarm *rescue* of issue 10 (the swarm's best moments, forward-simulated,
+become IPOPT's start; skipped when the swarm does not improve on its start); and the paper's weight
+rule (:class:`slipocp.config.WeightTuning`) between re-solves.
 """
 from __future__ import annotations
 

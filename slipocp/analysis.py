@@ -256,12 +256,26 @@ def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg:
     return max(bad) if bad else None
 
 
+def heel_slip_on_floor(t: np.ndarray, heel_x: np.ndarray, heel_x_dry: np.ndarray, lift_s: float) -> float:
+    """The leading heel's largest extra forward travel vs the dry replay [m] while the foot is on the
+    floor: before ``lift_s`` (NaN = it never lifted: the whole window).  Travel after a lift is in the
+    air, not a slide (:func:`slip_realism`)."""
+    t, d = np.asarray(t, float), np.asarray(heel_x, float) - np.asarray(heel_x_dry, float)
+    on = t < lift_s if np.isfinite(lift_s) else np.ones(t.shape, bool)
+    return float(np.max(d[on])) if on.any() else 0.0
+
+
 def heel_slid(row: Mapping, threshold_m: float) -> bool:
     """Whether a successful trial row's leading heel slid more than ``threshold_m`` beyond the dry
-    replay, the foot not having lifted (heel travel in the air is no slip): the slip-onset rule of
-    :func:`slip_onset_mu`."""
-    return bool(row.get("success") and not row.get("leading_foot_lifted")
-                and row.get("heel_slip_max_m") is not None and row["heel_slip_max_m"] > threshold_m)
+    replay while on the floor (``heel_slip_on_floor_m``: before any lift - a slip that ends with the
+    foot off the floor still slid); rows without it (sweeps before issue 28) count only when the foot
+    never lifted.  The slip-onset rule of :func:`slip_onset_mu`."""
+    if not row.get("success"):
+        return False
+    slide = row.get("heel_slip_on_floor_m")
+    if slide is None:
+        slide = None if row.get("leading_foot_lifted") else row.get("heel_slip_max_m")
+    return slide is not None and np.isfinite(slide) and slide > threshold_m
 
 
 def critical_mu_of_trials(rows: Sequence[dict], threshold_deg: float,
@@ -281,8 +295,8 @@ def critical_rule(threshold_deg: float, heel_slip_m: float) -> str:
     knee = f"the largest mu whose leading-knee RMSE vs the dry replay exceeds {threshold_deg:g} deg"
     if heel_slip_m <= 0:
         return knee + " (knee criterion alone)"
-    return knee + (f" and whose leading heel slides more than {heel_slip_m * 100:g} cm beyond the dry replay"
-                   ", a lifted foot not counted")
+    return knee + (f" and whose leading heel slides more than {heel_slip_m * 100:g} cm beyond the dry replay "
+                   "while on the floor")
 
 
 #: extra forward heel travel vs the dry replay [m] that counts as the onset of slipping (slip_onset_mu)
@@ -291,9 +305,10 @@ SLIP_ONSET_M = 0.01
 
 def slip_onset_mu(rows: Sequence[dict], threshold_m: float = SLIP_ONSET_M) -> Optional[float]:
     """The largest μ of a sweep's trial rows whose leading heel slides more than ``threshold_m`` beyond
-    the dry replay (successful trials, lifts left out), else None.  Why beside the critical μ: the
-    friction demand (peak RCOF) predicts where the heel starts to slide; the critical μ's criterion
-    (knee RMSE > x°) is a threshold on the consequence and crosses one or two μ steps lower."""
+    the dry replay while on the floor (:func:`heel_slid`; successful trials), else None.  Why beside
+    the critical μ: the friction demand (peak RCOF) predicts where the heel starts to slide; the
+    critical μ's criterion (knee RMSE > x°) is a threshold on the consequence and crosses one or two
+    μ steps lower."""
     slid = [r["mu"] for r in rows if heel_slid(r, threshold_m)]
     return max(slid) if slid else None
 

@@ -179,24 +179,35 @@ def test_error_table_puts_raw_first_and_smoothed_beside():
 # ------------------------------------------------------------------------------------------ 5. critical mu
 def _rows():
     """The issue's case: the knee passes 5 deg at mu 0.83 while the heel moves 0.31 cm; the heel
-    slides from 0.64; at 0.70 the foot lifts (heel travel in the air)."""
+    slides from 0.64 (and the foot lifts below 0.60, after sliding); at 0.70 the foot lifts first and
+    its heel travels 5 cm in the air (0.2 cm on the floor)."""
     out = []
     for mu in np.round(np.arange(0.9, 0.49, -0.01), 2):
         slide = 0.0031 if mu > 0.64 else 0.02 + (0.64 - mu)
         knee = 6.0 if mu <= 0.83 else 2.0
         out.append({"mu": float(mu), "success": True, "knee_rmse_deg": knee, "heel_slip_max_m": slide,
-                    "leading_foot_lifted": bool(mu == 0.70)})
-    out[[r["mu"] for r in out].index(0.7)]["heel_slip_max_m"] = 0.05
+                    "heel_slip_on_floor_m": slide, "leading_foot_lifted": bool(mu < 0.60)})
+    out[[r["mu"] for r in out].index(0.7)].update(heel_slip_max_m=0.05, heel_slip_on_floor_m=0.002,
+                                                   leading_foot_lifted=True)
     return out
 
 
 def test_critical_mu_needs_the_heel_to_slide():
     rows = _rows()
-    assert analysis.critical_mu_of_trials(rows, 5.0) == 0.64           # knee AND slide (lift not counted)
+    assert analysis.critical_mu_of_trials(rows, 5.0) == 0.64           # knee AND a slide on the floor
     assert analysis.critical_mu_of_trials(rows, 5.0, 0.0) == 0.83      # the knee criterion alone
     assert analysis.slip_onset_mu(rows) == 0.64
-    rows[[r["mu"] for r in rows].index(0.7)]["leading_foot_lifted"] = False
+    rows[[r["mu"] for r in rows].index(0.7)]["heel_slip_on_floor_m"] = 0.05
     assert analysis.critical_mu_of_trials(rows, 5.0) == 0.70           # the same travel on the floor is a slide
+    old = [{k: v for k, v in r.items() if k != "heel_slip_on_floor_m"} for r in rows]   # a sweep.json before it
+    assert analysis.slip_onset_mu(old) == 0.64 and analysis.critical_mu_of_trials(old, 5.0) == 0.64
+
+
+def test_heel_slip_on_floor_stops_at_the_lift():
+    t = np.linspace(0, 0.19, 20)
+    d = np.linspace(0, 0.1, 20)
+    assert analysis.heel_slip_on_floor(t, d, 0 * d, float("nan")) == pytest.approx(0.1)
+    assert analysis.heel_slip_on_floor(t, d, 0 * d, t[10]) == pytest.approx(d[9])
 
 
 def test_sweep_prints_both_numbers_and_table1_names_its_rule():
@@ -215,7 +226,7 @@ def test_sweep_prints_both_numbers_and_table1_names_its_rule():
     assert "critical mu 0.640" in text and "knee criterion alone 0.830" in text and "0.31 cm" in text
     assert "slip-onset mu 0.640" in text
     md = table1_markdown(summary, "x")
-    assert "slides more than 1 cm" in md and "**0.64**" in md and "knee RMSE alone it would be 0.83" in md
+    assert "slides more than 1 cm" in md and "while on the floor" in md and "**0.64**" in md and "knee RMSE alone it would be 0.83" in md
 
 
 # ------------------------------------------------------------------------------------------ 6. way forward

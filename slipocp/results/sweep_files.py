@@ -34,7 +34,7 @@ def write_sweep(out: Path, summary: dict, rows: list, study, trials, mus, crit, 
     caller early, so matplotlib is imported by then); None = draw them here."""
     figures = figures or FigureWorker(enabled=False)
     keys = ["mu", "success", "hip_rmse_deg", "hip_max_abs_deg", "hip_onset_s", "knee_rmse_deg", "knee_max_abs_deg",
-            "knee_onset_s", "heel_slip_max_m", "heel_slip_end_m", "heel_slip_velocity_peak_m_s", "peak_rcof_leading",
+            "knee_onset_s", "heel_slip_max_m", "heel_slip_on_floor_m", "heel_slip_end_m", "heel_slip_velocity_peak_m_s", "peak_rcof_leading",
             "hip_diff_end_deg", "knee_diff_end_deg", "knee_max_extension_deg", "min_total_vertical_grf_N",
             "leading_foot_lifted", "leading_foot_lift_s", "heel_travel"]
     with open(out / "sweep.csv", "w", newline="") as fh:

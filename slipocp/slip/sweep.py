@@ -152,7 +152,7 @@ def _summary(run_dir: Path, subject, plant: Plant, cfg: SlipSweep, mu_record: di
                       "onset_threshold_deg": cfg.onset_threshold_deg},
         "critical_mu": crit,
         "critical_mu_knee_only": knee_only,
-        "heel_slip_at_knee_only_m": at_knee_only.get("heel_slip_max_m"),
+        "heel_slip_at_knee_only_m": at_knee_only.get("heel_slip_on_floor_m", at_knee_only.get("heel_slip_max_m")),
         "peak_rcof_simulated": peak.get("simulated"), "peak_rcof_experimental": peak.get("experimental"),
         "critical_minus_peak_rcof_sim": None if crit is None or peak.get("simulated") is None
         else crit - peak["simulated"],

@@ -21,25 +21,87 @@ def interpolate(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndar
     return PchipInterpolator(t_src, values, axis=1)(t)
 
 
+#: what each error set is measured against (summary.json ``errors[...]["against"]``)
+AGAINST_RAW = ("raw: the input files' own samples inside the window (IK at its rate, GRF at the plate's), "
+               "t = file time - heel contact, overground frame; the solution interpolated (PCHIP) there")
+AGAINST_SMOOTHED = ("smoothed targets: the tracked splines (smoothed, resampled at resample_hz), as the solver "
+                    "sees them - not the measured data")
+
+
 def tracking_errors(window: Window, rotations: Sequence[str], idx_q: Mapping[str, int],
                     t_sim: np.ndarray, q_sim: np.ndarray, grf_sim: np.ndarray) -> dict:
-    """Per-channel RMSE and max |error| at the data's samples (paper: 20 points over 0-190 ms).
+    """Per-channel RMSE and max |error| against the *smoothed targets* at the resampled times (paper:
+    20 points over 0-190 ms) - what the solver tracks, not what was measured (see
+    :func:`raw_tracking_errors`).
 
-    q_sim (nq, n) [rad], grf_sim (4, n) [N] on times t_sim.  Returns {channel: {rmse, max_abs}} in
-    degrees / newtons, plus group summaries and the paper's acceptance verdict."""
+    q_sim (nq, n) [rad], grf_sim (4, n) [N] on times t_sim.  Returns {channel: {rmse, max_abs,
+    max_abs_time_s, samples}} in degrees / newtons, plus group summaries and the paper's acceptance."""
     t = window.times
     q = interpolate(t_sim, q_sim, t)
     g = interpolate(t_sim, grf_sim, t)
-    out: dict = {"channels": {}}
-    for name in rotations:
-        e = np.degrees(q[idx_q[name]] - window.coordinates[name])
-        out["channels"][name] = {"rmse": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(np.max(np.abs(e)))}
+    channels = {name: _error(np.degrees(q[idx_q[name]] - window.coordinates[name]), t) for name in rotations}
     for k, ch in enumerate(GRF_CHANNELS):
         side = ch[-1]
         exp = window.grf[side].fx if ch.startswith("shear") else window.grf[side].fy
-        e = g[k] - exp
-        out["channels"][ch] = {"rmse": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(np.max(np.abs(e)))}
-    ch = out["channels"]
+        channels[ch] = _error(g[k] - exp, t)
+    return _error_set(channels, rotations, AGAINST_SMOOTHED)
+
+
+def raw_tracking_errors(window: Window, rotations: Sequence[str], idx_q: Mapping[str, int],
+                        t_sim: np.ndarray, q_sim: np.ndarray, grf_sim: np.ndarray) -> dict:
+    """The same errors against the *raw input files*: every IK sample and every force-plate sample
+    whose time lies in [0, window_s] after heel contact (file time - ``window.heel_contact_s``), with
+    the solution interpolated there (PCHIP, as :func:`tracking_errors`).
+
+    ``window.raw`` holds the files' samples in the overground frame (``to_overground``: only
+    pelvis_tx and the CoP x shift with the belt; angles and forces are frame-free), so an angle or a
+    force compares as measured.  No smoothing, no resampling: a heel-strike transient or a force the
+    spline did not follow (a foot loaded at the first sample, no data before it) counts in full."""
+    raw, t0 = window.raw, window.heel_contact_s
+    t_ik, ik = _inside(raw.time - t0, window.window_s)
+    t_grf, gk = _inside(raw.grf_time - t0, window.window_s)
+    q = interpolate(t_sim, q_sim, np.clip(t_ik, t_sim[0], t_sim[-1]))
+    g = interpolate(t_sim, grf_sim, np.clip(t_grf, t_sim[0], t_sim[-1]))
+    channels = {name: _error(np.degrees(q[idx_q[name]] - raw.coordinates[name][ik]), t_ik) for name in rotations}
+    for k, ch in enumerate(GRF_CHANNELS):
+        f = raw.grf[ch[-1]]
+        exp = (f.fx if ch.startswith("shear") else f.fy)[gk]
+        channels[ch] = _error(g[k] - exp, t_grf)
+    out = _error_set(channels, rotations, AGAINST_RAW)
+    out["files"] = {"ik": str(window.ik_file), "grf": str(window.grf_file),
+                    "ik_samples": int(ik.sum()), "grf_samples": int(gk.sum())}
+    return out
+
+
+def raw_window(window: Window) -> dict:
+    """The raw samples inside [0, window_s]: IK times and GRF times [s since heel contact], the
+    GRF rows (4, n) [N] in GRF_CHANNELS order and each foot's CoP x (2, n) [m] (overground, NaN where
+    the plate is unloaded or the file has no CoP)."""
+    raw, t0 = window.raw, window.heel_contact_s
+    t_ik, ik = _inside(raw.time - t0, window.window_s)
+    t_grf, gk = _inside(raw.grf_time - t0, window.window_s)
+    grf = np.vstack([x[gk] for side in FEET for x in (raw.grf[side].fx, raw.grf[side].fy)])
+    return {"t_ik": t_ik, "ik_index": ik, "t_grf": t_grf, "grf_index": gk, "grf": grf,
+            "cop_x": np.vstack([raw.grf[side].cop_x[gk] for side in FEET]),
+            "coordinates": {n: v[ik] for n, v in raw.coordinates.items()}}
+
+
+def _inside(t: np.ndarray, t_end: float) -> tuple[np.ndarray, np.ndarray]:
+    keep = (t >= -1e-9) & (t <= t_end + 1e-9)
+    return np.asarray(t[keep], float), keep
+
+
+def _error(e: np.ndarray, t: np.ndarray) -> dict:
+    e = np.asarray(e, float)
+    k = int(np.argmax(np.abs(e)))
+    return {"rmse": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(abs(e[k])), "max_abs_time_s": float(t[k]),
+            "samples": int(e.size)}
+
+
+def _error_set(channels: dict, rotations: Sequence[str], against: str) -> dict:
+    """{against, channels, summary (worst channel per group), paper_acceptance (max errors)}."""
+    out: dict = {"against": against, "channels": channels}
+    ch = channels
     rot = [ch[n] for n in rotations]
     shear = [ch[c] for c in GRF_CHANNELS if c.startswith("shear")]
     normal = [ch[c] for c in GRF_CHANNELS if c.startswith("normal")]
@@ -177,23 +239,64 @@ def slip_realism(t: np.ndarray, q: np.ndarray, grf: np.ndarray, idx_q: Mapping[s
             "knee_max_extension_deg": float(np.degrees(np.max(q[idx_q[f"knee_angle_{leg}"]])))}
 
 
-def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg: float) -> Optional[float]:
+def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg: float,
+                slid: Optional[Sequence[bool]] = None) -> Optional[float]:
     """The largest mu whose trial deviates *substantially* from dry: leading-knee RMSE over
-    0-190 ms above ``threshold_deg``.
+    0-190 ms above ``threshold_deg`` - and, with ``slid`` (one flag per trial), whose leading heel
+    actually slid (:func:`heel_slid`).
 
     Why the knee RMSE and 5 deg: the paper's Table 1 separates its trials exactly there - knee RMSE
     2.8 / 3.1 deg for mu at or above the boundary ("only a minor deviation") against 7.4 / 7.3 deg
     below it ("substantially different"), and the knee diverges first (Fig. 5); 5 deg lies between
-    the two groups of both subjects."""
-    bad = [mu for mu, r in zip(mus, knee_rmse) if np.isfinite(r) and r > threshold_deg]
+    the two groups of both subjects.  Why also the slide: the knee can deviate without a slip - on a
+    trial whose RCOF exceeds 1 at its first sample the knee RMSE passed 5 deg at mu 0.83 while the
+    heel moved 0.31 cm (issue 28); a critical mu of a *slip* study has to be a slip."""
+    flags = [True] * len(mus) if slid is None else list(slid)
+    bad = [mu for mu, r, s in zip(mus, knee_rmse, flags) if np.isfinite(r) and r > threshold_deg and s]
     return max(bad) if bad else None
 
 
-def critical_mu_of_trials(rows: Sequence[dict], threshold_deg: float) -> Optional[float]:
-    """:func:`critical_mu` over a sweep's trial rows (``mu``, ``success``, ``knee_rmse_deg``), failed
-    trials left out: the one place a sweep and a comparison compute the critical mu."""
+def heel_slip_on_floor(t: np.ndarray, heel_x: np.ndarray, heel_x_dry: np.ndarray, lift_s: float) -> float:
+    """The leading heel's largest extra forward travel vs the dry replay [m] while the foot is on the
+    floor: before ``lift_s`` (NaN = it never lifted: the whole window).  Travel after a lift is in the
+    air, not a slide (:func:`slip_realism`)."""
+    t, d = np.asarray(t, float), np.asarray(heel_x, float) - np.asarray(heel_x_dry, float)
+    on = t < lift_s if np.isfinite(lift_s) else np.ones(t.shape, bool)
+    return float(np.max(d[on])) if on.any() else 0.0
+
+
+def heel_slid(row: Mapping, threshold_m: float) -> bool:
+    """Whether a successful trial row's leading heel slid more than ``threshold_m`` beyond the dry
+    replay while on the floor (``heel_slip_on_floor_m``: before any lift - a slip that ends with the
+    foot off the floor still slid); rows without it (sweeps before issue 28) count only when the foot
+    never lifted.  The slip-onset rule of :func:`slip_onset_mu`."""
+    if not row.get("success"):
+        return False
+    slide = row.get("heel_slip_on_floor_m")
+    if slide is None:
+        slide = None if row.get("leading_foot_lifted") else row.get("heel_slip_max_m")
+    return slide is not None and np.isfinite(slide) and slide > threshold_m
+
+
+def critical_mu_of_trials(rows: Sequence[dict], threshold_deg: float,
+                          heel_slip_m: Optional[float] = None) -> Optional[float]:
+    """:func:`critical_mu` over a sweep's trial rows (``mu``, ``success``, ``knee_rmse_deg``,
+    ``heel_slip_max_m``, ``leading_foot_lifted``), failed trials left out: the one place a sweep and
+    a comparison compute the critical mu.  ``heel_slip_m`` (default :data:`SLIP_ONSET_M`): a trial
+    counts only when its heel slid more than this (:func:`heel_slid`); 0 = the knee criterion alone."""
+    heel_slip_m = SLIP_ONSET_M if heel_slip_m is None else heel_slip_m
     ok = [r for r in rows if r.get("success")]
-    return critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], threshold_deg)
+    slid = [heel_slid(r, heel_slip_m) for r in ok] if heel_slip_m > 0 else None
+    return critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], threshold_deg, slid)
+
+
+def critical_rule(threshold_deg: float, heel_slip_m: float) -> str:
+    """The critical-mu rule in words (sweep.json, Table 1)."""
+    knee = f"the largest mu whose leading-knee RMSE vs the dry replay exceeds {threshold_deg:g} deg"
+    if heel_slip_m <= 0:
+        return knee + " (knee criterion alone)"
+    return knee + (f" and whose leading heel slides more than {heel_slip_m * 100:g} cm beyond the dry replay "
+                   "while on the floor")
 
 
 #: extra forward heel travel vs the dry replay [m] that counts as the onset of slipping (slip_onset_mu)
@@ -202,11 +305,11 @@ SLIP_ONSET_M = 0.01
 
 def slip_onset_mu(rows: Sequence[dict], threshold_m: float = SLIP_ONSET_M) -> Optional[float]:
     """The largest μ of a sweep's trial rows whose leading heel slides more than ``threshold_m`` beyond
-    the dry replay (successful trials, lifts left out), else None.  Why beside the critical μ: the
-    friction demand (peak RCOF) predicts where the heel starts to slide; the critical μ's criterion
-    (knee RMSE > x°) is a threshold on the consequence and crosses one or two μ steps lower."""
-    slid = [r["mu"] for r in rows if r.get("success") and not r.get("leading_foot_lifted")
-            and r.get("heel_slip_max_m") is not None and r["heel_slip_max_m"] > threshold_m]
+    the dry replay while on the floor (:func:`heel_slid`; successful trials), else None.  Why beside
+    the critical μ: the friction demand (peak RCOF) predicts where the heel starts to slide; the
+    critical μ's criterion (knee RMSE > x°) is a threshold on the consequence and crosses one or two
+    μ steps lower."""
+    slid = [r["mu"] for r in rows if heel_slid(r, threshold_m)]
     return max(slid) if slid else None
 
 

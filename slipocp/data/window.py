@@ -85,6 +85,14 @@ class Window:
         g = self.grf_at(side or self.leading_leg, t)
         return peak_rcof(t, g.fx, g.fy, threshold)
 
+    def peak_rcof_raw(self, side: Optional[Side] = None, threshold: float = 50.0) -> tuple[float, float]:
+        """(peak RCOF, time [s]) of one foot over [0, window_s] from the force plate's own samples
+        (file time - heel contact), beside the smoothed :meth:`peak_rcof`."""
+        t = self.raw.grf_time - self.heel_contact_s
+        keep = (t >= -1e-9) & (t <= self.window_s + 1e-9)
+        g = self.raw.grf[side or self.leading_leg]
+        return peak_rcof(t[keep], g.fx[keep], g.fy[keep], threshold)
+
 
 def _check_times(t, t_max: float) -> np.ndarray:
     t = np.asarray(t, dtype=float)
@@ -378,7 +386,7 @@ def _grf_splines(t: np.ndarray, g: FootGRF, threshold: float, source: Path,
     need its shape.)"""
     out: dict[str, Optional[BSpline]] = {"fx": _smooth(t, g.fx, "fx", source, cutoff_hz),
                                          "fy": _smooth(t, g.fy, "fy", source, cutoff_hz)}
-    loaded = g.fy > threshold
+    loaded = (g.fy > threshold) & np.isfinite(g.cop_x) & np.isfinite(g.cop_y)   # none for a file without CoP
     for key in ("cop_x", "cop_y"):
         out[key] = (_smooth(t[loaded], getattr(g, key)[loaded], key, source, cutoff_hz) if loaded.sum() >= 5
                     else None)
@@ -394,4 +402,5 @@ def scale_grf(window: Window, factor: float) -> Window:
     splines = {s: {k: (scaled(v) if k in ("fx", "fy") else v) for k, v in d.items()}
                for s, d in window.grf_splines.items()}
     grf = {s: replace(g, fx=g.fx * factor, fy=g.fy * factor) for s, g in window.grf.items()}
-    return replace(window, grf=grf, grf_splines=splines)
+    raw = replace(window.raw, grf={s: replace(g, fx=g.fx * factor, fy=g.fy * factor) for s, g in window.raw.grf.items()})
+    return replace(window, grf=grf, grf_splines=splines, raw=raw)

@@ -197,7 +197,7 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
             break
         completed = final_stage
     vals = nlp.unpack(result.x)
-    grf = tp.grf_at_points(nlp, result.x, cfg.smoothing)
+    grf = tp.grf_at_points(nlp, result.x, smoothing)   # the widths of the last continuation step, as solved
     ok = result.success and completed
     return DrySolution(
         method="ipopt", success=ok, status=result.return_status, actuated=plant.actuated,

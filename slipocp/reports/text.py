@@ -33,11 +33,13 @@ def table1_markdown(summary: dict, subject: str) -> str:
     lines = [f"# Table 1 - {subject}", ""] + warn + [
              f"Leading ({'left' if summary['leading_leg'] == 'l' else 'right'}) hip and knee angles of the passive slip "
              f"trials vs the dry replay, 0-190 ms, pooled over the trials of each group (paper Table 1).", "",
-             f"Critical mu (largest mu whose leading-knee RMSE exceeds "
-             f"{summary['criterion']['critical_knee_rmse_deg']:g} deg): **{c}**; peak RCOF simulated "
-             f"{_n(summary.get('peak_rcof_simulated'), '{:.3f}')}, experimental "
+             f"Critical mu ({critical_rule_text(summary)}): **{c}**. {critical_side_text(summary)}", "",
+             f"Peak RCOF simulated {_n(summary.get('peak_rcof_simulated'), '{:.3f}')}, experimental "
              f"{_n(summary.get('peak_rcof_experimental'), '{:.3f}')} (braking phase "
-             f"{_n(summary.get('peak_rcof_experimental_braking'), '{:.3f}')}).", "",
+             f"{_n(summary.get('peak_rcof_experimental_braking'), '{:.3f}')}; both from the smoothed GRF"
+             + (f", raw plate samples {_n(summary.get('peak_rcof_experimental_raw'), '{:.3f}')} / "
+                f"{_n(summary.get('peak_rcof_experimental_braking_raw'), '{:.3f}')}"
+                if summary.get("peak_rcof_experimental_raw") is not None else "") + ").", "",
              f"| | mu > {c}: RMSE (deg) | mu <= {c}: RMSE (deg) | mu <= {c}: max abs diff (deg) |",
              "|---|---|---|---|"]
     for label, a, b, m in table1_rows(summary):
@@ -55,6 +57,29 @@ def table1_markdown(summary: dict, subject: str) -> str:
                      f"lift, not slip) at mu = {', '.join(f'{m:.2f}' for m in lifted)}." if lifted else
                      f"leading foot never lifted (normal stayed >= {real['lift_threshold_N']:g} N after contact).")]
     return "\n".join(lines) + "\n"
+
+
+def critical_rule_text(summary: dict) -> str:
+    """The rule the sweep's critical mu was found by (sweeps before issue 28: the knee alone)."""
+    crit = summary["criterion"]
+    if crit.get("critical_rule"):
+        return crit["critical_rule"]
+    return f"largest mu whose leading-knee RMSE exceeds {crit['critical_knee_rmse_deg']:g} deg (knee criterion alone)"
+
+
+def critical_side_text(summary: dict) -> str:
+    """The two other numbers beside the critical mu: the knee criterion alone (and how far the heel
+    slid there) and the slip-onset mu (heel slide > the onset threshold, whatever the knee)."""
+    parts = []
+    knee, crit = summary.get("critical_mu_knee_only"), summary["critical_mu"]
+    if "critical_mu_knee_only" in summary and knee != crit:
+        slid = summary.get("heel_slip_at_knee_only_m")
+        parts.append(f"By the knee RMSE alone it would be {_n(knee)}"
+                     + (f" (heel slide {slid * 100:.2f} cm there: not a slip)" if slid is not None else "") + ".")
+    if "slip_onset_mu" in summary:
+        parts.append(f"Slip-onset mu (heel slides > {summary.get('slip_onset_threshold_m', 0.01) * 100:g} cm): "
+                     f"{_n(summary['slip_onset_mu'])}.")
+    return " ".join(parts)
 
 
 def table1_csv(summary: dict) -> str:
@@ -75,10 +100,13 @@ def compare_markdown(summary: dict) -> str:
         return f"| {label} | {_n(a, fmt)} | {_n(b, fmt)} |"
 
     s_ip, s_sw = ip["errors"]["summary"], sw["errors"]["summary"]
+    m_ip, m_sw = ((ip.get("errors_smoothed_targets") or ip["errors"])["summary"],
+                  (sw.get("errors_smoothed_targets") or sw["errors"])["summary"])
     lines = [
         f"# Deterministic vs stochastic - {summary['subject']}", "",
         "Both final moment sets re-evaluated with the same forward simulation (CVODES, exact contact) and the same "
-        "eq. 3 on the 20 data samples; neither is judged by its own surrogate.", "",
+        "eq. 3 on the 20 data samples (the smoothed targets); neither is judged by its own surrogate. Errors: against "
+        "the raw files, against the smoothed targets in parentheses.", "",
         f"Swarm budget: {summary['swarm_budget_iterations']} iterations (paper: 5000).", "",
         "| | IPOPT (collocation) | PSO + Nelder-Mead (paper) |", "|---|---|---|",
         row("eq. 3 cost (forward simulation)", "eq3_cost_forward", "{:.4g}"),
@@ -87,12 +115,17 @@ def compare_markdown(summary: dict) -> str:
         row("objective evaluations", "objective_evaluations", "{:d}"),
         row("moment smoothness, mean squared 2nd difference ((N m/s^2)^2)", "moment_smoothness_mean_sq_second_diff",
             "{:.3g}"),
-        f"| rotation RMSE, worst channel (deg) | {s_ip['rotation_rmse_deg_max']:.2f} | {s_sw['rotation_rmse_deg_max']:.2f} |",
-        f"| shear / normal RMSE, worst (N) | {s_ip['shear_rmse_N_max']:.1f} / {s_ip['normal_rmse_N_max']:.1f} | "
-        f"{s_sw['shear_rmse_N_max']:.1f} / {s_sw['normal_rmse_N_max']:.1f} |",
-        f"| max errors rotation / shear / normal | {s_ip['rotation_max_abs_deg']:.1f} deg / {s_ip['shear_max_abs_N']:.0f} N"
-        f" / {s_ip['normal_max_abs_N']:.0f} N | {s_sw['rotation_max_abs_deg']:.1f} deg / {s_sw['shear_max_abs_N']:.0f} N"
-        f" / {s_sw['normal_max_abs_N']:.0f} N |",
+        f"| rotation RMSE, worst channel (deg): raw files (smoothed targets) | {s_ip['rotation_rmse_deg_max']:.2f} "
+        f"({m_ip['rotation_rmse_deg_max']:.2f}) | {s_sw['rotation_rmse_deg_max']:.2f} ({m_sw['rotation_rmse_deg_max']:.2f}) |",
+        f"| shear / normal RMSE, worst (N): raw files (smoothed targets) | {s_ip['shear_rmse_N_max']:.1f} / "
+        f"{s_ip['normal_rmse_N_max']:.1f} ({m_ip['shear_rmse_N_max']:.1f} / {m_ip['normal_rmse_N_max']:.1f}) | "
+        f"{s_sw['shear_rmse_N_max']:.1f} / {s_sw['normal_rmse_N_max']:.1f} ({m_sw['shear_rmse_N_max']:.1f} / "
+        f"{m_sw['normal_rmse_N_max']:.1f}) |",
+        f"| max errors rotation / shear / normal: raw files (smoothed targets) | {s_ip['rotation_max_abs_deg']:.1f} deg / "
+        f"{s_ip['shear_max_abs_N']:.0f} N / {s_ip['normal_max_abs_N']:.0f} N ({m_ip['rotation_max_abs_deg']:.1f} / "
+        f"{m_ip['shear_max_abs_N']:.0f} / {m_ip['normal_max_abs_N']:.0f}) | {s_sw['rotation_max_abs_deg']:.1f} deg / "
+        f"{s_sw['shear_max_abs_N']:.0f} N / {s_sw['normal_max_abs_N']:.0f} N ({m_sw['rotation_max_abs_deg']:.1f} / "
+        f"{m_sw['shear_max_abs_N']:.0f} / {m_sw['normal_max_abs_N']:.0f}) |",
         row("critical mu", "critical_mu", "{:.2f}"),
         "",
         f"Lower cost: **{summary['lower_cost'] or 'undecided (a forward simulation failed, its cost is not finite)'}**"
@@ -119,34 +152,61 @@ def stderr_log(quiet: bool = False) -> Callable[[str], None]:
 
 # ------------------------------------------------------------------------------------ dry run
 def error_table(summary: dict) -> str:
-    """The short table printed after a solve."""
-    ch = summary["errors"]["channels"]
-    lines = [f"{'channel':20s} {'RMSE':>9s} {'max |err|':>10s}"]
-    for name, e in ch.items():
+    """The short table printed after a solve: every error against the raw input files (their own
+    samples in the window) with, beside it, the error against the smoothed targets the solver tracked."""
+    raw, smooth = summary["errors"], summary.get("errors_smoothed_targets")
+    files = raw.get("files") or {}
+    lines = [f"errors against the raw files ({files.get('ik_samples', '?')} IK, {files.get('grf_samples', '?')} GRF "
+             f"samples in the window)" + (" | against the smoothed targets" if smooth else ""),
+             f"{'channel':18s} {'RMSE':>11s} {'max |err|':>11s} {'at ms':>5s}" + (f" | {'RMSE':>11s} {'max |err|':>11s}"
+                                                                                  if smooth else "")]
+    for name, e in raw["channels"].items():
         unit = "N" if name.startswith(("shear", "normal")) else "deg"
-        lines.append(f"{name:20s} {e['rmse']:8.2f}{unit:>1s} {e['max_abs']:9.2f}{unit}")
+        at = e.get("max_abs_time_s")
+        line = (f"{name:18s} {e['rmse']:7.2f} {unit:3s} {e['max_abs']:7.2f} {unit:3s} "
+                f"{'-' if at is None else f'{at * 1e3:.0f}':>5s}")
+        if smooth:
+            m = smooth["channels"][name]
+            line += f" | {m['rmse']:7.2f} {unit:3s} {m['max_abs']:7.2f} {unit:3s}"
+        lines.append(line)
     pr = summary["peak_rcof"]
     dc = summary["dynamic_consistency"]
-    lines.append(f"peak RCOF (leading): experiment {pr['experimental']:.3f}, simulation {pr['simulated']:.3f}")
+    raw_peak = pr.get("experimental_raw")
+    lines.append(f"peak RCOF (leading): experiment {_n(raw_peak, '{:.3f}')} (raw samples) / {pr['experimental']:.3f} "
+                 f"(smoothed), simulation {pr['simulated']:.3f}")
     if pr.get("experimental_braking") is not None:
-        lines.append(f"braking-phase peak RCOF ({pr['braking_rule']}): experiment {pr['experimental_braking']:.3f} "
-                     f"at {pr['experimental_braking_time_s'] * 1e3:.0f} ms")
+        lines.append(f"braking-phase peak RCOF ({pr['braking_rule']}): experiment "
+                     f"{_n(pr.get('experimental_braking_raw'), '{:.3f}')} (raw) / {pr['experimental_braking']:.3f} "
+                     f"(smoothed) at {pr['experimental_braking_time_s'] * 1e3:.0f} ms")
     if dc.get("max_rms_deg") is not None:
         lines.append(f"forward simulation vs collocation: worst {dc['worst']}")
-    ce = summary.get("cop_error") or {}
-    lead = ce.get(summary.get("leading_leg"), {})
-    if lead.get("rmse_m") is not None:
-        lines.append(f"leading-foot CoP error (normal > {ce['threshold_N']:.0f} N): RMS {lead['rmse_m'] * 100:.1f} cm, "
-                     f"max {lead['max_abs_m'] * 100:.1f} cm, mean {lead['mean_m'] * 100:+.1f} cm (+ = model anterior)")
+    lines.extend(cop_lines(summary))
     mid = summary.get("moments_vs_id")
     if mid:
         lines.append("moments vs ID, RMSE (N m): " + ", ".join(f"{r} {j['rmse_Nm']:.1f}" for r, j in mid["joints"].items()))
-    acc = summary["errors"]["paper_acceptance"]["all"]
+    acc = raw["paper_acceptance"]["all"]
+    acc_s = smooth["paper_acceptance"]["all"] if smooth else None
     warnings = summary.get("warnings") or []
-    lines.append(f"paper acceptance (max errors < {accept_max_text()}): {'yes' if acc else 'no'}"
+    lines.append(f"paper acceptance (max errors < {accept_max_text()}): {'yes' if acc else 'no'} against the raw files"
+                 + (f", {'yes' if acc_s else 'no'} against the smoothed targets" if smooth else "")
                  + (f" - but {len(warnings)} warning{'s' if len(warnings) > 1 else ''} about the trial:" if warnings else ""))
     lines.extend(f"  warning: {w}" for w in warnings)
     return "\n".join(lines)
+
+
+def cop_lines(summary: dict) -> list[str]:
+    """The leading foot's CoP error line (raw plate samples, smoothed beside); nothing when the file
+    has no CoP for it (the trial's warnings say so, once)."""
+    ce, cs = summary.get("cop_error") or {}, summary.get("cop_error_smoothed_targets") or {}
+    lead = summary.get("leading_leg")
+    e, m = ce.get(lead) or {}, cs.get(lead) or {}
+    if e.get("rmse_m") is None:
+        return []
+    line = (f"leading-foot CoP error (normal > {ce['threshold_N']:.0f} N), raw plate samples: RMS {e['rmse_m'] * 100:.1f} cm, "
+            f"max {e['max_abs_m'] * 100:.1f} cm, mean {e['mean_m'] * 100:+.1f} cm (+ = model anterior)")
+    if m.get("rmse_m") is not None:
+        line += f"; smoothed: RMS {m['rmse_m'] * 100:.1f} cm, max {m['max_abs_m'] * 100:.1f} cm"
+    return [line]
 
 
 def status_line(summary: dict, folder) -> str:
@@ -155,8 +215,14 @@ def status_line(summary: dict, folder) -> str:
     head = f"{st}: {summary['iterations']} IPOPT iterations, {summary['wall_time_s']:.1f} s"
     if summary.get("rescue", {}).get("needed"):
         head += f" (swarm rescue: {summary['rescue'].get('status_before')} -> {summary['rescue'].get('status_after')})"
+    gap = summary.get("gap_closing") or {}
+    if gap.get("needed"):
+        tried = ", ".join(f"{a['step']} -> {a['status']}" for a in gap.get("attempts", []))
+        head += f" (closing the gap: {tried or 'nothing tried'})"
     if st == "inconsistent":
         head += f"; NOT A GOOD RUN: IPOPT converged but the forward simulation differs: {summary['dynamic_consistency']['worst']}"
+        if gap.get("advice"):
+            head += f"; {gap['advice']}"
     elif st == "failed":
         head += f"; NOT A GOOD RUN: IPOPT {summary['solver_status']}"
     return f"{head} -> {folder}"
@@ -171,8 +237,14 @@ def sweep_text(summary: dict) -> str:
              f"{t['threads']} threads)"]
     if summary["mu"]["single"] is None:
         pr_s, pr_e = summary.get("peak_rcof_simulated"), summary.get("peak_rcof_experimental")
-        lines.append(f"critical mu {_n(crit, '{:.3f}')}   peak RCOF simulated {_n(pr_s, '{:.3f}')}, "
-                     f"experimental {_n(pr_e, '{:.3f}')}")
+        lines.append(f"critical mu {_n(crit, '{:.3f}')} ({critical_rule_text(summary)})")
+        lines.append(f"  knee criterion alone {_n(summary.get('critical_mu_knee_only'), '{:.3f}')}"
+                     + (f" (heel slide there {summary['heel_slip_at_knee_only_m'] * 100:.2f} cm)"
+                        if summary.get("heel_slip_at_knee_only_m") is not None else "")
+                     + f"; slip-onset mu {_n(summary.get('slip_onset_mu'), '{:.3f}')}")
+        pr_raw = summary.get("peak_rcof_experimental_raw")
+        lines.append(f"peak RCOF simulated {_n(pr_s, '{:.3f}')}, experimental {_n(pr_e, '{:.3f}')} (smoothed)"
+                     + (f" / {pr_raw:.3f} (raw plate samples)" if pr_raw is not None else ""))
         rho = summary.get("spearman_mu_vs_knee_rmse")
         if rho is not None:
             lines.append(f"Spearman rho (mu vs knee RMSE): {rho:.3f}")
@@ -191,7 +263,8 @@ def sweep_text(summary: dict) -> str:
 def sweep_log_line(summary: dict) -> str:
     """The sweep's one-line log (stderr)."""
     return (f"sweep: {summary['mu']['n_trials']} trials in {summary['timing']['trials_s']:.1f} s; critical mu "
-            f"{summary['critical_mu']}; peak RCOF sim {_n(summary.get('peak_rcof_simulated'), '{:.3f}')} exp "
+            f"{summary['critical_mu']} (knee alone {summary.get('critical_mu_knee_only')}, slip onset "
+            f"{summary.get('slip_onset_mu')}); peak RCOF sim {_n(summary.get('peak_rcof_simulated'), '{:.3f}')} exp "
             f"{_n(summary.get('peak_rcof_experimental'), '{:.3f}')} "
             f"(braking {_n(summary.get('peak_rcof_experimental_braking'), '{:.3f}')})")
 
@@ -217,8 +290,11 @@ def inspect_text(info: dict) -> str:
                  f"simulated, data truncated at {w['truncate_s'] * 1000:.0f} ms, {w['samples']} samples at "
                  f"{w['resample_hz']:g} Hz")
     lines.append(f"  belt speed: {info['belt_speed_m_s']:.3f} m/s" + ("  (overground)" if info["belt_speed_m_s"] == 0 else ""))
-    lines.append(f"  peak experimental RCOF: {side[lead]} (leading) {pr['leading']:.3f} at {pr['leading_time_s'] * 1000:.0f} ms;"
-                 f" trailing {pr['trailing']:.3f} at {pr['trailing_time_s'] * 1000:.0f} ms")
+    raw = info.get("peak_rcof_experimental_raw")
+    lines.append(f"  peak experimental RCOF (smoothed GRF): {side[lead]} (leading) {pr['leading']:.3f} at "
+                 f"{pr['leading_time_s'] * 1000:.0f} ms; trailing {pr['trailing']:.3f} at {pr['trailing_time_s'] * 1000:.0f} ms"
+                 + (f"; raw plate samples: leading {raw['leading']:.3f} at {raw['leading_time_s'] * 1000:.0f} ms, "
+                    f"trailing {raw['trailing']:.3f} at {raw['trailing_time_s'] * 1000:.0f} ms" if raw else ""))
     el, gr = info["elements_per_foot"], info["planar_element_groups_per_foot"]
     lines.append(f"  contact elements per foot: left {el['l']}, right {el['r']} (planar groups: {gr['l']}, {gr['r']})")
     imp = info["vertical_impulse"]

@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Optional
 
-from slipocp.analysis import critical_mu
+from slipocp.analysis import critical_mu_of_trials
 from slipocp.config import Recovery
 from slipocp.pipelines import solve_dry
 from slipocp.recovery.case import get_case, recovery_cell
@@ -299,7 +299,9 @@ def _dry_figures(folder: Path, task: Task) -> dict:
     out = {"dry_status": s.get("status"), "iterations": s.get("iterations"), "solve_wall_s": s.get("wall_time_s"),
            "elements_per_foot": (s.get("elements_per_foot") or {}).get(s.get("leading_leg"))}
     for name, e in ((s.get("errors") or {}).get("channels") or {}).items():
-        out[f"rmse_{name}"] = e.get("rmse")
+        out[f"rmse_{name}"] = e.get("rmse")   # against the raw files (issue 28), the smoothed targets beside
+    for name, e in ((s.get("errors_smoothed_targets") or {}).get("channels") or {}).items():
+        out[f"rmse_smoothed_{name}"] = e.get("rmse")
     lead = (s.get("cop_error") or {}).get(s.get("leading_leg")) or {}
     out["cop_rmse_leading_m"] = lead.get("rmse_m")
     pr = s.get("peak_rcof") or {}
@@ -344,8 +346,9 @@ def _sweep_figures(folder: Path, task: Task) -> dict:
            "critical_mu": crit, "critical_knee_rmse_deg": s["criterion"]["critical_knee_rmse_deg"],
            "critical_minus_braking_rcof_exp": s.get("critical_minus_peak_rcof_exp_braking"),
            "failed_trials": len(s.get("failed_trials") or [])}
+    slip_m = s["criterion"].get("critical_heel_slip_m", 0.0)   # sweeps before issue 28: the knee alone
     for thr in task.params.get("critical_knee_rmse_deg", []):
-        out[f"critical_mu_{thr:g}deg"] = critical_mu([r["mu"] for r in ok], [r["knee_rmse_deg"] for r in ok], thr)
+        out[f"critical_mu_{thr:g}deg"] = critical_mu_of_trials(ok, thr, slip_m)
     real = s.get("realism") or {}
     out.update({"knee_max_extension_deg": real.get("knee_max_extension_deg"),
                 "knee_max_extension_mu": real.get("knee_max_extension_mu"),

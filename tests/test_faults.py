@@ -209,6 +209,54 @@ def test_runs_lists_and_cleans_only_stale(tmp_path):
     assert not dead.path.exists() and live.path.exists() and done.final.exists()
 
 
+def _stale_partial(folder: Path, owner: str | None = None) -> Path:
+    folder.mkdir(parents=True)
+    (folder / "precious.txt").write_text("someone's data")
+    if owner is not None:
+        (folder / ".owner").write_text(owner)
+    return folder
+
+
+def test_clean_stale_never_follows_links_out_of_the_root(tmp_path):
+    """Issue 25.4: a <results>/<subject> that is a symbolic link, or a .partial that is one, points at
+    data outside the root: listed as a link, never entered or removed (was: removed with its contents)."""
+    root, elsewhere = tmp_path / "results", tmp_path / "elsewhere"
+    outside = _stale_partial(elsewhere / "subject2" / "20260101-000000-dry.partial")
+    target = _stale_partial(tmp_path / "target.partial")
+    own = _stale_partial(root / "subject1" / "20260101-000001-dry.partial")     # a real stale one, no owner
+    root.joinpath("subject2").symlink_to(elsewhere / "subject2")
+    root.joinpath("subject1", "20260101-000002-dry.partial").symlink_to(target)
+    cmd = [sys.executable, "-m", "slipocp", "runs", "--results", str(root), "--json", "--clean-stale"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads(proc.stdout)
+    assert out["removed"] == [str(own)] and not own.exists()
+    assert (outside / "precious.txt").exists() and (target / "precious.txt").exists()
+    states = {r["name"]: r["state"] for r in out["runs"]}
+    assert states["subject2"] == "link" and states["20260101-000002-dry.partial"] == "link"
+
+
+@pytest.mark.parametrize("owner", ['{"pid": "abc", "host": "h"}', "[1, 2]", '{"pid": -1}', '{"pid": 1e30}',
+                                   '{"pid": 10000000000000000000000}', "\udcff"])
+def test_bad_owner_is_reported_not_removed(tmp_path, owner):
+    """Issue 25.4: an .owner that is no process record (a pid 'abc', -1, a list, bytes) is listed as
+    'bad owner' and kept (nobody can tell whether it still runs); was a traceback."""
+    folder = tmp_path / "s" / "x-dry.partial"
+    folder.mkdir(parents=True)
+    if owner == "\udcff":
+        (folder / ".owner").write_bytes(b"\xff\xfe{")
+    else:
+        (folder / ".owner").write_text(owner)
+    (tmp_path / "s" / "y-dry.partial").mkdir()
+    (tmp_path / "s" / "y-dry.partial" / "summary.json").write_text("[1]")    # not an object: no kind/status
+    proc = subprocess.run([sys.executable, "-m", "slipocp", "runs", "--results", str(tmp_path), "--json",
+                           "--clean-stale"], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    rows = {r["name"]: r for r in json.loads(proc.stdout)["runs"]}
+    assert rows["x-dry.partial"]["state"] == "bad owner" and folder.exists()
+    assert rows["y-dry.partial"]["kind"] is None
+
+
 # ----------------------------------------------------------------------------- slipocp solve
 def _solve(results: Path, *extra) -> list:
     return [sys.executable, "-m", "slipocp", "solve", "subjects/subject2.yaml", *SHORT, *extra,

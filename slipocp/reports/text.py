@@ -279,6 +279,8 @@ def runs_text(rows: list, removed: list) -> str:
     lines = [] if rows else ["no runs"]
     for r in rows:
         state = r["state"] + (f" (pid {r['pid']})" if r.get("pid") and r["state"] != "final" else "")
+        if r["state"] == "link":
+            state = f"symbolic link to {r.get('target')} (not followed, never removed)"
         lines.append(f"{r['subject']:20s} {r['name']:44s} {r['kind'] or '-':14s} {r['status'] or '-':22s} {state}")
     lines.extend(f"removed stale {path}" for path in removed)
     return "\n".join(lines)

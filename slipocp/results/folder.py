@@ -275,46 +275,84 @@ def read_summary(path: str | Path, name: str = "summary.json") -> dict:
         raise InputError(f"cannot read summary (expected a JSON file): {exc}", p) from None
 
 
-def remove_partial(path: Path) -> None:
-    if path.name.endswith(PARTIAL) and path.exists():
-        shutil.rmtree(path)
+def remove_partial(path: Path, root: Optional[Path] = None) -> None:
+    """Remove a ``.partial`` run folder - never through a symbolic link, and never outside ``root``
+    (the results root ``slipocp runs`` lists): a link may point at anyone's data."""
+    path = Path(path)
+    if not path.name.endswith(PARTIAL) or path.is_symlink() or not path.is_dir():
+        return
+    if root is not None and not _inside(path, root):
+        return
+    shutil.rmtree(path)
+
+
+def _inside(path: Path, root: Path) -> bool:
+    """Is ``path`` (its real location, every link resolved) below ``root``'s real location?"""
+    try:
+        return Path(os.path.realpath(path)).is_relative_to(os.path.realpath(root))
+    except (OSError, ValueError):
+        return False
 
 
 # ----------------------------------------------------------------------------- listing (slipocp runs)
 def owner_of(partial: Path) -> Optional[dict]:
+    """The ``.owner`` record ({pid, host, start, created}) when it is one (a JSON object whose pid
+    is a positive integer), else None."""
     try:
-        return json.loads((Path(partial) / OWNER).read_text())
-    except (OSError, json.JSONDecodeError):
+        own = json.loads((Path(partial) / OWNER).read_bytes())
+    except (OSError, ValueError):
         return None
+    if not isinstance(own, dict):
+        return None
+    pid = own.get("pid")
+    if not (isinstance(pid, int) and not isinstance(pid, bool) and 0 < pid < 2 ** 31):
+        return None
+    return own
 
 
 def partial_state(partial: Path) -> str:
-    """"running" (owner alive), "stale" (owner gone on this host, or no owner file) or "unknown"
-    (owned by a process on another host)."""
+    """"running" (owner alive), "stale" (owner gone on this host, or no owner file), "unknown"
+    (owned by a process on another host) or "bad owner" (an ``.owner`` file that is not a record
+    of a process: nobody can tell, so it is reported and never removed)."""
+    partial = Path(partial)
     own = owner_of(partial)
     if own is None:
-        return "stale"
+        return "bad owner" if os.path.lexists(partial / OWNER) else "stale"
     if own.get("host") != socket.gethostname():
         return "unknown"
-    return "running" if _alive(int(own["pid"]), own.get("start")) else "stale"
+    start = own.get("start")
+    return "running" if _alive(own["pid"], start if isinstance(start, str) else None) else "stale"
 
 
 def list_runs(root: Optional[Path] = None) -> list[dict]:
     """Every run folder under ``root`` (``<root>/<subject>/<name>``) and the sweep folders inside
     them: name, kind and status from summary.json / sweep.json, and the folder state
-    ("final", "running", "stale", "unknown")."""
+    ("final", "running", "stale", "unknown", "bad owner", or "link" for a symbolic link, which is
+    listed but never followed: what it points at is not this results root's to judge or remove)."""
     root = results_root(root)
     rows = []
     if not root.is_dir():
         return rows
     for subject in sorted(p for p in root.iterdir() if p.is_dir() and p.name != "figures"):
+        if subject.is_symlink():
+            rows.append(_link_row(subject.name, subject))
+            continue
         for run in sorted(p for p in subject.iterdir() if p.is_dir()):
+            if run.is_symlink():
+                rows.append(_link_row(subject.name, run))
+                continue
             rows.append(_row(subject.name, run, "summary.json"))
             if run.name.endswith(PARTIAL):
                 continue
-            for sub in sorted(p for p in run.iterdir() if p.is_dir() and (p.name.startswith(("sweep", "mu-")))):
+            for sub in sorted(p for p in run.iterdir() if p.is_dir() and not p.is_symlink()
+                              and p.name.startswith(("sweep", "mu-"))):
                 rows.append(_row(subject.name, sub, "sweep.json"))
     return rows
+
+
+def _link_row(subject: str, path: Path) -> dict:
+    return {"subject": subject, "name": path.name, "path": str(path), "kind": None, "status": None,
+            "state": "link", "target": os.readlink(path)}
 
 
 def _row(subject: str, path: Path, summary_name: str) -> dict:
@@ -322,10 +360,11 @@ def _row(subject: str, path: Path, summary_name: str) -> dict:
     info = {"subject": subject, "name": path.name, "path": str(path), "kind": None, "status": None,
             "state": partial_state(path) if partial else "final"}
     try:
-        s = json.loads((path / summary_name).read_text())
-        info["kind"], info["status"] = s.get("kind"), s.get("status")
-    except (OSError, json.JSONDecodeError):
-        pass
+        s = json.loads((path / summary_name).read_bytes())
+    except (OSError, ValueError):
+        s = None
+    if isinstance(s, dict):
+        info["kind"], info["status"] = (v if isinstance(v, str) else None for v in (s.get("kind"), s.get("status")))
     if partial:
         own = owner_of(path) or {}
         info["pid"] = own.get("pid")

@@ -616,6 +616,7 @@ def cases25(tmp: Path, fx: Fixture, can_mount: bool) -> list[Case]:
     cache_case("garbage .casadi", lambda c: (filled(c), [p.write_bytes(b"garbage") for p in c.glob("*.casadi")], c)[2])
     cache_case("garbage .names", lambda c: (filled(c), [p.write_text("no_such_function") for p in c.glob("*.names")],
                                             c)[2])
+    cache_case("garbage manifest .json", lambda c: (filled(c), [p.write_text("{") for p in c.glob("*.json")], c)[2])
     if can_mount:
         ro = tmp / "cache-ro"
         ro.mkdir()

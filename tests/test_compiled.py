@@ -2,8 +2,12 @@
 code computes, and clean fallbacks.  Small functions, so each compile takes about a second."""
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -14,6 +18,7 @@ from slipocp.codegen import compiled
 from slipocp.codegen.structured import PointwiseNLP, point_derivatives
 from slipocp.errors import InputError
 
+ROOT = Path(__file__).resolve().parents[1]
 needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler on the PATH")
 
 
@@ -213,7 +218,7 @@ def test_background_compile_then_hit(monkeypatch, private_cache):
     assert not any(f.is_a("External") for f in first) and not compiled.compile_log
     assert len(compiled.background_log) == 1
     key = compiled.background_log[0]["key"]
-    assert _wait_for(private_cache / f"{key}.names"), (private_cache / "background.log")
+    assert _wait_for(private_cache / f"{key}.json"), (private_cache / "background.log")   # its manifest: last
     assert _wait_until_gone(private_cache / "background.lock")
     again = compiled.cached([pt], lambda: point_derivatives(pt), "bg-test", with_jacobian=["pt_f"])
     assert all(f.is_a("External") for f in again)
@@ -258,3 +263,99 @@ def test_background_compile_one_at_a_time_and_failures_recorded(monkeypatch, pri
     monkeypatch.setattr(compiled, "_loaded", {})
     compiled.cached([pt2], lambda: point_derivatives(pt2), "bg-fail")
     assert len(compiled.background_log) == 1, "a recorded failure is not retried in the background"
+
+
+# ----------------------------------------------------------------------------- fault injection (issue 25.3)
+DAMAGED_LOAD = """
+import json, sys, warnings
+sys.path.insert(0, sys.argv[1]); sys.path.insert(0, sys.argv[2])
+import numpy as np, casadi as ca
+from slipocp.codegen import compiled
+from slipocp.codegen.structured import point_derivatives
+from test_compiled import toy_point, _oscillator, _eval_all
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    pt = toy_point(2.0)
+    fns = compiled.cached([pt], lambda: point_derivatives(pt), "dmg", with_jacobian=["pt_f"])
+    sim = compiled.jit_cached(_oscillator({}), _oscillator, "dmg-osc")
+    xf = np.asarray(sim(x0=[1.0, 0.0], p=[4.0, 0.5])["xf"]).ravel().tolist()
+print(json.dumps({"point": [np.asarray(v).ravel().tolist() for v in _eval_all(fns, np.random.default_rng(5), 3)],
+                  "xf": xf, "compiled": [f.is_a("External") for f in fns], "rebuilt": len(compiled.compile_log),
+                  "warnings": [str(w.message) for w in caught]}))
+"""
+
+
+def _vm_reference():
+    pt = toy_point(2.0)
+    vm = point_derivatives(pt)
+    xf = np.asarray(_oscillator({})(x0=[1.0, 0.0], p=[4.0, 0.5])["xf"]).ravel()
+    return [np.asarray(v).ravel() for v in _eval_all(vm, np.random.default_rng(5), 3)], xf
+
+
+def _fill_cache():
+    pt = toy_point(2.0)
+    compiled.cached([pt], lambda: point_derivatives(pt), "dmg", with_jacobian=["pt_f"])
+    compiled.jit_cached(_oscillator({}), _oscillator, "dmg-osc")
+    assert len(compiled.compile_log) == 2
+
+
+@needs_cc
+@pytest.mark.parametrize("damage", ["truncated", "random bytes", "empty", "manifest garbage", "manifest missing",
+                                    "serialized function garbage"])
+def test_damaged_cache_is_rebuilt_never_loaded(private_cache, damage):
+    """A truncated library was a SIGBUS (exit 135, no message), random bytes a RuntimeError and never
+    rebuilt.  Now each entry is checked against its manifest before loading; a damaged one is built
+    again, silently, with the numbers of the VM.  The load runs in a child: a SIGBUS kills only it."""
+    _fill_cache()
+    libs = sorted(private_cache.rglob("*.so"))
+    assert len(libs) == 2, libs
+    for so in libs:   # a new file (inode): this process still maps the old one
+        content = so.read_bytes()
+        so.unlink()
+        so.write_bytes({"truncated": content[:4096], "random bytes": np.random.default_rng(0).bytes(len(content)),
+                        "empty": b""}.get(damage, content))
+    for manifest in private_cache.glob("*.json"):
+        if damage == "manifest garbage":
+            manifest.write_text("{not json")
+        elif damage == "manifest missing":
+            manifest.unlink()
+    if damage == "serialized function garbage":
+        for f in private_cache.glob("*.casadi"):
+            f.write_bytes(b"garbage")
+    proc = subprocess.run([sys.executable, "-c", DAMAGED_LOAD, str(ROOT), str(ROOT / "tests")], capture_output=True,
+                          text=True, env={**os.environ, "SLIPOCP_CACHE": str(private_cache)})
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-2000:])
+    got = json.loads(proc.stdout)
+    rebuilt = 1 if damage == "serialized function garbage" else 2      # (that damages the simulator's entry only)
+    assert got["rebuilt"] == rebuilt and all(got["compiled"]) and got["warnings"] == [], got
+    ref_point, ref_xf = _vm_reference()
+    assert max(np.max(np.abs(np.asarray(a) - b)) for a, b in zip(got["point"], ref_point)) < 1e-12
+    assert np.max(np.abs(np.asarray(got["xf"]) - ref_xf)) < 1e-10
+    again = subprocess.run([sys.executable, "-c", DAMAGED_LOAD, str(ROOT), str(ROOT / "tests")], capture_output=True,
+                           text=True, env={**os.environ, "SLIPOCP_CACHE": str(private_cache)})
+    assert json.loads(again.stdout)["rebuilt"] == 0, "the rebuilt entries are hits"
+
+
+@needs_cc
+@pytest.mark.parametrize("where", ["a regular file", "below a regular file", "/proc"])
+def test_unwritable_cache_one_warning_and_vm_numbers(tmp_path, monkeypatch, where):
+    """SLIPOCP_CACHE where nothing can be written: was an OSError traceback; now one warning for the
+    whole process and the CasADi VM, with the same numbers."""
+    path = {"a regular file": tmp_path / "cache", "below a regular file": tmp_path / "cache" / "sub",
+            "/proc": Path("/proc/slipocp-cache")}[where]
+    (tmp_path / "cache").write_text("not a folder")
+    monkeypatch.setenv("SLIPOCP_CACHE", str(path))
+    ref_point, ref_xf = _vm_reference()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(2):
+            pt = toy_point(2.0)
+            fns = compiled.cached([pt], lambda: point_derivatives(pt), "ro", with_jacobian=["pt_f"])
+            sim = compiled.jit_cached(_oscillator({}), _oscillator, "ro-osc")
+            monkeypatch.setattr(compiled, "_loaded", {})
+    msgs = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert len(msgs) == 1 and "cannot be used" in msgs[0] and str(path) in msgs[0], msgs
+    assert not any(f.is_a("External") for f in fns)
+    got = [np.asarray(v).ravel() for v in _eval_all(fns, np.random.default_rng(5), 3)]
+    assert max(np.max(np.abs(a - b)) for a, b in zip(got, ref_point)) == 0.0
+    assert np.max(np.abs(np.asarray(sim(x0=[1.0, 0.0], p=[4.0, 0.5])["xf"]).ravel() - ref_xf)) == 0.0

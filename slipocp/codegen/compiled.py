@@ -12,8 +12,15 @@ repository or the working directory (CasADi's own ``jit`` option writes ``jit_tm
 ``tmp_casadi_compiler_shell*.o`` into the cwd; we do not use it).
 
 Fallbacks: ``SLIPOCP_NO_COMPILE=1`` (or ``enabled=False``) keeps the CasADi VM; no C compiler on
-the PATH, or a failing compile, keeps it too, with one warning per process.  Results are the same
+the PATH, a failing compile or a cache that cannot be written (under /proc, a regular file, a
+read-only or full file system) keeps it too, with one warning per process.  Results are the same
 either way (checked to 1e-12 in tests/test_compiled.py).
+
+A damaged cache is never loaded: ``dlopen`` of a truncated library is a SIGBUS (the process dies
+without a word) and one of random bytes an error.  Every library is recorded at write time in a
+manifest ``<key>.json`` (each file's size and SHA-256); a hit loads only files that match it, and
+anything else (no manifest, a changed file, a library the loader still refuses) is removed and
+built again.  Hashing the few MB of a library takes milliseconds; a compile takes seconds to minutes.
 
 The generated library also exports ``jac_<name>`` for every function given ``with_jacobian``, so
 a caller differentiating the external function (e.g. CVODES's Newton Jacobian) gets compiled
@@ -23,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -41,8 +49,8 @@ from slipocp.errors import InputError
 #: runs within ~10 % of it (benchmarks/compile.py)
 FLAGS = ("-O1", "-fPIC", "-shared")
 #: bump when the way libraries are generated changes (invalidates every cached library);
-#: 2 = one unit per function, compiled in parallel
-FORMAT = "2"
+#: 2 = one unit per function, compiled in parallel; 3 = every entry verified by its manifest
+FORMAT = "3"
 
 _warned: set = set()
 _loaded: dict = {}
@@ -108,10 +116,91 @@ def compiler() -> Optional[str]:
     return None
 
 
-def _warn_once(msg: str) -> None:
-    if msg not in _warned:
-        _warned.add(msg)
+def _warn_once(msg: str, key: Optional[str] = None) -> None:
+    """One warning per ``key`` (default: the message) and process."""
+    key = key or msg
+    if key not in _warned:
+        _warned.add(key)
         warnings.warn(msg, RuntimeWarning, stacklevel=3)
+
+
+def _unusable_cache(exc: BaseException) -> None:
+    """The one warning of a cache that cannot be written: the VM is used from here on."""
+    _warn_once(f"slipocp: the compiled-code cache {cache_dir()} cannot be used ({_reason(exc)}); using CasADi's "
+               "virtual machine (same results, slower; set SLIPOCP_CACHE to a writable folder)", key="cache")
+
+
+def _reason(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror + (f": {exc.filename}" if exc.filename else "")
+    return str(exc)[-300:]
+
+
+# ----------------------------------------------------------------------------- manifests
+def _file_record(path: Path) -> list:
+    """[size, SHA-256] of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return [path.stat().st_size, h.hexdigest()]
+
+
+def _manifest_path(key: str, root: Optional[Path] = None) -> Path:
+    return (root or cache_dir()) / f"{key}.json"
+
+
+def _write_manifest(key: str, files: Sequence[Path], root: Optional[Path] = None, **extra) -> None:
+    """``<key>.json``: the size and SHA-256 of every file of the entry (paths relative to the cache),
+    written last and atomically: an entry without a manifest is incomplete."""
+    root = root or cache_dir()
+    doc = {"format": FORMAT, "files": {str(Path(f).relative_to(root)): _file_record(Path(f)) for f in files}, **extra}
+    path = _manifest_path(key, root)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}")
+    try:
+        tmp.write_text(json.dumps(doc))
+        os.replace(tmp, path)
+    finally:
+        _remove(tmp)
+
+
+def _verified(key: str) -> Optional[dict]:
+    """The manifest of a complete, undamaged entry (every file present with its recorded size and
+    hash), else None - and a damaged entry is removed, so it is built again."""
+    path = _manifest_path(key)
+    try:
+        doc = json.loads(path.read_text())
+        files = doc["files"]
+        ok = doc.get("format") == FORMAT and isinstance(files, dict) and bool(files) and all(
+            _file_record(cache_dir() / name) == list(rec) for name, rec in files.items())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        ok, doc = False, {}
+    if ok:
+        return doc
+    _discard(key, doc)
+    return None
+
+
+def _remove(path: Path) -> None:
+    """Unlink if possible (a missing file, or a path below a regular file, is nothing to remove)."""
+    with contextlib.suppress(OSError):
+        path.unlink()
+
+
+def _discard(key: str, doc: Optional[dict] = None) -> None:
+    """Remove an entry (its manifest first, then its files); a read-only cache keeps it (and the VM is used)."""
+    root = cache_dir()
+    names = list((doc or {}).get("files") or {}) if isinstance((doc or {}).get("files"), dict) else []
+    try:
+        _manifest_path(key).unlink(missing_ok=True)
+        for name in names:
+            (root / name).unlink(missing_ok=True)
+        for p in (root / f"{key}.so", root / f"{key}.names", root / f"{key}.casadi"):
+            p.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def cache_key(functions: Sequence[ca.Function], extra: Sequence[str] = (), cc: str = "") -> str:
@@ -195,42 +284,64 @@ def cached(key_functions: Sequence[ca.Function], build: Callable[[], Sequence[ca
     On a cache hit ``build`` is not called - the symbolic differentiation is skipped too.
     Disabled (``use=False`` / ``SLIPOCP_NO_COMPILE``) or impossible (one warning): ``build()`` as is.
     In ``background`` :func:`mode` a miss returns ``build()`` and starts :func:`_compile_in_background`;
-    a later call of this process picks the library up once it exists."""
+    a later call of this process picks the library up once it exists.  A cached library is loaded
+    only when it matches its manifest (:func:`_verified`); a damaged one is built again."""
     how = mode(kind) if use is None else ("sync" if use else "off")
     cc = compiler() if how != "off" else None
     if cc is None and how != "off":
         _warn_once("slipocp: no C compiler on the PATH (gcc/cc/$CC); using CasADi's virtual machine "
                    "(same results, ~5x slower derivatives)")
     key = cache_key(key_functions, (tag, *with_jacobian), cc or "vm")
-    target = cache_dir() / f"{key}.so"
-    names_file = target.with_suffix(".names")
-    if key in _loaded and not (key in _pending and target.exists() and names_file.exists()):
+    if key in _loaded and not (key in _pending and _manifest_path(key).exists()):
         return list(_loaded[key])
     if cc is None:
         _loaded[key] = list(build())
         return list(_loaded[key])
-    if not (target.exists() and names_file.exists()):
-        functions = list(build())
-        if how == "background":
-            _pending.add(key)
-            _loaded[key] = functions
-            _compile_in_background(functions, with_jacobian, cc, target, tag)
-            return list(functions)
-        t0 = time.perf_counter()
-        try:
-            units = _build(functions, with_jacobian, cc, target)
-        except (RuntimeError, OSError) as exc:
-            _warn_once(f"slipocp: compiling CasADi functions failed ({exc}); using the virtual machine")
-            _loaded[key] = functions
-            return list(functions)
-        tmp = names_file.with_suffix(f".names.{os.getpid()}")
-        tmp.write_text("\n".join(f.name() for f in functions))
-        os.replace(tmp, names_file)
-        compile_log.append({"tag": tag, "key": key, "functions": [f.name() for f in functions],
-                            "wall_time_s": time.perf_counter() - t0, "units_s": units})
+    target = cache_dir() / f"{key}.so"
+    hit = _verified(key)
     _pending.discard(key)
-    _loaded[key] = [ca.external(name, str(target)) for name in names_file.read_text().split("\n")]
-    return list(_loaded[key])
+    if hit is not None:
+        functions = _external(key, target, hit.get("names"))
+        if functions is not None:
+            _loaded[key] = functions
+            return list(functions)
+    functions = list(build())
+    _loaded[key] = functions
+    if how == "background":
+        if _compile_in_background(functions, with_jacobian, cc, target, tag):
+            _pending.add(key)
+        return list(functions)
+    t0 = time.perf_counter()
+    try:
+        units = _build(functions, with_jacobian, cc, target)
+        _write_manifest(key, [target], names=[f.name() for f in functions], tag=tag)
+    except OSError as exc:      # the cache cannot be written: not the compiler's fault
+        _discard(key)
+        _unusable_cache(exc)
+        return list(functions)
+    except RuntimeError as exc:
+        _warn_once(f"slipocp: compiling CasADi functions failed ({exc}); using the virtual machine")
+        return list(functions)
+    compile_log.append({"tag": tag, "key": key, "functions": [f.name() for f in functions],
+                        "wall_time_s": time.perf_counter() - t0, "units_s": units})
+    loaded = _external(key, target, [f.name() for f in functions])
+    if loaded is None:           # just built and still refused by the loader: keep the VM
+        _warn_once(f"slipocp: a freshly compiled library {target.name} does not load; using the virtual machine")
+        return list(functions)
+    _loaded[key] = loaded
+    return list(loaded)
+
+
+def _external(key: str, target: Path, names) -> Optional[list]:
+    """The library's functions (``casadi.external``), or None (entry removed) if it does not load."""
+    if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+        _discard(key)
+        return None
+    try:
+        return [ca.external(name, str(target)) for name in names]
+    except RuntimeError:
+        _discard(key)
+        return None
 
 
 #: one background compile per cache directory at a time (gcc on the point Hessian needs ~1 GB and
@@ -270,14 +381,19 @@ def _compile_in_background(functions, with_jacobian, cc: str, target: Path, tag:
     foreground and reports the error.  Returns whether a compile was started."""
 
     root = target.parent
-    root.mkdir(parents=True, exist_ok=True)
-    if target.with_suffix(".failed").exists():
-        return False
-    lock = root / "background.lock"
-    if not _take_lock(lock):
-        return False
-    build_dir = Path(tempfile.mkdtemp(prefix=f"{target.stem}.bg_", dir=root))
     try:
+        root.mkdir(parents=True, exist_ok=True)
+        if target.with_suffix(".failed").exists():
+            return False
+        lock = root / "background.lock"
+        if not _take_lock(lock):
+            return False
+    except OSError as exc:
+        _unusable_cache(exc)
+        return False
+    build_dir = None
+    try:
+        build_dir = Path(tempfile.mkdtemp(prefix=f"{target.stem}.bg_", dir=root))
         for k, f in enumerate(functions):
             f.save(str(build_dir / f"{k:02d}.casadi"))
         (build_dir / "with_jacobian").write_text("\n".join(with_jacobian))
@@ -287,11 +403,17 @@ def _compile_in_background(functions, with_jacobian, cc: str, target: Path, tag:
                                 start_new_session=True, cwd=str(build_dir),
                                 env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
         log.close()
-    except (OSError, RuntimeError):
-        shutil.rmtree(build_dir, ignore_errors=True)
+    except (OSError, RuntimeError) as exc:
+        if build_dir is not None:
+            shutil.rmtree(build_dir, ignore_errors=True)
         lock.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            _unusable_cache(exc)
         return False
-    lock.write_text(f"{proc.pid} {time.time():.0f}\n")  # the compiler process owns the lock now
+    try:
+        lock.write_text(f"{proc.pid} {time.time():.0f}\n")  # the compiler process owns the lock now
+    except OSError:
+        pass
     background_log.append({"tag": tag, "key": target.stem, "pid": proc.pid, "started": time.time()})
     return True
 
@@ -308,10 +430,8 @@ def _background_main(build_dir: str, target: str, cc: str, lock: str) -> int:
         with_jacobian = [n for n in (build / "with_jacobian").read_text().split("\n") if n]
         t0 = time.perf_counter()
         units = _build(functions, with_jacobian, cc, target_p)
-        names = target_p.with_suffix(".names")
-        tmp = names.with_suffix(f".names.{os.getpid()}")
-        tmp.write_text("\n".join(f.name() for f in functions))
-        os.replace(tmp, names)
+        _write_manifest(target_p.stem, [target_p], root=target_p.parent, names=[f.name() for f in functions],
+                        tag="background")
         (target_p.parent / "background.log").open("a").write(
             f"{target_p.stem} compiled in {time.perf_counter() - t0:.1f} s (units: "
             f"{', '.join(f'{k} {v:.1f} s' for k, v in units.items())})\n")
@@ -344,7 +464,9 @@ def jit_cached(base: ca.Function, build: Callable[[dict], ca.Function], tag: str
     """``build(options)`` JIT-compiled by CasADi (for functions such as integrators whose internal
     derivative functions CasADi generates itself), cached on disk as a serialized function linked to
     its compiled library: a hit is a deserialization and a dlopen, no compiler needed.
-    ``base`` = ``build({})``, the uncompiled function: its graph is the key, and it is the fallback."""
+    ``base`` = ``build({})``, the uncompiled function: its graph is the key, and it is the fallback
+    (one warning) when the cache cannot be written or the compile fails.  An entry is loaded only
+    when its serialized function and library match the manifest written with them."""
     if not (enabled(kind) if use is None else use):
         return base
     cc = compiler()
@@ -357,34 +479,51 @@ def jit_cached(base: ca.Function, build: Callable[[dict], ca.Function], tag: str
         return _loaded[key]
     target = cache_dir() / f"{key}.casadi"
     fn = None
-    if target.exists():
+    if _verified(key) is not None:
         try:
-            with _cwd(cache_dir() / "scratch" / str(os.getpid()), remove=True):
+            with tempfile.TemporaryDirectory(prefix="slipocp-load-") as scratch, _cwd(Path(scratch), remove=False):
                 fn = ca.Function.load(str(target))
-        except RuntimeError:  # its library was removed from the cache: rebuild
-            target.unlink(missing_ok=True)
+        except (RuntimeError, OSError):   # refused after all: rebuild
+            _discard(key)
+            fn = None
     if fn is None:
-        # the library stays in <key>.<pid>.jit/ and the saved function links to it (jit_serialize
-        # 'link': a load is a dlopen, nothing is written, so concurrent loads cannot race)
-        build_dir = cache_dir() / f"{key}.{os.getpid()}.jit"
-        t0 = time.perf_counter()
-        try:
-            with _cwd(build_dir, remove=False):
-                fn = build({"jit": True, "compiler": "shell", "jit_serialize": "link", "jit_cleanup": False,
-                            "jit_options": {"flags": list(FLAGS[:1]), "verbose": False, "cleanup": False,
-                                            "compiler": cc}})
-        except RuntimeError as exc:
-            shutil.rmtree(build_dir, ignore_errors=True)
-            _warn_once(f"slipocp: JIT compilation failed ({str(exc)[-300:]}); using the virtual machine")
+        fn = _jit_build(key, target, build, tag, base)
+        if fn is None:
             return base
+    _loaded[key] = fn
+    return fn
+
+
+def _jit_build(key: str, target: Path, build, tag: str, base: ca.Function) -> Optional[ca.Function]:
+    """Compile, save and record one JIT entry; None (after one warning) when that is impossible.
+    The library stays in ``<key>.<pid>.jit/`` and the saved function links to it (jit_serialize
+    'link': a load is a dlopen, nothing is written, so concurrent loads cannot race)."""
+    build_dir = cache_dir() / f"{key}.{os.getpid()}.jit"
+    tmp = target.with_suffix(f".casadi.{os.getpid()}")
+    t0 = time.perf_counter()
+    try:
+        build_dir.mkdir(parents=True, exist_ok=True)
+        with _cwd(build_dir, remove=False):
+            fn = build({"jit": True, "compiler": "shell", "jit_serialize": "link", "jit_cleanup": False,
+                        "jit_options": {"flags": list(FLAGS[:1]), "verbose": False, "cleanup": False,
+                                        "compiler": compiler()}})
         for junk in list(build_dir.glob("*.c")) + list(build_dir.glob("*.o")):
             junk.unlink()
-        tmp = target.with_suffix(f".casadi.{os.getpid()}")
         fn.save(str(tmp))
         os.replace(tmp, target)
-        compile_log.append({"tag": tag, "key": key, "functions": [base.name()],
-                            "wall_time_s": time.perf_counter() - t0})
-    _loaded[key] = fn
+        _write_manifest(key, [target, *sorted(build_dir.iterdir())], tag=tag)
+    except OSError as exc:
+        _discard(key)
+        shutil.rmtree(build_dir, ignore_errors=True)
+        _remove(tmp)
+        _unusable_cache(exc)
+        return None
+    except RuntimeError as exc:
+        shutil.rmtree(build_dir, ignore_errors=True)
+        _remove(tmp)
+        _warn_once(f"slipocp: JIT compilation failed ({str(exc)[-300:]}); using the virtual machine")
+        return None
+    compile_log.append({"tag": tag, "key": key, "functions": [base.name()], "wall_time_s": time.perf_counter() - t0})
     return fn
 
 

@@ -32,6 +32,26 @@ class _BoundedLoader(yaml.SafeLoader):
         _expanded_size(node, {}, set())
         return super().construct_document(node)
 
+    def construct_mapping(self, node, deep=False):
+        """A key given twice in one mapping is an error: YAML's loaders keep the last one silently,
+        so a study's second variant ``baseline:`` or a second ``mass_kg:`` would replace the first
+        unseen.  (Merge keys ``<<:`` may still be overridden, as YAML intends.)"""
+        seen = {}
+        if isinstance(node, yaml.MappingNode):
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, yaml.ScalarNode):
+                    continue
+                key = self.construct_object(key_node)
+                try:
+                    first = seen.setdefault(key, key_node)
+                except TypeError:   # an unhashable key: the base class reports it
+                    continue
+                if first is not key_node:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {_short(key)} (first at line {first.start_mark.line + 1}; "
+                                    "YAML would keep only the last)", key_node.start_mark)
+        return super().construct_mapping(node, deep)
+
 
 class _YamlTooBig(Exception):
     pass
@@ -80,12 +100,15 @@ def read_yaml(path: Path) -> dict:
         raise InputError("file not found", path)
     if path.is_dir():
         raise InputError("is a folder, expected a YAML file", path)
+    if not path.is_file():  # a device (/dev/zero never ends), a FIFO (blocks until a writer comes), a socket
+        raise InputError("is not a regular file (a device, FIFO or socket), expected a YAML file", path)
     try:
         size = path.stat().st_size
         if size > MAX_YAML_BYTES:
             raise InputError(f"file is {size} bytes, larger than the {MAX_YAML_BYTES} bytes a configuration "
                              "file may have", path)
-        raw = path.read_bytes()[:MAX_YAML_BYTES + 1]  # a special file may report size 0
+        with open(path, "rb") as f:  # read at most the limit: a file may grow while it is read
+            raw = f.read(MAX_YAML_BYTES + 1)
     except OSError as exc:
         raise InputError(f"cannot read: {exc.strerror or exc}", path) from None
     if len(raw) > MAX_YAML_BYTES:

@@ -669,7 +669,8 @@ def cases25(tmp: Path, fx: Fixture, can_mount: bool) -> list[Case]:
         for v in vals:
             extra = [] if flag in ("--latency", "--mu") else ["--latency", "0.05"]
             extra += [] if flag == "--mu" else ["--mu", "0.9"]
-            out.append(Case("25.5", f"recover {flag} {v}", ["recover", RunArg(shared_run), flag, v, *extra, "--quiet"]))
+            out.append(Case("25.5", f"recover {flag} {v}", ["recover", RunArg(shared_run), flag, v, *extra, "--quiet"],
+                            expect="any" if (flag, v) == ("--refine-iterations", "0") else "refuse"))
     out.append(Case("25.5", "recover --latency 0.05 0.05 (dup)", ["recover", RunArg(shared_run), "--mu", "0.9",
                                                                  "--latency", "0.05", "0.05", "--quiet"],
                     expect="any"))
@@ -720,8 +721,8 @@ def cases25(tmp: Path, fx: Fixture, can_mount: bool) -> list[Case]:
             case.prefix = case.prefix + wrapped
 
         state["enospc_index"] = len(out)
-        out.append(Case("25.5", "sweep on a full disk (ENOSPC)", ["sweep", f"{full}/run", "--mu", "0.4", "0.3",
-                                                                  "--quiet"],
+        out.append(Case("25.5", "sweep on a full disk (ENOSPC)", ["sweep", f"{full}/run", "--mu-start", "0.6",
+                                                                  "--mu-floor", "0.3", "--quiet"],
                         expect="fail", setup=enospc_setup,
                         check=lambda p: "lost" if "DATA-LOST" in p.stdout else None))
 

@@ -128,6 +128,8 @@ recovery:                      # [ours] beyond the paper: active slip recovery (
   collocation_margin: 0.8      # the collocation aims at 80 % of each limit; the exact forward run judges
   bound_Nm: 250.0              # admissible |dU| per joint
   mesh_step_s: 0.005           # collocation mesh step (Radau IIA, 2 stages; 10 ms stayed infeasible for 75+ iterations)
-  max_iter: 60                 # then the last iterate is still judged forward (effort = upper bound)
+  max_iter: 400                # IPOPT per attempt (a converged real-trial cell took 140-500); a last iterate at the
+                               # limit is still judged forward (effort = upper bound)
+  refine_max_iter: 800         # a cell still at solver trouble: one more solve from its own last iterate
   smoothing_factor: 0.1        # contact smoothing widths x this (the dry 5 N friction width exceeds mu F_V per element)
   retries: 1                   # re-solves with the limits shifted by the forward run's excess over the collocation

@@ -208,8 +208,8 @@ def _recover_parser(sub) -> None:
                                    "to the no-fall criterion (recovery: section: heel slip <= 10 cm and pelvis drop <= 5 "
                                    "cm vs dry all along, slip velocity <= 0.1 m/s and extrapolated CoM at the horizon), "
                                    "then judges every solution by an exact-contact forward run: 'recovered' only if the "
-                                   "forward run meets the criterion; otherwise 'fall' (infeasible) or 'fall' (solver "
-                                   "trouble). One cell, or the map over several mu x latencies. Writes "
+                                   "forward run meets the criterion; otherwise 'fall' (infeasible) or 'undecided' (solver "
+                                   "trouble). One cell, or the map over several mu x latencies. Budget: recovery.max_iter (400) IPOPT iterations per attempt, then one refine pass of recovery.refine_max_iter (800) for cells still at solver trouble. Writes "
                                    "<run>/recovery[-n]/: recovery.json, recovery_table.md, recovery_map.png, RECOVERY.md, "
                                    "cells/, motions/. Finished cells are cached in <run>/.recovery_cache/ (resumed).")
     p.add_argument("run", type=Path, help="dry run folder (a 'converged' one, unless --force)")
@@ -223,8 +223,9 @@ def _recover_parser(sub) -> None:
                    help="override a value of the run's problem, e.g. --set recovery.slip_max_m=0.08; repeatable")
     p.add_argument("--no-resume", action="store_true", help="recompute cells even if cached")
     p.add_argument("--refine-iterations", type=int, default=None, metavar="N",
-                   help="first re-solve the cached cells whose verdict is solver trouble with N IPOPT iterations "
-                        "per attempt, warm-started from their last iterate (recorded as 'refined' in the cell)")
+                   help="re-solve the cells whose verdict is solver trouble with N IPOPT iterations per attempt, "
+                        "warm-started from their last iterate (recorded as 'refined' in the cell; default "
+                        "recovery.refine_max_iter = 800; 0 = no refine pass)")
     p.add_argument("--force", action="store_true", help="use a dry run that is not 'converged' (output marked)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(job="recover")
@@ -391,6 +392,11 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # output piped into `head` and the like
         sys.stderr.close()
         return 0
+    except OSError as exc:   # the machine, not the input: a full disk, a folder gone, an I/O error
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc} (nothing finished was changed; an unfinished run folder stays "
+              ".partial)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -36,5 +36,6 @@ class InputError(Exception):
         prefix = ": ".join(parts)
         text = f"{prefix}: {message}" if prefix else message
         super().__init__(_clip(text, MAX_MESSAGE))  # always one line, bounded
+        self.message = message
         self.path = path
         self.field = field

@@ -73,7 +73,9 @@ def coarse(real_runs):
     dry = real_runs(15)["run"]
     _, summary = run(dry, quiet=True)
     _, problem, _, _ = load_run(dry)
-    problem = problem.model_copy(update={"recovery": problem.recovery.model_copy(update={"max_iter": 150, "retries": 1})})
+    # the command's own defaults (issue 25.7): 150 iterations left the cell just below the critical mu
+    # 'undecided' (IPOPT at its limit, constraint violation 7e-2); 400 + one limit correction answers it
+    assert problem.recovery.max_iter >= 400 and problem.recovery.retries >= 1
     return dry, summary["critical_mu"], problem
 
 

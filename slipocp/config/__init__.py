@@ -24,6 +24,7 @@ from slipocp.config.loading import (
     resolved_config,
     split_overrides,
     validate,
+    validate_overridden,
 )
 from slipocp.config.problem import (
     Acceptance,
@@ -98,4 +99,5 @@ __all__ = [
     "resolved_config",
     "split_overrides",
     "validate",
+    "validate_overridden",
 ]

@@ -133,8 +133,14 @@ def _clean_loc(loc) -> str:
 
 
 def _validation_error(exc: ValidationError, path: Path, prefix: str = "") -> InputError:
-    """The first problem as one line; the alternatives of a union are joined with 'or'.  The bad
-    value is quoted through a bounded repr (at most ~200 characters)."""
+    """The first problem as one line naming ``path`` and the field (:func:`_validation_parts`)."""
+    msg, loc = _validation_parts(exc, prefix)
+    return InputError(msg, path, loc)
+
+
+def _validation_parts(exc: ValidationError, prefix: str = "") -> tuple[str, str]:
+    """(message, field path) of the first problem; the alternatives of a union are joined with 'or'.
+    The bad value is quoted through a bounded repr (at most ~200 characters)."""
     errs = exc.errors(include_url=False)
     loc = _clean_loc(errs[0]["loc"])
     same = [e for e in errs if _clean_loc(e["loc"]) == loc]
@@ -154,7 +160,7 @@ def _validation_error(exc: ValidationError, path: Path, prefix: str = "") -> Inp
     rest = len(errs) - len(same)
     more = f" (and {rest} more problem{'s' if rest > 1 else ''})" if rest else ""
     loc = f"{prefix}.{loc}" if prefix and loc != "(top level)" else (prefix or loc)
-    return InputError(msg + more, path, loc)
+    return msg + more, loc
 
 
 def validate(cls, data: Any, path: Path, prefix: str = ""):
@@ -163,6 +169,23 @@ def validate(cls, data: Any, path: Path, prefix: str = ""):
         return cls.model_validate(data)
     except ValidationError as exc:
         raise _validation_error(exc, path, prefix) from None
+
+
+def validate_overridden(cls, data: dict, overrides: Optional[list[str]], path: Path, prefix: str = ""):
+    """``--set`` overrides applied to ``data`` (read from ``path``), then validated as ``cls``.  A fault
+    in a field an override set names the override (``--set recovery.max_iter=abc: field ...``), not
+    the file: the value came from the command line, and the file is fine."""
+    merged = apply_overrides(data, overrides or [], path)
+    try:
+        return cls.model_validate(merged)
+    except ValidationError as exc:
+        msg, loc = _validation_parts(exc, prefix)
+    for item in reversed(overrides or []):      # the last override of a key is the one that counts
+        key = item.split("=", 1)[0].strip()
+        full = f"{prefix}.{key}" if prefix else key
+        if loc == full or loc.startswith(full + "."):
+            raise InputError(msg, f"--set {item.strip()}", loc) from None
+    raise InputError(msg, path, loc) from None
 
 
 def _resolve(base: Path, p: Optional[Path]) -> Optional[Path]:
@@ -222,8 +245,7 @@ def apply_overrides(data: dict, overrides: list[str], path: Path) -> dict:
 
 def _validated(cls, path: Path, overrides: Optional[list[str]]):
     """Read a YAML file, apply ``--set`` overrides and validate it as ``cls`` (one-line errors)."""
-    data = apply_overrides(read_yaml(path), overrides or [], path)
-    return validate(cls, data, path)
+    return validate_overridden(cls, read_yaml(path), overrides, path)
 
 
 def load_subject(path: str | Path, overrides: Optional[list[str]] = None, check_files: bool = True) -> Subject:

@@ -405,6 +405,10 @@ class InitialStateFit(StrictModel):
         return value
 
 
+#: the longest recovery horizon [s after heel contact]: a step later the next step's contact begins
+MAX_HORIZON_S = 1.0
+
+
 class Recovery(StrictModel):
     """Active slip recovery (``slipocp recover``, :mod:`slipocp.recovery.case`): corrective moments added to
     the dry ones after a reaction latency, the least effort int sum dU^2 dt that meets a no-fall
@@ -422,7 +426,7 @@ class Recovery(StrictModel):
     mu_floor: Float = Field(0.05, gt=0, le=2)
     #: end of the recovery horizon [s after heel contact]; beyond the dry window the dry moments are
     #: held at their last node's value
-    horizon_s: Float = Field(0.30, gt=0, le=1.0)
+    horizon_s: Float = Field(0.30, gt=0, le=MAX_HORIZON_S)
     #: path limits over [latency, horizon]: extra forward heel travel vs dry, pelvis height loss vs dry
     slip_max_m: Float = Field(0.10, gt=0)
     pelvis_drop_max_m: Float = Field(0.05, gt=0)
@@ -439,7 +443,12 @@ class Recovery(StrictModel):
     #: collocation mesh step [s] (the dry default is 3.8 ms; at 10 ms the real trial stayed infeasible for 75+
     #: iterations where 5 ms was feasible by iteration 25)
     mesh_step_s: Float = Field(0.005, gt=0, le=0.05)
-    max_iter: Int = Field(60, ge=1)
+    #: IPOPT iterations per attempt: a converged cell of the 89-element real trial took 140-500 (issue 16;
+    #: at the former 60 most cells ended 'undecided' at the limit), so 400 answers the typical cell
+    max_iter: Int = Field(400, ge=1, le=100_000)
+    #: a cell still at solver trouble is solved once more from its own last iterate with this many
+    #: iterations (``slipocp recover``'s refine pass, as studies/recovery.yaml); None = no refine pass
+    refine_max_iter: Optional[Int] = Field(800, ge=1, le=100_000)
     #: the collocation's contact smoothing = the problem's ``smoothing`` widths times this factor: the
     #: dry solve's friction width (5 N per element) is wider than mu F_V per element at low mu
     smoothing_factor: Float = Field(0.1, gt=0, le=1)

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from slipocp.conventions import FEET, SIDE_NAME
 from slipocp.data.trial import MIN_PHASE_S, STANCE_FRACTION, TrialData
 from slipocp.errors import InputError
 
@@ -79,6 +80,81 @@ def _min_gap(events: np.ndarray, min_gap_s: float) -> np.ndarray:
         if not kept or t - kept[-1] >= min_gap_s:
             kept.append(float(t))
     return np.array(kept)
+
+
+# ----------------------------------------------------------------------------------------- plate vs foot
+#: lags [s] searched between a plate's loading and its foot's motion; a stance foot is slow (it stands,
+#: or rides the belt backwards), a swinging one fast forward, so loading follows "foot moves back"
+LOADING_LAGS_S = np.arange(-0.30, 0.3001, 0.01)
+#: the lag between heel strike in the forces and the foot's deceleration is a few tens of ms (-30 ms
+#: in the OpenSim example trials, 0.94 correlation); farther than this the forces are out of step
+MAX_LOADING_LAG_S = 0.08
+#: below this correlation a plate's loading does not follow the foot's motion at any lag
+MIN_LOADING_CORRELATION = 0.5
+
+
+def loading_follows_foot(ik_time: np.ndarray, foot_x: np.ndarray, grf_time: np.ndarray, fy: np.ndarray,
+                         threshold: float = 20.0) -> dict:
+    """How well one plate's loading (fy > threshold) matches one foot's motion: the correlation of the
+    loaded flag with the foot's backward speed -dx/dt (from the model's forward kinematics) at lags
+    :data:`LOADING_LAGS_S` (the forces shifted by the lag).  A plate under the foot it is assigned to
+    gives a high correlation near lag 0 (stance = loaded = the foot slow or riding the belt back);
+    under the other foot, or with a time base shifted against the kinematics, the peak moves or drops.
+
+    Returns {"corr0": at lag 0, "best": the highest, "lag_s": its lag, "n": samples compared}; NaNs
+    when the trial cannot tell: the files share less than one whole stance and one whole swing of
+    this plate (a 0.3 s synthetic window, a cut file)."""
+    t, x = np.asarray(ik_time, float), np.asarray(foot_x, float)
+    tg, f = np.asarray(grf_time, float), np.asarray(fy, float)
+    nan = {"corr0": float("nan"), "best": float("nan"), "lag_s": float("nan"), "n": 0}
+    if t.size < 5 or tg.size < 5 or not (np.all(np.isfinite(x)) and np.all(np.diff(t) > 0)):
+        return nan
+    back = -np.gradient(x, t)
+    inside = (t >= tg[0]) & (t <= tg[-1])
+    flag = np.interp(t[inside], tg, f) > threshold
+    if np.count_nonzero(np.diff(flag.astype(np.int8))) < 3:   # not one whole stance and one whole swing
+        return nan
+    corr = []
+    for lag in LOADING_LAGS_S:
+        ok = (t >= tg[0] + lag) & (t <= tg[-1] + lag)
+        loaded = np.interp(t[ok], tg + lag, f) > threshold
+        if ok.sum() < 5 or t[ok][-1] - t[ok][0] < 0.2 or loaded.all() or not loaded.any() or np.std(back[ok]) == 0:
+            corr.append(np.nan)
+            continue
+        corr.append(float(np.corrcoef(loaded.astype(float), back[ok])[0, 1]))
+    corr = np.array(corr)
+    zero = int(np.argmin(np.abs(LOADING_LAGS_S)))
+    if np.all(np.isnan(corr)):
+        return nan
+    k = int(np.nanargmax(corr))
+    ok0 = (t >= tg[0]) & (t <= tg[-1])
+    return {"corr0": float(corr[zero]), "best": float(corr[k]), "lag_s": float(LOADING_LAGS_S[k]), "n": int(ok0.sum())}
+
+
+def loading_mismatch(res: dict) -> bool:
+    """Whether :func:`loading_follows_foot`'s answer says the plate does not belong to the foot, or is
+    out of step with it (a NaN answer - the trial cannot tell - is not a mismatch)."""
+    if not np.isfinite(res["best"]):
+        return False
+    return bool(res["best"] < MIN_LOADING_CORRELATION or abs(res["lag_s"]) > MAX_LOADING_LAG_S)
+
+
+def plate_notes(trial: TrialData, threshold: float) -> list[str]:
+    """One warning per foot whose plate's loading does not follow that foot's motion over the whole
+    trial (:func:`loading_follows_foot`; needs the feet's x from the model): swapped plates, or a
+    time offset between the force and the IK file.  ``inspect`` prints them, a solve keeps them."""
+    if trial.foot_x is None:
+        return []
+    out = []
+    for side in FEET:
+        res = loading_follows_foot(trial.time, trial.foot_x[side], trial.grf_time, trial.grf[side].fy, threshold)
+        if loading_mismatch(res):
+            out.append(f"the {SIDE_NAME[side]} foot's vertical GRF in {trial.grf_file.name} does not follow the "
+                       f"{SIDE_NAME[side]} foot's motion in {trial.ik_file.name} (loaded vs heel moving back: best "
+                       f"correlation {res['best']:.2f} at a lag of {res['lag_s'] * 1000:+.0f} ms; a plate under its "
+                       f"foot gives > {MIN_LOADING_CORRELATION:g} within {MAX_LOADING_LAG_S * 1000:.0f} ms): "
+                       "swapped plates, or forces and kinematics out of step (a time offset)?")
+    return out
 
 
 # ----------------------------------------------------------------------------------------- treadmill

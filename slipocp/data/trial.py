@@ -95,7 +95,7 @@ def grf_mapping(trial_cfg: Trial, subject_file: Optional[Path] = None) -> dict[S
     if trial_cfg.grf_columns is not None:
         mapping, source, where = dict(trial_cfg.grf_columns), subject_file, "trial.grf_columns"
     else:
-        mapping, source, where = _mapping_from_xml(trial_cfg.external_loads_file), trial_cfg.external_loads_file, None
+        mapping, source, where = grf_columns_from_xml(trial_cfg.external_loads_file), trial_cfg.external_loads_file, None
     for side in FEET:
         if side not in mapping:
             raise InputError(f"no ground reaction force for the {SIDE_NAME[side]} foot", source, where)
@@ -104,7 +104,8 @@ def grf_mapping(trial_cfg: Trial, subject_file: Optional[Path] = None) -> dict[S
     return mapping
 
 
-def _mapping_from_xml(xml: Path) -> dict[Side, GrfColumns]:
+def grf_columns_from_xml(xml: Path) -> dict[Side, GrfColumns]:
+    """Each foot's GRF columns from an OpenSim ExternalLoads file (forces and points in ground)."""
     mapping: dict[Side, GrfColumns] = {}
     for spec in read_external_loads(xml).values():
         if spec.disabled:
@@ -226,7 +227,17 @@ def _check_plausible(coordinates: Mapping[str, np.ndarray], grf: Mapping[Side, F
                              cfg.grf_file)
 
 
+#: one file's time range longer than the other's by this factor is another unit (ms vs s), not a longer recording
+TIME_UNIT_RATIO = 50.0
+
+
 def _check_overlap(ik_time: np.ndarray, grf_time: np.ndarray, cfg: Trial) -> None:
+    ik_span, grf_span = float(ik_time[-1] - ik_time[0]), float(grf_time[-1] - grf_time[0])
+    for span, other, name, path, other_path in ((grf_span, ik_span, "GRF", cfg.grf_file, cfg.ik_file),
+                                                (ik_span, grf_span, "IK", cfg.ik_file, cfg.grf_file)):
+        if other > 0 and span > TIME_UNIT_RATIO * other:
+            raise InputError(f"{name} time runs {span:g} s, {span / other:.0f} times the {other:g} s of "
+                             f"{Path(other_path).name}: milliseconds? (expected seconds)", path, "time")
     lo, hi = max(ik_time[0], grf_time[0]), min(ik_time[-1], grf_time[-1])
     if hi <= lo:
         raise InputError(f"GRF time {grf_time[0]:g}-{grf_time[-1]:g} s does not overlap the IK time "

@@ -17,6 +17,7 @@ from slipocp.data.events import (
     detect_toe_offs,
     estimate_belt_speed,
     peak_rcof,
+    plate_notes,
     to_overground,
 )
 from slipocp.data.trial import (
@@ -125,7 +126,7 @@ def extract_window(trial: TrialData, subject: Subject, foot_x: Optional[FootX] =
     times = _sample_times(cfg, subject.source_file)
     heel = {s: detect_heel_contacts(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in FEET}
     toe = {s: detect_toe_offs(trial.grf_time, trial.grf[s].fy, cfg.contact_threshold_N) for s in FEET}
-    notes: list[str] = []
+    notes: list[str] = plate_notes(trial, cfg.contact_threshold_N)
     t_hc = _heel_contact(trial, cfg, leg, heel[leg], subject.source_file, notes)
     v = _belt_speed(trial, subject, t_hc, heel, toe, foot_x, notes)
     over = to_overground(trial, v, t_hc)
@@ -203,7 +204,6 @@ def _heel_contact(trial: TrialData, cfg: Trial, leg: Side, contacts: np.ndarray,
     ``trial.heel_contact`` pick (leg, index), or the first detected contact with truncate_s of data
     after it; a trial that starts during the loading response starts at its first sample (noted)."""
     lo, hi = _data_range(trial)
-    fy = trial.grf[leg].fy
     if cfg.heel_contact_s != "auto":
         t = float(cfg.heel_contact_s)
         if not lo <= t <= hi - cfg.truncate_s:
@@ -234,6 +234,13 @@ def _heel_contact(trial: TrialData, cfg: Trial, leg: Side, contacts: np.ndarray,
             loaded = (f"; the {SIDE_NAME[leg]} foot is already loaded ({start['force_N']:.0f} N, "
                       f"{100 * start['force_N'] / start['stance_peak_N']:.0f} % of its stance peak) at the first "
                       f"sample {start['time_s']:g} s, too late in stance to take as heel contact")
+        outside = contacts[(contacts < lo) | (contacts > hi - cfg.truncate_s)]
+        if outside.size and (trial.time[-1] < trial.grf_time[-1] or trial.time[0] > trial.grf_time[0]):
+            # the forces have contacts the motion does not reach: the IK file is the short one
+            listed = ", ".join(f"{x:.3f}" for x in outside[:8])
+            raise InputError(f"runs {trial.time[0]:g}-{trial.time[-1]:g} s only: the {SIDE_NAME[leg]} foot's heel "
+                             f"contacts at [{listed}] s in {trial.grf_file.name} have no kinematics with "
+                             f"{cfg.truncate_s:g} s after them (IK file cut short, or another trial?)", trial.ik_file)
         raise InputError(f"no heel contact of the {SIDE_NAME[leg]} foot above {cfg.contact_threshold_N:g} N in "
                          f"{trial.grf_file} with {cfg.truncate_s:g} s of data after it ({_contact_rule(cfg)}){loaded}; "
                          "give trial.heel_contact_s if the contact is in the file", subject_file)

@@ -17,9 +17,7 @@ Format (OpenSim ``Storage`` version 1)::
 """
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Iterable, Mapping, Optional
@@ -27,6 +25,7 @@ from typing import Iterable, Mapping, Optional
 import numpy as np
 
 from slipocp.errors import InputError
+from slipocp.formats.files import atomic_write_text
 
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
 _YES_NO = {"yes": True, "true": True, "no": False, "false": False}
@@ -283,7 +282,7 @@ def write_sto(path: str | Path, time: np.ndarray, columns: Mapping[str, np.ndarr
         raise InputError("output folder does not exist", path.parent)
     if path.exists() and not overwrite:
         raise InputError("file exists; refusing to overwrite (pass overwrite=True or choose a new name)", path)
-    _atomic_write(path, text, overwrite)
+    atomic_write_text(path, text, overwrite)
     return path
 
 
@@ -358,31 +357,3 @@ def _format_table(time: np.ndarray, data: Mapping[str, np.ndarray], *, name: str
     fmt = "\t".join(["%.17g"] * matrix.shape[1])   # one format per row: the same text, ~2x faster
     rows = [fmt % tuple(row) for row in matrix.tolist()]
     return "\n".join(head + rows) + "\n"
-
-
-def _atomic_write(path: Path, text: str, overwrite: bool) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        if overwrite:
-            os.replace(tmp, path)
-        else:
-            _link_no_clobber(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def _link_no_clobber(tmp: str, path: Path) -> None:
-    """Move ``tmp`` to ``path`` only if ``path`` does not exist, without a check-then-write race."""
-    try:
-        os.link(tmp, path)  # atomic, fails if path exists
-    except FileExistsError:
-        raise InputError("file exists; refusing to overwrite", path) from None
-    except OSError:  # file system without hard links: fall back to check + replace
-        if path.exists():
-            raise InputError("file exists; refusing to overwrite", path) from None
-        os.replace(tmp, path)

@@ -23,15 +23,20 @@ from typing import Optional
 import numpy as np
 
 from slipocp.config import load_subject
-from slipocp.conventions import FEET, REQUIRED_COORDINATES, SIDE_NAME
+from slipocp.conventions import FEET, REQUIRED_COORDINATES, SIDE_NAME, other
 from slipocp.data import (
     COORDINATES,
     close_columns,
     detect_heel_contacts,
     extract_window,
+    grf_columns_from_xml,
     load_trial,
+    loading_follows_foot,
+    loading_mismatch,
 )
+from slipocp.data.events import MAX_LOADING_LAG_S, MIN_LOADING_CORRELATION
 from slipocp.errors import InputError
+from slipocp.formats.files import atomic_write_text
 from slipocp.formats.kinematics import (
     coordinate_columns,
     kinematics_to_si,
@@ -92,7 +97,7 @@ def _plates_in(grf_table) -> list[tuple[str, str]]:
     return out
 
 
-def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: Path) -> Plates:
+def _plates_by_heel(grf_table, ik_time, heel_x: dict, threshold: float, grf_file: Path) -> Plates:
     """Which plate is which foot when there is no ExternalLoads file: at each plate's heel contacts,
     its CoP lies under the foot that strikes - the foot whose heel (calcaneus) is nearest in x."""
 
@@ -100,8 +105,6 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
     if len(plates) != 2:
         raise InputError(f"found {len(plates)} force/CoP column sets (<prefix>vx vy vz + px py pz), need exactly 2 "
                          "(one per foot): give --external-loads", grf_file)
-    foot_x = foot_x_function(pm)
-    heel_x = {s: foot_x(s, coords, ik_time) for s in FEET}
     votes = {}
     for force, point in plates:
         fy = np.array(grf_table.column(force + "y"))
@@ -130,6 +133,73 @@ def _plates_by_heel(grf_table, pm, ik_time, coords, threshold: float, grf_file: 
                       f"at its contacts, '{fa}' under the right")
     raise InputError(f"cannot tell which force plate is which foot (CoP at heel contact vs heel position: {votes}); "
                      "give --external-loads", grf_file)
+
+
+#: the IK file's time range must lie inside the GRF file's, up to this much [s] at either end
+#: (a sample or two of a different rate); anything more is another trial, a cropped file or an offset
+TIME_RANGE_TOLERANCE_S = 0.02
+
+
+def _check_time_bases(ik_time: np.ndarray, grf_time: np.ndarray, ik: Path, grf: Path) -> None:
+    """The force and motion files must share a time base: no unit mix-up (ms), and every IK sample
+    inside the GRF file's range.  A GRF file shifted by half a stride still "shows" each plate under
+    a foot - the other one - so this is checked before anything is decided from the data."""
+    ik_span, grf_span = float(ik_time[-1] - ik_time[0]), float(grf_time[-1] - grf_time[0])
+    if ik_span > 0 and grf_span > 50 * ik_span:
+        raise InputError(f"time runs {grf_time[0]:g}-{grf_time[-1]:g}, {grf_span / ik_span:.0f} times the "
+                         f"{ik_span:g} s of {ik.name}: milliseconds? (expected seconds)", grf, "time")
+    if grf_span > 0 and ik_span > 50 * grf_span:
+        raise InputError(f"time runs {ik_time[0]:g}-{ik_time[-1]:g}, {ik_span / grf_span:.0f} times the "
+                         f"{grf_span:g} s of {grf.name}: milliseconds? (expected seconds)", ik, "time")
+    tol = TIME_RANGE_TOLERANCE_S
+    if ik_time[0] < grf_time[0] - tol or ik_time[-1] > grf_time[-1] + tol:
+        raise InputError(f"covers {grf_time[0]:g}-{grf_time[-1]:g} s but {ik.name} runs {ik_time[0]:g}-"
+                         f"{ik_time[-1]:g} s: the forces must cover every IK sample in the same time base "
+                         "(another trial, a cropped file or a time offset? crop the IK file to the forces, or "
+                         "shift the GRF times)", grf, "time")
+
+
+def _check_plates_follow_feet(grf_table, force_of: dict, ik_time, heel_x: dict, threshold: float, grf: Path,
+                              xml: Optional[Path]) -> None:
+    """Each foot's plate must be loaded when that foot's motion says it stands (its heel moving back or
+    standing still), within a few tens of ms: else the plates are swapped or the forces are out of step
+    with the kinematics - the file would be written with a guess."""
+    for side in FEET:
+        fy = np.asarray(grf_table.column(force_of[side] + "y"), float)
+        res = loading_follows_foot(ik_time, heel_x[side], grf_table.time, fy, threshold)
+        other_res = loading_follows_foot(ik_time, heel_x[other(side)], grf_table.time, fy, threshold)
+        swapped = np.isfinite(other_res["best"]) and other_res["corr0"] > res["corr0"] + 0.2
+        if loading_mismatch(res) or swapped:
+            source = f" (as {xml.name} maps it)" if xml is not None else ""
+            raise InputError(
+                f"the {SIDE_NAME[side]} foot's plate '{force_of[side]}'{source} is not loaded when the "
+                f"{SIDE_NAME[side]} foot stands: its loading follows the {SIDE_NAME[side]} heel's motion with "
+                f"correlation {res['corr0']:.2f} (best {res['best']:.2f} at {res['lag_s'] * 1000:+.0f} ms), the "
+                f"{SIDE_NAME[other(side)]} heel's with {other_res['corr0']:.2f}; a plate under its foot gives > "
+                f"{MIN_LOADING_CORRELATION:g} within {MAX_LOADING_LAG_S * 1000:.0f} ms - swapped plates, or forces "
+                "out of step with the kinematics (a time offset)?", grf)
+
+
+def _check_out(out: Path, force: bool) -> Path:
+    """The output's folder, checked before any work: an existing folder, a special file or a file
+    without --force is refused, and the folder must take a new file (trying is the only reliable
+    test: permission bits say nothing for root, a read-only mount or /proc)."""
+    if out.is_dir():
+        raise InputError("is a folder, expected the name of the subject file to write", out, "--out")
+    if out.exists() and not out.is_file():
+        raise InputError("is not a regular file (a device, FIFO or socket)", out, "--out")
+    if out.exists() and not force:
+        raise InputError("exists: give --force to overwrite", out, "--out")
+    out_dir = out.resolve().parent
+    if not out_dir.is_dir():
+        raise InputError("is not an existing folder" if not out_dir.exists() else "is a file, not a folder",
+                         out_dir, "--out")
+    try:
+        with tempfile.TemporaryFile(dir=out_dir):
+            pass
+    except OSError as exc:
+        raise InputError(f"cannot write a file here: {exc.strerror or exc}", out_dir, "--out") from None
+    return out_dir
 
 
 def _coordinate_map(ik_table, skel, ik_file: Path) -> tuple[dict, list]:
@@ -236,21 +306,26 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
         raise InputError(f"must be l or r, got {leg!r}", field="--leg")
     osim, ik, grf = Path(osim), Path(ik), Path(grf)
     out = Path(out) if out is not None else Path(f"{_safe_name(osim.stem)}.yaml")
-    if out.exists() and not force:
-        raise InputError("exists: give --force to overwrite", out, "--out")
-    out_dir = out.resolve().parent
-    if not out_dir.is_dir():
-        raise InputError("folder does not exist", out_dir, "--out")
+    out_dir = _check_out(out, force)
     skel = from_osim(osim)
     pm = assemble(skel)
     ik_table = read_sto(ik)
     mapping, found = _coordinate_map(ik_table, skel, ik)
+    grf_table = read_sto(grf)
+    ik_time = np.array(ik_table.time)
+    _check_time_bases(ik_time, np.array(grf_table.time), ik, grf)
+    labels = {ours: mapping.get(ours, ours) for ours in found}
+    coords = kinematics_to_si(select_columns(ik_table, labels), found)
+    coords.update({c: np.zeros_like(ik_table.time) for c in pm.coordinate_names if c not in coords})
+    foot_x = foot_x_function(pm)
+    heel_x = {s: foot_x(s, coords, ik_time) for s in FEET}
     plates = None
     if external_loads is None:
-        labels = {ours: mapping.get(ours, ours) for ours in found}
-        coords = kinematics_to_si(select_columns(ik_table, labels), found)
-        coords.update({c: np.zeros_like(ik_table.time) for c in pm.coordinate_names if c not in coords})
-        plates = _plates_by_heel(read_sto(grf), pm, np.array(ik_table.time), coords, 20.0, grf)
+        plates = _plates_by_heel(grf_table, ik_time, heel_x, 20.0, grf)
+        force_of = plates.force
+    else:
+        force_of = {side: cols.force for side, cols in grf_columns_from_xml(external_loads).items()}
+    _check_plates_follow_feet(grf_table, force_of, ik_time, heel_x, 20.0, grf, external_loads)
 
     zero_filled = [c for c in COORDINATES if c not in found]
     mass = float(sum(seg.mass for seg in skel.segments.values()))
@@ -258,8 +333,7 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
                      leg=leg, mass_kg=mass, stature_m=stature_estimate(skel), foot_scale=skel.length_scale,
                      coordinate_map=mapping, zero_filled=zero_filled, out_dir=out_dir)
     # first pass with placeholders, run the pipeline on it, then write the file with what it found
-    draft = render(**text_args, heel_note="", belt_note="")
-    subject, window = _check(draft, out_dir, load_subject, load_trial, extract_window, foot_x_function(pm))
+    subject, window = _check(text_args, out, foot_x)
     side = SIDE_NAME[leg]
     heel_note = f"{side} heel contact at {window.heel_contact_s:.4f} s"
     if any("already loaded at the first sample" in n for n in window.notes):
@@ -277,35 +351,27 @@ def init_subject(osim: Path, ik: Path, grf: Path, external_loads: Optional[Path]
                  "notes": list(window.notes)}
 
 
-def _check(text: str, out_dir: Path, load_subject, load_trial, extract_window, foot_x):
-    """Load the draft as ``inspect`` would (from the output folder, so relative paths resolve)."""
-    fd, tmp = tempfile.mkstemp(suffix=".yaml", prefix=".slipocp-init-", dir=out_dir)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        subject = load_subject(tmp)
-        trial = load_trial(subject, foot_x)
-        return subject, extract_window(trial, subject, foot_x)
-    finally:
-        os.unlink(tmp)
+def _check(text_args: dict, out: Path, foot_x):
+    """Load a draft as ``inspect`` would.  The draft lives in a temporary folder (nothing is written
+    beside the output before the real file) with its paths relative to that folder; a fault it shows
+    names the file to be written (the temporary draft is gone when the message is read)."""
+    with tempfile.TemporaryDirectory(prefix="slipocp-init-") as tmp:
+        draft = Path(tmp) / out.name
+        draft.write_text(render(**dict(text_args, out_dir=Path(tmp)), heel_note="", belt_note=""))
+        try:
+            subject = load_subject(draft)
+            trial = load_trial(subject, foot_x)
+            return subject, extract_window(trial, subject, foot_x)
+        except InputError as exc:
+            if exc.path is not None and Path(exc.path) == draft:
+                raise InputError(exc.message, f"{out} (not written)", exc.field) from None
+            raise
 
 
 def _write(out: Path, text: str, force: bool) -> None:
-    """Write atomically; without ``force`` never replace a file (also one created meanwhile)."""
-    fd, tmp = tempfile.mkstemp(suffix=".yaml", prefix=".slipocp-init-", dir=out.resolve().parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    try:
-        if force:
-            os.replace(tmp, out)
-        else:
-            try:
-                os.link(tmp, out)
-            except FileExistsError:
-                raise InputError("exists: give --force to overwrite", out, "--out") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    """Write atomically, with the umask's permissions; without ``force`` never replace a file (also
+    one created meanwhile)."""
+    atomic_write_text(out, text, overwrite=force, fsync=True)
 
 
 def main(args) -> int:

@@ -56,6 +56,7 @@ for Dask studies); :mod:`slipocp.recovery.map` runs the grid and writes the run 
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 from pathlib import Path
 from typing import Optional
@@ -95,6 +96,7 @@ class RecoveryCase:
         subject, run_problem, sol, summary = load_run(Path(run_dir))
         self.forced = require_good_run(summary, Path(run_dir), force)
         self.subject, self.sol = subject, sol
+        self.fingerprint = run_fingerprint(subject, sol)
         self.problem = problem or run_problem
         self.cfg = self.problem.recovery
         self.plant = Plant(subject, tuple(str(j) for j in sol["actuated"]))
@@ -189,11 +191,28 @@ class RecoveryCase:
         return self.sim.run(self.sol["q0"], self.sol["v0"], self.u_dry + self.S @ du_nodes, mu_vector(self.leg, mu))
 
     def latency_index(self, latency: float) -> int:
+        if not (isinstance(latency, (int, float)) and math.isfinite(latency)):
+            raise InputError(f"latency must be a finite number of seconds, got {latency!r}", field="--latency")
         k = int(round(latency / self.dt))
         if abs(k * self.dt - latency) > 1e-9 or not 0 < k < len(self.t_nodes) - 1:
             raise InputError(f"latency must be a multiple of {self.dt:g} s inside (0, {self.T:g}) s, got {latency}",
                              field="--latency")
         return k
+
+
+def run_fingerprint(subject, sol: dict) -> str:
+    """SHA-256 of what a recovery cell computes from the dry run: its solution arrays (moments,
+    initial state, grids), its resolved subject (model, shoe, contact) and, for an .osim model, that
+    file's content.  A cell cached under another fingerprint belongs to other moments or another model."""
+    h = hashlib.sha256(subject.model_dump_json().encode())
+    for key in sorted(sol):
+        a = np.ascontiguousarray(sol[key])
+        h.update(f"\0{key}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    osim = subject.model.osim_file if subject.model.source == "osim" else None
+    if osim is not None and Path(osim).is_file():
+        h.update(Path(osim).read_bytes())
+    return h.hexdigest()
 
 
 def effort(du_nodes: np.ndarray, dt: float) -> float:
@@ -203,14 +222,27 @@ def effort(du_nodes: np.ndarray, dt: float) -> float:
 
 
 @functools.lru_cache(maxsize=4)
-def _case(run_dir: str, problem_json: Optional[str], force: bool) -> RecoveryCase:
+def _case(run_dir: str, problem_json: Optional[str], force: bool, stamp: tuple) -> RecoveryCase:
     problem = None if problem_json is None else Problem.model_validate_json(problem_json)
     return RecoveryCase(Path(run_dir), problem, force)
 
 
+def _stamp(run_dir: Path) -> tuple:
+    """(size, mtime) of the run's files: a run changed on disk is a new case, not the memoised one."""
+    out = []
+    for name in ("solution.npz", "config.yaml", "summary.json"):
+        try:
+            st = (run_dir / name).stat()
+            out.append((st.st_size, st.st_mtime_ns))
+        except OSError:
+            out.append(None)
+    return tuple(out)
+
+
 def get_case(run_dir, problem: Optional[Problem] = None, force: bool = False) -> RecoveryCase:
     """The case of a dry run, built once per process (workers of a study reuse it across cells)."""
-    return _case(str(Path(run_dir).resolve()), None if problem is None else problem.model_dump_json(), force)
+    run_dir = Path(run_dir).resolve()
+    return _case(str(run_dir), None if problem is None else problem.model_dump_json(), force, _stamp(run_dir))
 
 
 #: a last IPOPT iterate (iteration limit) with scaled constraint violation below this (0.01 = 1 N of
@@ -317,7 +349,7 @@ def rejudge(run_dir, cell: dict, problem: Optional[Problem] = None, force: bool 
     if (cell.get("forward") or {}).get("criterion_version") == CRITERION_VERSION:
         return cell
     case = get_case(run_dir, problem, force)
-    mu, L = cell["mu"], cell["latency_s"]
+    mu = cell["mu"]
     zero = np.zeros((len(case.joints), len(case.t_nodes)))
     passive = case.forward(mu, zero)
     out = {k: v for k, v in cell.items() if k not in ("status", "reason", "detail", "forward", "motion", "peaks")}

@@ -9,14 +9,20 @@ fall cells marked), ``RECOVERY.md`` (:func:`slipocp.reports.recovery.recovery_ma
 ``cells/`` (each cell's full JSON) and ``motions/`` (each cell's forward run as OpenSim
 ``_kinematics.mot`` + ``_grf.mot`` and its corrective moments ``_du.sto``).
 
-Cells are cached in ``<dry run>/.recovery_cache/<config hash>/`` as they finish, so an interrupted
-map resumes where it stopped (same dry run, same recovery/problem configuration).  Within a
-latency the cells run from the largest mu down, each warm-started from the previous one's solution.
+Cells are cached in ``<dry run>/.recovery_cache/<key>/`` as they finish, so an interrupted map
+resumes where it stopped.  The key is a hash of the problem configuration *and of the dry run's
+content* (:func:`slipocp.recovery.case.run_fingerprint`: its moments, initial state, model), so a
+run whose solution changed never reuses the old verdicts.  A cell is written atomically (temporary
+file + rename) and a cell file that does not read back as one (truncated, garbled) is computed
+again.  Within a latency the cells run from the largest mu down, each warm-started from the
+previous one's solution.  Cells whose verdict is solver trouble get one more solve with
+``recovery.refine_max_iter`` iterations from their own last iterate (:func:`refine_cells`).
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 import time
 from pathlib import Path
 from typing import Optional, Sequence
@@ -61,49 +67,92 @@ def default_mus(run_dir: Path, problem: Problem) -> list[float]:
     return sorted({round(float(m), 2) for m in np.linspace(crit, cfg.mu_floor, cfg.mu_points)}, reverse=True)
 
 
-def _cache_dir(run_dir: Path, problem: Problem) -> Path:
-    key = hashlib.sha256(problem.model_dump_json(exclude={"source_file"}).encode()).hexdigest()[:12]
-    return Path(run_dir) / ".recovery_cache" / key
+def _cache_dir(run_dir: Path, case) -> Path:
+    """``<run>/.recovery_cache/<key>``, created; the key covers the problem and the dry run's content."""
+    h = hashlib.sha256(case.problem.model_dump_json(exclude={"source_file"}).encode())
+    h.update(case.fingerprint.encode())
+    path = Path(run_dir) / ".recovery_cache" / h.hexdigest()[:16]
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot keep the recovery cells here: {exc.strerror or exc}", path.parent) from None
+    return path
 
 
 def _tag(mu: float, latency: float) -> str:
     return f"mu_{mu:.2f}_L_{latency * 1000:03.0f}ms"
 
 
+STATUSES = ("recovered", "fall", "undecided")
+
+
+def read_cell(path: Path, mu: float, latency: float) -> Optional[dict]:
+    """A cached cell, or None when there is none or the file is not a whole cell of this (mu, L)
+    (truncated by a crash or a full disk, garbled, another cell's): it is then computed again."""
+    try:
+        cell = json.loads(path.read_bytes())
+    except (OSError, ValueError):
+        return None
+    if not (isinstance(cell, dict) and cell.get("status") in STATUSES and isinstance(cell.get("passive"), dict)
+            and isinstance(cell.get("du_nodes"), list) and isinstance(cell.get("mu"), (int, float))
+            and isinstance(cell.get("latency_s"), (int, float))):
+        return None
+    if abs(cell["mu"] - mu) > 1e-9 or abs(cell["latency_s"] - latency) > 1e-9:
+        return None
+    return cell
+
+
+def write_cell(path: Path, cell: dict) -> None:
+    """Whole or not at all: a temporary file renamed onto the cell's name."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(dumps(cell))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def run_map(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], problem: Optional[Problem] = None,
-            force: bool = False, quiet: bool = False, log=None, resume: bool = True) -> tuple[Path, dict]:
-    """All cells (cached ones reused when ``resume``), then the run folder; returns (folder, summary)."""
+            force: bool = False, quiet: bool = False, log=None, resume: bool = True,
+            refine_max_iter: Optional[int] = -1) -> tuple[Path, dict]:
+    """All cells (cached ones reused when ``resume``), the refinement of those with solver trouble
+    (``refine_max_iter`` iterations; -1: ``recovery.refine_max_iter``; None or 0: none), then the run
+    folder; returns (folder, summary)."""
 
     log = log or (lambda m: None)
     run_dir = Path(run_dir)
     t0 = time.perf_counter()
     case = get_case(run_dir, problem, force)
     problem = case.problem
+    latencies = list(dict.fromkeys(float(L) for L in latencies))
     for L in latencies:
         case.latency_index(L)
     mus = sorted({float(m) for m in mus}, reverse=True)
-    cache = _cache_dir(run_dir, problem)
-    cache.mkdir(parents=True, exist_ok=True)
+    cache = _cache_dir(run_dir, case)
     cells: dict = {}
     bar = tqdm(total=len(mus) * len(latencies), desc="recovery cells", unit="cell", disable=quiet)
     for L in latencies:
         warm = None
         for mu in mus:
             path = cache / f"{_tag(mu, L)}.json"
-            cell = json.loads(path.read_text()) if resume and path.is_file() else None
+            cell = read_cell(path, mu, L) if resume else None
             if cell is None:
                 cell = recovery_cell(run_dir, mu, L, problem, force, progress=not quiet, warm=warm)
-                path.write_text(dumps(cell))
+                write_cell(path, cell)
             elif (cell.get("forward") or {}).get("criterion_version") != CRITERION_VERSION:
                 cell = rejudge(run_dir, cell, problem, force)      # cached under an older criterion
-                path.write_text(dumps(cell))
+                write_cell(path, cell)
             if cell.get("solution") and cell["status"] == "recovered":
                 warm = cell["solution"]
-            slip_at_latency(case, cell)
             cells[(mu, L)] = cell
             bar.set_postfix_str(f"mu {mu:.2f} L {L * 1000:.0f} ms: {cell['status']}")
             bar.update()
     bar.close()
+    refine_max_iter = case.cfg.refine_max_iter if refine_max_iter == -1 else refine_max_iter
+    if refine_max_iter:
+        refine_cells(run_dir, case, cells, cache, refine_max_iter, force, quiet)
+    for cell in cells.values():
+        slip_at_latency(case, cell)
     summary = _summary(case, run_dir, mus, latencies, cells, time.perf_counter() - t0)
     out = write_recovery_map(run_dir, "recovery", summary, lambda folder: _write_cells(folder, case, summary, cells))
     log(f"recovery map: {summary['counts']} in {summary['wall_time_s']:.0f} s -> {out}")
@@ -194,29 +243,23 @@ def write_motions(out: Path, case, cells: dict) -> list:
     return written
 
 
-def refine(run_dir: Path, mus: Sequence[float], latencies: Sequence[float], problem: Optional[Problem] = None,
-           max_iter: int = 150, force: bool = False, quiet: bool = False) -> list:
-    """Second pass over cached cells whose verdict is solver trouble: each is solved again with
+def refine_cells(run_dir: Path, case, cells: dict, cache: Path, max_iter: int, force: bool = False,
+                 quiet: bool = False) -> list:
+    """Second pass over the cells whose verdict is solver trouble: each is solved again with
     ``max_iter`` iterations per attempt, warm-started from its own last iterate, and its cache entry
     replaced by the new verdict with ``refined`` = {max_iter, the previous status/reason/detail}.
-    Returns the tags refined.  (The map's own budget is ``recovery.max_iter``; on a loaded machine
-    a first pass with a small budget and a refinement of the hard cells fits a deadline.)"""
-
-    case = get_case(run_dir, problem, force)
-    cache = _cache_dir(Path(run_dir), case.problem)
+    A cell refined once (with at least this budget) is not refined again.  Returns the tags refined.
+    (A first pass with ``recovery.max_iter`` answers the typical cell; the hard ones get the larger
+    budget here, so a map fits a deadline on a loaded machine.)"""
     more = case.problem.model_copy(update={"recovery": case.cfg.model_copy(update={"max_iter": max_iter})})
-    todo = []
-    for L in latencies:
-        for mu in sorted({float(m) for m in mus}, reverse=True):
-            path = cache / f"{_tag(mu, L)}.json"
-            if path.is_file():
-                cell = json.loads(path.read_text())
-                if cell.get("reason") == "solver trouble" and not cell.get("refined"):
-                    todo.append((mu, L, path, cell))
+    todo = [(mu, L) for (mu, L), cell in cells.items() if cell.get("reason") == "solver trouble"
+            and (cell.get("refined") or {}).get("max_iter", 0) < max_iter]
     done = []
-    for mu, L, path, cell in tqdm(todo, desc="refine cells", unit="cell", disable=quiet):
+    for mu, L in tqdm(todo, desc="refine cells", unit="cell", disable=quiet):
+        cell = cells[(mu, L)]
         new = recovery_cell(run_dir, mu, L, more, force, progress=not quiet, warm=cell.get("solution"))
         new["refined"] = {"max_iter": max_iter, "previous": {k: cell.get(k) for k in ("status", "reason", "detail")}}
-        path.write_text(dumps(new))
+        write_cell(cache / f"{_tag(mu, L)}.json", new)
+        cells[(mu, L)] = new
         done.append(_tag(mu, L))
     return done

@@ -15,7 +15,7 @@ import numpy as np
 from slipocp.config import Problem, Subject, read_yaml, validate
 from slipocp.conventions import COORDINATES
 from slipocp.errors import InputError
-from slipocp.results.folder import open_run
+from slipocp.results.folder import NONFINITE, open_run
 
 
 def load_run(run_dir: Path) -> tuple[Subject, Problem, dict, dict]:
@@ -39,7 +39,25 @@ def load_run(run_dir: Path) -> tuple[Subject, Problem, dict, dict]:
         raise InputError(f"cannot read summary: {exc}", path) from None
     if not isinstance(summary, dict) or not isinstance(summary.get("peak_rcof", {}), dict):
         raise InputError("expected a JSON object (with 'peak_rcof' an object, if present)", path)
+    summary["peak_rcof"] = _numbers(summary.get("peak_rcof", {}), path, "peak_rcof")
     return subject, problem, sol, summary
+
+
+def _numbers(section: dict, path: Path, where: str) -> dict:
+    """A summary section of numbers (null, or "nan"/"inf"/"-inf" as written by :func:`dumps`), decoded;
+    anything else (``"abc"``, a list, true) is a damaged summary, refused naming the field - a sweep
+    computes with these values.  Keys ending in ``_rule`` hold the rule's text."""
+    out = {}
+    for key, value in section.items():
+        if str(key).endswith("_rule"):
+            out[key] = value
+        elif value is None or (isinstance(value, (int, float)) and not isinstance(value, bool)):
+            out[key] = value
+        elif isinstance(value, str) and value in NONFINITE:
+            out[key] = NONFINITE[value]
+        else:
+            raise InputError(f"expected a number or null, got {repr(value)[:80]}", path, f"{where}.{key}")
+    return out
 
 
 def _load_solution(path: Path) -> dict:

@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Optional
 
@@ -273,10 +275,11 @@ def _animate_parser(sub) -> None:
                    help="slip trials to overlay (mu of the leading foot; must have been swept)")
     p.add_argument("--out", type=Path, default=None,
                    help="output file .mp4 / .gif / .png (default <run>/animation.mp4, .gif without ffmpeg)")
-    p.add_argument("--frames", type=int, default=96, help="number of frames over the window (default 96: 2 ms)")
-    p.add_argument("--fps", type=int, default=24, help="frames per second of the video (default 24: ~20x slow motion)")
+    p.add_argument("--frames", type=int, default=96, help="number of frames over the window (default 96: 2 ms; at most 10000)")
+    p.add_argument("--fps", type=int, default=24, help="frames per second of the video (default 24: ~20x slow motion; 1-240)")
     p.add_argument("--time", type=float, default=None, help="time [s] of the frame a .png shows (default mid-window)")
-    p.add_argument("--dpi", type=int, default=100, help="resolution: 100 gives 600 x 600 pixels")
+    p.add_argument("--dpi", type=int, default=100, help="resolution: 100 gives 600 x 600 pixels (10-1000)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(job="animate")
 
@@ -364,39 +367,70 @@ def _check_results_root(root: Optional[Path]) -> None:
         raise InputError(f"cannot write a results folder here: {exc.strerror or exc}", root, "--results") from None
 
 
+def _say(text: str) -> None:
+    """A line on stderr that never raises: the terminal or the `| tee` reading it may be gone."""
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        _quiet_streams()
+
+
+def _quiet_streams() -> None:
+    """Point stdout and stderr at /dev/null: once a reader has gone, the interpreter's final flush
+    would fail too (and turn the exit status into 120); what is left to say has nobody to read it."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            fd = stream.fileno()
+        except (OSError, ValueError, AttributeError):
+            continue
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, fd)
+            os.close(devnull)
+        except OSError:
+            pass
+
+
+def _one_line_warnings(message, category, filename, lineno, file=None, line=None) -> None:
+    """slipocp's own RuntimeWarnings (a compiler missing, the cache unusable) as one ``warning:`` line."""
+    _say(f"warning: {message}")
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "job", None):
         parser.print_help()
         return 2
+    interrupted = None   # the exit code of an interrupt, whatever happens to the output streams after it
     try:
-        with interrupt.guard():
+        with interrupt.guard(), warnings.catch_warnings():
+            warnings.showwarning = _one_line_warnings
             try:
                 _check_results_root(getattr(args, "results", None))
                 return int(importlib.import_module(f".jobs.{args.job}", __package__).main(args) or 0)
             except BaseException as exc:
                 # whatever CasADi made of a Ctrl-C (an IPOPT status is caught in ipopt.solve; here:
-                # RuntimeError, SystemError, KeyboardInterrupt) is an interrupt, not a failure
-                code = interrupt.exit_code(exc)
-                if code is None or isinstance(exc, SystemExit):
+                # RuntimeError, SystemError, KeyboardInterrupt) is an interrupt, not a failure; so is
+                # a write to a closed stderr while a signal is pending
+                interrupted = interrupt.exit_code(exc)
+                if interrupted is None or isinstance(exc, SystemExit):
                     raise
-                print(f"interrupted ({'SIGTERM' if code == 143 else 'SIGINT'}); the run folder stays .partial",
-                      file=sys.stderr)
-                return code
+                _say(f"interrupted ({'SIGTERM' if interrupted == 143 else 'SIGINT'}); the run folder stays .partial")
+                return interrupted
     except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        _say(f"error: {exc}")
         return 2
     except KeyboardInterrupt as exc:  # a signal in the instant the guard was being installed/removed
-        return getattr(exc, "exit_code", 130)
+        return interrupted or getattr(exc, "exit_code", 130)
     except BrokenPipeError:  # output piped into `head` and the like
-        sys.stderr.close()
-        return 0
+        _quiet_streams()
+        return interrupted or 0
     except OSError as exc:   # the machine, not the input: a full disk, a folder gone, an I/O error
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"error: {where}{exc.strerror or exc} (nothing finished was changed; an unfinished run folder stays "
-              ".partial)", file=sys.stderr)
-        return 1
+        _say(f"error: {where}{exc.strerror or exc} (nothing finished was changed; an unfinished run folder stays "
+             ".partial)")
+        return interrupted or 1
 
 
 if __name__ == "__main__":  # pragma: no cover

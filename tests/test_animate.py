@@ -128,3 +128,53 @@ def test_bad_input_is_one_line_exit_2(run_folder, tmp_path, root):
         assert expect in proc.stderr, proc.stderr
     with pytest.raises(InputError):
         animate(run, [], tmp_path / "f.png", time_s=5.0)
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--fps", "0"], "--fps"), (["--fps", "100000"], "--fps"), (["--fps", "-1"], "--fps"),
+    (["--dpi", "0"], "--dpi"), (["--dpi", "100000"], "--dpi"), (["--frames", "100000000"], "--frames"),
+    (["--time", "nan"], "--time"), (["--mu", "nan"], "--mu"), (["--out", "/proc/x.png"], "cannot write"),
+])
+def test_frame_options_and_outputs_are_checked(run_folder, tmp_path, root, args, expect):
+    """Issue 25.5: --fps 0 hung or divided by zero, --dpi 0 / 100000 and /proc outputs were tracebacks,
+    --fps 100000 hung (a GIF of 0-ms frames); now one line, exit 2, before anything is drawn."""
+    run, _ = run_folder
+    out = ["--out", str(tmp_path / "a.gif")] if "--out" not in args else []
+    proc = subprocess.run([sys.executable, "-m", "slipocp", "animate", str(run), *args, *out, "--quiet"],
+                          capture_output=True, text=True, cwd=root, timeout=120)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert len(proc.stderr.strip().splitlines()) == 1 and expect in proc.stderr, proc.stderr
+    assert not (tmp_path / "a.gif").exists()
+
+
+def test_existing_output_is_never_overwritten_without_force(run_folder, tmp_path, root):
+    """Issue 25.8: animate replaced an existing --out, and rewrote <run>/animation.* of a finished run
+    folder, without being asked.  Now refused (exit 2) unless --force; --force replaces it whole."""
+    run, _ = run_folder
+    out = tmp_path / "keep.gif"
+    out.write_bytes(b"someone's figure")
+    cmd = [sys.executable, "-m", "slipocp", "animate", str(run), "--frames", "2", "--quiet"]
+    proc = subprocess.run([*cmd, "--out", str(out)], capture_output=True, text=True, cwd=root)
+    assert proc.returncode == 2 and "--force" in proc.stderr and out.read_bytes() == b"someone's figure"
+    own = tmp_path / "run"
+    shutil.copytree(run, own)
+    default = own / ("animation.mp4" if ffmpeg_exe() else "animation.gif")
+    default.write_bytes(b"the first animation")
+    proc = subprocess.run([*cmd[:4], str(own), *cmd[5:]], capture_output=True, text=True, cwd=root)
+    assert proc.returncode == 2 and default.read_bytes() == b"the first animation", proc.stderr
+    proc = subprocess.run([*cmd, "--out", str(out), "--force"], capture_output=True, text=True, cwd=root)
+    assert proc.returncode == 0, proc.stderr
+    from PIL import Image
+
+    with Image.open(out) as im:
+        assert im.n_frames == 2
+    assert (out.stat().st_mode & 0o777) == 0o666 & ~_umask()
+    assert not [p for p in tmp_path.iterdir() if ".partial" in p.name], "no temporary file is left"
+
+
+def _umask() -> int:
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

@@ -277,6 +277,35 @@ def test_solve_interrupted_stays_partial(tmp_path, trigger, sig, code):
     assert not (folders[0] / "summary.json").exists()
 
 
+@pytest.mark.parametrize("sig, code, close", [
+    (signal.SIGINT, 130, ("stderr",)),
+    (signal.SIGTERM, 143, ("stdout", "stderr")),
+])
+def test_interrupted_run_exits_128_plus_signal_when_its_streams_close(tmp_path, sig, code, close):
+    """Issue 25.6: Ctrl-C, then the terminal (or the `| tee` reading stderr) goes away: the message
+    about the interrupt met a closed pipe and the BrokenPipeError branch returned 0 - an interrupted
+    run reported success while its folder stayed .partial."""
+    proc = subprocess.Popen(_solve(tmp_path), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    buf, t0 = b"", time.monotonic()
+    try:
+        while b"stage 2/2" not in buf and time.monotonic() - t0 < 600:
+            chunk = os.read(proc.stderr.fileno(), 4096)
+            if not chunk:
+                break
+            buf += chunk
+        proc.send_signal(sig)
+        for name in close:
+            getattr(proc, name).close()
+        rc = proc.wait(timeout=600)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert b"stage 2/2" in buf, buf.decode(errors="replace")[-2000:]
+    assert rc == code
+    folders = _folders(tmp_path)
+    assert len(folders) == 1 and folders[0].name.endswith(PARTIAL), folders
+
+
 def test_solve_failures_are_named(tmp_path):
     """A finished but failed solve is saved under <id>-failed with its summary (exit 1); a crash
     (an option IPOPT rejects) leaves no final name at all."""

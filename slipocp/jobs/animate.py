@@ -8,6 +8,6 @@ from slipocp.results import open_run
 
 def main(args) -> int:
     info = animate(open_run(args.run), args.mu, args.out, frames=args.frames, fps=args.fps, time_s=args.time, dpi=args.dpi,
-                   progress=not args.quiet)
+                   progress=not args.quiet, force=args.force)
     print(animate_text(info))
     return 0

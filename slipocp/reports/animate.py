@@ -19,7 +19,10 @@ Writers (by the extension of ``--out``): ``.mp4`` through ffmpeg from imageio-ff
 """
 from __future__ import annotations
 
+import math
+import os
 import re
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
@@ -30,6 +33,7 @@ from tqdm import tqdm
 
 from slipocp.config import Subject, read_yaml, validate
 from slipocp.errors import InputError
+from slipocp.formats.files import link_no_clobber, umask_mode
 from slipocp.formats.kinematics import kinematics_to_si
 from slipocp.formats.sto import read_sto
 from slipocp.model.contact import foot_contacts
@@ -244,7 +248,22 @@ def default_output(run: Path) -> Path:
     return Path(run) / ("animation.mp4" if ffmpeg_exe() else "animation.gif")
 
 
-def check_output(out: Path) -> str:
+#: the accepted ranges of the frame options: beyond them a frame or a video is absurd, and some
+#: values hung (--fps 0 divides by zero inside the writer, 1e5 fps a GIF of 0-ms frames) or would
+#: allocate gigabytes (--dpi 100000 is a 600,000-pixel-wide frame)
+FRAMES_RANGE, FPS_RANGE, DPI_RANGE = (1, 10_000), (1, 240), (10, 1000)
+
+
+def _whole(value, low: int, high: int, flag: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise InputError(f"must be a whole number in [{low}, {high}], got {value!r}", field=flag)
+    return value
+
+
+def check_output(out: Path, force: bool = False) -> str:
+    """The output file's kind (.mp4 / .gif / .png), checked before anything is drawn: a folder, a
+    special file, an existing file without ``force`` (never overwritten: a previous animation may be
+    someone's figure) or a folder that cannot take a new file is an InputError."""
     kind = out.suffix.lower()
     if kind not in (".mp4", ".gif", ".png"):
         raise InputError(f"unknown extension {out.suffix!r}: expected .mp4 (ffmpeg), .gif (Pillow) or .png (one frame)",
@@ -254,21 +273,44 @@ def check_output(out: Path) -> str:
                          out, "--out")
     if out.is_dir():
         raise InputError("is a folder, expected a file name", out, "--out")
+    if out.exists() and not out.is_file():
+        raise InputError("is not a regular file (a device, FIFO or socket)", out, "--out")
+    if out.exists() and not force:
+        raise InputError("exists: give --force to overwrite", out, "--out")
+    folder = out.resolve().parent
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    try:
+        if not probe.is_dir():
+            raise NotADirectoryError(20, "Not a directory", str(probe))
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as exc:
+        raise InputError(f"cannot write a file here: {exc.strerror or exc}", out, "--out") from None
     return kind
 
 
 def animate(run: Path, mus: Sequence[float] = (), out: Optional[Path] = None, frames: int = 96, fps: int = 24,
-            time_s: Optional[float] = None, dpi: int = 100, progress: bool = False) -> dict:
+            time_s: Optional[float] = None, dpi: int = 100, progress: bool = False, force: bool = False) -> dict:
     """Render the run's dry motion and the slip trials at ``mus`` to ``out`` (default
     ``<run>/animation.mp4``, ``.gif`` without ffmpeg); ``.png`` draws one frame at ``time_s``.
-    The frame is 6 x 6 in at ``dpi`` (600 x 600 pixels at 100)."""
+    The frame is 6 x 6 in at ``dpi`` (600 x 600 pixels at 100).  An existing ``out`` is replaced
+    only with ``force``; the file is written under a temporary name and renamed when complete, so
+    an interrupted or failed animation leaves nothing half-written."""
     import matplotlib.pyplot as plt
     from matplotlib import animation
 
     out = Path(out) if out is not None else default_output(run)
-    kind = check_output(out)
-    if not (isinstance(frames, int) and frames >= 1):
-        raise InputError(f"must be a whole number >= 1, got {frames!r}", field="--frames")
+    kind = check_output(out, force)
+    frames = _whole(frames, *FRAMES_RANGE, "--frames")
+    fps = _whole(fps, *FPS_RANGE, "--fps")
+    dpi = _whole(dpi, *DPI_RANGE, "--dpi")
+    for mu in mus:
+        if not (isinstance(mu, (int, float)) and math.isfinite(mu) and 0 < mu <= 2):
+            raise InputError(f"mu must be a number in (0, 2], got {mu!r}", field="--mu")
+    if time_s is not None and not (isinstance(time_s, (int, float)) and math.isfinite(time_s)):
+        raise InputError(f"must be a finite time [s], got {time_s!r}", field="--time")
     subject, pm, feet, motions = load_scene(Path(run), mus)
     t_end = min(float(m.t[-1]) for m in motions)
     times = np.linspace(0.0, t_end, frames)
@@ -279,25 +321,39 @@ def animate(run: Path, mus: Sequence[float] = (), out: Optional[Path] = None, fr
         times = np.array([t])
     scene = Scene(subject, pm, feet, motions, times, dpi=dpi)
     out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.{os.getpid()}.partial{out.suffix}")   # the writer picks the format by suffix
     try:
-        if kind == ".png":
-            scene.draw(0)
-            scene.fig.savefig(out, dpi=dpi)
+        _render(scene, kind, tmp, times, fps, dpi, progress, plt, animation)
+        tmp.chmod(umask_mode())
+        if force:
+            os.replace(tmp, out)
         else:
-            if kind == ".mp4":
-                plt.rcParams["animation.ffmpeg_path"] = ffmpeg_exe()
-                writer = animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
-            else:
-                writer = animation.PillowWriter(fps=fps)
-            bar = tqdm(total=len(times), desc="frames", unit="frame", disable=not progress, leave=False)
-            with writer.saving(scene.fig, str(out), dpi):
-                for k in range(len(times)):
-                    scene.draw(k)
-                    writer.grab_frame()
-                    bar.update()
-            bar.close()
+            link_no_clobber(str(tmp), out)
         w, h = scene.fig.canvas.get_width_height()
     finally:
         plt.close(scene.fig)
+        if tmp.exists():
+            tmp.unlink()
     return {"out": str(out), "frames": len(times), "size": [int(w), int(h)], "t_end_s": t_end,
             "motions": [m.label for m in motions], "fps": fps}
+
+
+def _render(scene: Scene, kind: str, out: Path, times: np.ndarray, fps: int, dpi: int, progress: bool, plt,
+            animation) -> None:
+    """Every frame into ``out`` by the writer of ``kind``."""
+    if kind == ".png":
+        scene.draw(0)
+        scene.fig.savefig(out, dpi=dpi)
+    else:
+        if kind == ".mp4":
+            plt.rcParams["animation.ffmpeg_path"] = ffmpeg_exe()
+            writer = animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+        else:
+            writer = animation.PillowWriter(fps=fps)
+        bar = tqdm(total=len(times), desc="frames", unit="frame", disable=not progress, leave=False)
+        with writer.saving(scene.fig, str(out), dpi):
+            for k in range(len(times)):
+                scene.draw(k)
+                writer.grab_frame()
+                bar.update()
+        bar.close()

@@ -142,9 +142,15 @@ def _add_recover(study: Study, dry: Task, problem, add: Callable[[Task], None]) 
 # ----------------------------------------------------------------------------- the study folder
 @contextmanager
 def owned(out: Path) -> Iterator[Path]:
-    """Hold the study folder's lock for the duration (flock: released if the process dies)."""
-    out.mkdir(parents=True, exist_ok=True)
-    fd = os.open(out / ".study.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    """Hold the study folder's lock for the duration (flock: released if the process dies).  A
+    ``--out`` that is a file, or where no folder can be made, is an InputError before any work."""
+    if out.exists() and not out.is_dir():
+        raise InputError("is a file, expected the study folder (existing or new)", out, "--out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out / ".study.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise InputError(f"cannot make or use the study folder: {exc.strerror or exc}", out, "--out") from None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -374,3 +374,102 @@ def test_figures_show_their_peaks_fit_their_titles_and_arrows(monkeypatch, tmp_p
         for child in ax.texts:
             assert child.xyann[1] <= top + 1e-9  # the arrow's tail is inside the axes
     assert _inside_figure(fig, fig.axes[0].title)
+
+
+# ------------------------------------------------------------------------------------------ issue 25.2
+def _grf_changed(shared: Path, path: Path, shift: float = 0.0, scale: float = 1.0, swap: bool = False) -> Path:
+    """The shared GRF file with every time shifted or scaled (ms), or the two plates' names swapped."""
+    g = read_sto(shared / "subject01_walk_grf.mot")
+    cols = {n: np.array(g.column(n), float) for n in g.columns}
+    if swap:
+        cols = {(n[2:] if n.startswith("1_") else "1_" + n): v for n, v in cols.items()}
+    return write_sto(path, np.array(g.time) * scale + shift, cols, name="grf", in_degrees=False)
+
+
+def _init(shared, tmp_path, grf, *extra, ik=None):
+    out = tmp_path / "lab.yaml"
+    proc = _run("init", "--osim", shared / "subject01.osim", "--ik", ik or shared / "subject01_walk_IK.mot",
+                "--grf", grf, "--out", out, *extra)
+    return proc, out
+
+
+@pytest.mark.parametrize("shift", [0.5, -0.5, 0.1])
+def test_init_refuses_a_shifted_grf_time_base(shared_data, tmp_path, shift):
+    """GRF times +0.5 s (about half a stride): init wrote l: ground_force_v - the right plate - with a
+    comment that the data showed it, exit 0.  Each plate's CoP does lie under *a* heel then; only
+    the time bases tell: the IK's samples must lie inside the forces' range."""
+    proc, out = _init(shared_data, tmp_path, _grf_changed(shared_data, tmp_path / "grf.mot", shift=shift))
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "grf.mot" in proc.stderr and "time offset" in proc.stderr and not out.exists()
+
+
+def test_init_grf_in_milliseconds_names_the_grf_file(shared_data, tmp_path):
+    """Was refused with a message about the belt speed naming the IK file."""
+    proc, out = _init(shared_data, tmp_path, _grf_changed(shared_data, tmp_path / "grf_ms.mot", scale=1000.0))
+    assert proc.returncode == 2 and "grf_ms.mot" in proc.stderr and "milliseconds" in proc.stderr, proc.stderr
+    assert proc.stderr.startswith(f"error: {tmp_path / 'grf_ms.mot'}") and not out.exists()
+
+
+def test_init_checks_the_mapping_against_the_feet_motion(shared_data, tmp_path):
+    """An ExternalLoads file that maps each foot to the other foot's plate (the plates' names
+    swapped in the GRF file): the left 'plate' is loaded while the left foot swings.  Was refused
+    by a later belt-speed check naming init's own temporary draft."""
+    grf = _grf_changed(shared_data, tmp_path / "grf_swapped.mot", swap=True)
+    proc, out = _init(shared_data, tmp_path, grf, "--external-loads", shared_data / "subject01_walk_grf.xml")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "swapped plates" in proc.stderr and "grf_swapped.mot" in proc.stderr
+    assert ".slipocp-init-" not in proc.stderr and not out.exists()
+    assert not list(tmp_path.glob(".slipocp-init-*")), "no draft is left beside the output"
+
+
+def test_inspect_warns_when_a_plate_does_not_follow_its_foot(shared_data, tmp_path):
+    """The same mismatch in an existing subject file: inspect warns (it did not)."""
+    grf = _grf_changed(shared_data, tmp_path / "grf_swapped.mot", swap=True)
+    subject = _subject(tmp_path, shared_data, grf_file=str(grf), external_loads_file=None, belt_speed_m_s=BELT,
+                       heel_contact_s="auto", grf_columns={"l": {"force": "1_ground_force_v", "point": "1_ground_force_p"},
+                                                           "r": {"force": "ground_force_v", "point": "ground_force_p"}})
+    fx = foot_x_function(build_model(subject))
+    notes = extract_window(load_trial(subject, fx), subject, fx).notes
+    assert any("does not follow the left foot's motion" in n for n in notes), notes
+    good = _subject(tmp_path, shared_data)
+    fx = foot_x_function(build_model(good))
+    assert not any("does not follow" in n for n in extract_window(load_trial(good, fx), good, fx).notes)
+
+
+def test_init_ik_cut_short_names_the_ik_file(shared_data, tmp_path):
+    """An IK file that ends before the right foot's contacts was reported as "no heel contact ... in
+    <the GRF file>"; the file that is short is the IK file."""
+    ik = read_sto(shared_data / "subject01_walk_IK.mot")
+    keep = np.array(ik.time) <= 0.5
+    cols = {n: np.array(ik.column(n), float)[keep] for n in ik.columns}
+    short = write_sto(tmp_path / "ik_short.mot", np.array(ik.time)[keep], cols, name="ik", in_degrees=True)
+    proc, out = _init(shared_data, tmp_path, shared_data / "subject01_walk_grf.mot", "--leg", "r", ik=short)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert proc.stderr.startswith(f"error: {short}") and "cut short" in proc.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("where", ["/proc", "folder", "folder --force"])
+def test_init_output_is_checked_before_any_work(shared_data, tmp_path, where):
+    """--out under /proc or an existing folder with --force: tracebacks (FileNotFoundError,
+    IsADirectoryError) after the whole analysis; the folder's contents are never touched."""
+    folder = tmp_path / "existing"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("keep")
+    out = Path("/proc/x.yaml") if where == "/proc" else folder
+    proc = _run("init", "--osim", shared_data / "subject01.osim", "--ik", shared_data / "subject01_walk_IK.mot",
+                "--grf", shared_data / "subject01_walk_grf.mot", "--out", out, *(["--force"] if "force" in where else []))
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "--out" in proc.stderr, proc.stderr
+    assert (folder / "keep.txt").read_text() == "keep"
+
+
+def test_init_yaml_honours_the_umask(shared_data, tmp_path):
+    """Was 0600 (mkstemp's mode kept by the rename)."""
+    import os
+
+    old = os.umask(0o022)
+    try:
+        proc, out = _init(shared_data, tmp_path, shared_data / "subject01_walk_grf.mot")
+    finally:
+        os.umask(old)
+    assert proc.returncode == 0, proc.stderr
+    assert (out.stat().st_mode & 0o777) == 0o644

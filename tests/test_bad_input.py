@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -389,6 +390,11 @@ DAMAGE = {
     "summary missing": ("summary.json", lambda f: (f / "summary.json").unlink()),
     "summary binary": ("summary.json", lambda f: (f / "summary.json").write_bytes(b"\xff\xfe\x00{")),
     "summary peak_rcof list": ("summary.json", lambda f: (f / "summary.json").write_text('{"peak_rcof": [1]}')),
+    # issue 25.8: a damaged value inside peak_rcof was a TypeError in the sweep's arithmetic
+    "summary peak_rcof.simulated abc": ("peak_rcof.simulated", lambda f: (f / "summary.json").write_text(
+        '{"status": "converged", "peak_rcof": {"simulated": "abc"}}')),
+    "summary peak_rcof.experimental true": ("peak_rcof.experimental", lambda f: (f / "summary.json").write_text(
+        '{"status": "converged", "peak_rcof": {"experimental": true}}')),
 }
 
 
@@ -577,3 +583,52 @@ def test_binary_summary_is_a_one_line_input_error(tmp_path):
     (tmp_path / "summary.json").write_bytes(b"\xff\xfe\x00\x81 not json")
     with pytest.raises(InputError, match="summary.json"):
         read_summary(tmp_path)
+
+
+# ----------------------------------------------------------------------------------------- issue 25
+@pytest.mark.parametrize("setting, words", [
+    ("contact.a1=1e300", ["a0 a1", "element stiffness"]), ("contact.a0=1e300", ["a0 a1"]),
+    ("contact.a1=1", ["a0 a1", "[100"]), ("contact.a6=1e300", ["a0 a6"]), ("contact.a3=-1e300", ["a0 |a3|"]),
+])
+def test_contact_coefficients_that_overflow_are_refused(subject_data, setting, words):
+    """Issue 25.8: contact.a1: 1e300 passed validation, then overflowed the contact forces (a
+    traceback in the initial fit, or a zero GRF accepted); the element's own coefficients a0 a1,
+    a0 |a3|, a0 a6 are now bounded to where a shoe stands on a floor."""
+    with pytest.raises(InputError) as exc:
+        _subject(subject_data, setting)
+    _one_line(exc, "contact", *words)
+
+
+def test_contact_values_of_the_shipped_and_test_subjects_pass(subject_data):
+    assert _subject(subject_data, "contact.a1=1.0e9").contact.a1 == 1.0e9     # tests/test_data.py's stiff subject
+
+
+@pytest.mark.parametrize("text, key", [("a: 1\nb: 2\na: 3\n", "'a'"),
+                                       ("variants:\n  baseline: []\n  x: [a=1]\n  baseline: [b=2]\n", "'baseline'")])
+def test_duplicate_yaml_keys_are_refused(text, key):
+    """Issue 25.8: YAML keeps the last of two equal keys silently - a study's second variant
+    'baseline' replaced the first unseen.  Merge keys (<<) may still be overridden."""
+    with pytest.raises(InputError) as exc:
+        parse_yaml(text)
+    _one_line(exc, "duplicate key", key)
+    assert parse_yaml("b: &b {x: 1}\nc:\n  <<: *b\n  x: 2\n") == {"b": {"x": 1}, "c": {"x": 2}}
+
+
+@pytest.mark.parametrize("kind", ["/dev/zero", "fifo"])
+def test_special_files_as_yaml_are_refused_not_read(tmp_path, root, kind):
+    """Issue 25.5: `inspect /dev/zero` read forever (stat size 0), a FIFO blocked forever."""
+    path = Path("/dev/zero") if kind == "/dev/zero" else tmp_path / "fifo.yaml"
+    if kind == "fifo":
+        os.mkfifo(path)
+    proc = subprocess.run([sys.executable, "-m", "slipocp", "inspect", str(path)], capture_output=True, text=True,
+                          cwd=root, timeout=60)
+    _clean_exit_2(proc, str(path), "not a regular file")
+
+
+@pytest.mark.parametrize("item, field", [("ipopt.max_iter=abc", "ipopt.max_iter"), ("ipopt.max_itr=3", "ipopt.max_itr"),
+                                         ("contact.a1=1e300", "contact")])
+def test_set_errors_name_the_override_not_the_file(root, item, field):
+    """Issue 25.8: a bad --set value was reported against the (fine) file."""
+    proc = _cli("inspect", root / "subjects" / "subject1.yaml", "--set", item)
+    _clean_exit_2(proc, f"--set {item}", field)
+    assert "paper_tracking.yaml" not in proc.stderr and "subject1.yaml" not in proc.stderr

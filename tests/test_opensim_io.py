@@ -274,3 +274,52 @@ def test_side_of_body():
     assert side_of_body("calcn_l") == "l" and side_of_body("toes_r") == "r"
     with pytest.raises(InputError, match="pelvis"):
         side_of_body("pelvis")
+
+
+# ------------------------------------------------------------------------------------------ issue 25.8
+def test_sto_and_mot_files_honour_the_umask(tmp_path):
+    """Issue 25.8: .mot/.sto were written with mkstemp's 0600 (others on a shared results folder
+    could not read them); now 0666 & ~umask, as any file the user writes."""
+    import os
+
+    old = os.umask(0o022)
+    try:
+        p = write_sto(tmp_path / "a.mot", np.array([0.0, 0.01]), {"x": np.array([1.0, 2.0])}, name="a", in_degrees=False)
+        assert (p.stat().st_mode & 0o777) == 0o644
+        os.umask(0o007)
+        p = write_sto(tmp_path / "b.sto", np.array([0.0, 0.01]), {"x": np.array([1.0, 2.0])}, name="b", in_degrees=False)
+        assert (p.stat().st_mode & 0o777) == 0o660
+    finally:
+        os.umask(old)
+
+
+def test_opensim_checks_never_write_beside_the_input_data(tmp_path, monkeypatch):
+    """Issue 25.8: running the OpenSim cross-checks left opensim.log in the user's data folder
+    (OpenSim's Logger opens it in the working directory, and loading a model moves the working
+    directory to the model's folder).  The worker runs in the request's temporary folder and points
+    the log there before anything is logged."""
+    import subprocess
+    import sys
+    import types
+
+    from slipocp.checks import opensim as osim_check
+    from slipocp.checks import opensim_worker
+
+    sinks = []
+    fake = types.SimpleNamespace(Logger=types.SimpleNamespace(removeFileSink=lambda: sinks.append(None),
+                                                               addFileSink=lambda p: sinks.append(p)))
+    monkeypatch.setitem(sys.modules, "opensim", fake)
+    opensim_worker._log_beside(str(tmp_path))
+    assert sinks == [None, str(tmp_path / "opensim.log")]
+    seen = {}
+
+    def fake_run(cmd, **kw):
+        seen.update(kw)
+        with open(cmd[-1], "w") as fh:
+            fh.write("{}")
+        return subprocess.CompletedProcess(cmd, 0, "", "")
+
+    monkeypatch.setattr(osim_check, "opensim_available", lambda: True)
+    monkeypatch.setattr(osim_check.subprocess, "run", fake_run)
+    assert osim_check.run_worker({"kind": "facts"}) == {}
+    assert seen.get("cwd") and Path(seen["cwd"]).name.startswith("slipocp-osim-")

@@ -107,3 +107,92 @@ def test_correction_found_and_forward_verified_below_critical_mu(coarse):
     assert verdict["met"], verdict["violations"]
     du = np.asarray(cell["du_nodes"])
     assert np.all(du[:, case.t_nodes <= 0.05 + 1e-9] == 0), "no correction before the latency"
+
+
+# ----------------------------------------------------------------------------- the cell cache (issue 25.1)
+@pytest.fixture(scope="module")
+def quick_run(root, tmp_path_factory):
+    """A run folder of subject 2 without a solve: the data guess's moments from the fitted initial
+    state (a 'dry run' the recovery replays; its cells at mu 0.9 pass passively - no NLP)."""
+    from slipocp.config import resolved_config
+    from slipocp.ocp.guess import data_guess
+    from slipocp.ocp.problem import TrackingProblem
+    from slipocp.results import RunFolder
+    from slipocp.tracking.prepare import prepare
+
+    prep = prepare(root / "subjects" / "subject2.yaml", ["contact.elements_per_foot=15", "contact.spacing_m=0.04"])
+    tp = TrackingProblem(prep.plant, prep.window, prep.problem, prep.init, 10)
+    g = data_guess(prep.plant, prep.window, tp.t_points, tp.t_nodes, prep.init, prep.problem.smoothing)
+    t_nodes = np.linspace(0.0, prep.window.window_s, prep.problem.controls.nodes)
+    t = np.asarray(tp.t_points)
+    with RunFolder(prep.subject.name, "dry", tmp_path_factory.mktemp("quick")) as run:
+        run.write_config(resolved_config(prep.subject, prep.problem))
+        np.savez(run.path / "solution.npz", method="ipopt", actuated=np.array(prep.plant.actuated),
+                 t_nodes=t_nodes, u=np.asarray(g.u), q0=prep.init.q, v0=prep.init.v, t=t,
+                 q=np.repeat(prep.init.q[:, None], len(t), 1), v=np.zeros((prep.plant.nq, len(t))),
+                 grf=np.zeros((4, len(t))))
+        run.write_json("summary.json", {"kind": "dry_tracking", "status": "converged", "note": "test fixture"})
+        run.finish("converged")
+    return run.final
+
+
+def _counted(monkeypatch):
+    from slipocp.recovery import map as recovery_map
+
+    calls = []
+    real = recovery_map.recovery_cell
+    monkeypatch.setattr(recovery_map, "recovery_cell", lambda *a, **k: calls.append(a[1:3]) or real(*a, **k))
+    return calls
+
+
+def _cells(summary):
+    return {(c["mu"], c["latency_s"]): (c["status"], c["passive"]["slip_max_m"], c["passive"]["pelvis_drop_max_m"],
+                                        c["passive"]["xcom_behind_end_m"]) for c in summary["cells"]}
+
+
+def test_cache_never_serves_cells_of_changed_moments(quick_run, tmp_path, monkeypatch):
+    """Fault injection: the run's moments change (u x 1.05) after a map; a rerun used to take every
+    cell from the cache (the key covered the problem only) and wrote old verdicts with new slip
+    values.  Now the key covers the run's content: the cells are computed again."""
+    import shutil
+
+    from slipocp.recovery.map import run_map
+
+    run = tmp_path / quick_run.parent.name / quick_run.name
+    shutil.copytree(quick_run, run)
+    _, first = run_map(run, [0.9], [0.05], quiet=True)
+    assert first["cells"][0]["method"] == "passive"
+    calls = _counted(monkeypatch)
+    _, same = run_map(run, [0.9], [0.05], quiet=True)
+    assert calls == [] and _cells(same) == _cells(first)            # unchanged run: from the cache
+    z = dict(np.load(run / "solution.npz"))
+    np.savez(run / "solution.npz", **{**z, "u": z["u"] * 1.05})
+    _, resumed = run_map(run, [0.9], [0.05], quiet=True)
+    assert calls == [(0.9, 0.05)], "the changed run's cell is computed, not read"
+    _, fresh = run_map(run, [0.9], [0.05], quiet=True, resume=False)
+    assert _cells(resumed) == _cells(fresh) != _cells(first)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "a list", "binary", "another cell"])
+def test_damaged_cached_cell_is_recomputed(quick_run, tmp_path, monkeypatch, damage):
+    """Fault injection: a cell file cut short (a crash or a full disk while writing) was a
+    JSONDecodeError traceback.  Cells are written atomically, and one that does not read back as
+    this cell is computed again."""
+    import json
+    import shutil
+
+    from slipocp.recovery.map import run_map
+
+    run = tmp_path / quick_run.parent.name / quick_run.name
+    shutil.copytree(quick_run, run)
+    _, first = run_map(run, [0.9, 0.8], [0.05], quiet=True)
+    (cell,) = [p for p in (run / ".recovery_cache").rglob("*.json") if "mu_0.90" in p.name]
+    other = cell.with_name(cell.name.replace("mu_0.90", "mu_0.80"))
+    text = cell.read_text()
+    cell.write_bytes({"truncated": text[:len(text) // 2].encode(), "empty": b"", "a list": b"[1, 2]",
+                      "binary": b"\xff\xfe\x00" * 30, "another cell": other.read_bytes()}[damage])
+    calls = _counted(monkeypatch)
+    _, again = run_map(run, [0.9, 0.8], [0.05], quiet=True)
+    assert calls == [(0.9, 0.05)] and _cells(again) == _cells(first)
+    assert json.loads(cell.read_text())["mu"] == 0.9                  # the cache holds the whole cell again
+    assert not [p for p in cell.parent.iterdir() if p.name.endswith(".tmp")]

@@ -51,3 +51,37 @@ def test_compiled_contact_forces_equal_the_vm(case):
     for a, b in zip(vm, c):
         assert np.array_equal(np.asarray(a), np.asarray(b))
     assert np.abs(np.asarray(vm[1])).max() > 100   # the feet carry load: a real comparison
+
+
+def test_batch_is_interruptible_between_chunks_and_equal_to_one_call(case):
+    """Issue 25.8: a Ctrl-C in the swarm's Nelder-Mead phase waited for its whole first batch (the
+    simplex: 141 trials in one threaded call; minutes under load).  The batch now runs in calls of a
+    few trials per thread with a pending interrupt raised between them - and gives the same states."""
+    from slipocp import interrupt
+
+    prep, u, t_nodes = case
+    sim = Simulator(prep.plant, t_nodes, None, rtol=1e-4, atol=1e-6, threads=2, jit="auto")
+    rng = np.random.default_rng(4)
+    us = [u + rng.normal(scale=2.0, size=u.shape) for _ in range(11)]
+    X = sim.run_batch(prep.init.q, prep.init.v, us)
+    one = sim.trial.map(len(us), "thread", 2)(np.concatenate([prep.init.q, prep.init.v]), np.hstack(us),
+                                              np.ones((2, len(us))))
+    assert np.array_equal(X, np.stack(np.split(np.asarray(one), len(us), axis=1)))
+    calls = []
+    real = sim.trial.map
+
+    class Counting:
+        def __init__(self, f, n):
+            self.f, self.n = f, n
+
+        def __call__(self, *args):
+            calls.append(self.n)                                    # trials integrated by this call
+            interrupt._handler(interrupt.signal.SIGINT, None)     # Ctrl-C arrives during the first call
+            return self.f(*args)
+
+    sim._maps.clear()
+    sim.trial = type("T", (), {"map": lambda self, n, *a: Counting(real(n, *a), n)})()
+    with interrupt.guard():
+        with pytest.raises(interrupt.Interrupted):
+            sim.run_batch(prep.init.q, prep.init.v, us * 4)        # 44 trials
+    assert len(calls) == 1 and calls[0] <= 2 * Simulator.BATCH_CHUNK_PER_THREAD, calls   # not all 44

@@ -60,8 +60,10 @@ def run_worker(request: dict, timeout: float = 600.0) -> dict:
         req.write_text(json.dumps(request))
         root = str(Path(__file__).resolve().parents[2])
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
+        # cwd: the temporary folder, so nothing OpenSim writes (opensim.log, tool outputs) lands in the
+        # user's folders; the worker also points OpenSim's log there (slipocp.checks.opensim_worker._log_beside)
         proc = subprocess.run([sys.executable, "-m", "slipocp.checks.opensim_worker", str(req), str(resp)],
-                              capture_output=True, text=True, timeout=timeout, env=env)
+                              capture_output=True, text=True, timeout=timeout, env=env, cwd=tmp)
         if proc.returncode != 0:
             last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
             raise RuntimeError(f"OpenSim worker failed ({request['kind']}): {last}")

@@ -138,6 +138,23 @@ def id_tool(req: dict) -> dict:
     return {"t": list(table.getIndependentColumn()), "columns": cols}
 
 
+def _log_beside(folder: str) -> None:
+    """OpenSim's log file into ``folder`` (the request's temporary folder), never the user's data
+    folder: the Logger opens ``opensim.log`` in the working directory at its first message, and
+    loading a model changes the working directory to the model's folder while it reads it - so the
+    log of every check landed beside the input .osim.  The file sink is set before anything logs."""
+    import opensim as osim
+
+    logger = getattr(osim, "Logger", None)
+    if logger is None:          # OpenSim < 4.2: no Logger API; the parent runs us in a temporary cwd
+        return
+    try:
+        logger.removeFileSink()
+        logger.addFileSink(os.path.join(folder, "opensim.log"))
+    except (AttributeError, RuntimeError):
+        pass
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 2:
@@ -145,6 +162,7 @@ def main(argv=None) -> int:
         return 2
     with open(argv[0]) as fh:
         req = json.load(fh)
+    _log_beside(os.path.dirname(os.path.abspath(argv[1])))
     job = {"facts": facts, "inverse_dynamics": inverse_dynamics, "id_tool": id_tool}[req["kind"]]
     result = job(req)
     with open(argv[1], "w") as fh:

@@ -185,7 +185,20 @@ def validate_overridden(cls, data: dict, overrides: Optional[list[str]], path: P
         full = f"{prefix}.{key}" if prefix else key
         if loc == full or loc.startswith(full + "."):
             raise InputError(msg, f"--set {item.strip()}", loc) from None
+    inside = [item for item in overrides or [] if loc == "(top level)" or
+              (f"{prefix}.{item.split('=', 1)[0].strip()}" if prefix else item.split("=", 1)[0].strip())
+              .startswith(loc + ".")]
+    if inside and _valid(cls, data):           # a section check that only the overrides broke
+        raise InputError(msg, f"--set {inside[-1].strip()}", loc) from None
     raise InputError(msg, path, loc) from None
+
+
+def _valid(cls, data: dict) -> bool:
+    try:
+        cls.model_validate(data)
+    except ValidationError:
+        return False
+    return True
 
 
 def _resolve(base: Path, p: Optional[Path]) -> Optional[Path]:

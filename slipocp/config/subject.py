@@ -1,6 +1,7 @@
 """The subject file's sections: model source, shoe, contact, passive joints, trial, the subject."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Literal, Optional, Union
 
@@ -128,6 +129,28 @@ class ContactParams(StrictModel):
     spacing_m: Float = Field(0.02, gt=0.002, lt=0.2)
     #: floor height in the (overground) lab frame [m]
     floor_height_m: Float = Field(0.0, ge=-5, le=5)
+
+    @model_validator(mode="after")
+    def _element_scales(self):
+        """a0 scales every term, so the element's own coefficients are a0 a1, a0 |a3| and a0 a6 (the
+        paper: 9.8e4, 1.1e3, 2.1e2).  An element stiffness a0 a1 below 1e2 lets a standing subject sink
+        metres into the floor (89 elements, 700 N: (700 / 89 / 1e2)^(1/2.2) = 2.6 m), above 1e12 less
+        than 10 micrometres - neither is a shoe on a floor - and products near the float limit
+        (contact.a1: 1e300) overflowed the contact forces to inf and NaN (a traceback, or a silent
+        zero GRF in the initial fit).  Damping and friction coefficients above 1e12 likewise."""
+        for name, value, lo in (("a0 a1 (element stiffness)", self.a0 * self.a1, ELEMENT_STIFFNESS_RANGE[0]),
+                                ("a0 |a3| (element damping)", self.a0 * abs(self.a3), 0.0),
+                                ("a0 a6 (element friction)", self.a0 * self.a6, 0.0)):
+            if not (math.isfinite(value) and lo <= value <= ELEMENT_STIFFNESS_RANGE[1]):
+                bounds = f"in [{lo:g}, {ELEMENT_STIFFNESS_RANGE[1]:g}]" if lo else f"<= {ELEMENT_STIFFNESS_RANGE[1]:g}"
+                raise ValueError(f"{name} = {value:.3g} must be {bounds} (the paper: {_PAPER_PRODUCTS[name]})")
+        return self
+
+
+#: allowed element coefficients a0 a1 (and the upper bound of a0 |a3|, a0 a6), see ContactParams._element_scales
+ELEMENT_STIFFNESS_RANGE = (1e2, 1e12)
+_PAPER_PRODUCTS = {"a0 a1 (element stiffness)": "0.0684 x 1.44e6 = 9.85e4", "a0 |a3| (element damping)": "1094",
+                   "a0 a6 (element friction)": "205"}
 
 
 class Passive(StrictModel):

@@ -141,17 +141,30 @@ class Simulator:
                 X, ok = np.full((2 * self.plant.nq, len(self.times)), np.nan), False
         return self._trajectory(X, u_nodes, mu, ok)
 
+    #: trials per threaded call of :meth:`run_batch`, per thread: a Ctrl-C waits for the call in
+    #: flight only (a swarm's Nelder-Mead starts with a simplex of 141 trials in one batch - in one
+    #: call, under load, an interrupt waited for all of them)
+    BATCH_CHUNK_PER_THREAD = 4
+
     def run_batch(self, q0, v0, u_list: Sequence[np.ndarray], mu=DRY) -> np.ndarray:
-        """States (n, 2 nq, n_t) for several moment sets at one mu, in one multi-threaded call."""
+        """States (n, 2 nq, n_t) for several moment sets at one mu, in multi-threaded calls of at most
+        :data:`BATCH_CHUNK_PER_THREAD` trials per thread (each trial is independent: the same numbers
+        as one call), a pending interrupt raised between calls."""
         n = len(u_list)
-        key = ("batch", n)
-        if key not in self._maps:
-            self._maps[key] = self.trial.map(n, "thread", min(self.threads, n))
+        chunk = max(1, self.threads) * self.BATCH_CHUNK_PER_THREAD
         x0 = np.concatenate([q0, v0])
-        with interrupt.deferred():  # threaded map: a signal must not surface as SystemError
-            out = np.asarray(self._maps[key](x0, np.hstack(u_list),
-                                             np.repeat(np.asarray(mu, float).reshape(2, 1), n, 1)))
-        return np.stack(np.split(out, n, axis=1))
+        parts = []
+        for start in range(0, n, chunk):
+            part = list(u_list[start:start + chunk])
+            m = len(part)
+            key = ("batch", m)
+            if key not in self._maps:
+                self._maps[key] = self.trial.map(m, "thread", min(self.threads, m))
+            with interrupt.deferred():  # threaded map: a signal must not surface as SystemError
+                out = np.asarray(self._maps[key](x0, np.hstack(part),
+                                                 np.repeat(np.asarray(mu, float).reshape(2, 1), m, 1)))
+            parts += np.split(out, m, axis=1)
+        return np.stack(parts)
 
     def grf_of(self, X: np.ndarray, mu=DRY) -> np.ndarray:
         """grf (4, n_t) along states X (2 nq, n_t)."""

@@ -16,15 +16,8 @@ the PATH, a failing compile or a cache that cannot be written (under /proc, a re
 read-only or full file system) keeps it too, with one warning per process.  Results are the same
 either way (checked to 1e-12 in tests/test_compiled.py).
 
-A damaged cache is never loaded: ``dlopen`` of a truncated library is a SIGBUS (the process dies
-without a word) and one of random bytes an error.  Every library is recorded at write time in a
-manifest ``<key>.json`` (each file's size and SHA-256); a hit loads only files that match it, and
-anything else (no manifest, a changed file, a library the loader still refuses) is removed and
-built again.  Hashing the few MB of a library takes milliseconds; a compile takes seconds to minutes.
-
-The generated library also exports ``jac_<name>`` for every function given ``with_jacobian``, so
-a caller differentiating the external function (e.g. CVODES's Newton Jacobian) gets compiled
-derivatives instead of finite differences.
+A damaged cache is never loaded: each entry is checked against the manifest written with it
+(:mod:`slipocp.codegen.entries`) and built again when it does not match.
 """
 from __future__ import annotations
 
@@ -43,6 +36,7 @@ from typing import Callable, Optional, Sequence
 
 import casadi as ca
 
+from slipocp.codegen import entries
 from slipocp.errors import InputError
 
 #: compiler flags: -O1 compiles the ~1e5-operation point Hessian in a fraction of -O2's time and
@@ -136,71 +130,31 @@ def _reason(exc: BaseException) -> str:
     return str(exc)[-300:]
 
 
-# ----------------------------------------------------------------------------- manifests
-def _file_record(path: Path) -> list:
-    """[size, SHA-256] of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return [path.stat().st_size, h.hexdigest()]
+def _verified(key: str) -> Optional[dict]:
+    return entries.verified(cache_dir(), key, FORMAT)
 
 
-def _manifest_path(key: str, root: Optional[Path] = None) -> Path:
-    return (root or cache_dir()) / f"{key}.json"
+def _discard(key: str) -> None:
+    entries.discard(cache_dir(), key, _manifest(key))
+
+
+def _manifest(key: str) -> Optional[dict]:
+    try:
+        doc = json.loads(entries.manifest_path(cache_dir(), key).read_text())
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _manifest_path(key: str) -> Path:
+    return entries.manifest_path(cache_dir(), key)
 
 
 def _write_manifest(key: str, files: Sequence[Path], root: Optional[Path] = None, **extra) -> None:
-    """``<key>.json``: the size and SHA-256 of every file of the entry (paths relative to the cache),
-    written last and atomically: an entry without a manifest is incomplete."""
-    root = root or cache_dir()
-    doc = {"format": FORMAT, "files": {str(Path(f).relative_to(root)): _file_record(Path(f)) for f in files}, **extra}
-    path = _manifest_path(key, root)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}")
-    try:
-        tmp.write_text(json.dumps(doc))
-        os.replace(tmp, path)
-    finally:
-        _remove(tmp)
+    entries.write_manifest(root or cache_dir(), key, files, FORMAT, **extra)
 
 
-def _verified(key: str) -> Optional[dict]:
-    """The manifest of a complete, undamaged entry (every file present with its recorded size and
-    hash), else None - and a damaged entry is removed, so it is built again."""
-    path = _manifest_path(key)
-    try:
-        doc = json.loads(path.read_text())
-        files = doc["files"]
-        ok = doc.get("format") == FORMAT and isinstance(files, dict) and bool(files) and all(
-            _file_record(cache_dir() / name) == list(rec) for name, rec in files.items())
-    except FileNotFoundError:
-        return None
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        ok, doc = False, {}
-    if ok:
-        return doc
-    _discard(key, doc)
-    return None
-
-
-def _remove(path: Path) -> None:
-    """Unlink if possible (a missing file, or a path below a regular file, is nothing to remove)."""
-    with contextlib.suppress(OSError):
-        path.unlink()
-
-
-def _discard(key: str, doc: Optional[dict] = None) -> None:
-    """Remove an entry (its manifest first, then its files); a read-only cache keeps it (and the VM is used)."""
-    root = cache_dir()
-    names = list((doc or {}).get("files") or {}) if isinstance((doc or {}).get("files"), dict) else []
-    try:
-        _manifest_path(key).unlink(missing_ok=True)
-        for name in names:
-            (root / name).unlink(missing_ok=True)
-        for p in (root / f"{key}.so", root / f"{key}.names", root / f"{key}.casadi"):
-            p.unlink(missing_ok=True)
-    except OSError:
-        pass
+_remove = entries.remove
 
 
 def cache_key(functions: Sequence[ca.Function], extra: Sequence[str] = (), cc: str = "") -> str:

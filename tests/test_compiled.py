@@ -359,3 +359,20 @@ def test_unwritable_cache_one_warning_and_vm_numbers(tmp_path, monkeypatch, wher
     got = [np.asarray(v).ravel() for v in _eval_all(fns, np.random.default_rng(5), 3)]
     assert max(np.max(np.abs(a - b)) for a, b in zip(got, ref_point)) == 0.0
     assert np.max(np.abs(np.asarray(sim(x0=[1.0, 0.0], p=[4.0, 0.5])["xf"]).ravel() - ref_xf)) == 0.0
+
+
+def test_a_planted_manifest_cannot_remove_files_outside_the_cache(tmp_path):
+    """A manifest is data on disk: a damaged or planted one naming '../x' or '/x' fails the check,
+    and removing the bad entry never reaches outside the cache."""
+    from slipocp.codegen import entries
+
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("someone's file")
+    (cache / "k.so").write_bytes(b"lib")
+    (cache / "k.json").write_text(json.dumps({"format": compiled.FORMAT, "files": {
+        "../victim.txt": [1, "0" * 64], str(victim): [1, "0" * 64], "k.so": [3, "0" * 64]}}))
+    assert entries.verified(cache, "k", compiled.FORMAT) is None
+    assert victim.read_text() == "someone's file"
+    assert not (cache / "k.json").exists() and not (cache / "k.so").exists()

@@ -257,6 +257,22 @@ def test_bad_owner_is_reported_not_removed(tmp_path, owner):
     assert rows["y-dry.partial"]["kind"] is None
 
 
+def test_a_full_disk_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
+    """Issue 25.5: ENOSPC while writing left the .partial (good) but printed a traceback."""
+    import errno
+
+    from slipocp import cli
+    from slipocp.jobs import runs
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(runs, "list_runs", full)
+    assert cli.main(["runs", "--results", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "No space left on device" in err and "Traceback" not in err
+
+
 # ----------------------------------------------------------------------------- slipocp solve
 def _solve(results: Path, *extra) -> list:
     return [sys.executable, "-m", "slipocp", "solve", "subjects/subject2.yaml", *SHORT, *extra,

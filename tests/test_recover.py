@@ -196,3 +196,36 @@ def test_damaged_cached_cell_is_recomputed(quick_run, tmp_path, monkeypatch, dam
     assert calls == [(0.9, 0.05)] and _cells(again) == _cells(first)
     assert json.loads(cell.read_text())["mu"] == 0.9                  # the cache holds the whole cell again
     assert not [p for p in cell.parent.iterdir() if p.name.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--latency", "nan"], ["--latency", "finite"]), (["--latency", "inf"], ["--latency"]),
+    (["--latency", "-0.05"], ["--latency"]), (["--horizon", "nan"], ["--horizon"]),
+    (["--horizon", "1e300"], ["--horizon", "<= 1"]), (["--refine-iterations", "-1"], ["--refine-iterations"]),
+    (["--set", "recovery.max_iter=abc"], ["--set recovery.max_iter=abc", "valid integer"]),
+])
+def test_recover_flags_are_checked(quick_run, root, args, words):
+    """Issue 25.5 / 25.8: --latency nan|inf were tracebacks, --refine-iterations -1 was accepted, a bad
+    --set value was reported against the run's (fine) config.yaml."""
+    import subprocess
+    import sys
+
+    base = {"--latency": ["--mu", "0.9"], "--horizon": ["--mu", "0.9", "--latency", "0.05"]}.get(args[0],
+                                                                                           ["--mu", "0.9", "--latency", "0.05"])
+    proc = subprocess.run([sys.executable, "-m", "slipocp", "recover", str(quick_run), *base, *args, "--quiet"],
+                          capture_output=True, text=True, cwd=root)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert all(w in proc.stderr for w in words) and "config.yaml" not in proc.stderr, proc.stderr
+
+
+def test_sweep_step_too_small_is_refused_through_the_cli(quick_run, root):
+    """sweep --mu-step 1e-300 (1e300 trials) is refused by the trial cap of config.SlipSweep."""
+    import subprocess
+    import sys
+
+    from slipocp.config.problem import MAX_SLIP_TRIALS
+
+    proc = subprocess.run([sys.executable, "-m", "slipocp", "sweep", str(quick_run), "--mu-step", "1e-300", "--quiet"],
+                          capture_output=True, text=True, cwd=root, timeout=120)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert f"at most {MAX_SLIP_TRIALS}" in proc.stderr

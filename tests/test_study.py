@@ -80,6 +80,27 @@ def test_bad_variant_key_names_study_variant_and_field(tmp_path):
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
 
 
+def test_duplicate_variant_names_are_refused(tmp_path):
+    """Issue 25.8: a second 'baseline:' replaced the first silently (YAML keeps the last key)."""
+    path = _write(tmp_path, "name: x\n" + SUBJ + "variants:\n  baseline: []\n  stiff: [contact.a1=2e6]\n"
+                            "  baseline: [contact.a1=3e6]\n")
+    proc = subprocess.run(_cmd(path, tmp_path / "o"), cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "duplicate key 'baseline'" in proc.stderr and str(path) in proc.stderr and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("where", ["a file", "/proc"])
+def test_study_out_that_cannot_be_a_folder(tmp_path, where):
+    """Issue 25.5: --out pointing at a file was a FileExistsError traceback (and /proc another)."""
+    out = tmp_path / "afile" if where == "a file" else Path("/proc/x")
+    if where == "a file":
+        out.write_text("keep")
+    proc = subprocess.run(_cmd(TINY, out, "--workers", "1"), cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "--out" in proc.stderr and "Traceback" not in proc.stderr
+    assert where != "a file" or out.read_text() == "keep"
+
+
 def test_task_identity_is_a_hash_of_resolved_inputs(tmp_path):
     """Same inputs, same id (a variant that sets a default is the same task); any change, a new id;
     a sweep's id follows its dry run's."""

@@ -758,7 +758,8 @@ def cases25(tmp: Path, fx: Fixture, can_mount: bool) -> list[Case]:
 
     def default_anim_setup(get=anim_run):
         run = get()
-        (run / "animation.gif").write_bytes(b"precious")
+        for name in ("animation.gif", "animation.mp4"):   # the default is .mp4 with ffmpeg, .gif without
+            (run / name).write_bytes(b"precious")
 
     out.append(Case("25.8", "animate: default out exists in the run", ["animate", RunArg(anim_run), "--frames", "2",
                                                                        "--quiet"],

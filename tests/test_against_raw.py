@@ -232,21 +232,22 @@ def test_sweep_prints_both_numbers_and_table1_names_its_rule():
 # ------------------------------------------------------------------------------------------ 6. way forward
 @pytest.mark.slow
 def test_inconsistent_coarse_mesh_is_refined_before_any_swarm(root):
-    """Subject 2 on 10 intervals is `inconsistent` (the forward run misses by ~4.7 deg): the smoothed-
-    contact forward run misses as much, so the mesh is diagnosed, refined to 20 intervals, and the
-    solve ends `converged` there, before the swarm rescue (5.8x the first solve on the old code) is needed."""
+    """Subject 2 on 8 intervals is `inconsistent` (the forward run misses by ~15 deg; on 10 intervals the
+    solver since issue 26 is consistent): the smoothed-contact forward run misses as much, so the mesh is
+    diagnosed, refined to 16 intervals, and the solve ends `converged` there, before the swarm rescue
+    (5.8x the first solve on the old code) is needed."""
     from slipocp.tracking.prepare import prepare
     from slipocp.tracking.track import track
 
-    prep = prepare(root / "subjects" / "subject2.yaml", ["mesh.intervals=10", "homotopy.coarse_intervals=10"])
+    prep = prepare(root / "subjects" / "subject2.yaml", ["mesh.intervals=8", "homotopy.coarse_intervals=8"])
     res = track(prep, progress=False)
     gap = res.gap
     assert gap["needed"] and gap["status_before"] == "inconsistent" and gap["diagnosis"]["cause"] == "mesh"
     assert gap["diagnosis"]["mesh_gap_ratio"] > 1.0
-    assert gap["attempts"][0]["step"] == "mesh 20 intervals"
-    assert res.status == "converged" and res.problem.mesh.intervals == 20 and res.check["max_rms_deg"] < 1.0
+    assert gap["attempts"][0]["step"] == "mesh 16 intervals"
+    assert res.status == "converged" and res.problem.mesh.intervals == 16 and res.check["max_rms_deg"] < 1.0
     assert not res.rescue["needed"]
-    assert "--set mesh.intervals=20" in gap["advice"]
+    assert "--set mesh.intervals=16" in gap["advice"]
 
 
 def test_advice_names_settings():

@@ -391,5 +391,6 @@ def test_shared_planar_trial_unchanged(tmp_path):
     assert info["model_reduction"]["dropped"] == {}
     assert not any("projected" in w for w in summary["warnings"])
     for key in ("rotation_rmse_deg_max", "normal_rmse_N_max", "shear_rmse_N_max"):
-        assert summary["errors"]["summary"][key] == pytest.approx(PLANAR_BEFORE[key], rel=1e-3), key
+        # PLANAR_BEFORE was measured against the smoothed targets (the only errors before issue 28B)
+        assert summary["errors_smoothed_targets"]["summary"][key] == pytest.approx(PLANAR_BEFORE[key], rel=1e-3), key
     assert summary["belt_speed_m_s"] == pytest.approx(PLANAR_BEFORE["belt_speed_m_s"], rel=1e-4)

@@ -24,6 +24,7 @@ from slipocp.config.loading import (
     resolved_config,
     split_overrides,
     validate,
+    validate_overridden,
 )
 from slipocp.config.problem import (
     Acceptance,
@@ -102,4 +103,5 @@ __all__ = [
     "resolved_config",
     "split_overrides",
     "validate",
+    "validate_overridden",
 ]

@@ -33,6 +33,26 @@ class _BoundedLoader(yaml.SafeLoader):
         _expanded_size(node, {}, set())
         return super().construct_document(node)
 
+    def construct_mapping(self, node, deep=False):
+        """A key given twice in one mapping is an error: YAML's loaders keep the last one silently,
+        so a study's second variant ``baseline:`` or a second ``mass_kg:`` would replace the first
+        unseen.  (Merge keys ``<<:`` may still be overridden, as YAML intends.)"""
+        seen = {}
+        if isinstance(node, yaml.MappingNode):
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, yaml.ScalarNode):
+                    continue
+                key = self.construct_object(key_node)
+                try:
+                    first = seen.setdefault(key, key_node)
+                except TypeError:   # an unhashable key: the base class reports it
+                    continue
+                if first is not key_node:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {_short(key)} (first at line {first.start_mark.line + 1}; "
+                                    "YAML would keep only the last)", key_node.start_mark)
+        return super().construct_mapping(node, deep)
+
 
 class _YamlTooBig(Exception):
     pass
@@ -81,12 +101,15 @@ def read_yaml(path: Path) -> dict:
         raise InputError("file not found", path)
     if path.is_dir():
         raise InputError("is a folder, expected a YAML file", path)
+    if not path.is_file():  # a device (/dev/zero never ends), a FIFO (blocks until a writer comes), a socket
+        raise InputError("is not a regular file (a device, FIFO or socket), expected a YAML file", path)
     try:
         size = path.stat().st_size
         if size > MAX_YAML_BYTES:
             raise InputError(f"file is {size} bytes, larger than the {MAX_YAML_BYTES} bytes a configuration "
                              "file may have", path)
-        raw = path.read_bytes()[:MAX_YAML_BYTES + 1]  # a special file may report size 0
+        with open(path, "rb") as f:  # read at most the limit: a file may grow while it is read
+            raw = f.read(MAX_YAML_BYTES + 1)
     except OSError as exc:
         raise InputError(f"cannot read: {exc.strerror or exc}", path) from None
     if len(raw) > MAX_YAML_BYTES:
@@ -163,8 +186,14 @@ def _unknown_key(cls, parts: list[str]) -> str:
 
 
 def _validation_error(exc: ValidationError, path: Path, prefix: str = "", cls=None) -> InputError:
-    """The first problem as one line; the alternatives of a union are joined with 'or'; an unknown
-    key lists the section's fields.  The bad value is quoted through a bounded repr (at most ~200
+    """The first problem as one line naming ``path`` and the field (:func:`_validation_parts`)."""
+    msg, loc = _validation_parts(exc, prefix, cls)
+    return InputError(msg, path, loc)
+
+
+def _validation_parts(exc: ValidationError, prefix: str = "", cls=None) -> tuple[str, str]:
+    """(message, field path) of the first problem; the alternatives of a union are joined with 'or'; an
+    unknown key lists the section's fields.  The bad value is quoted through a bounded repr (at most ~200
     characters).  A mapping given to a union of a string and a section is judged as the section."""
     errs = exc.errors(include_url=False)
     deeper = [_clean_loc(e["loc"]) for e in errs]
@@ -189,7 +218,7 @@ def _validation_error(exc: ValidationError, path: Path, prefix: str = "", cls=No
     rest = len(errs) - len(same)
     more = f" (and {rest} more problem{'s' if rest > 1 else ''})" if rest else ""
     loc = f"{prefix}.{loc}" if prefix and loc != "(top level)" else (prefix or loc)
-    return InputError(msg + more, path, loc)
+    return msg + more, loc
 
 
 def validate(cls, data: Any, path: Path, prefix: str = ""):
@@ -198,6 +227,36 @@ def validate(cls, data: Any, path: Path, prefix: str = ""):
         return cls.model_validate(data)
     except ValidationError as exc:
         raise _validation_error(exc, path, prefix, cls) from None
+
+
+def validate_overridden(cls, data: dict, overrides: Optional[list[str]], path: Path, prefix: str = ""):
+    """``--set`` overrides applied to ``data`` (read from ``path``), then validated as ``cls``.  A fault
+    in a field an override set names the override (``--set recovery.max_iter=abc: field ...``), not
+    the file: the value came from the command line, and the file is fine."""
+    merged = apply_overrides(data, overrides or [], path)
+    try:
+        return cls.model_validate(merged)
+    except ValidationError as exc:
+        msg, loc = _validation_parts(exc, prefix, cls)
+    for item in reversed(overrides or []):      # the last override of a key is the one that counts
+        key = item.split("=", 1)[0].strip()
+        full = f"{prefix}.{key}" if prefix else key
+        if loc == full or loc.startswith(full + "."):
+            raise InputError(msg, f"--set {item.strip()}", loc) from None
+    inside = [item for item in overrides or [] if loc == "(top level)" or
+              (f"{prefix}.{item.split('=', 1)[0].strip()}" if prefix else item.split("=", 1)[0].strip())
+              .startswith(loc + ".")]
+    if inside and _valid(cls, data):           # a section check that only the overrides broke
+        raise InputError(msg, f"--set {inside[-1].strip()}", loc) from None
+    raise InputError(msg, path, loc) from None
+
+
+def _valid(cls, data: dict) -> bool:
+    try:
+        cls.model_validate(data)
+    except ValidationError:
+        return False
+    return True
 
 
 def _resolve(base: Path, p: Optional[Path]) -> Optional[Path]:
@@ -257,8 +316,7 @@ def apply_overrides(data: dict, overrides: list[str], path: Path) -> dict:
 
 def _validated(cls, path: Path, overrides: Optional[list[str]]):
     """Read a YAML file, apply ``--set`` overrides and validate it as ``cls`` (one-line errors)."""
-    data = apply_overrides(read_yaml(path), overrides or [], path)
-    return validate(cls, data, path)
+    return validate_overridden(cls, read_yaml(path), overrides, path)
 
 
 def load_subject(path: str | Path, overrides: Optional[list[str]] = None, check_files: bool = True) -> Subject:

@@ -182,9 +182,16 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
             left = opts.max_iter - result.iterations
             if gn and not result.success and left > 0:
                 # Gauss-Newton did not get there (it can cycle where the dropped curvature matters, e.g.
-                # a coarse mesh): the exact Hessian carries on from its last iterate
-                result, nlp = _polish(tp, nlp, smoothing, with_res, g, result, opts.model_copy(update={"max_iter": left}),
+                # a coarse mesh): the exact Hessian carries on from its last iterate; should that cycle too
+                # (the last iterate can sit where neither converges: the 3-D gait2354 trial on 20 intervals
+                # cycled 900 exact iterations there), the exact Hessian solves the stage from its own start
+                budget = min(left, EXACT_CONTINUATION_ITERATIONS)
+                result, nlp = _polish(tp, nlp, smoothing, with_res, g, result, opts.model_copy(update={"max_iter": budget}),
                                       name, label, N, f_shown, run, fallback=False)
+                left -= result.iterations
+                if not result.success and left > 0:
+                    result, nlp = _cold_exact(tp, smoothing, with_res, g, opts.model_copy(update={"max_iter": left}),
+                                              name, label, N, f_shown, run)
                 warm = (result.x, result.lam_x, result.lam_g)
             elif gn and result.success and final_stage and j == len(factors) - 1 and opts.gauss_newton_tol > opts.tol:
                 result, nlp = _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, f_shown, run)
@@ -206,6 +213,22 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
         terms=tp.cost_terms(nlp, result.x), iterations=sum(s["iterations"] for s in stages),
         wall_time_s=time.perf_counter() - t_start, evaluations=sum(s["f_evaluations"] for s in stages),
         stages=stages, history=history, iterate_u=iterate_u, guess=g)
+
+
+#: iterations the exact Hessian gets to finish a failed Gauss-Newton solve from its last iterate before
+#: the stage is solved with the exact Hessian from its own start (a converging continuation took <= 60)
+EXACT_CONTINUATION_ITERATIONS = 150
+
+
+def _cold_exact(tp, smoothing, with_res, g, opts, name, label, N, factor, run):
+    """The stage solved with the exact Hessian from its own start ``g`` (no warm start): the reference
+    path of the exact-Hessian solve, for a stage where Gauss-Newton and its continuation both failed."""
+    t0 = time.perf_counter()
+    exact = tp.build(smoothing, with_res, g, hessian="exact")
+    times = {"problem_s": 0.0, "guess_s": 0.0, "build_s": time.perf_counter() - t0}
+    res = run(exact, opts.model_copy(update={"hessian": "exact"}), f"{name}, exact Hessian from the stage's start",
+              None, label == "final mesh", f"{label} (exact Hessian, restart)", N, with_res, factor, times)
+    return res, exact
 
 
 def _polish(tp, nlp, smoothing, with_res, g, result, opts, name, label, N, factor, run, fallback: bool = True):

@@ -22,6 +22,7 @@ FLOORS = (
     ("formats",),
     ("codegen",),
     ("model",),
+    ("muscles",),
     ("data",),
     ("analysis",),
     ("ocp",),

@@ -11,6 +11,13 @@ Requests (``kind``):
 * ``facts``: total mass, bodies (mass), coordinates (range, default), joints; body origins and
   markers in ground at given poses (``poses``: list of name -> value) - the round-trip check;
 * ``id_tool``: the InverseDynamicsTool on a run folder's files (coordinates .mot, grf.xml);
+* ``muscle_paths``: every muscle's length and moment arms (about the coordinates asked for) at given
+  coordinate values (``q``: name -> list, radians / metres), by ``GeometryPath`` and
+  ``Muscle.computeMomentArm`` - the muscle-geometry check (:mod:`slipocp.checks.muscle_paths`);
+* ``simm_spline``: OpenSim's ``SimmSpline`` through (``x``, ``y``) evaluated at ``at``;
+* ``degroote_curves``: ``DeGrooteFregly2016Muscle``'s own curves (active and passive force-length,
+  force-velocity, tendon force-length) at given arguments and its activation derivative at
+  (activation, excitation) pairs - the reference of the muscle-dynamics tests;
 * ``inverse_dynamics``: generalised forces from OpenSim's ``InverseDynamicsSolver`` at given
   (t, q, u, udot) samples, with the run's ``grf.xml`` (+ its ``grf.mot``) as ExternalLoads and every
   force of the model's ForceSet (muscles) switched off - net joint moments, as slipocp's RNEA.
@@ -138,6 +145,83 @@ def id_tool(req: dict) -> dict:
     return {"t": list(table.getIndependentColumn()), "columns": cols}
 
 
+def muscle_paths(req: dict) -> dict:
+    """Lengths [m] and moment arms [m] of every muscle at each sample of ``q``."""
+    import opensim as osim
+
+    model = osim.Model(req["osim"])
+    state = model.initSystem()
+    muscles = model.getMuscles()
+    cs = model.getCoordinateSet()
+    n = len(next(iter(req["q"].values())))
+    names = [muscles.get(i).getName() for i in range(muscles.getSize())]
+    lengths = {m: [] for m in names}
+    arms = {m: {c: [] for c in req["moment_arms"].get(m, [])} for m in names}
+    for k in range(n):
+        _set_state(model, state, {c: v[k] for c, v in req["q"].items()}, {})
+        model.realizeVelocity(state)
+        for i, m in enumerate(names):
+            mu = muscles.get(i)
+            lengths[m].append(mu.getLength(state))
+            for c in arms[m]:
+                arms[m][c].append(mu.computeMomentArm(state, cs.get(c)))
+    return {"muscles": names, "lengths": lengths, "moment_arms": arms}
+
+
+def simm_spline(req: dict) -> dict:
+    import opensim as osim
+
+    f = osim.SimmSpline()
+    for xi, yi in zip(req["x"], req["y"]):
+        f.addPoint(float(xi), float(yi))
+    return {"values": [f.calcValue(osim.Vector(1, float(a))) for a in req["at"]]}
+
+
+def degroote_curves(req: dict) -> dict:
+    """The reference implementation's curves at the arguments asked for (OpenSim 4 Moco's
+    ``DeGrooteFregly2016Muscle``, default properties except ``activation_dynamics_smoothing``)."""
+    import opensim as osim
+
+    m = osim.DeGrooteFregly2016Muscle()
+    out = {"active_force_length": [m.calcActiveForceLengthMultiplier(x) for x in req["fiber_length"]],
+           "passive_force_length": [m.calcPassiveForceMultiplier(x) for x in req["fiber_length"]],
+           "force_velocity": [m.calcForceVelocityMultiplier(v) for v in req["fiber_velocity"]],
+           "force_velocity_inverse": [m.calcForceVelocityInverseCurve(f) for f in req["force_velocity"]],
+           "tendon_force_length": [m.calcTendonForceMultiplier(x) for x in req["tendon_length"]],
+           "defaults": {"activation_time_constant": m.get_activation_time_constant(),
+                        "deactivation_time_constant": m.get_deactivation_time_constant(),
+                        "activation_dynamics_smoothing": m.get_activation_dynamics_smoothing(),
+                        "passive_fiber_strain_at_one_norm_force": m.get_passive_fiber_strain_at_one_norm_force(),
+                        "tendon_strain_at_one_norm_force": m.get_tendon_strain_at_one_norm_force(),
+                        "fiber_damping": m.get_fiber_damping(),
+                        "min_norm_fiber_length": m.getMinNormalizedFiberLength()}}
+    # activation dynamics: a one-muscle model, its state derivative at each (a, e)
+    model = osim.Model()
+    body = osim.Body("b", 1.0, osim.Vec3(0), osim.Inertia(1))
+    model.addBody(body)
+    joint = osim.SliderJoint("j", model.getGround(), body)
+    model.addJoint(joint)
+    mus = osim.DeGrooteFregly2016Muscle()
+    mus.setName("m")
+    mus.set_activation_dynamics_smoothing(float(req["smoothing"]))
+    mus.set_ignore_tendon_compliance(True)
+    mus.addNewPathPoint("o", model.getGround(), osim.Vec3(0))
+    mus.addNewPathPoint("i", body, osim.Vec3(0.2, 0, 0))
+    model.addForce(mus)
+    state = model.initSystem()
+    rates = []
+    for a, e in req["activation_excitation"]:
+        mus.setActivation(state, float(a))
+        model.realizeVelocity(state)
+        controls = model.getControls(state)
+        controls.set(0, float(e))
+        model.setControls(state, controls)
+        model.realizeAcceleration(state)
+        rates.append(mus.getStateVariableDerivativeValue(state, "activation"))
+    out["activation_rate"] = rates
+    return out
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 2:
@@ -145,7 +229,8 @@ def main(argv=None) -> int:
         return 2
     with open(argv[0]) as fh:
         req = json.load(fh)
-    job = {"facts": facts, "inverse_dynamics": inverse_dynamics, "id_tool": id_tool}[req["kind"]]
+    job = {"facts": facts, "inverse_dynamics": inverse_dynamics, "id_tool": id_tool, "muscle_paths": muscle_paths,
+           "simm_spline": simm_spline, "degroote_curves": degroote_curves}[req["kind"]]
     result = job(req)
     with open(argv[1], "w") as fh:
         json.dump(result, fh)

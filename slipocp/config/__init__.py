@@ -25,6 +25,7 @@ from slipocp.config.loading import (
     split_overrides,
     validate,
 )
+from slipocp.config.muscles import Muscles
 from slipocp.config.problem import (
     Acceptance,
     Controls,
@@ -71,6 +72,7 @@ __all__ = [
     "MAX_YAML_BYTES",
     "MAX_YAML_NODES",
     "Mesh",
+    "Muscles",
     "ModelSource",
     "Passive",
     "Problem",

@@ -11,6 +11,7 @@ import casadi as ca
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from slipocp.config.base import Float, Int, StrictModel, _names, _short
+from slipocp.config.muscles import Actuation, Muscles
 from slipocp.conventions import (
     ACTUATED_JOINTS,
     COLLOCATION_SCHEMES,
@@ -472,6 +473,9 @@ class Problem(StrictModel):
     slip: SlipSweep = SlipSweep()
     swarm: Swarm = Swarm()
     recovery: Recovery = Recovery()
+    #: beyond the paper (issue 27): ``muscles`` drives the legs by the ``muscles`` section's Hill muscles
+    actuation: Actuation = "torques"
+    muscles: Muscles = Muscles()
     source_file: Optional[Path] = Field(None, exclude=True)
 
 

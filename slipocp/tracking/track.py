@@ -39,7 +39,13 @@ def consistency_check(plant, problem: Problem, sol: DrySolution) -> dict:
     compared with the solver's own trajectory: RMS per joint [deg], per GRF channel [N], verdict."""
 
     sim = Simulator.exact(plant, sol.t_nodes, problem.slip)
-    fwd = sim.run(sol.q0, sol.v0, sol.u, DRY)
+    return forward_verdict(plant, problem, sim.run(sol.q0, sol.v0, sol.u, DRY), sol.t, sol.q, sol.grf)
+
+
+def forward_verdict(plant, problem: Problem, fwd, t: np.ndarray, q: np.ndarray, grf: np.ndarray) -> dict:
+    """A forward run ``fwd`` (a Trajectory) against a solver's trajectory (t, q, grf): the acceptance
+    limits of the problem file applied to the RMS per tracked rotation and per GRF channel (any plant:
+    the torque-driven one, or the muscle-driven one of :mod:`slipocp.tracking.muscles`)."""
     lim = problem.acceptance
     bw = plant.total_weight()
     out = {"forward_success": bool(fwd.success), "limits": {"rotation_rms_deg": lim.consistency_rotation_rms_deg,
@@ -49,8 +55,8 @@ def consistency_check(plant, problem: Problem, sol: DrySolution) -> dict:
         return {**out, "ok": False, "rms_deg": {}, "grf_rms_N": {}, "max_rms_deg": None, "max_grf_rms_N": None,
                 "worst": "forward simulation failed"}
     joints = [n for n in plant.pm.coordinate_names if n not in ("pelvis_tx", "pelvis_ty")]
-    rms = analysis.consistency(fwd.t, fwd.q, sol.t, sol.q, joints, plant.pm.idx_q)
-    grf_col = analysis.interpolate(sol.t, sol.grf, fwd.t)
+    rms = analysis.consistency(fwd.t, fwd.q, t, q, joints, plant.pm.idx_q)
+    grf_col = analysis.interpolate(t, grf, fwd.t)
     grf_rms = {c: float(np.sqrt(np.mean((fwd.grf[k] - grf_col[k]) ** 2))) for k, c in enumerate(GRF_CHANNELS)}
     tracked = {n: rms[n] for n in problem.tracking.rotations if n in rms}
     worst_rot = max(tracked, key=tracked.get)

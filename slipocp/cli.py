@@ -136,6 +136,30 @@ def _sweep_parser(sub) -> None:
     p.set_defaults(job="sweep")
 
 
+def _muscles_parser(sub) -> None:
+    p = sub.add_parser("muscles", help="beyond the paper: the dry run driven by the .osim's muscles, and its slips",
+                       description="Muscle-driven dry tracking (issue 27) from a converged torque-driven dry run: the "
+                                   "same eq. 3 with the subject .osim's Hill muscles (De Groote 2016 curves; paths, "
+                                   "moment arms and parameters from the file) driven by excitations at the 20 nodes, "
+                                   "small penalised reserves at the muscle-driven joints, the lumbar's joint moment. "
+                                   "'converged' only when IPOPT succeeded AND the excitation replay (activation + "
+                                   "contraction dynamics, exact contact) reproduces the collocation (the problem "
+                                   "file's acceptance limits). Writes <run>/muscles[-n]/ (summary.json, "
+                                   "excitations.sto, activations.sto, muscle_forces.sto, figures incl. excitations vs "
+                                   "OpenSim CMC); --sweep adds the excitation-replay slip sweep beside the torque "
+                                   "replay (<run>/muscles/sweep/: replay_comparison.md). `slipocp sweep "
+                                   "<run>/muscles` sweeps an existing one. Exit 0 converged, 1 otherwise, 2 bad input.")
+    p.add_argument("run", type=Path, help="a converged torque-driven dry run folder")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a problem value, e.g. --set muscles.tendon=compliant --set "
+                        "muscles.force_velocity=false --set muscles.activation_time_constant_s=0.0225; repeatable")
+    p.add_argument("--name", default="muscles", help="folder name inside the run (default: muscles)")
+    p.add_argument("--sweep", action="store_true", help="then the excitation-replay slip sweep and the comparison")
+    p.add_argument("--force", action="store_true", help="start from a torque run that is not 'converged'")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(job="muscles")
+
+
 def _paper_parser(sub) -> None:
     p = sub.add_parser("paper", help="the paper's result set for a subject: solve, slip sweep, Table 1, figures",
                        description="Dry tracking (as `solve`), then the mu sweep (as `sweep`) on the new run: "
@@ -196,6 +220,10 @@ def _reproduce_parser(sub) -> None:
                         "(default results/studies/<name>)")
     p.add_argument("--study-workers", type=int, default=1, metavar="N",
                    help="LocalCluster workers for those studies (default 1; see `slipocp study --workers`)")
+    p.add_argument("--muscles", nargs="?", const="real", default=None, metavar="RUN",
+                   help="beyond the paper (issue 27): a 'muscle-driven' section - the muscle-driven dry runs of "
+                        "the real trial's torque run (or of RUN, a torque-driven run folder), baseline and the "
+                        "muscle-model variants, each with its excitation-replay sweep (solved unless there)")
     p.set_defaults(job="reproduce")
 
 
@@ -326,7 +354,7 @@ def _synthesize_parser(sub) -> None:
     p.set_defaults(job="synthesize")
 
 #: the sub-commands in the order of ``slipocp --help``; each registers its parser and ``job``
-SUBCOMMANDS = (_model_parser, _inspect_parser, _fit_shoe_parser, _solve_parser, _sweep_parser, _paper_parser, _compare_parser, _reproduce_parser, _recover_parser, _study_parser, _animate_parser, _runs_parser, _init_parser, _synthesize_parser)
+SUBCOMMANDS = (_model_parser, _inspect_parser, _fit_shoe_parser, _solve_parser, _sweep_parser, _muscles_parser, _paper_parser, _compare_parser, _reproduce_parser, _recover_parser, _study_parser, _animate_parser, _runs_parser, _init_parser, _synthesize_parser)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -63,6 +63,8 @@ trial:
   grf_file: ../../shared/data/opensim_subject01/subject01_walk_grf.mot
   external_loads_file: ../../shared/data/opensim_subject01/subject01_walk_grf.xml
   id_file: ../../shared/data/opensim_subject01/subject01_walk_ID.sto   # [data] OpenSim ID, compared in summary.json
+  cmc_controls_file: ../../shared/data/opensim_subject01/subject01_walk_CMC_controls.sto   # [data] OpenSim CMC
+                         #   excitations, compared with a muscle-driven run's (slipocp muscles)
   heel_contact_s: auto
   contact_threshold_N: 20.0
   window_s: 0.19

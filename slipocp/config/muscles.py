@@ -42,8 +42,10 @@ class Muscles(StrictModel):
     min_excitation: Float = Field(0.01, ge=0, lt=1)
     max_excitation: Float = Field(1.0, gt=0, le=1)
     #: effort (1/T) int sum_m a_m^2 dt x this (Anderson & Pandy 2001, J. Biomech. 34:153: summed squared
-    #: activations, the criterion under which static and dynamic optimisation of gait agree)
-    effort_weight: Float = Field(1.0, ge=0)
+    #: activations, the criterion under which static and dynamic optimisation of gait agree); 0.1 [ours] keeps
+    #: eq. 3's goals in charge (each channel at its RMSE target costs 1): at 1.0 the real trial's trailing shear
+    #: RMSE rose to 4.0 N, 1.23 x the torque-driven run's 3.3 N; at 0.1 every group tracks as well or better
+    effort_weight: Float = Field(0.1, ge=0)
     #: reserve moments at the muscle-driven joints: (1/T) int sum (r / scale)^2 dt x weight; |r| <= bound
     reserve_weight: Float = Field(1.0, ge=0)
     reserve_scale_Nm: Float = Field(1.0, gt=0)

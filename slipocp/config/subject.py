@@ -232,6 +232,9 @@ class Trial(StrictModel):
     #: optional OpenSim inverse-dynamics generalised forces of the same trial (``*_moment`` columns,
     #: file time); when given, summary.json compares the solved moments with it (``moments_vs_id``)
     id_file: Optional[Path] = None
+    #: optional OpenSim CMC controls (.sto, file time) of the same trial: a muscle-driven run (issue 27)
+    #: compares its excitations with the muscle columns
+    cmc_controls_file: Optional[Path] = None
     #: free text shown in reports (e.g. that the trial is synthetic)
     note: str = ""
 

@@ -19,6 +19,8 @@ from typing import Optional
 
 from slipocp.errors import InputError
 from slipocp.pipelines import compare, solve_dry
+from slipocp.pipelines.muscles import muscle_variants
+from slipocp.reports.muscles import muscle_section
 from slipocp.reports.recovery import recovery_figure, recovery_markdown
 from slipocp.reports.reproduction import PAPER, write_report  # noqa: F401 (PAPER re-exported)
 from slipocp.reports.sensitivity import Row, rows_from_study, section_markdown
@@ -56,7 +58,7 @@ def cases(include_real: bool) -> list[Case]:
 
 def run(root_dir: Optional[Path] = None, swarm_iterations: int = 200, paper_budget: bool = False,
         mu_floor: Optional[float] = None, only: Optional[list[str]] = None, with_compare: bool = True,
-        report: Optional[Path] = None, log=print, sections: tuple = ()) -> Path:
+        report: Optional[Path] = None, log=print, sections: tuple = (), muscles: bool = False) -> Path:
     """Run everything, then write the report.  ``only``: case keys to run (a reduced reproduction)."""
 
     root = results_root(root_dir)
@@ -92,6 +94,9 @@ def run(root_dir: Optional[Path] = None, swarm_iterations: int = 200, paper_budg
                                            "cost": cdir / "figures" / "cost_vs_time.png"})
             per_iter = cs["swarm"]["wall_time_s"] / max(cs["swarm"]["iterations"], 1)
             runs[c.key]["projected_paper_budget_min"] = per_iter * 5000 / 60
+    if muscles and runs.get("real", {}).get("sweep"):
+        log(f"[{time.perf_counter() - t0:6.0f} s] real trial: muscle-driven runs and sweeps")
+        sections = tuple(sections) + (muscle_section_of(Path(runs["real"]["folder"]), log),)
     total = time.perf_counter() - t0
     path = write_report(runs, include_real, iters, total, report or root / "REPRODUCTION.md", extra_sections=sections)
     log(f"[{total:6.0f} s] wrote {path}")
@@ -131,6 +136,19 @@ def sensitivity_section(rows_file: Path) -> str:
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise InputError(f"expected a JSON list of {{window, variant, dry, sweep}} ({exc})", rows_file) from None
     return section_markdown(rows)
+
+
+def muscle_section_of(run_dir: Path, log=print) -> str:
+    """The "muscle-driven" section (issue 27) of a torque-driven run folder: its muscle-driven variants
+    (:data:`slipocp.pipelines.muscles.MUSCLE_VARIANTS`, each solved and swept unless already there) and the
+    baseline's torque-replay vs excitation-replay table."""
+    records = muscle_variants(run_dir, log=log)
+    base = next((r for r in records if r["variant"] == "baseline" and r.get("sweep")), None)
+    table = None
+    if base is not None:
+        sweeps = sorted(Path(base["folder"]).glob("sweep*/replay_comparison.json"))
+        table = json.loads(sweeps[0].read_text()) if sweeps else None
+    return muscle_section(records, table, f"Run folders: `{run_dir}/muscles*`.")
 
 
 def is_study_file(path: Path) -> bool:
@@ -227,12 +245,15 @@ def main(args) -> int:
 
     sections = []
     sections += [sensitivity_section(folder(item)) for item in args.sensitivity]
+    muscle_run = getattr(args, "muscles", None)
+    if muscle_run is not None and muscle_run != "real":
+        sections.append(muscle_section_of(Path(muscle_run), log))
     if args.recovery:
         sections.append(recovery_section(folder(args.recovery), report))
     if args.from_runs:
         path = rebuild(args.from_runs, report, tuple(sections), args.swarm_iterations)
     else:
         path = run(args.results, args.swarm_iterations, args.paper_budget, args.mu_floor, args.only,
-                   not args.no_compare, report, log=log, sections=tuple(sections))
+                   not args.no_compare, report, log=log, sections=tuple(sections), muscles=muscle_run == "real")
     print(f"-> {path}")
     return 0

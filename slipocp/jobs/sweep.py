@@ -9,6 +9,8 @@ import sys
 from slipocp.errors import InputError
 from slipocp.reports.text import sweep_text
 from slipocp.results.figure_worker import FigureWorker
+from slipocp.results.muscles import is_muscle_run
+from slipocp.slip.muscle_sweep import run_muscle_sweep
 from slipocp.slip.sweep import check_mu, run
 
 
@@ -27,6 +29,17 @@ def mu_overrides(args) -> dict:
 
 
 def main(args) -> int:
+    if is_muscle_run(args.run):
+        if args.mu is not None:
+            raise InputError("a muscle-driven run is swept over the problem's mu range (--mu-start/--mu-step/--mu-floor)",
+                             field="--mu")
+        folder, summary = run_muscle_sweep(args.run, mu_overrides(args), quiet=args.quiet, force=args.force,
+                                           log=lambda m: print(m, file=sys.stderr))
+        print(sweep_text(summary))
+        if summary.get("replay_comparison"):
+            print((folder / "replay_comparison.md").read_text())
+        print(f"-> {folder}")
+        return 0 if not summary["failed_trials"] else 1
     figures = FigureWorker()
     try:
         folder, summary = run(args.run, mu_overrides(args), single_mu=args.mu, quiet=args.quiet,

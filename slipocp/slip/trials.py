@@ -21,9 +21,13 @@ from slipocp.model.simulate import Simulator, Trajectory
 class SlipStudy:
     """Trials of one dry solution: built once, run for any set of mu."""
 
-    def __init__(self, plant: Plant, sol: dict, leg: str, cfg: SlipSweep, threads: Optional[int] = None):
+    def __init__(self, plant: Plant, sol: dict, leg: str, cfg: SlipSweep, threads: Optional[int] = None,
+                 sim=None):
+        """``sim``: another replay with the Simulator's ``run`` / ``run_many`` (the muscle-driven
+        excitation replay, :class:`slipocp.muscles.simulate.MuscleSimulator`, whose controls are
+        ``sol["u"]``); default the exact-contact moment replay."""
         self.plant, self.sol, self.leg, self.cfg = plant, sol, leg, cfg
-        self.sim = Simulator.exact(plant, sol["t_nodes"], cfg, threads=threads)
+        self.sim = sim if sim is not None else Simulator.exact(plant, sol["t_nodes"], cfg, threads=threads)
         jid, point = analysis.heel_point(plant, leg)
         self.heel = plant.dyn.point_kinematics([jid], point.reshape(3, 1), name="heel")
         self._heel_maps: dict = {}

@@ -23,6 +23,7 @@ from scipy.interpolate import CubicHermiteSpline
 from slipocp import analysis
 from slipocp.config import Problem
 from slipocp.conventions import DRY
+from slipocp.formats.sto import read_sto
 from slipocp.model.controls import interpolate_moments
 from slipocp.muscles.plant import MusclePlant
 from slipocp.muscles.simulate import MuscleSimulator
@@ -90,7 +91,10 @@ def solve_muscles(plant: MusclePlant, prep, problem: Problem, torque: dict, prog
         g2 = MuscleGuess(tp.t_points, vals1["q"], vals1["v"], _full_a(tp, vals1["a"]), vals1["u"], vals1["e"],
                          vals1["act"], vals1.get("ft"), "stage 1")
         nlp = tp.build(problem.smoothing, False, g2)
-        res = solve(nlp, problem.ipopt, label="muscle-driven 2/2", progress=progress, verbose=verbose, good_guess=True)
+        # warm start: the same constraint rows, the variables without the point reserves
+        keep = np.setdiff1d(np.arange(nlp1.layout.n_x), nlp1.layout.index("rr").ravel())
+        warm = (nlp.x0, stage1.lam_x[keep], stage1.lam_g)
+        res = solve(nlp, problem.ipopt, label="muscle-driven 2/2", progress=progress, verbose=verbose, warm=warm)
         stages.append(_stage("node reserves only", res, tp.cost_terms(nlp, res.x)))
     vals = nlp.unpack(res.x)
     mo = tp.muscle_outputs(nlp, res.x)
@@ -195,3 +199,54 @@ def compare_with_torque(prep, plant: MusclePlant, sol: MuscleSolution, torque: d
             "joints": joints, "reserves_within_5_percent": bool(reserves_ok),
             "note": "net = muscles + joint moments (reserves; lumbar actuator) + the Anderson passive part the "
                     "fibres replace; torque-driven: its moments + that part on its own motion"}
+
+
+# ----------------------------------------------------------------------------- against OpenSim's CMC
+#: a muscle counts as "on" while its excitation exceeds this [ours: 0.1, five times the CMC's floor 0.02]
+ON_THRESHOLD = 0.1
+#: CMC's excitations jump between samples (its 10-ms control steps re-solve a static problem); they are
+#: compared after a centred moving average over this window [s] (ours; the figure shows them raw too)
+CMC_SMOOTHING_S = 0.02
+
+
+def cmc_comparison(sol: MuscleSolution, window, names, cmc_file) -> dict:
+    """Our excitations against OpenSim's CMC excitations of the same trial (file time = heel contact +
+    t) on a 1-ms grid over the window: per muscle the Pearson correlation (CMC smoothed over
+    ``CMC_SMOOTHING_S``), the fraction of the window each is "on" (> ``ON_THRESHOLD``), their on/off
+    agreement and the first on and off times.  CMC is one estimate among several, not ground truth."""
+    table = read_sto(cmc_file)
+    t = np.linspace(0.0, float(sol.t_nodes[-1]), int(round(float(sol.t_nodes[-1]) * 1000)) + 1)
+    t_file = window.heel_contact_s + t
+    e = interpolate_moments(sol.t_nodes, sol.e, t)
+    act = analysis.interpolate(sol.t, sol.act, t)
+    half = CMC_SMOOTHING_S / 2
+    fine = np.arange(t_file[0] - half, t_file[-1] + half + 1e-9, 0.001)
+    out, series = {}, {}
+    for k, m in enumerate(names):
+        if m not in table.columns:
+            continue
+        raw = np.interp(fine, table.time, table.column(m))
+        n_avg = int(round(CMC_SMOOTHING_S / 0.001)) + 1
+        smooth = np.convolve(raw, np.ones(n_avg) / n_avg, mode="same")
+        keep = slice(int(round(half / 0.001)), int(round(half / 0.001)) + len(t))
+        c_raw, c_s = raw[keep], smooth[keep]
+        on_m, on_c = e[k] > ON_THRESHOLD, c_s > ON_THRESHOLD
+        corr = (float(np.corrcoef(e[k], c_s)[0, 1]) if np.std(e[k]) > 1e-9 and np.std(c_s) > 1e-9 else None)
+        out[m] = {"correlation": corr, "on_fraction_ours": float(on_m.mean()), "on_fraction_cmc": float(on_c.mean()),
+                  "on_off_agreement": float((on_m == on_c).mean()),
+                  "first_on_s_ours": _first(t, on_m), "first_on_s_cmc": _first(t, on_c),
+                  "first_off_s_ours": _first(t, ~on_m & np.maximum.accumulate(on_m)),
+                  "first_off_s_cmc": _first(t, ~on_c & np.maximum.accumulate(on_c)),
+                  "mean_ours": float(e[k].mean()), "mean_cmc": float(c_s.mean())}
+        series[m] = {"cmc_raw": c_raw, "cmc_smooth": c_s, "excitation": e[k], "activation": act[k]}
+    corrs = [v["correlation"] for v in out.values() if v["correlation"] is not None]
+    return {"file": str(cmc_file), "window_file_time_s": [float(t_file[0]), float(t_file[-1])],
+            "on_threshold": ON_THRESHOLD, "cmc_smoothing_s": CMC_SMOOTHING_S, "muscles": out,
+            "median_correlation": float(np.median(corrs)) if corrs else None,
+            "mean_on_off_agreement": float(np.mean([v["on_off_agreement"] for v in out.values()])) if out else None,
+            "t": t, "series": series}
+
+
+def _first(t: np.ndarray, mask: np.ndarray):
+    idx = np.flatnonzero(mask)
+    return float(t[idx[0]]) if idx.size else None

@@ -31,9 +31,15 @@ class Prepared:
 
 def prepare(subject_file, overrides=None, log=None) -> Prepared:
     """Config -> model/plant -> trial window (heel contact, belt speed, splines) -> initial state."""
-    log = log or (lambda m: None)
     t0 = time.perf_counter()
     subject, problem = load_run_config(subject_file, overrides)
+    return prepare_config(subject, problem, log, t0)
+
+
+def prepare_config(subject: Subject, problem: Problem, log=None, t0=None) -> Prepared:
+    """:func:`prepare` from configuration objects (e.g. a run folder's resolved config.yaml)."""
+    log = log or (lambda m: None)
+    t0 = time.perf_counter() if t0 is None else t0
     plant = Plant(subject, problem.controls.joints)
     foot_x = foot_x_function(plant.pm)
     trial = load_trial(subject, foot_x)

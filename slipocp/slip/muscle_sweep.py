@@ -53,7 +53,8 @@ def torque_study(run_dir: Path, cfg, threads: Optional[int] = None):
 
 
 def run_muscle_sweep(folder: Path, overrides: Optional[dict] = None, mus: Optional[Sequence[float]] = None,
-                     quiet: bool = True, log=None, force: bool = False, compare: bool = True) -> tuple[Path, dict]:
+                     quiet: bool = True, log=None, force: bool = False, compare: bool = True,
+                     folder_name: str = "sweep") -> tuple[Path, dict]:
     """The sweep on a muscle-driven run folder -> ``<folder>/sweep[-n]/`` (as the torque sweep's
     folder, plus ``replay_comparison.{json,md}`` and ``figures/replay_comparison.png`` when ``compare``:
     the torque replay of the dry run in ``summary.json['torque_run']`` at the same mu)."""
@@ -80,7 +81,7 @@ def run_muscle_sweep(folder: Path, overrides: Optional[dict] = None, mus: Option
     out["muscles"] = problem.muscles.model_dump()
     out["activation_range"] = _activation_range(trials)
     out["status"] = "complete" if not out["failed_trials"] else "trials_failed"
-    target = PartialDir(folder, "sweep")
+    target = PartialDir(folder, folder_name)
     write_sweep(target.path, out, rows, study, trials, mus_arr, out["critical_mu"], subject, plant)
     if compare and summary.get("torque_run"):
         t2 = time.perf_counter()

@@ -31,7 +31,7 @@ def rows(tasks: list[Task], recs: dict, out: Path) -> list[dict]:
                "status": r["status"], "note": r.get("note") or "", "folder": r.get("folder") or ""}
         if t.kind == "dry":
             row["overrides"] = " ".join(t.params["overrides"])
-        if t.kind == "sweep":
+        if t.kind in ("sweep", "muscle_sweep"):
             row["mu_list"] = " ".join(f"{m:g}" for m in t.params["mu"])
             dep = recs.get(t.deps[0], {})
             row["dry_status"] = dep.get("status")
@@ -88,10 +88,13 @@ def critical_mu_figure(table: list[dict], path: Path, title: str) -> Optional[Pa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sweeps = [r for r in table if r["kind"] == "sweep" and r.get("folder")]
+    sweeps = [r for r in table if r["kind"] in ("sweep", "muscle_sweep") and r.get("folder")]
     if not sweeps:
         return None
     dry = {r["task_id"]: r for r in table if r["kind"] == "dry"}
+    for r in table:   # a muscle-driven run's braking RCOF is its torque run's (the same trial)
+        if r["kind"] == "muscle_dry" and r["depends_on"] in dry:
+            dry[r["task_id"]] = dry[r["depends_on"]]
     variants = list(dict.fromkeys(r["variant"] for r in sweeps))
     groups = list(dict.fromkeys((r["subject"], r["window"], r["seed"]) for r in sweeps))
     width = 0.8 / len(groups)

@@ -61,6 +61,15 @@ def _data_digests(subject) -> dict:
     return out
 
 
+def split_muscle_overrides(items: list) -> tuple[list, list]:
+    """``--set`` items of a variant: (the torque-driven dry solve's, the muscle-driven run's) - ``actuation``
+    and ``muscles.*`` belong to the muscle-driven run (issue 27), so a muscle variant's torque solve is the
+    same task as the torque variant's with the same other settings."""
+    muscle = [i for i in items if i.split("=", 1)[0].strip() == "actuation"
+              or i.split("=", 1)[0].strip().startswith("muscles.")]
+    return [i for i in items if i not in muscle], muscle
+
+
 def _dry_task(study: Study, sf: Path, win, vname: str, vset: list, seed: int) -> Task:
     over = list(study.solve.set) + win.overrides() + list(vset) + [f"swarm.seed={seed}"]
     try:
@@ -72,6 +81,24 @@ def _dry_task(study: Study, sf: Path, win, vname: str, vset: list, seed: int) ->
     labels = {"subject": subject.name, "window": win.name, "leg": subject.leading_leg, "variant": vname, "seed": seed}
     params = {"subject_file": str(sf), "overrides": over, "subject_name": subject.name}
     return Task(task_id("dry", inputs), "dry", labels, params, (), "runs"), problem
+
+
+def _muscle_task(study: Study, sf: Path, win, vname: str, vset: list, seed: int, dry: Task,
+                 muscle_set: list) -> tuple[Task, object]:
+    """The muscle-driven dry run of a variant with ``actuation: muscles`` (its id: the resolved muscle
+    problem and its torque run's id)."""
+    over = list(study.solve.set) + win.overrides() + list(vset) + [f"swarm.seed={seed}"]
+    try:
+        _, problem = load_run_config(sf, over)
+    except InputError as exc:
+        raise InputError(f"subject {sf.name}, window {win.name}, variant {vname}: {exc}",
+                         study.source_file, f"variants.{vname}") from None
+    if problem.actuation != "muscles":
+        raise InputError(f"variant {vname}: muscles.* overrides need actuation=muscles", study.source_file,
+                         f"variants.{vname}")
+    labels = {**dry.labels, "variant": vname, "actuation": "muscles"}
+    tid = task_id("muscle_dry", {"dry": dry.id, "problem": problem.model_dump(mode="json")})
+    return Task(tid, "muscle_dry", labels, {"overrides": muscle_set}, (dry.id,)), problem
 
 
 def expand(study: Study) -> list[Task]:
@@ -93,15 +120,21 @@ def expand(study: Study) -> list[Task]:
         for vname, vset in study.variants.items():
             for win in study.window_list():
                 for seed in study.seeds:
-                    dry, problem = _dry_task(study, sf, win, vname, vset, seed)
+                    torque_set, muscle_set = split_muscle_overrides(list(study.solve.set) + list(vset))
+                    dry, problem = _dry_task(study, sf, win, vname, [i for i in vset if i in torque_set], seed)
                     add(dry)
+                    sweep_kind, swept = "sweep", dry
+                    if muscle_set:   # muscle-driven (actuation: muscles): a muscle task on the torque run
+                        mdry, problem = _muscle_task(study, sf, win, vname, vset, seed, dry, muscle_set)
+                        add(mdry)
+                        sweep_kind, swept = "muscle_sweep", mdry
                     sw = study.sweep
                     if sw.enabled:
                         mus = mu_list(study, problem.slip, src)
-                        sid = task_id("sweep", {"dry": dry.id, "mu": mus, "force": sw.force})
-                        add(Task(sid, "sweep", dict(dry.labels),
+                        sid = task_id(sweep_kind, {"dry": swept.id, "mu": mus, "force": sw.force})
+                        add(Task(sid, sweep_kind, dict(swept.labels),
                                  {"mu": mus, "slip": {}, "force": sw.force,
-                                  "critical_knee_rmse_deg": list(sw.critical_knee_rmse_deg)}, (dry.id,)))
+                                  "critical_knee_rmse_deg": list(sw.critical_knee_rmse_deg)}, (swept.id,)))
                     if study.recover is not None:
                         _add_recover(study, dry, problem, add)
     return list(tasks.values())

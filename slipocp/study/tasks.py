@@ -41,10 +41,12 @@ from typing import Callable, Iterator, Optional
 from slipocp.analysis import critical_mu
 from slipocp.config import Recovery
 from slipocp.pipelines import solve_dry
+from slipocp.pipelines.muscles import solve_muscle_dry
 from slipocp.recovery.case import get_case, recovery_cell
 from slipocp.recovery.map import slip_at_latency, write_motions
 from slipocp.results import PARTIAL, PartialDir, dumps, partial_state, read_summary
 from slipocp.results.load import load_run
+from slipocp.slip.muscle_sweep import run_muscle_sweep
 from slipocp.slip.sweep import run
 from slipocp.version import __version__
 
@@ -361,6 +363,48 @@ def _sweep_figures(folder: Path, task: Task) -> dict:
 
 
 register(Kind("sweep", _dep_folder, _sweep_run, _sweep_figures, _sweep_ready))
+
+
+# ----------------------------------------------------------------------------- muscle-driven runs
+def _muscle_run(task: Task, deps: dict, out: Path) -> Path:
+    """The muscle-driven dry run (issue 27) of the task's torque-driven dry run, in ``<dry>/<id>``."""
+    over = [i for i in task.params["overrides"] if i.split("=", 1)[0].strip() != "actuation"]
+    return solve_muscle_dry(_dep_folder(task, deps, out), over, name=task.id, force=True).folder
+
+
+def _muscle_figures(folder: Path, task: Task) -> dict:
+    s = read_summary(folder)
+    c = s.get("comparison_with_torque_driven") or {}
+    res = [v.get("reserve_rms_fraction_of_peak") for v in (c.get("joints") or {}).values()
+           if "reserve_rms_Nm" in v]
+    out = {"dry_status": s.get("status"), "iterations": s.get("iterations"),
+           "solve_wall_s": (s.get("timing") or {}).get("solve_s"),
+           "tracking_worst_ratio_vs_torques": c.get("worst_ratio"),
+           "reserve_rms_max_fraction": max(res) if res else None,
+           "consistency_worst": (s.get("verdict") or {}).get("worst")}
+    for name, e in ((s.get("errors") or {}).get("channels") or {}).items():
+        out[f"rmse_{name}"] = e.get("rmse")
+    return out
+
+
+def _muscle_ready(task: Task, deps: dict) -> Optional[str]:
+    rec = deps.get(task.deps[0])
+    if rec is None or not rec.get("folder"):
+        return f"its torque-driven dry solve did not finish ({(rec or {}).get('status', 'missing')})"
+    if rec["status"] != "converged":
+        return f"its torque-driven dry solve is '{rec['status']}', not 'converged'"
+    return None
+
+
+def _muscle_sweep_run(task: Task, deps: dict, out: Path) -> Path:
+    p = task.params
+    folder, _ = run_muscle_sweep(_dep_folder(task, deps, out), dict(p["slip"]), mus=p["mu"], quiet=True,
+                                 force=p["force"], folder_name=task.id)
+    return folder
+
+
+register(Kind("muscle_dry", _dep_folder, _muscle_run, _muscle_figures, _muscle_ready))
+register(Kind("muscle_sweep", _dep_folder, _muscle_sweep_run, _sweep_figures, _sweep_ready))
 
 
 # ----------------------------------------------------------------------------- pure cells

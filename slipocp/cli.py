@@ -155,6 +155,12 @@ def _muscles_parser(sub) -> None:
                         "muscles.force_velocity=false --set muscles.activation_time_constant_s=0.0225; repeatable")
     p.add_argument("--name", default="muscles", help="folder name inside the run (default: muscles)")
     p.add_argument("--sweep", action="store_true", help="then the excitation-replay slip sweep and the comparison")
+    p.add_argument("--variants", action="store_true",
+                   help="the baseline and the muscle-model sensitivity (compliant tendon, no force-velocity, "
+                        "activation time constants x0.5 / x1.5), each its own dry solve + sweep (finished ones "
+                        "reused): the torque-replay vs excitation-replay table, the sensitivity table and the "
+                        "answer (--set applies to every variant)")
+    p.add_argument("--report", type=Path, default=None, help="with --variants: write that section to this file")
     p.add_argument("--force", action="store_true", help="start from a torque run that is not 'converged'")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(job="muscles")

@@ -239,3 +239,21 @@ def test_muscle_actuation_needs_an_osim_model(root):
     s = load_subject(root / "subjects" / "subject1.yaml")
     with pytest.raises(InputError, match="model.source: osim"):
         MusclePlant(s, Muscles())
+
+
+def test_activation_replay_and_its_inverse(plant):
+    """The start of the muscle solve: activations replayed from excitation nodes (CVODES) and the
+    excitations recovered from activations by inverting the activation dynamics agree."""
+    from slipocp.model.controls import interpolate_moments
+    from slipocp.ocp.muscle_problem import activation_replay, excitations_for
+
+    t_nodes = np.linspace(0.0, 0.19, 20)
+    phase = np.linspace(0, np.pi, plant.nm)[:, None]
+    e = 0.35 + 0.3 * np.sin(2 * np.pi * t_nodes[None, :] / 0.19 + phase)
+    t = np.linspace(0.0, 0.19, 381)
+    act = activation_replay(plant, t_nodes, e, e[:, 0], t)
+    assert act.shape == (plant.nm, t.size) and np.all((act > 0.0) & (act < 1.0))
+    back = excitations_for(plant, t, act)
+    ref = interpolate_moments(t_nodes, e, t)
+    inner = slice(20, -20)   # finite-difference ends and the nodes' kinks
+    assert np.median(np.abs(back[:, inner] - ref[:, inner])) < 0.01

@@ -19,8 +19,7 @@ from typing import Optional
 
 from slipocp.errors import InputError
 from slipocp.pipelines import compare, solve_dry
-from slipocp.pipelines.muscles import muscle_variants
-from slipocp.reports.muscles import muscle_section
+from slipocp.pipelines.muscles import muscle_section_of
 from slipocp.reports.recovery import recovery_figure, recovery_markdown
 from slipocp.reports.reproduction import PAPER, write_report  # noqa: F401 (PAPER re-exported)
 from slipocp.reports.sensitivity import Row, rows_from_study, section_markdown
@@ -136,19 +135,6 @@ def sensitivity_section(rows_file: Path) -> str:
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise InputError(f"expected a JSON list of {{window, variant, dry, sweep}} ({exc})", rows_file) from None
     return section_markdown(rows)
-
-
-def muscle_section_of(run_dir: Path, log=print) -> str:
-    """The "muscle-driven" section (issue 27) of a torque-driven run folder: its muscle-driven variants
-    (:data:`slipocp.pipelines.muscles.MUSCLE_VARIANTS`, each solved and swept unless already there) and the
-    baseline's torque-replay vs excitation-replay table."""
-    records = muscle_variants(run_dir, log=log)
-    base = next((r for r in records if r["variant"] == "baseline" and r.get("sweep")), None)
-    table = None
-    if base is not None:
-        sweeps = sorted(Path(base["folder"]).glob("sweep*/replay_comparison.json"))
-        table = json.loads(sweeps[0].read_text()) if sweeps else None
-    return muscle_section(records, table, f"Run folders: `{run_dir}/muscles*`.")
 
 
 def is_study_file(path: Path) -> bool:

@@ -130,13 +130,16 @@ class MuscleSet:
                 "active": fm * a * curves.active_force_length(lt) * fv * cos, "passive": fm * passive * cos}
 
     def equilibrium_tendon_force(self, a: np.ndarray, l_mt: np.ndarray, v_mt: np.ndarray) -> np.ndarray:
-        """F~_T (nm,) at which a compliant muscle is in equilibrium with dF~_T/dt given by an
-        inextensible-tendon velocity split (the fibre takes v_MT cos alpha): the replay's initial state
-        when only a rigid-tendon or a torque solution is at hand.  Newton on the residual."""
-        ft = ca.SX.sym("ft", self.n)
-        av, lv, vv = (ca.DM(np.asarray(x, float)) for x in (a, l_mt, v_mt))
-        res = self.compliant_implicit(av, ft, ca.DM.zeros(self.n), lv, vv)["residual"]
-        root = ca.rootfinder("tendon_equilibrium", "newton", ca.Function("r", [ft], [res]),
-                             {"abstol": 1e-12, "max_iter": 100})
-        start = np.clip(np.asarray(self.rigid(av, lv, vv)["force"]).ravel() / self.f_max, 0.01, 5.0)
-        return np.asarray(root(start)).ravel()
+        """F~_T (nm,) at which a compliant muscle is in equilibrium with dF~_T/dt = 0 (the fibre takes the
+        path's whole speed, v_M = v_MT cos alpha): the start of a compliant solve from a rigid-tendon or a
+        torque solution.  Newton on the implicit residual (one rootfinder per muscle set, built once)."""
+        if "equilibrium" not in self.__dict__:
+            ft, p = ca.SX.sym("ft", self.n), ca.SX.sym("p", 3 * self.n)
+            n = self.n
+            res = self.compliant_implicit(p[:n], ft, ca.DM.zeros(n), p[n:2 * n], p[2 * n:])["residual"]
+            object.__setattr__(self, "equilibrium", ca.rootfinder("tendon_equilibrium", "newton",
+                                                                  ca.Function("r", [ft, p], [res]),
+                                                                  {"abstol": 1e-12, "max_iter": 100}))
+        av, lv, vv = (np.asarray(x, float) for x in (a, l_mt, v_mt))
+        start = np.clip(np.asarray(self.rigid(ca.DM(av), ca.DM(lv), ca.DM(vv))["force"]).ravel() / self.f_max, 0.01, 5.0)
+        return np.asarray(self.equilibrium(start, np.concatenate([av, lv, vv]))).ravel()

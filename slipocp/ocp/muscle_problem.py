@@ -13,7 +13,8 @@ dF~_T/dt (nm, Pd) (De Groote et al. 2016's implicit formulation with tendon forc
 Constraints at every dynamics point: inverse dynamics = r^T F + B u + non-muscle passive + contact
 (:meth:`slipocp.muscles.plant.MusclePlant.residual_expr`); da/dt = f_act(e, a) (De Groote 2016); the
 compliant tendon's equilibrium.  Linear rows: the scheme's defects for (q, v, a), Radau's first-order
-defects for a_m (and F~_T) with the same tableau, and e_j = (L e)_j.
+defects for a_m (and F~_T) with the same tableau, e_j = (L e)_j, and a_m(0) = e_m(0) (activations at heel
+contact in equilibrium with the excitations: the window does not see the excitation history before it).
 
 Cost = the torque problem's tracking goals + effort (1/T) int sum_m a_m^2 dt x ``effort_weight``
 (Anderson & Pandy 2001) at the points, + quadratic terms in the nodes: the moment-rate regulariser
@@ -174,6 +175,15 @@ class MuscleTrackingProblem(TrackingProblem):
                 for k in np.flatnonzero(Ld[j]):
                     link[row, ie[m, k]] = -Ld[j, k]
         rows.append(link.tocsr())
+        # the activations at heel contact are in equilibrium with the excitations there (a(0) = e(0)): the
+        # window cannot see the excitation history before t = 0, and a free a(0) was spent as force at no
+        # excitation cost (trailing-leg antagonists at a = 1 decaying over the first 60 ms)
+        start = sps.lil_matrix((self.nm, tx.n_x))
+        ia = tx.index("act")
+        for m in range(self.nm):
+            start[m, ia[m, 0]] = 1.0
+            start[m, ie[m, 0]] = -1.0
+        rows.append(start.tocsr())
         return sps.vstack(rows).tocsr()
 
     def _quadratic(self, tx: Transcription) -> sps.csr_matrix:
@@ -381,7 +391,7 @@ def muscle_guess(plant: MusclePlant, tp: MuscleTrackingProblem, t_points: np.nda
     e_pts = excitations_for(plant, t_points, act_so)
     Lp = linear_interpolation_matrix(tp.t_nodes, t_points)
     e = np.clip(np.linalg.lstsq(Lp, e_pts.T, rcond=None)[0].T, mc.min_excitation, mc.max_excitation)
-    act = np.clip(activation_replay(plant, tp.t_nodes, e, act_so[:, 0], t_points), mc.min_excitation,
+    act = np.clip(activation_replay(plant, tp.t_nodes, e, e[:, 0], t_points), mc.min_excitation,
                   mc.max_excitation)
     u = np.array(u_torque, float, copy=True)
     for j in plant.reserve_joints:

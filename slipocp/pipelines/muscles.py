@@ -11,6 +11,7 @@ verdict, the comparison with the torque-driven run, the CMC comparison) -> the f
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +22,7 @@ import numpy as np
 from slipocp import analysis
 from slipocp.config import Problem, apply_overrides, resolved_config, split_overrides, validate
 from slipocp.errors import InputError
+from slipocp.reports.muscles import muscle_section
 from slipocp.results import PartialDir
 from slipocp.results.folder import read_summary
 from slipocp.results.load import load_run
@@ -182,3 +184,16 @@ def _finished(base: Path, name: str) -> Optional[Path]:
         if p.is_dir() and (p / "summary.json").is_file():
             return p
     return None
+
+
+def muscle_section_of(run_dir: Path, log=None, extra: Optional[list[str]] = None) -> str:
+    """The "muscle-driven" section (issue 27) of a torque-driven run folder for ``slipocp reproduce`` and
+    ``slipocp muscles --variants``: its muscle-driven variants (:data:`MUSCLE_VARIANTS`, each solved and
+    swept unless already there) and the baseline's torque-replay vs excitation-replay table."""
+    records = muscle_variants(run_dir, extra=extra, log=log)
+    base = next((r for r in records if r["variant"] == "baseline" and r.get("sweep")), None)
+    table = None
+    if base is not None:
+        found = sorted(Path(base["folder"]).glob("sweep*/replay_comparison.json"))
+        table = json.loads(found[0].read_text()) if found else None
+    return muscle_section(records, table, f"Run folders: `{Path(run_dir)}/muscles*`.")

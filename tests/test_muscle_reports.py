@@ -107,3 +107,12 @@ def test_study_puts_muscle_variants_on_the_shared_torque_solve(shared_data, root
         study = load_study(root / "studies" / "muscles.yaml")
         _muscle_task(study, study.subject_files[0], study.window_list()[0], "bad", ["muscles.tendon=compliant"], 1,
                      dry[0], ["muscles.tendon=compliant"])
+
+
+def test_muscles_command_refuses_bad_input_in_one_line(tmp_path, capsys):
+    from slipocp.cli import main
+
+    assert main(["muscles", str(tmp_path / "no_such_run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and "no_such_run" in err[0]
+    assert main(["sweep", str(tmp_path / "no_such_run")]) == 2

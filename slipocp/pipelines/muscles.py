@@ -66,6 +66,9 @@ def solve_muscle_dry(run_dir, overrides: Optional[list[str]] = None, *, name: st
     subject, problem0, sol, summary0 = load_run(run_dir)
     forced = require_good_run(summary0, run_dir, force)
     problem = muscle_problem(problem0, overrides, run_dir / "config.yaml")
+    if subject.model.source != "osim":   # checked before a folder is made (MusclePlant says it again)
+        raise InputError("muscle actuation reads the muscles from the subject's OpenSim model: the run's subject "
+                         "needs model.source: osim with an osim_file", run_dir / "config.yaml", "subject.model.source")
     t0 = time.perf_counter()
     prep = prepare_config(subject, problem, log)
     # the torque run's own initial state (the same fit, taken from its solution so nothing can drift)

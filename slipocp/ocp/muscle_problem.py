@@ -12,7 +12,7 @@ dF~_T/dt (nm, Pd) (De Groote et al. 2016's implicit formulation with tendon forc
 
 Constraints at every dynamics point: inverse dynamics = r^T F + B u + non-muscle passive + contact
 (:meth:`slipocp.muscles.plant.MusclePlant.residual_expr`); da/dt = f_act(e, a) (De Groote 2016); the
-compliant tendon's equilibrium.  Linear rows: the scheme's defects for (q, v, a), Radau's first-order
+compliant tendon's equilibrium; -1 <= v~_M <= 1 (the force-velocity curve's domain).  Linear rows: the scheme's defects for (q, v, a), Radau's first-order
 defects for a_m (and F~_T) with the same tableau, e_j = (L e)_j, and a_m(0) = e_m(0) (activations at heel
 contact in equilibrium with the excitations: the window does not see the excitation history before it).
 
@@ -50,6 +50,9 @@ from slipocp.ocp.transcription import SCALE_A, Transcription
 #: residual is divided by it (O(1) for IPOPT)
 SCALE_ADOT = 10.0
 SCALE_FTDOT = 10.0
+#: the normalised fibre velocity stays in the force-velocity curve's domain (OpenSim: "Domain: [-1, 1]"); the
+#: compliant tendon's first solve used the curve far beyond it (v~ up to 3), which its explicit replay cannot
+VT_BOUND = 1.0
 
 _MEMO: dict = {}
 
@@ -140,6 +143,7 @@ class MuscleTrackingProblem(TrackingProblem):
         g = [out["residual"] / SCALE_RES, (adot - pl.muscles.activation_rate(e, act)) / SCALE_ADOT]
         if self.compliant:
             g.append(out["muscle"]["residual"])
+        g.append(out["muscle"]["vt"])   # inequality rows: the fibre velocity within f_V's domain [-1, 1]
         offsets = np.concatenate([[0], np.cumsum(sizes)])
         targets = [th[int(a0):int(a0) + n] for a0, n in zip(offsets[:-1], sizes)]
         cost = th[-1] * (G.total(self.goals, q, out["grf"], targets, out["cop_x"])
@@ -248,8 +252,12 @@ class MuscleTrackingProblem(TrackingProblem):
                              ["x"], ["grf", "residual", "cop_x", "F", "tau", "lt", "vt"])
         lbx, ubx = self._muscle_bounds(tx)
         n_g = nlp_dict["g"].shape[0]
-        nlp = NLP(nlp_dict, derivatives, np.zeros(tx.n_x), lbx, ubx, np.zeros(n_g), np.zeros(n_g), tx, out_fn,
-                  with_residuals)
+        lbg, ubg = np.zeros(n_g), np.zeros(n_g)
+        ng = point.size1_out(0)
+        for j in range(self.Pd):   # the last nm rows of every point: -1 <= v~ <= 1 (De Groote's / Moco's domain)
+            lbg[j * ng + ng - self.nm:(j + 1) * ng] = -VT_BOUND
+            ubg[j * ng + ng - self.nm:(j + 1) * ng] = VT_BOUND
+        nlp = NLP(nlp_dict, derivatives, np.zeros(tx.n_x), lbx, ubx, lbg, ubg, tx, out_fn, with_residuals)
         if guess is not None:
             vals = self._values(guess)
             if with_residuals:

@@ -80,6 +80,7 @@ def run_muscle_sweep(folder: Path, overrides: Optional[dict] = None, mus: Option
     out["replay"] = "excitations through activation and contraction dynamics"
     out["muscles"] = problem.muscles.model_dump()
     out["activation_range"] = _activation_range(trials)
+    out["fiber_ranges"] = _fiber_ranges(plant, trials)
     out["status"] = "complete" if not out["failed_trials"] else "trials_failed"
     target = PartialDir(folder, folder_name)
     write_sweep(target.path, out, rows, study, trials, mus_arr, out["critical_mu"], subject, plant)
@@ -111,6 +112,22 @@ def _activation_range(trials) -> dict:
     if not ok:
         return {}
     return {"min": float(min(tr.act.min() for tr in ok)), "max": float(max(tr.act.max() for tr in ok))}
+
+
+def _fiber_ranges(plant: MusclePlant, trials) -> dict:
+    """The normalised fibre lengths and velocities the replays reach (the curves' domains: l~ in
+    [0.2, 1.8], v~ in [-1, 1]): min / max over all successful trials, and where v~ is smallest."""
+    lo_v, hi_v, lo_l, hi_l, where = np.inf, -np.inf, np.inf, -np.inf, None
+    for tr in trials:
+        if not tr.success:
+            continue
+        m = plant.muscle_moments_at(tr.q, tr.v, tr.act, tr.ft)
+        if m["vt"].min() < lo_v:
+            k = np.unravel_index(np.argmin(m["vt"]), m["vt"].shape)
+            where = {"mu": float(tr.mu.min()), "muscle": plant.muscles.names[k[0]], "t_s": float(tr.t[k[1]])}
+        lo_v, hi_v = min(lo_v, float(m["vt"].min())), max(hi_v, float(m["vt"].max()))
+        lo_l, hi_l = min(lo_l, float(m["lt"].min())), max(hi_l, float(m["lt"].max()))
+    return {"fiber_velocity": [lo_v, hi_v], "fiber_length": [lo_l, hi_l], "fastest_shortening": where}
 
 
 def _at(study: SlipStudy, tr, t_s: float) -> dict:

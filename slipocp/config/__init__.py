@@ -26,6 +26,7 @@ from slipocp.config.loading import (
     validate,
     validate_overridden,
 )
+from slipocp.config.muscles import Muscles
 from slipocp.config.problem import (
     Acceptance,
     Controls,
@@ -75,6 +76,7 @@ __all__ = [
     "MAX_YAML_BYTES",
     "MAX_YAML_NODES",
     "Mesh",
+    "Muscles",
     "ModelSource",
     "Passive",
     "Problem",

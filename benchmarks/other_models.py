@@ -80,7 +80,7 @@ def cases(work: Path, factorial: bool) -> dict[str, Path]:
                 d = json.loads(json.dumps(base))
                 d["name"] = f"factorial_{mname}{iname}"
                 d["model"] = {"source": "osim", "osim_file": str(osim)}
-                for k in ("ik_file", "grf_file", "external_loads_file", "id_file"):
+                for k in ("ik_file", "grf_file", "external_loads_file", "id_file", "cmc_controls_file"):
                     d["trial"][k] = str((ROOT / "subjects" / d["trial"][k]).resolve())
                 d["trial"]["ik_file"] = str(ik)
                 d["problem"] = str(ROOT / "problems" / "paper_tracking.yaml")

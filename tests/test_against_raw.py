@@ -41,6 +41,7 @@ def quick(shared_data, tmp_path_factory):
         data["trial"].update({"ik_file": str(files["ik"]), "grf_file": str(files["grf"]),
                               "external_loads_file": str(files["xml"])})
         data["trial"].pop("id_file", None)
+        data["trial"].pop("cmc_controls_file", None)
         out[name] = root / name / f"{name}.yaml"
         out[name].write_text(yaml.safe_dump(data, sort_keys=False))
     return out

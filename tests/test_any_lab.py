@@ -41,7 +41,7 @@ def _subject_file(tmp_path: Path, shared: Path, name="lab", **trial) -> Path:
     data["name"] = name
     data["model"]["osim_file"] = str(shared / "subject01.osim")
     data["problem"] = str(ROOT / "problems" / "paper_tracking.yaml")
-    for key in ("ik_file", "grf_file", "external_loads_file", "id_file"):
+    for key in ("ik_file", "grf_file", "external_loads_file", "id_file", "cmc_controls_file"):
         if key in data["trial"]:
             data["trial"][key] = str(shared / Path(data["trial"][key]).name)
     top = {k: trial.pop(k) for k in list(trial) if k in ("mass_kg", "height_m", "leading_leg", "model")}

@@ -215,6 +215,37 @@ def test_study_on_an_existing_cluster(external_run):
     assert (out / "figures" / "critical_mu.png").stat().st_size > 10_000
 
 
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc), so a test can wait for a killed study's workers."""
+    parents = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                parents[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                pass
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parents.items() if pp == p]
+        out += kids
+        todo += kids
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:   # a zombie (state Z, never reaped in some containers) has finished
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def _wait_gone(pids: list[int], timeout: float) -> None:
+    t0 = time.monotonic()
+    while any(_alive(p) for p in pids) and time.monotonic() - t0 < timeout:
+        time.sleep(0.2)
+
+
 def _run_until(cmd: list, out: Path, completions: int, sig) -> int:
     """Start ``cmd``, send ``sig`` once ``completions`` tasks completed (completions.log)."""
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -224,8 +255,11 @@ def _run_until(cmd: list, out: Path, completions: int, sig) -> int:
             assert proc.poll() is None, f"finished before the kill: {proc.stderr.read().decode()[-2000:]}"
             assert time.monotonic() - t0 < 900
             time.sleep(0.2)
+        children = _descendants(proc.pid)
         proc.send_signal(sig)
-        return proc.wait(timeout=120)
+        code = proc.wait(timeout=120)
+        _wait_gone(children, 120)   # a SIGKILLed study's orphaned workers may finish a task first
+        return code
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -157,17 +157,24 @@ def variants(text: str) -> list[tuple[str, list[str]]]:
 
 
 def figures(ev: dict, sol, status: str) -> dict:
-    """The figures --check compares: iterations, status, objective and the error figures."""
-    s = ev["errors"]["summary"]
-    cop = ev.get("cop_error") or {}
+    """The figures --check compares: iterations, status, objective and the error figures - against the
+    smoothed targets the solver tracked (the keys the baseline had before issue 28B, comparable across
+    commits) and against the raw files (``raw_*``: what summary.json reports since)."""
     ids = ((ev.get("moments_vs_id") or {}).get("joints") or {})
     out = {"iterations": int(sol.iterations), "stage_iterations": [int(st["iterations"]) for st in sol.stages],
-           "status": status, "objective": float(sol.objective),
-           "rotation_rmse_deg": float(s["rotation_rmse_deg_max"]), "shear_rmse_N": float(s["shear_rmse_N_max"]),
-           "normal_rmse_N": float(s["normal_rmse_N_max"])}
-    for side in ("l", "r"):
-        if isinstance(cop.get(side), dict) and cop[side].get("rmse_m") is not None:
-            out[f"cop_{side}_rmse_cm"] = 100.0 * float(cop[side]["rmse_m"])
+           "status": status, "objective": float(sol.objective)}
+    sources = [("", ev.get("errors_smoothed_targets") or ev["errors"], ev.get("cop_error_smoothed_targets")
+                or ev.get("cop_error") or {})]
+    if "errors_smoothed_targets" in ev:
+        sources.append(("raw_", ev["errors"], ev.get("cop_error") or {}))
+    for prefix, errors, cop in sources:
+        s = errors["summary"]
+        out.update({f"{prefix}rotation_rmse_deg": float(s["rotation_rmse_deg_max"]),
+                    f"{prefix}shear_rmse_N": float(s["shear_rmse_N_max"]),
+                    f"{prefix}normal_rmse_N": float(s["normal_rmse_N_max"])})
+        for side in ("l", "r"):
+            if isinstance(cop.get(side), dict) and cop[side].get("rmse_m") is not None:
+                out[f"{prefix}cop_{side}_rmse_cm"] = 100.0 * float(cop[side]["rmse_m"])
     for role in ("leading_hip", "leading_knee"):
         if role in ids:
             out[f"{role}_vs_id_Nm"] = float(ids[role]["rmse_Nm"])

@@ -3,7 +3,7 @@
 Each case is run as a new user would, with no hand edits - ``slipocp init`` (except the shipped planar
 subject file, run as it is) -> ``solve`` -> ``sweep`` - at the default mesh, and one table is printed:
 segment lengths and masses of the planar model each path builds, the tracking errors (RMSE, against the
-tracked targets as ``summary.json`` reports them), the forward check, the CoP error, the critical mu and
+raw files at their own sample times, as ``summary.json`` reports them since issue 28B), the forward check, the CoP error, the critical mu and
 slip-onset mu of the sweep, and the wall time.
 
 Cases:

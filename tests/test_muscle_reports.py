@@ -42,6 +42,8 @@ def test_muscle_section_reads_every_cell_from_the_records():
                "comparison_with_torque_driven": {
                    "worst_by_group": {"rotation": {"muscles": 1.67, "torques": 1.68},
                                       "shear": {"muscles": 2.77, "torques": 3.28}},
+                   "worst_by_group_smoothed_targets": {"rotation": {"muscles": 1.60, "torques": 1.62},
+                                                       "shear": {"muscles": 2.10, "torques": 2.50}},
                    "joints": {"knee_angle_l": {"net_rms_diff_Nm": 1.5, "reserve_rms_Nm": 0.01,
                                                "reserve_rms_fraction_of_peak": 0.0004},
                               "lumbar_extension": {"net_rms_diff_Nm": 2.5}}}}
@@ -53,7 +55,7 @@ def test_muscle_section_reads_every_cell_from_the_records():
     row = variant_row(recs[0])
     assert (row["critical_mu"], row["knee_rmse_010"], row["heel_005"], row["reserve_rms_max_Nm"]) == (0.10, 5.7, 0.127, 0.01)
     md = muscle_section(recs, _table())
-    assert "| shear RMSE, worst channel (N) | 2.77 | 3.28 |" in md
+    assert "| shear RMSE vs the raw files, worst channel (N) | 2.77 (smoothed targets 2.10) | 3.28 (smoothed targets 2.50) |" in md
     assert "| largest reserve RMS / peak joint moment | 0.04 % | — |" in md
     assert "0.29 / 80 %" in md and "**Answer.** Replaying" in md
     assert "| no_force_velocity | failed (— deg / — N m) | — |" in md

@@ -100,7 +100,8 @@ def muscle_summary(prep: Prepared, tracked: MuscleTracked, cmc: Optional[dict], 
     (tracking errors, net moments, reserves), the CMC comparison, the solver record, peak RCOF."""
     s, w, sol, plant = prep.subject, prep.window, tracked.sol, tracked.plant
     lead = s.leading_leg
-    errors = analysis.tracking_errors(w, prep.problem.tracking.rotations, plant.pm.idx_q, sol.t, sol.q, sol.grf)
+    args = (w, prep.problem.tracking.rotations, plant.pm.idx_q, sol.t, sol.q, sol.grf)
+    errors, smoothed = analysis.raw_tracking_errors(*args), analysis.tracking_errors(*args)
     peak_exp, t_exp = w.peak_rcof(lead, s.trial.rcof_threshold_N)
     t_fine = np.linspace(0, w.window_s, int(round(w.window_s * 1000)) + 1)
     peak_sim, t_sim = analysis.peak_rcof_sim(t_fine, analysis.interpolate(sol.t, sol.grf, t_fine), lead,
@@ -119,7 +120,7 @@ def muscle_summary(prep: Prepared, tracked: MuscleTracked, cmc: Optional[dict], 
                     "settings": prep.problem.muscles.model_dump(), "joint_passive": plant.joint_passive.model_dump()},
         "objective": sol.objective, "objective_terms": sol.terms, "iterations": sol.iterations,
         "solve": sol.record, "timing": {**tracked.timing, "total_s": seconds},
-        "errors": errors, "comparison_with_torque_driven": comp,
+        "errors": errors, "errors_smoothed_targets": smoothed, "comparison_with_torque_driven": comp,
         "tracking_within_20_percent": comp["tracking_within_20_percent"],
         "reserves_within_5_percent": comp["reserves_within_5_percent"],
         "cmc": None if cmc is None else {k: v for k, v in cmc.items() if k not in ("t", "series")},

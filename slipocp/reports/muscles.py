@@ -138,9 +138,10 @@ def muscle_text(summary: Mapping, sweep: Optional[Mapping] = None) -> str:
     lines = [f"muscle-driven dry run of {summary['subject']}: {summary['status']} "
              f"({summary['verdict'].get('worst')}); {summary['iterations']} IPOPT iterations, "
              f"{summary['timing']['solve_s']:.0f} s solve + {summary['timing']['verdict_s']:.0f} s verdict",
-             "tracking RMSE, worst channel per group (muscle-driven / torque-driven): " + ", ".join(
-                 f"{g} {v['muscles']:.2f} / {v['torques']:.2f}" for g, v in c["worst_by_group"].items())
-             + f"  -> within 20 %: {'yes' if c['tracking_within_20_percent'] else 'no'}"]
+             "tracking RMSE against the raw files, worst channel per group (muscle-driven / torque-driven): "
+             + _groups(c["worst_by_group"]) + f"  -> within 20 %: {'yes' if c['tracking_within_20_percent'] else 'no'}"
+             + (f"; against the smoothed targets: {_groups(c['worst_by_group_smoothed_targets'])}"
+                if c.get("worst_by_group_smoothed_targets") else "")]
     res = [f"{j} {v['reserve_rms_Nm']:.2f} ({100 * v['reserve_rms_fraction_of_peak']:.1f} %)"
            for j, v in c["joints"].items() if "reserve_rms_Nm" in v]
     lines.append("reserve RMS N m (of peak moment): " + ", ".join(res)
@@ -157,6 +158,10 @@ def muscle_text(summary: Mapping, sweep: Optional[Mapping] = None) -> str:
                      f"{sweep.get('slip_onset_mu')}" + (f"; torque replay: critical mu {rc['torques']['critical_mu']}, "
                                                          f"slip onset mu {rc['torques']['slip_onset_mu']}" if rc else ""))
     return "\n".join(lines)
+
+
+def _groups(worst: Mapping) -> str:
+    return ", ".join(f"{g} {v['muscles']:.2f} / {v['torques']:.2f}" for g, v in worst.items())
 
 
 def variant_row(rec: Mapping) -> dict:
@@ -210,9 +215,14 @@ def muscle_section(records: Sequence[Mapping], table: Optional[Mapping], folder_
         c = s["comparison_with_torque_driven"]
         res = max(v["reserve_rms_fraction_of_peak"] for v in c["joints"].values() if "reserve_rms_Nm" in v)
         lines += ["| dry run | muscle-driven | torque-driven |", "|---|---|---|"]
+        smooth = c.get("worst_by_group_smoothed_targets") or {}
         for g, v in c["worst_by_group"].items():
             unit = "deg" if g == "rotation" else "N"
-            lines.append(f"| {g} RMSE, worst channel ({unit}) | {v['muscles']:.2f} | {v['torques']:.2f} |")
+            sm = smooth.get(g)
+            beside = f" (smoothed targets {sm['muscles']:.2f})" if sm else ""
+            beside_t = f" (smoothed targets {sm['torques']:.2f})" if sm else ""
+            lines.append(f"| {g} RMSE vs the raw files, worst channel ({unit}) | {v['muscles']:.2f}{beside} | "
+                         f"{v['torques']:.2f}{beside_t} |")
         lines += [f"| status (excitation replay vs collocation) | {s['status']} ({s['verdict'].get('worst')}) | "
                   "converged |",
                   f"| largest reserve RMS / peak joint moment | {100 * res:.2f} % | — |",

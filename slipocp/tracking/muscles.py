@@ -155,18 +155,28 @@ def track_muscles(prep, problem: Problem, torque: dict, plant: Optional[MusclePl
     return out
 
 
-def compare_with_torque(prep, plant: MusclePlant, sol: MuscleSolution, torque: dict) -> dict:
-    """The muscle-driven solution beside the torque-driven one: tracking RMSE per channel at the data
-    samples (and the worst ratio per group), net moments at the muscle-driven joints, reserves, lumbar."""
-    w, rot = prep.window, prep.problem.tracking.rotations
-    idx = plant.pm.idx_q
-    e_m = analysis.tracking_errors(w, rot, idx, sol.t, sol.q, sol.grf)["channels"]
-    e_t = analysis.tracking_errors(w, rot, idx, torque["t"], torque["q"], torque["grf"])["channels"]
+def _worst_by_group(e_m: dict, e_t: dict, rot) -> dict:
+    """{group: {muscles, torques, ratio}}: the worst channel's RMSE of each group, muscle- vs torque-driven."""
     groups = {"rotation": list(rot), "shear": ["shear_l", "shear_r"], "normal": ["normal_l", "normal_r"]}
     worst = {}
     for g, chans in groups.items():
         wm, wt = max(e_m[c]["rmse"] for c in chans), max(e_t[c]["rmse"] for c in chans)
         worst[g] = {"muscles": wm, "torques": wt, "ratio": wm / wt if wt > 0 else None}
+    return worst
+
+
+def compare_with_torque(prep, plant: MusclePlant, sol: MuscleSolution, torque: dict) -> dict:
+    """The muscle-driven solution beside the torque-driven one: tracking RMSE per channel at the data
+    samples (and the worst ratio per group), net moments at the muscle-driven joints, reserves, lumbar."""
+    w, rot = prep.window, prep.problem.tracking.rotations
+    idx = plant.pm.idx_q
+    # against the raw files (as every reported error since issue 28B), the smoothed targets beside them
+    e_m = analysis.raw_tracking_errors(w, rot, idx, sol.t, sol.q, sol.grf)["channels"]
+    e_t = analysis.raw_tracking_errors(w, rot, idx, torque["t"], torque["q"], torque["grf"])["channels"]
+    worst = _worst_by_group(e_m, e_t, rot)
+    worst_smoothed = _worst_by_group(analysis.tracking_errors(w, rot, idx, sol.t, sol.q, sol.grf)["channels"],
+                                     analysis.tracking_errors(w, rot, idx, torque["t"], torque["q"],
+                                                              torque["grf"])["channels"], rot)
     ratios = [v["ratio"] for v in worst.values() if v["ratio"] is not None]
     # net moments at the dynamics points: muscles + joint moments (reserves, lumbar) + the passive part
     # the fibres replaced, against the torque solution's moments + that same passive part on its motion
@@ -194,7 +204,8 @@ def compare_with_torque(prep, plant: MusclePlant, sol: MuscleSolution, torque: d
     reserves_ok = all(v["reserve_rms_fraction_of_peak"] is not None and v["reserve_rms_fraction_of_peak"]
                       <= RESERVE_RMS_FRACTION for v in joints.values() if "reserve_rms_Nm" in v)
     return {"tracking_rmse": {c: {"muscles": e_m[c]["rmse"], "torques": e_t[c]["rmse"]} for c in e_m},
-            "worst_by_group": worst, "worst_ratio": max(ratios) if ratios else None,
+            "against": analysis.AGAINST_RAW, "worst_by_group": worst,
+            "worst_by_group_smoothed_targets": worst_smoothed, "worst_ratio": max(ratios) if ratios else None,
             "tracking_within_20_percent": bool(ratios and max(ratios) <= TRACKING_RATIO),
             "joints": joints, "reserves_within_5_percent": bool(reserves_ok),
             "note": "net = muscles + joint moments (reserves; lumbar actuator) + the Anderson passive part the "

@@ -364,3 +364,22 @@ def test_swarm_rescue_stops_when_the_swarm_found_nothing(monkeypatch):
     prep = SimpleNamespace(plant=None, window=SimpleNamespace(window_s=0.19), init=None)
     sol, info = T._rescue(prep, Problem(), False, False, lambda m: None)
     assert sol is None and "did not improve" in info["skipped"] and info["swarm_start_cost"] == 5.0
+
+
+def test_inspect_reports_the_raw_peak_rcof_beside_the_smoothed(root):
+    """`inspect` prints the leading and trailing peak RCOF of the plate's own samples beside the smoothed
+    GRF's (issue 28B: no figure against smoothed data alone); the raw one is the file's own maximum."""
+    from slipocp.jobs.inspect import inspect
+    from slipocp.reports.text import inspect_text
+    from slipocp.tracking.prepare import prepare
+
+    info = inspect(root / "subjects" / "opensim_subject01.yaml")
+    raw, smooth = info["peak_rcof_experimental_raw"], info["peak_rcof_experimental"]
+    prep = prepare(root / "subjects" / "opensim_subject01.yaml")
+    w, threshold = prep.window, prep.subject.trial.rcof_threshold_N
+    t = w.raw.grf_time - w.heel_contact_s
+    g = w.raw.grf[prep.subject.leading_leg]
+    keep = (t >= -1e-9) & (t <= w.window_s + 1e-9) & (g.fy > threshold)
+    assert raw["leading"] == pytest.approx(float(np.max(np.abs(g.fx[keep]) / g.fy[keep])), rel=1e-12)
+    assert abs(raw["leading"] - smooth["leading"]) < 0.05 and raw["leading"] != smooth["leading"]
+    assert f"raw plate samples: leading {raw['leading']:.3f}" in inspect_text(info)

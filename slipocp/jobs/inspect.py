@@ -18,6 +18,8 @@ def inspect(subject_file, overrides=None) -> dict:
     lead = s.leading_leg
     peak, t_peak = w.peak_rcof(lead, s.trial.rcof_threshold_N)
     peak_trail, t_peak_trail = w.peak_rcof(s.trailing_leg, s.trial.rcof_threshold_N)
+    raw, t_raw = w.peak_rcof_raw(lead, s.trial.rcof_threshold_N)
+    raw_trail, t_raw_trail = w.peak_rcof_raw(s.trailing_leg, s.trial.rcof_threshold_N)
     total_fy = w.grf["l"].fy + w.grf["r"].fy
     return {
         "subject": s.name,
@@ -31,6 +33,8 @@ def inspect(subject_file, overrides=None) -> dict:
         "belt_speed_m_s": w.belt_speed_m_s,
         "peak_rcof_experimental": {"leading": peak, "leading_time_s": t_peak,
                                    "trailing": peak_trail, "trailing_time_s": t_peak_trail},
+        "peak_rcof_experimental_raw": {"leading": raw, "leading_time_s": t_raw,
+                                       "trailing": raw_trail, "trailing_time_s": t_raw_trail},
         "elements_per_foot": pl.elements_per_foot(),
         "planar_element_groups_per_foot": {side: int(len(pl.feet[side].joint_ids)) for side in FEET},
         "body_weight_N": pl.total_weight(),

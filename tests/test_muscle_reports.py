@@ -42,7 +42,7 @@ def test_muscle_section_reads_every_cell_from_the_records():
                "comparison_with_torque_driven": {
                    "worst_by_group": {"rotation": {"muscles": 1.67, "torques": 1.68},
                                       "shear": {"muscles": 2.77, "torques": 3.28}},
-                   "worst_by_group_smoothed_targets": {"rotation": {"muscles": 1.60, "torques": 1.62},
+                   "against": "raw", "worst_by_group_smoothed_targets": {"rotation": {"muscles": 1.60, "torques": 1.62},
                                                        "shear": {"muscles": 2.10, "torques": 2.50}},
                    "joints": {"knee_angle_l": {"net_rms_diff_Nm": 1.5, "reserve_rms_Nm": 0.01,
                                                "reserve_rms_fraction_of_peak": 0.0004},

@@ -138,7 +138,7 @@ def muscle_text(summary: Mapping, sweep: Optional[Mapping] = None) -> str:
     lines = [f"muscle-driven dry run of {summary['subject']}: {summary['status']} "
              f"({summary['verdict'].get('worst')}); {summary['iterations']} IPOPT iterations, "
              f"{summary['timing']['solve_s']:.0f} s solve + {summary['timing']['verdict_s']:.0f} s verdict",
-             "tracking RMSE against the raw files, worst channel per group (muscle-driven / torque-driven): "
+             f"tracking RMSE against {_against(c)}, worst channel per group (muscle-driven / torque-driven): "
              + _groups(c["worst_by_group"]) + f"  -> within 20 %: {'yes' if c['tracking_within_20_percent'] else 'no'}"
              + (f"; against the smoothed targets: {_groups(c['worst_by_group_smoothed_targets'])}"
                 if c.get("worst_by_group_smoothed_targets") else "")]
@@ -158,6 +158,12 @@ def muscle_text(summary: Mapping, sweep: Optional[Mapping] = None) -> str:
                      f"{sweep.get('slip_onset_mu')}" + (f"; torque replay: critical mu {rc['torques']['critical_mu']}, "
                                                          f"slip onset mu {rc['torques']['slip_onset_mu']}" if rc else ""))
     return "\n".join(lines)
+
+
+def _against(comparison: Mapping) -> str:
+    """What a run's tracking comparison was computed against: the raw files (runs since issue 28B's rule
+    reached the muscle runs, which record ``against``), else the smoothed targets (older run folders)."""
+    return "the raw files" if comparison.get("against") else "the smoothed targets"
 
 
 def _groups(worst: Mapping) -> str:
@@ -221,7 +227,7 @@ def muscle_section(records: Sequence[Mapping], table: Optional[Mapping], folder_
             sm = smooth.get(g)
             beside = f" (smoothed targets {sm['muscles']:.2f})" if sm else ""
             beside_t = f" (smoothed targets {sm['torques']:.2f})" if sm else ""
-            lines.append(f"| {g} RMSE vs the raw files, worst channel ({unit}) | {v['muscles']:.2f}{beside} | "
+            lines.append(f"| {g} RMSE vs {_against(c)}, worst channel ({unit}) | {v['muscles']:.2f}{beside} | "
                          f"{v['torques']:.2f}{beside_t} |")
         lines += [f"| status (excitation replay vs collocation) | {s['status']} ({s['verdict'].get('worst')}) | "
                   "converged |",

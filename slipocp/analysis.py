@@ -256,11 +256,19 @@ def critical_mu(mus: Sequence[float], knee_rmse: Sequence[float], threshold_deg:
     return max(bad) if bad else None
 
 
-def heel_slip_on_floor(t: np.ndarray, heel_x: np.ndarray, heel_x_dry: np.ndarray, lift_s: float) -> float:
+def heel_slip_on_floor(t: np.ndarray, heel_x: np.ndarray, heel_x_dry: np.ndarray, lift_s: float,
+                       normal: Optional[np.ndarray] = None, lift_threshold_N: float = LIFT_THRESHOLD_N) -> float:
     """The leading heel's largest extra forward travel vs the dry replay [m] while the foot is on the
-    floor: before ``lift_s`` (NaN = it never lifted: the whole window).  Travel after a lift is in the
-    air, not a slide (:func:`slip_realism`)."""
+    floor.  With the foot's normal force ``normal`` (n,) [N]: the extra travel accumulated only between
+    consecutive samples that both carry more than ``lift_threshold_N`` - a bounce of a few ms at heel
+    strike (the foot unloaded, then sliding 8 cm: the right window with the knee stop at 0 deg) does
+    not end the slide, and travel in the air never counts.  Without it: before ``lift_s`` (NaN = it
+    never lifted: the whole window).  Travel after a lift is in the air, not a slide (:func:`slip_realism`)."""
     t, d = np.asarray(t, float), np.asarray(heel_x, float) - np.asarray(heel_x_dry, float)
+    if normal is not None:
+        on = np.asarray(normal, float) > lift_threshold_N
+        steps = np.diff(d) * (on[1:] & on[:-1])
+        return float(max(0.0, np.max(np.cumsum(steps)))) if steps.size else 0.0
     on = t < lift_s if np.isfinite(lift_s) else np.ones(t.shape, bool)
     return float(np.max(d[on])) if on.any() else 0.0
 

@@ -211,6 +211,23 @@ def test_heel_slip_on_floor_stops_at_the_lift():
     assert analysis.heel_slip_on_floor(t, d, 0 * d, t[10]) == pytest.approx(d[9])
 
 
+def test_a_bounce_at_heel_strike_does_not_end_the_slide():
+    """With the foot's normal force: travel counts between loaded samples only.  A 2-sample bounce at
+    heel strike (the first lift) then 8 cm on the floor is a slide of ~8 cm, not 0; travel while the foot
+    is in the air (normal < 10 N) is left out."""
+    t = np.linspace(0, 0.19, 20)
+    d = np.linspace(0, 0.08, 20)
+    normal = np.full(20, 400.0)
+    normal[1:3] = 0.0                                     # unloaded 10-20 ms: slip_realism calls it a lift
+    lift_s = float(t[1])
+    assert analysis.heel_slip_on_floor(t, d, 0 * d, lift_s) == pytest.approx(0.0)      # before the rule
+    step = d[1] - d[0]
+    assert analysis.heel_slip_on_floor(t, d, 0 * d, lift_s, normal=normal) == pytest.approx(0.08 - 3 * step)
+    air = normal.copy()
+    air[5:] = 0.0                                         # lifted for good at 5 samples: the air travel is out
+    assert analysis.heel_slip_on_floor(t, d, 0 * d, lift_s, normal=air) == pytest.approx(step)
+
+
 def test_sweep_prints_both_numbers_and_table1_names_its_rule():
     rows = _rows()
     summary = {"critical_mu": 0.64, "critical_mu_knee_only": 0.83, "heel_slip_at_knee_only_m": 0.0031,

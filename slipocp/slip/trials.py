@@ -69,6 +69,7 @@ class SlipStudy:
         shear, normal = grf_rows(self.leg)
         m["peak_rcof_leading"] = analysis.optional(analysis.peak_rcof(tr.t, tr.grf[shear], tr.grf[normal])[0])
         m.update(analysis.slip_realism(tr.t, tr.q, tr.grf, self.plant.pm.idx_q, self.leg))
-        m["heel_slip_on_floor_m"] = analysis.heel_slip_on_floor(tr.t, hx, dx, m["leading_foot_lift_s"])
+        m["heel_slip_on_floor_m"] = analysis.heel_slip_on_floor(tr.t, hx, dx, m["leading_foot_lift_s"],
+                                                                 normal=tr.grf[normal])
         m["success"] = True
         return m

@@ -216,7 +216,8 @@ def solve_tracking(plant, window, cfg, init, progress: bool = True, verbose: boo
 
 
 #: iterations the exact Hessian gets to finish a failed Gauss-Newton solve from its last iterate before
-#: the stage is solved with the exact Hessian from its own start (a converging continuation took <= 60)
+#: the stage is solved with the exact Hessian from its own start (the 3-D gait2354 trial on 20 intervals:
+#: stage 1's continuation cycled for 900 iterations, stage 2's converged in 92)
 EXACT_CONTINUATION_ITERATIONS = 150
 
 

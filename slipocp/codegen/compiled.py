@@ -448,6 +448,16 @@ def jit_cached(base: ca.Function, build: Callable[[dict], ca.Function], tag: str
     return fn
 
 
+def _announce(message: str) -> None:
+    """A progress line on a terminal's stderr only: a first compile can take minutes (the muscle replay
+    of 18 muscles: ~3 min) and would otherwise look like a hang; piped or captured output stays clean."""
+    try:
+        if sys.stderr is not None and sys.stderr.isatty():
+            print(message, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
 def _jit_build(key: str, target: Path, build, tag: str, base: ca.Function) -> Optional[ca.Function]:
     """Compile, save and record one JIT entry; None (after one warning) when that is impossible.
     The library stays in ``<key>.<pid>.jit/`` and the saved function links to it (jit_serialize
@@ -455,6 +465,7 @@ def _jit_build(key: str, target: Path, build, tag: str, base: ca.Function) -> Op
     build_dir = cache_dir() / f"{key}.{os.getpid()}.jit"
     tmp = target.with_suffix(f".casadi.{os.getpid()}")
     t0 = time.perf_counter()
+    _announce(f"slipocp: compiling {tag} once for this model (cached in {cache_dir()}; a large model takes minutes)")
     try:
         build_dir.mkdir(parents=True, exist_ok=True)
         with _cwd(build_dir, remove=False):

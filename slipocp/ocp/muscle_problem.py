@@ -279,19 +279,15 @@ class MuscleTrackingProblem(TrackingProblem):
     # ------------------------------------------------------------------------------------ results
     def cost_terms(self, nlp: NLP, x: np.ndarray) -> dict:
         vals = nlp.unpack(x)
-        out = nlp.outputs(x)
-        grf, cop = np.asarray(out[0]), np.asarray(out[2])
         di = self.dyn_idx
         w = self.w_quad[di] / self.T
-        q = vals["q"][:, di]
-        terms = {g.name: float(w @ g.integrand(q, grf, t[:, di], cop)) for g, t in zip(self.goals, self.goal_targets)}
+        terms = self.tracking_terms(nlp, x, vals)
         terms["effort"] = float(self.mc.effort_weight * w @ (vals["act"][:, di] ** 2).sum(0))
         terms["moment_rate"] = self.moment_rate.value(vals["u"], self.dt_nodes, self.T)
         terms["reserves"] = self.reserve_goal.value(vals["u"][self.reserve_rows], self.dt_nodes, self.T)
         terms["excitation_rate"] = self.excitation_rate.value(vals["e"], self.dt_nodes, self.T)
         if "rr" in vals:
-            terms["point_reserves"] = float(self.mc.reserve_weight * (self.w_quad[di] / self.T)
-                                            @ ((vals["rr"] / self.mc.reserve_scale_Nm) ** 2).sum(0))
+            terms["point_reserves"] = float(self.mc.reserve_weight * w @ ((vals["rr"] / self.mc.reserve_scale_Nm) ** 2).sum(0))
         return terms
 
     def muscle_outputs(self, nlp: NLP, x: np.ndarray) -> dict:

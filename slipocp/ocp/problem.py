@@ -262,15 +262,21 @@ class TrackingProblem:
             grf = np.hstack([g0.reshape(4, 1), grf])
         return grf
 
-    def cost_terms(self, nlp: NLP, x: np.ndarray) -> dict:
-        """The objective's goals at x, evaluated numerically by the same goal objects (sums to the objective)."""
-        vals = nlp.unpack(x)
+    def tracking_terms(self, nlp: NLP, x: np.ndarray, vals: dict) -> dict:
+        """{goal name: value} of eq. 3's tracking goals at x (``vals`` = ``nlp.unpack(x)``), quadrature at
+        the dynamics points - shared by every problem built on these goals (torque- or muscle-driven)."""
         out = nlp.outputs(x)
         grf, cop = np.asarray(out[0]), np.asarray(out[2])
         di = self.dyn_idx
         w = self.w_quad[di] / self.T
         q = vals["q"][:, di]
-        terms = {g.name: float(w @ g.integrand(q, grf, t[:, di], cop)) for g, t in zip(self.goals, self.goal_targets)}
+        return {g.name: float(w @ g.integrand(q, grf, t[:, di], cop)) for g, t in zip(self.goals, self.goal_targets)}
+
+    def cost_terms(self, nlp: NLP, x: np.ndarray) -> dict:
+        """The objective's goals at x, evaluated numerically by the same goal objects (sums to the objective)."""
+        vals = nlp.unpack(x)
+        di = self.dyn_idx
+        terms = self.tracking_terms(nlp, x, vals)
         terms["moment_rate"] = self.moment_rate.value(vals["u"], self.dt_nodes, self.T)
         if self.moment_size.weight > 0:
             terms["moment_magnitude"] = self.moment_size.value(vals["u"], self.dt_nodes, self.T)

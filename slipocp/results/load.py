@@ -18,19 +18,23 @@ from slipocp.errors import InputError
 from slipocp.results.folder import NONFINITE, open_run
 
 
+def read_run_config(path: Path) -> tuple[Subject, Problem]:
+    """The resolved subject and problem of a run folder's ``config.yaml`` (a dry run's or a muscle-driven
+    run's), each section validated; a missing or damaged section is an InputError naming the file."""
+    cfg = read_yaml(path)
+    for key in ("subject", "problem"):
+        if not isinstance(cfg.get(key), dict):
+            raise InputError("missing section (expected the resolved configuration of the run)", path, key)
+    return validate(Subject, cfg["subject"], path, "subject"), validate(Problem, cfg["problem"], path, "problem")
+
+
 def load_run(run_dir: Path) -> tuple[Subject, Problem, dict, dict]:
     """The resolved subject and problem a run was made with, its solution arrays and summary.
 
     A damaged run folder (a file missing, garbled or of the wrong shape) is an :class:`InputError`
     naming the file, before anything is built: the sweep trusts these arrays blindly."""
     run_dir = open_run(run_dir)
-    path = run_dir / "config.yaml"
-    cfg = read_yaml(path)
-    for key in ("subject", "problem"):
-        if not isinstance(cfg.get(key), dict):
-            raise InputError("missing section (expected the resolved configuration of the run)", path, key)
-    subject = validate(Subject, cfg["subject"], path, "subject")
-    problem = validate(Problem, cfg["problem"], path, "problem")
+    subject, problem = read_run_config(run_dir / "config.yaml")
     sol = _load_solution(run_dir / "solution.npz")
     path = run_dir / "summary.json"
     try:  # read_summary lets a non-UTF-8 file through as UnicodeDecodeError

@@ -17,13 +17,14 @@ from typing import Optional
 import numpy as np
 import yaml
 
-from slipocp.config import Problem, Subject, read_yaml, validate
+from slipocp.config import Problem, Subject
 from slipocp.config.provenance import software_versions
 from slipocp.conventions import SIDE_NAME, TRANSLATIONS
 from slipocp.errors import InputError
 from slipocp.formats.sto import write_sto
 from slipocp.reports import muscles as muscle_reports
 from slipocp.results.folder import PartialDir, _jsonable
+from slipocp.results.load import read_run_config
 
 #: arrays every muscle solution.npz holds (and their checks in :func:`load_muscle_run`)
 NEEDED = ("actuated", "muscles", "t_nodes", "e", "u", "q0", "v0", "muscle_state0", "t", "q", "v", "grf", "act")
@@ -89,12 +90,7 @@ def load_muscle_run(folder: Path) -> tuple[Subject, Problem, dict, dict]:
     path = folder / "config.yaml"
     if not path.is_file():
         raise InputError("not a muscle-driven run folder (no config.yaml)", folder)
-    cfg = read_yaml(path)
-    for key in ("subject", "problem"):
-        if not isinstance(cfg.get(key), dict):
-            raise InputError("missing section (expected the resolved configuration of the run)", path, key)
-    subject = validate(Subject, cfg["subject"], path, "subject")
-    problem = validate(Problem, cfg["problem"], path, "problem")
+    subject, problem = read_run_config(path)
     if problem.actuation != "muscles":
         raise InputError("the run is not muscle-driven (problem.actuation is not 'muscles')", path, "actuation")
     npz = folder / "solution.npz"
